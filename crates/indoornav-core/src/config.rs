@@ -1,0 +1,212 @@
+//! Configuration: one TOML document of defaults (`configs/default.toml`, compiled in), overlaid per run by a
+//! user file. Every key carries its unit in its name; the thesis values are the defaults where the thesis
+//! gives them.
+//!
+//! Loading is strict: a key the defaults do not have is an error naming it, a value of the wrong type is an
+//! error naming it, and every section checks its ranges ([`Config::validate`]). Each module of the engine
+//! owns its section type and its checks; this file only composes them.
+
+use serde::{Deserialize, Serialize};
+use toml::{Table, Value};
+
+use crate::error::{Error, Result};
+
+/// The defaults, compiled into every build so the engine never needs the file system to configure itself.
+pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
+
+/// The resolved configuration of one run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Log readers.
+    pub reader: ReaderConfig,
+}
+
+/// `[reader]`: how log files are turned into recordings.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReaderConfig {
+    /// WiFi entries last seen more than this many seconds before their scan's delivery time are dropped as
+    /// stale (Microsoft logs carry a last-seen time per entry; cached results can be tens of seconds old).
+    pub wifi_stale_threshold_s: f64,
+}
+
+impl ReaderConfig {
+    fn validate(&self) -> Result<()> {
+        check_range("reader.wifi_stale_threshold_s", self.wifi_stale_threshold_s, 0.0, 600.0)
+    }
+}
+
+/// Checks `lo <= value <= hi` and finiteness; the error names the dotted key.
+pub fn check_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if !value.is_finite() {
+        return Err(Error::config(key, format!("must be a finite number, got {value}")));
+    }
+    if value < lo || value > hi {
+        return Err(Error::config(key, format!("{value} is out of range [{lo}, {hi}]")));
+    }
+    Ok(())
+}
+
+/// Checks that an integer-valued key lies in `[lo, hi]`.
+pub fn check_count(key: &str, value: usize, lo: usize, hi: usize) -> Result<()> {
+    if value < lo || value > hi {
+        return Err(Error::config(key, format!("{value} is out of range [{lo}, {hi}]")));
+    }
+    Ok(())
+}
+
+impl Default for Config {
+    /// The compiled-in defaults. They are checked by the test suite, so parsing them cannot fail at run time.
+    fn default() -> Self {
+        Config::from_toml_str("", "<defaults>").expect("configs/default.toml is valid (checked by tests)")
+    }
+}
+
+fn type_name(v: &Value) -> &'static str {
+    match v {
+        Value::String(_) => "string",
+        Value::Integer(_) => "integer",
+        Value::Float(_) => "float",
+        Value::Boolean(_) => "boolean",
+        Value::Datetime(_) => "datetime",
+        Value::Array(_) => "array",
+        Value::Table(_) => "table",
+    }
+}
+
+/// Overlays `user` onto `base` in place. Unknown keys and type changes are errors naming the dotted key.
+fn overlay(base: &mut Table, user: Table, prefix: &str) -> Result<()> {
+    for (key, user_value) in user {
+        let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        let Some(base_value) = base.get_mut(&key) else {
+            let known: Vec<&str> = base.keys().map(String::as_str).collect();
+            return Err(Error::config(path, format!("unknown key (known here: {})", known.join(", "))));
+        };
+        match (base_value, user_value) {
+            (Value::Table(b), Value::Table(u)) => overlay(b, u, &path)?,
+            (b @ Value::Float(_), Value::Integer(i)) => *b = Value::Float(i as f64),
+            (b, u) if std::mem::discriminant(b) == std::mem::discriminant(&u) => *b = u,
+            (b, u) => return Err(Error::config(path, format!("expected a {}, got a {}", type_name(b), type_name(&u)))),
+        }
+    }
+    Ok(())
+}
+
+impl Config {
+    /// Parses `user_toml` (which may be empty), overlays it on the defaults and validates the result.
+    /// `source` names the user file in error messages.
+    pub fn from_toml_str(user_toml: &str, source: &str) -> Result<Config> {
+        let mut base: Table =
+            DEFAULT_TOML.parse().map_err(|e: toml::de::Error| Error::config("<defaults>", e.to_string()))?;
+        let user: Table = user_toml
+            .parse()
+            .map_err(|e: toml::de::Error| Error::config(source, format!("not valid TOML: {}", e.message())))?;
+        overlay(&mut base, user, "")?;
+        let config: Config = Value::Table(base)
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::config(source, e.message().to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks every section's ranges; the first violation is returned with its dotted key.
+    pub fn validate(&self) -> Result<()> {
+        self.reader.validate()?;
+        Ok(())
+    }
+
+    /// The resolved configuration as TOML (what `indoornav config` prints and site maps store).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# could not serialise the configuration: {e}\n"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_parse_and_validate() {
+        let c = Config::default();
+        c.validate().unwrap();
+        // Round trip through the printed form.
+        let again = Config::from_toml_str(&c.to_toml(), "printed").unwrap();
+        assert_eq!(c, again);
+    }
+
+    #[test]
+    fn every_default_key_names_its_unit() {
+        // Keys end in a unit (`_s`, `_m`, `_deg`, ...) or are counts, flags or names. This keeps the
+        // convention honest as sections are added.
+        let table: Table = DEFAULT_TOML.parse().unwrap();
+        let suffixes = [
+            "_s",
+            "_m",
+            "_deg",
+            "_dps",
+            "_rad",
+            "_rps",
+            "_hz",
+            "_ut",
+            "_gauss",
+            "_dbm",
+            "_db",
+            "_mps",
+            "_mps2",
+            "_m2",
+            "_count",
+            "_steps",
+            "_ratio",
+            "_percent",
+            "_sigma",
+            "_per_s",
+            "_dps_per_s",
+            "_mps2_per_s",
+            "_hpa",
+        ];
+        let unitless_prefixes = ["use_", "enable_", "min_", "max_", "k_", "n_"];
+        fn walk(t: &Table, prefix: &str, out: &mut Vec<String>) {
+            for (k, v) in t {
+                let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                match v {
+                    Value::Table(sub) => walk(sub, &path, out),
+                    _ => out.push(path),
+                }
+            }
+        }
+        let mut keys = Vec::new();
+        walk(&table, "", &mut keys);
+        for path in keys {
+            let leaf = path.rsplit('.').next().unwrap();
+            let ok = suffixes.iter().any(|s| leaf.ends_with(s))
+                || unitless_prefixes.iter().any(|p| leaf.starts_with(p))
+                || leaf.ends_with("_mode")
+                || leaf.ends_with("_method")
+                || leaf.ends_with("_name");
+            assert!(ok, "config key `{path}` does not say its unit (suffix) or kind (prefix)");
+        }
+    }
+
+    #[test]
+    fn unknown_keys_and_wrong_types_name_the_key() {
+        let e = Config::from_toml_str("[reader]\nwifi_stale_thresh_s = 3.0\n", "user.toml").unwrap_err();
+        assert!(e.to_string().contains("reader.wifi_stale_thresh_s"), "{e}");
+        let e = Config::from_toml_str("[reader]\nwifi_stale_threshold_s = \"x\"\n", "user.toml").unwrap_err();
+        assert!(e.to_string().contains("reader.wifi_stale_threshold_s"), "{e}");
+        let e = Config::from_toml_str("[nosuch]\n", "user.toml").unwrap_err();
+        assert!(e.to_string().contains("nosuch"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_key() {
+        let e = Config::from_toml_str("[reader]\nwifi_stale_threshold_s = -1\n", "user.toml").unwrap_err();
+        assert!(e.to_string().contains("reader.wifi_stale_threshold_s"), "{e}");
+    }
+
+    #[test]
+    fn integers_are_accepted_for_float_keys() {
+        let c = Config::from_toml_str("[reader]\nwifi_stale_threshold_s = 5\n", "user.toml").unwrap();
+        assert_eq!(c.reader.wifi_stale_threshold_s, 5.0);
+    }
+}

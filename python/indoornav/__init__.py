@@ -1,0 +1,40 @@
+"""indoornav: indoor pedestrian navigation for ordinary smartphones.
+
+The engine (attitude and gyro calibration, pedestrian dead reckoning, WiFi fingerprinting, magnetic matching
+and their fusion) is written in Rust and exposed through the private module ``indoornav._core``; this
+package wraps it with typed functions, datasets, evaluation, plots, reports and the ``indoornav`` command.
+
+Conventions: positions in a site-local east-north-up frame in metres, heading clockwise from north in
+radians, Hamilton quaternions with w first rotating device to navigation frame, SI units everywhere with the
+unit in the name (``_m``, ``_s``, ``_rad``, ``_rps``, ``_ut``, ``_dbm``).
+"""
+
+from __future__ import annotations
+
+from . import _core
+from ._core import (
+    Config,
+    ConfigError,
+    IndoornavError,
+    InputError,
+    InsufficientDataError,
+    ReadError,
+    Recording,
+    StrategyError,
+)
+from .config import load_config
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "Config",
+    "ConfigError",
+    "IndoornavError",
+    "InputError",
+    "InsufficientDataError",
+    "ReadError",
+    "Recording",
+    "StrategyError",
+    "load_config",
+    "__version__",
+]

@@ -1,0 +1,1 @@
+"""Subcommands of the ``indoornav`` command line (one module each; see ``indoornav.cli``)."""
