@@ -10,6 +10,7 @@ mod arrays;
 mod config;
 mod errors;
 mod recording;
+mod trajectory;
 
 /// The native module.
 #[pymodule]
