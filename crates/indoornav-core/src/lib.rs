@@ -14,6 +14,7 @@ pub mod dtw;
 pub mod error;
 pub mod recording;
 pub mod sitemap;
+pub mod survey;
 pub mod trajectory;
 pub mod units;
 

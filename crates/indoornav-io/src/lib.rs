@@ -7,3 +7,6 @@
 pub mod error;
 
 pub use error::ReadError;
+pub mod sitemap_file;
+
+pub use sitemap_file::{read_site_map, write_site_map, SiteMapError};

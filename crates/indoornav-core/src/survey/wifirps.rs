@@ -1,0 +1,244 @@
+//! WiFi reference points and access points of a site map (thesis 5.2, 5.2.1, 5.5.1).
+//!
+//! [`SiteMapBuilder`] collects surveyed walks: it keeps their magnetic paths, turns every labelled scan into
+//! a WiFi RP, gives each BSSID one site-wide AP index (in order of first appearance, so the result depends
+//! only on the order of the walks) and keeps per-AP statistics: how many RPs heard it, its mean RSS, and
+//! its importance, read from (5-7) as the spread (standard deviation) of its RSS over the RPs that heard it
+//! (the formula as printed sums deviations and is always zero).
+
+use std::collections::{BTreeSet, HashMap};
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::sitemap::{ApEstimate, ApFlag, ApRecord, MagPath, SiteMap, WifiRp};
+use crate::survey::walk::WalkSurvey;
+use crate::survey::SurveyConfig;
+
+/// Weight of one RSS in the weighted AP count of thesis 5.5.1 (fig. 5-12): 1 above -60 dBm, 0.75 from -70
+/// to -60, 0.5 from -85 to -70, 0 below -85. The thesis leaves the band edges open; here -60 and -70 belong
+/// to the weaker band and -85 still counts (positioning keeps RSS down to -85 dBm).
+pub fn rss_weight(rss_dbm: f64) -> f64 {
+    if rss_dbm > -60.0 {
+        1.0
+    } else if rss_dbm > -70.0 {
+        0.75
+    } else if rss_dbm >= -85.0 {
+        0.5
+    } else {
+        0.0
+    }
+}
+
+/// Weighted AP count of one scan (thesis 5.5.1): the sum of [`rss_weight`] over its APs.
+pub fn weighted_ap_count(rss_dbm: impl IntoIterator<Item = f64>) -> f64 {
+    rss_dbm.into_iter().map(rss_weight).sum()
+}
+
+/// Running mean and variance (Welford), so long surveys do not lose precision.
+#[derive(Clone, Copy, Debug, Default)]
+struct Moments {
+    n: usize,
+    mean: f64,
+    m2: f64,
+}
+
+impl Moments {
+    fn add(&mut self, x: f64) {
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+    }
+    fn std(&self) -> f64 {
+        if self.n == 0 {
+            f64::NAN
+        } else {
+            (self.m2 / self.n as f64).sqrt()
+        }
+    }
+}
+
+/// The labelled observations of one AP, as AP localization needs them.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ApObservations {
+    /// East of each RP that heard the AP, metres.
+    pub x_m: Vec<f64>,
+    /// North of each RP that heard the AP, metres.
+    pub y_m: Vec<f64>,
+    /// RSS at each of those RPs, dBm.
+    pub rss_dbm: Vec<f64>,
+}
+
+/// Gathers surveyed walks into a [`SiteMap`].
+#[derive(Clone, Debug)]
+pub struct SiteMapBuilder {
+    cfg: SurveyConfig,
+    map: SiteMap,
+    ap_index: HashMap<String, u32>,
+    moments: Vec<Moments>,
+    floors: BTreeSet<i32>,
+}
+
+impl SiteMapBuilder {
+    /// An empty builder; the map records `config` (as TOML) and this software's version.
+    pub fn new(config: &Config) -> Self {
+        let map = SiteMap {
+            config_toml: config.to_toml(),
+            software_version: crate::VERSION.to_string(),
+            ..SiteMap::default()
+        };
+        SiteMapBuilder {
+            cfg: config.survey.clone(),
+            map,
+            ap_index: HashMap::new(),
+            moments: Vec::new(),
+            floors: BTreeSet::new(),
+        }
+    }
+
+    /// Number of walks added so far.
+    pub fn walk_count(&self) -> usize {
+        self.map.walks.len()
+    }
+
+    /// Adds one walk. Walks from another site, or in another site frame, are refused: their coordinates
+    /// would not be comparable.
+    pub fn add_walk(&mut self, w: WalkSurvey) -> Result<()> {
+        let what = format!("walk `{}`", w.walk.name);
+        if self.map.walks.is_empty() {
+            self.map.site = w.site.clone();
+            self.map.frame = w.frame.clone();
+        } else {
+            if !w.site.is_empty() && !self.map.site.is_empty() && w.site != self.map.site {
+                return Err(Error::invalid(
+                    what,
+                    format!("is from site `{}` but the map is for site `{}`", w.site, self.map.site),
+                ));
+            }
+            if self.map.site.is_empty() {
+                self.map.site = w.site.clone();
+            }
+            if w.frame != self.map.frame {
+                return Err(Error::invalid(
+                    what,
+                    format!(
+                        "uses the site frame `{}` ({:?}, {:?}) but the map uses `{}` ({:?}, {:?})",
+                        w.frame.description,
+                        w.frame.origin_lat_deg,
+                        w.frame.origin_lon_deg,
+                        self.map.frame.description,
+                        self.map.frame.origin_lat_deg,
+                        self.map.frame.origin_lon_deg
+                    ),
+                ));
+            }
+        }
+        if self.map.floor_plan.is_none() {
+            self.map.floor_plan = w.floor_plan.clone();
+        }
+        let walk = self.map.walks.len() as u32;
+        for seg in &w.labelling.segments {
+            self.floors.insert(seg.floor);
+        }
+        for (floor, rps) in w.mag_paths {
+            self.map.mag_paths.push(MagPath { walk, floor, rps });
+        }
+        // Walk-local AP index -> site AP index, created on first sight.
+        let mut local_to_site: Vec<Option<u32>> = vec![None; w.bssids.len()];
+        for scan in &w.scans {
+            let mut rss = Vec::with_capacity(scan.rss.len());
+            for &(local, value) in &scan.rss {
+                let Some(slot) = local_to_site.get_mut(local as usize) else { continue };
+                let site_ap = match slot {
+                    Some(i) => *i,
+                    None => {
+                        let bssid = &w.bssids[local as usize];
+                        let i = match self.ap_index.get(bssid) {
+                            Some(i) => *i,
+                            None => {
+                                let i = self.map.aps.len() as u32;
+                                self.ap_index.insert(bssid.clone(), i);
+                                self.map.aps.push(ApRecord {
+                                    bssid: bssid.clone(),
+                                    ssid: w.ssids.get(local as usize).cloned().unwrap_or_default(),
+                                    ..ApRecord::default()
+                                });
+                                self.moments.push(Moments::default());
+                                i
+                            }
+                        };
+                        *slot = Some(i);
+                        i
+                    }
+                };
+                let ap = &mut self.map.aps[site_ap as usize];
+                if ap.freq_mhz == 0.0 {
+                    ap.freq_mhz = w.freqs_mhz.get(local as usize).copied().unwrap_or(0.0);
+                }
+                if ap.ssid.is_empty() {
+                    ap.ssid = w.ssids.get(local as usize).cloned().unwrap_or_default();
+                }
+                self.moments[site_ap as usize].add(value);
+                rss.push((site_ap, value));
+            }
+            rss.sort_by_key(|e| e.0);
+            self.map.wifi_rps.push(WifiRp {
+                walk,
+                t_s: scan.t_s,
+                x_m: scan.x_m,
+                y_m: scan.y_m,
+                floor: scan.floor,
+                rss,
+            });
+        }
+        self.map.walks.push(w.walk);
+        Ok(())
+    }
+
+    /// The labelled observations of every AP, indexed like [`SiteMap::aps`].
+    pub fn ap_observations(&self) -> Vec<ApObservations> {
+        let mut obs = vec![ApObservations::default(); self.map.aps.len()];
+        for rp in &self.map.wifi_rps {
+            for &(ap, rss) in &rp.rss {
+                let o = &mut obs[ap as usize];
+                o.x_m.push(rp.x_m);
+                o.y_m.push(rp.y_m);
+                o.rss_dbm.push(rss);
+            }
+        }
+        obs
+    }
+
+    /// Finishes the map: AP statistics, and each AP's position estimate from `localize` (given the AP's
+    /// labelled observations; it returns the estimate or the reason there is none). APs heard at fewer than
+    /// `survey.ap_min_observations_count` RPs are flagged [`ApFlag::TooFewObservations`] without calling it.
+    pub fn finish_with(
+        mut self,
+        mut localize: impl FnMut(&ApObservations) -> std::result::Result<ApEstimate, ApFlag>,
+    ) -> SiteMap {
+        let obs = self.ap_observations();
+        for (i, ap) in self.map.aps.iter_mut().enumerate() {
+            let m = self.moments[i];
+            ap.observations = m.n;
+            ap.rss_mean_dbm = if m.n > 0 { m.mean } else { f64::NAN };
+            ap.importance_db = m.std();
+            if m.n < self.cfg.ap_min_observations_count {
+                ap.estimate = None;
+                ap.flag = Some(ApFlag::TooFewObservations);
+                continue;
+            }
+            match localize(&obs[i]) {
+                Ok(e) => {
+                    ap.estimate = Some(e);
+                    ap.flag = Some(ApFlag::Ok);
+                }
+                Err(flag) => {
+                    ap.estimate = None;
+                    ap.flag = Some(flag);
+                }
+            }
+        }
+        self.map.floors = self.floors.into_iter().collect();
+        self.map
+    }
+}
