@@ -63,3 +63,53 @@ class Recording:
     stats: dict[str, Any]
     def with_gyro_bias(self, bias_rps: tuple[float, float, float]) -> Recording: ...
     def validate(self) -> None: ...
+
+# Site maps and the site survey (indoornav.survey).
+
+class SiteMap:
+    site: str
+    frame: dict[str, Any]
+    floors: list[int]
+    floor_plan: Optional[dict[str, Any]]
+    walks: list[dict[str, Any]]
+    mag: dict[str, npt.NDArray[Any]]
+    wifi: dict[str, npt.NDArray[Any]]
+    aps: dict[str, Any]
+    config_toml: str
+    software_version: str
+    mag_rp_count: int
+    wifi_rp_count: int
+    ap_count: int
+    def __eq__(self, other: object) -> bool: ...
+
+def read_site_map(path: str) -> SiteMap: ...
+def write_site_map(path: str, map: SiteMap, progress: Optional[Any] = None) -> None: ...
+def site_map_schema_version() -> int: ...
+
+class SurveyBuilder:
+    walk_count: int
+    def __init__(self, config: Optional[Config] = None) -> None: ...
+    def add_recording(self, recording: Recording) -> dict[str, Any]: ...
+    def add_walk_with_inputs(
+        self,
+        recording: Recording,
+        step_t_s: F64,
+        step_heading_rad: F64,
+        step_length_m: Optional[F64] = None,
+        mag_t_s: Optional[F64] = None,
+        mag_feat_ut: Optional[F64] = None,
+    ) -> dict[str, Any]: ...
+    def finish(self, localize_aps: bool = True) -> SiteMap: ...
+    def walk_reports(self) -> list[dict[str, Any]]: ...
+
+def label_walk(
+    recording: Recording,
+    step_t_s: F64,
+    step_heading_rad: F64,
+    step_length_m: Optional[F64] = None,
+    t_s: Optional[F64] = None,
+    config: Optional[Config] = None,
+) -> dict[str, Any]: ...
+def survey_quality(map: SiteMap, config: Optional[Config] = None) -> dict[str, Any]: ...
+def magnetic_windows(map: SiteMap, window_steps: int = 10) -> dict[str, npt.NDArray[Any]]: ...
+def weighted_ap_counts(map: SiteMap) -> F64: ...

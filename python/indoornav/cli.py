@@ -18,6 +18,9 @@ from ._core import IndoornavError
 # Subcommand modules, in the order `indoornav --help` lists them.
 COMMANDS = [
     "config",
+    "survey",
+    "map-info",
+    "map-plot",
 ]
 
 EXIT_OK = 0

@@ -10,6 +10,8 @@ mod arrays;
 mod config;
 mod errors;
 mod recording;
+mod sitemap;
+mod survey;
 mod trajectory;
 
 /// The native module.
@@ -19,5 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     config::register(m)?;
     recording::register(m)?;
+    sitemap::register(m)?;
+    survey::register(m)?;
     Ok(())
 }

@@ -31,7 +31,7 @@ use crate::units::wrap_pi;
 
 /// One detected step as the labelling needs it.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepEvent {
+pub struct SurveyStep {
     /// When the step was detected, seconds from the recording start.
     pub t_s: f64,
     /// Walking heading during the step, clockwise from north, radians. Only changes matter: a constant
@@ -235,7 +235,7 @@ struct DrState {
 }
 
 impl DeadReckoning {
-    fn new(steps: &[StepEvent], cfg: &SurveyConfig) -> Self {
+    fn new(steps: &[SurveyStep], cfg: &SurveyConfig) -> Self {
         let mut dr = DeadReckoning { t_s: vec![], unit: vec![], len: vec![], count: vec![], path_m: vec![] };
         if steps.is_empty() {
             return dr;
@@ -357,7 +357,7 @@ struct LinkGeom {
     path_m: f64,
 }
 
-fn check_inputs(walk: &str, truth: &[TruthPoint], steps: &[StepEvent]) -> Result<()> {
+fn check_inputs(walk: &str, truth: &[TruthPoint], steps: &[SurveyStep]) -> Result<()> {
     let what = format!("walk `{walk}`");
     if truth.len() < 2 {
         return Err(Error::insufficient(
@@ -386,7 +386,7 @@ fn check_inputs(walk: &str, truth: &[TruthPoint], steps: &[StepEvent]) -> Result
 
 /// Labels one walk. `walk` names it in errors. Errors: fewer than two truth points, no two consecutive
 /// truth points on the same floor, non-finite or unordered inputs.
-pub fn label_walk(walk: &str, truth: &[TruthPoint], steps: &[StepEvent], cfg: &SurveyConfig) -> Result<Labelling> {
+pub fn label_walk(walk: &str, truth: &[TruthPoint], steps: &[SurveyStep], cfg: &SurveyConfig) -> Result<Labelling> {
     check_inputs(walk, truth, steps)?;
     let dr = DeadReckoning::new(steps, cfg);
     let mut out = Labelling::default();
@@ -565,8 +565,8 @@ mod tests {
         // 20 steps north, then 20 steps east, 0.75 m each. The phone's heading is off by 0.4 rad and its PDR
         // step length is 20 % long; truth points only at the start, the corner and the end.
         let (t, p, h) = walk(40, 0.75, |j| if j < 20 { 0.0 } else { FRAC_PI_2 });
-        let steps: Vec<StepEvent> =
-            (0..40).map(|j| StepEvent { t_s: t[j + 1], heading_rad: h[j] + 0.4, length_m: 0.9 }).collect();
+        let steps: Vec<SurveyStep> =
+            (0..40).map(|j| SurveyStep { t_s: t[j + 1], heading_rad: h[j] + 0.4, length_m: 0.9 }).collect();
         let truth = [tp(t[0], 0.0, 0.0, 1), tp(t[20], p[20][0], p[20][1], 1), tp(t[40], p[40][0], p[40][1], 1)];
         let lab = label_walk("L", &truth, &steps, &cfg()).unwrap();
         assert_eq!(lab.segments.len(), 1);
@@ -597,8 +597,8 @@ mod tests {
         // A quarter circle of 30 steps between two truth points: the labelled path bends like the walker.
         let n = 30;
         let (t, p, h) = walk(n, 0.7, |j| (j as f64 + 0.5) * FRAC_PI_2 / n as f64);
-        let steps: Vec<StepEvent> =
-            (0..n).map(|j| StepEvent { t_s: t[j + 1], heading_rad: h[j] - 1.0, length_m: 0.7 }).collect();
+        let steps: Vec<SurveyStep> =
+            (0..n).map(|j| SurveyStep { t_s: t[j + 1], heading_rad: h[j] - 1.0, length_m: 0.7 }).collect();
         let truth = [tp(0.0, 0.0, 0.0, 0), tp(t[n], p[n][0], p[n][1], 0)];
         let lab = label_walk("arc", &truth, &steps, &cfg()).unwrap();
         assert_eq!(lab.links[0].mode, LinkMode::Similarity);
@@ -622,8 +622,8 @@ mod tests {
         headings.extend(vec![FRAC_PI_2; 10]);
         headings.extend(vec![-FRAC_PI_2; 10]);
         let (t, p, h) = walk(30, 0.7, |j| headings[j]);
-        let steps: Vec<StepEvent> =
-            (0..30).map(|j| StepEvent { t_s: t[j + 1], heading_rad: h[j] + 0.2, length_m: 0.7 }).collect();
+        let steps: Vec<SurveyStep> =
+            (0..30).map(|j| SurveyStep { t_s: t[j + 1], heading_rad: h[j] + 0.2, length_m: 0.7 }).collect();
         let truth = [tp(t[0], 0.0, 0.0, 0), tp(t[10], p[10][0], p[10][1], 0), tp(t[30], p[30][0], p[30][1], 0)];
         let lab = label_walk("loop", &truth, &steps, &cfg()).unwrap();
         assert_eq!(lab.links[1].mode, LinkMode::Traverse);
@@ -673,7 +673,7 @@ mod tests {
             label_walk("alternating", &[tp(0.0, 0.0, 0.0, 0), tp(5.0, 1.0, 0.0, 1), tp(9.0, 0.0, 0.0, 0)], &[], &cfg())
                 .unwrap_err();
         assert!(e.to_string().contains("same floor"), "{e}");
-        let bad = [StepEvent { t_s: f64::NAN, heading_rad: 0.0, length_m: 0.7 }];
+        let bad = [SurveyStep { t_s: f64::NAN, heading_rad: 0.0, length_m: 0.7 }];
         let e = label_walk("nan", &[tp(0.0, 0.0, 0.0, 0), tp(1.0, 1.0, 0.0, 0)], &bad, &cfg()).unwrap_err();
         assert!(matches!(e, Error::InvalidInput { .. }));
     }
@@ -691,8 +691,8 @@ mod tests {
         };
         let n = 200;
         let (t, p, h) = walk(n, 0.7, |j| ((j / 25) as f64 * 1.3).rem_euclid(2.0 * PI));
-        let steps: Vec<StepEvent> = (0..n)
-            .map(|j| StepEvent { t_s: t[j + 1] + 0.05 * rnd(), heading_rad: h[j] + 0.3 * rnd(), length_m: 0.7 })
+        let steps: Vec<SurveyStep> = (0..n)
+            .map(|j| SurveyStep { t_s: t[j + 1] + 0.05 * rnd(), heading_rad: h[j] + 0.3 * rnd(), length_m: 0.7 })
             .collect();
         let truth: Vec<TruthPoint> = (0..=n).step_by(13).map(|j| tp(t[j], p[j][0], p[j][1], 0)).collect();
         let lab = label_walk("noisy", &truth, &steps, &cfg()).unwrap();

@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{check_count, check_range};
 use crate::error::Result;
 
-pub use label::{label_walk, Labelling, LinkMode, LinkReport, StepEvent};
+pub use label::{label_walk, Labelling, LinkMode, LinkReport, SurveyStep};
 pub use quality::{survey_quality, SurveyQuality};
 pub use walk::{survey_walk, MagFeatures, WalkSurvey};
 pub use wifirps::{weighted_ap_count, SiteMapBuilder};
@@ -99,7 +99,7 @@ mod tests {
     /// A walker going around a 12 m x 8 m rectangle clockwise from (2, 3), 0.6 m steps every 0.55 s,
     /// truth at the corners; magnetometer features at 50 Hz sampled from the known field at the true
     /// position; a WiFi scan every 2 s hearing two of three APs.
-    fn rectangle_walk(name: &str, bssids: &[&str]) -> (Recording, Vec<StepEvent>, MagFeatures) {
+    fn rectangle_walk(name: &str, bssids: &[&str]) -> (Recording, Vec<SurveyStep>, MagFeatures) {
         let corners: [[f64; 2]; 5] = [[2.0, 3.0], [2.0, 11.0], [14.0, 11.0], [14.0, 3.0], [2.0, 3.0]];
         let step_m = 0.6;
         let dt = 0.55;
@@ -124,7 +124,7 @@ mod tests {
                 knots_t.push(t);
                 knots_p.push([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])]);
                 // Phone heading off by a constant 0.7 rad, PDR length 10 % short.
-                steps.push(StepEvent { t_s: t, heading_rad: heading + 0.7, length_m: 0.9 * len / n as f64 });
+                steps.push(SurveyStep { t_s: t, heading_rad: heading + 0.7, length_m: 0.9 * len / n as f64 });
             }
             rec.truth.push(TruthPoint { t_s: knots_t[knots_t.len() - 1 - n], x_m: a[0], y_m: a[1], floor: 0 });
         }

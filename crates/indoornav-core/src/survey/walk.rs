@@ -5,7 +5,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::recording::{FloorPlan, Recording, SiteFrame};
 use crate::sitemap::{MagRp, SurveyWalk};
-use crate::survey::label::{label_walk, Labelling, StepEvent};
+use crate::survey::label::{label_walk, Labelling, SurveyStep};
 use crate::survey::magrps::mag_rps_for_segment;
 
 pub use crate::survey::magrps::MagFeatures;
@@ -66,7 +66,7 @@ pub fn walk_name(rec: &Recording) -> String {
 /// recording has no magnetometer: the walk then gives WiFi RPs only).
 pub fn survey_walk(
     rec: &Recording,
-    steps: &[StepEvent],
+    steps: &[SurveyStep],
     mag: Option<&MagFeatures>,
     config: &Config,
 ) -> Result<WalkSurvey> {

@@ -213,28 +213,42 @@ impl SiteMapBuilder {
     /// labelled observations; it returns the estimate or the reason there is none). APs heard at fewer than
     /// `survey.ap_min_observations_count` RPs are flagged [`ApFlag::TooFewObservations`] without calling it.
     pub fn finish_with(
-        mut self,
+        self,
         mut localize: impl FnMut(&ApObservations) -> std::result::Result<ApEstimate, ApFlag>,
     ) -> SiteMap {
-        let obs = self.ap_observations();
+        self.finish_inner(Some(&mut localize))
+    }
+
+    /// Finishes the map without AP localization: statistics only; APs with too few observations are
+    /// flagged, the others keep no estimate and no flag (localization was not attempted).
+    pub fn finish_without_localization(self) -> SiteMap {
+        self.finish_inner(None)
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn finish_inner(
+        mut self,
+        mut localize: Option<&mut dyn FnMut(&ApObservations) -> std::result::Result<ApEstimate, ApFlag>>,
+    ) -> SiteMap {
+        let obs = if localize.is_some() { self.ap_observations() } else { Vec::new() };
         for (i, ap) in self.map.aps.iter_mut().enumerate() {
             let m = self.moments[i];
             ap.observations = m.n;
             ap.rss_mean_dbm = if m.n > 0 { m.mean } else { f64::NAN };
             ap.importance_db = m.std();
+            ap.estimate = None;
+            ap.flag = None;
             if m.n < self.cfg.ap_min_observations_count {
-                ap.estimate = None;
                 ap.flag = Some(ApFlag::TooFewObservations);
                 continue;
             }
-            match localize(&obs[i]) {
-                Ok(e) => {
-                    ap.estimate = Some(e);
-                    ap.flag = Some(ApFlag::Ok);
-                }
-                Err(flag) => {
-                    ap.estimate = None;
-                    ap.flag = Some(flag);
+            if let Some(f) = localize.as_mut() {
+                match f(&obs[i]) {
+                    Ok(e) => {
+                        ap.estimate = Some(e);
+                        ap.flag = Some(ApFlag::Ok);
+                    }
+                    Err(flag) => ap.flag = Some(flag),
                 }
             }
         }

@@ -1,0 +1,294 @@
+//! `SiteMap`: a site map in memory, its arrays for numpy, and the SQLite site-map file.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::arrays::rows_to_array;
+use crate::errors::{InputError, ReadError};
+use indoornav_core::sitemap::SiteMap;
+use indoornav_io::sitemap_file::{self, SiteMapError};
+
+/// Maps a site-map file error: a map that cannot be written as it is becomes `InputError`; everything
+/// about the file itself becomes `ReadError` with `path` set (`line` and `field` are `None`).
+pub fn sitemap_err(e: SiteMapError) -> PyErr {
+    if let SiteMapError::InvalidMap { .. } = e {
+        return InputError::new_err(e.to_string());
+    }
+    Python::attach(|py| {
+        let err = ReadError::new_err(e.to_string());
+        let value = err.value(py);
+        let _ = value.setattr("path", e.path().display().to_string());
+        let _ = value.setattr("line", None::<u64>);
+        let _ = value.setattr("field", None::<String>);
+        err
+    })
+}
+
+/// A site map: survey walks, magnetic RPs along paths, WiFi RPs and APs. Arrays come out as numpy copies.
+#[pyclass(name = "SiteMap", module = "indoornav._core", frozen)]
+#[derive(Clone)]
+pub struct PySiteMap {
+    pub inner: Arc<SiteMap>,
+}
+
+impl PySiteMap {
+    pub fn new(map: SiteMap) -> Self {
+        PySiteMap { inner: Arc::new(map) }
+    }
+}
+
+fn nan_if_none(v: Option<f64>) -> f64 {
+    v.unwrap_or(f64::NAN)
+}
+
+#[pymethods]
+impl PySiteMap {
+    #[getter]
+    fn site(&self) -> String {
+        self.inner.site.clone()
+    }
+    /// The site frame: `description`, `origin_lat_deg`, `origin_lon_deg` (None when not tied to the globe).
+    #[getter]
+    fn frame<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let f = &self.inner.frame;
+        let d = PyDict::new(py);
+        d.set_item("description", f.description.clone())?;
+        d.set_item("origin_lat_deg", f.origin_lat_deg)?;
+        d.set_item("origin_lon_deg", f.origin_lon_deg)?;
+        Ok(d)
+    }
+    #[getter]
+    fn floors(&self) -> Vec<i32> {
+        self.inner.floors.clone()
+    }
+    /// The floor plan (`image_path`, `x_min_m`, `y_min_m`, `width_m`, `height_m`) or None.
+    #[getter]
+    fn floor_plan<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(fp) = &self.inner.floor_plan else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("image_path", fp.image_path.clone())?;
+        d.set_item("x_min_m", fp.x_min_m)?;
+        d.set_item("y_min_m", fp.y_min_m)?;
+        d.set_item("width_m", fp.width_m)?;
+        d.set_item("height_m", fp.height_m)?;
+        Ok(Some(d))
+    }
+    /// Survey walks: a list of dicts (`name`, `device`, `source_path`, `truth_points`,
+    /// `labelling_residual_rms_m`).
+    #[getter]
+    fn walks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for w in &self.inner.walks {
+            let d = PyDict::new(py);
+            d.set_item("name", w.name.clone())?;
+            d.set_item("device", w.device.clone())?;
+            d.set_item("source_path", w.source_path.clone())?;
+            d.set_item("truth_points", w.truth_points)?;
+            d.set_item("labelling_residual_rms_m", w.labelling_residual_rms_m)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+    /// Magnetic RPs of all paths, concatenated in path order: `path` (index), `x_m`, `y_m`, `s_m`, `b_ut`,
+    /// `b_d_ut`, `b_h_ut`, `at_step`; and per path `path_walk`, `path_floor`, `path_start` (first row of
+    /// the path; the path ends where the next starts).
+    #[getter]
+    fn mag<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let m = &self.inner;
+        let n = m.mag_rp_count();
+        let mut path = Vec::with_capacity(n);
+        let (mut x, mut y, mut s) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        let (mut b, mut bd, mut bh) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut at_step = Vec::with_capacity(n);
+        let mut start = Vec::with_capacity(m.mag_paths.len());
+        for (p, mp) in m.mag_paths.iter().enumerate() {
+            start.push(path.len() as u64);
+            for r in &mp.rps {
+                path.push(p as u32);
+                x.push(r.x_m);
+                y.push(r.y_m);
+                s.push(r.s_m);
+                b.push(r.b_ut);
+                bd.push(r.b_d_ut);
+                bh.push(r.b_h_ut);
+                at_step.push(r.at_step);
+            }
+        }
+        let d = PyDict::new(py);
+        d.set_item("path", PyArray1::from_vec(py, path))?;
+        d.set_item("x_m", PyArray1::from_vec(py, x))?;
+        d.set_item("y_m", PyArray1::from_vec(py, y))?;
+        d.set_item("s_m", PyArray1::from_vec(py, s))?;
+        d.set_item("b_ut", PyArray1::from_vec(py, b))?;
+        d.set_item("b_d_ut", PyArray1::from_vec(py, bd))?;
+        d.set_item("b_h_ut", PyArray1::from_vec(py, bh))?;
+        d.set_item("at_step", PyArray1::from_vec(py, at_step))?;
+        d.set_item("path_walk", PyArray1::from_iter(py, m.mag_paths.iter().map(|p| p.walk)))?;
+        d.set_item("path_floor", PyArray1::from_iter(py, m.mag_paths.iter().map(|p| p.floor)))?;
+        d.set_item("path_start", PyArray1::from_vec(py, start))?;
+        Ok(d)
+    }
+    /// WiFi RPs: per RP `walk`, `t_s`, `x_m`, `y_m`, `floor`; per RSS entry `row_rp`, `row_ap` (index into
+    /// the APs) and `row_rss_dbm`.
+    #[getter]
+    fn wifi<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let rps = &self.inner.wifi_rps;
+        let mut row_rp = Vec::new();
+        let mut row_ap = Vec::new();
+        let mut row_rss = Vec::new();
+        for (i, r) in rps.iter().enumerate() {
+            for (ap, rss) in &r.rss {
+                row_rp.push(i as u32);
+                row_ap.push(*ap);
+                row_rss.push(*rss);
+            }
+        }
+        let d = PyDict::new(py);
+        d.set_item("walk", PyArray1::from_iter(py, rps.iter().map(|r| r.walk)))?;
+        d.set_item("t_s", PyArray1::from_iter(py, rps.iter().map(|r| r.t_s)))?;
+        d.set_item("x_m", PyArray1::from_iter(py, rps.iter().map(|r| r.x_m)))?;
+        d.set_item("y_m", PyArray1::from_iter(py, rps.iter().map(|r| r.y_m)))?;
+        d.set_item("floor", PyArray1::from_iter(py, rps.iter().map(|r| r.floor)))?;
+        d.set_item("row_rp", PyArray1::from_vec(py, row_rp))?;
+        d.set_item("row_ap", PyArray1::from_vec(py, row_ap))?;
+        d.set_item("row_rss_dbm", PyArray1::from_vec(py, row_rss))?;
+        Ok(d)
+    }
+    /// APs: `bssid`, `ssid`, `flag` (lists of str; flag `""` when unset); arrays `freq_mhz`,
+    /// `observations`, `rss_mean_dbm`, `importance_db`, and the estimate `x_m`, `y_m`,
+    /// `path_loss_exponent`, `a_db`, `hdop`, `rss_residual_std_db` (NaN without one) and `cov` (n, 4, 4)
+    /// over (x, y, n, A).
+    #[getter]
+    fn aps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let aps = &self.inner.aps;
+        let e = |f: fn(&indoornav_core::sitemap::ApEstimate) -> f64| -> Vec<f64> {
+            aps.iter().map(|a| nan_if_none(a.estimate.as_ref().map(f))).collect()
+        };
+        let d = PyDict::new(py);
+        d.set_item("bssid", aps.iter().map(|a| a.bssid.clone()).collect::<Vec<_>>())?;
+        d.set_item("ssid", aps.iter().map(|a| a.ssid.clone()).collect::<Vec<_>>())?;
+        d.set_item("flag", aps.iter().map(|a| a.flag.map_or("", |f| f.name())).collect::<Vec<_>>())?;
+        d.set_item("freq_mhz", PyArray1::from_iter(py, aps.iter().map(|a| a.freq_mhz)))?;
+        d.set_item("observations", PyArray1::from_iter(py, aps.iter().map(|a| a.observations as u64)))?;
+        d.set_item("rss_mean_dbm", PyArray1::from_iter(py, aps.iter().map(|a| a.rss_mean_dbm)))?;
+        d.set_item("importance_db", PyArray1::from_iter(py, aps.iter().map(|a| a.importance_db)))?;
+        d.set_item("x_m", PyArray1::from_vec(py, e(|x| x.x_m)))?;
+        d.set_item("y_m", PyArray1::from_vec(py, e(|x| x.y_m)))?;
+        d.set_item("path_loss_exponent", PyArray1::from_vec(py, e(|x| x.path_loss_exponent)))?;
+        d.set_item("a_db", PyArray1::from_vec(py, e(|x| x.a_db)))?;
+        d.set_item("hdop", PyArray1::from_vec(py, e(|x| x.hdop)))?;
+        d.set_item("rss_residual_std_db", PyArray1::from_vec(py, e(|x| x.rss_residual_std_db)))?;
+        let cov: Vec<[f64; 16]> = aps
+            .iter()
+            .map(|a| match &a.estimate {
+                Some(est) => {
+                    let mut c = [0.0; 16];
+                    for (k, v) in est.cov.iter().flatten().enumerate() {
+                        c[k] = *v;
+                    }
+                    c
+                }
+                None => [f64::NAN; 16],
+            })
+            .collect();
+        d.set_item("cov", rows_to_array(py, &cov)?.reshape([aps.len(), 4, 4])?)?;
+        Ok(d)
+    }
+    /// The configuration the map was built with (TOML).
+    #[getter]
+    fn config_toml(&self) -> String {
+        self.inner.config_toml.clone()
+    }
+    /// Version of the software that built the map.
+    #[getter]
+    fn software_version(&self) -> String {
+        self.inner.software_version.clone()
+    }
+    #[getter]
+    fn mag_rp_count(&self) -> usize {
+        self.inner.mag_rp_count()
+    }
+    #[getter]
+    fn wifi_rp_count(&self) -> usize {
+        self.inner.wifi_rps.len()
+    }
+    #[getter]
+    fn ap_count(&self) -> usize {
+        self.inner.aps.len()
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        self.inner == other.inner
+    }
+
+    fn __repr__(&self) -> String {
+        let m = &self.inner;
+        format!(
+            "<SiteMap {:?}: {} walks, floors {:?}, {} magnetic RPs on {} paths, {} WiFi RPs, {} APs>",
+            m.site,
+            m.walks.len(),
+            m.floors,
+            m.mag_rp_count(),
+            m.mag_paths.len(),
+            m.wifi_rps.len(),
+            m.aps.len()
+        )
+    }
+}
+
+/// Reads a site-map file; raises `ReadError` (with `path`) for a missing, foreign, corrupt or newer file.
+#[pyfunction]
+fn read_site_map(py: Python<'_>, path: PathBuf) -> PyResult<PySiteMap> {
+    py.detach(|| sitemap_file::read_site_map(&path)).map(PySiteMap::new).map_err(sitemap_err)
+}
+
+/// Writes a site map atomically. `progress(fraction)` is called now and then; if it raises (for example
+/// `KeyboardInterrupt`), the write stops, nothing is left at `path`, and the exception propagates.
+#[pyfunction]
+#[pyo3(signature = (path, map, progress = None))]
+fn write_site_map(py: Python<'_>, path: PathBuf, map: &PySiteMap, progress: Option<Py<PyAny>>) -> PyResult<()> {
+    let mut raised: Option<PyErr> = None;
+    let result = {
+        let mut cb = |f: f64| -> bool {
+            // Signals (Ctrl-C) are checked here too, so an interrupt stops the write promptly.
+            Python::attach(|py| {
+                if let Err(e) = py.check_signals() {
+                    raised = Some(e);
+                    return false;
+                }
+                if let Some(p) = &progress {
+                    if let Err(e) = p.call1(py, (f,)) {
+                        raised = Some(e);
+                        return false;
+                    }
+                }
+                true
+            })
+        };
+        let inner = map.inner.clone();
+        py.detach(move || sitemap_file::write_site_map_with_progress(&path, &inner, &mut cb))
+    };
+    match result {
+        Ok(()) => Ok(()),
+        Err(SiteMapError::Cancelled { .. }) if raised.is_some() => Err(raised.take().expect("checked")),
+        Err(e) => Err(sitemap_err(e)),
+    }
+}
+
+/// The schema version this build writes (and the newest it reads).
+#[pyfunction]
+fn site_map_schema_version() -> i64 {
+    sitemap_file::SCHEMA_VERSION
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PySiteMap>()?;
+    m.add_function(wrap_pyfunction!(read_site_map, m)?)?;
+    m.add_function(wrap_pyfunction!(write_site_map, m)?)?;
+    m.add_function(wrap_pyfunction!(site_map_schema_version, m)?)?;
+    Ok(())
+}
