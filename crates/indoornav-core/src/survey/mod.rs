@@ -240,5 +240,16 @@ mod tests {
         b.add_walk(survey_walk(&r1, &s1, Some(&m1), &config).unwrap()).unwrap();
         let e = b.add_walk(survey_walk(&r2, &s2, Some(&m2), &config).unwrap()).unwrap_err();
         assert!(e.to_string().contains("elsewhere") && e.to_string().contains("two"), "{e}");
+        // Same site, but a frame with another origin.
+        let (mut r3, s3, m3) = rectangle_walk("three", &["aa:00:00:00:00:01"]);
+        r3.meta.frame.origin_lat_deg = Some(49.0);
+        r3.meta.frame.origin_lon_deg = Some(11.0);
+        let e = b.add_walk(survey_walk(&r3, &s3, Some(&m3), &config).unwrap()).unwrap_err();
+        assert!(e.to_string().contains("origin"), "{e}");
+        // A different description with the same origin is fine.
+        let (mut r4, s4, m4) = rectangle_walk("four", &["aa:00:00:00:00:01"]);
+        r4.meta.frame.description = "plan frame, floor F3".into();
+        b.add_walk(survey_walk(&r4, &s4, Some(&m4), &config).unwrap()).unwrap();
+        assert_eq!(b.walk_count(), 2);
     }
 }

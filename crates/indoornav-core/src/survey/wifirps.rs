@@ -101,8 +101,8 @@ impl SiteMapBuilder {
         self.map.walks.len()
     }
 
-    /// Adds one walk. Walks from another site, or in another site frame, are refused: their coordinates
-    /// would not be comparable.
+    /// Adds one walk. Walks from another site, or in a site frame with another origin, are refused: their
+    /// coordinates would not be comparable.
     pub fn add_walk(&mut self, w: WalkSurvey) -> Result<()> {
         let what = format!("walk `{}`", w.walk.name);
         if self.map.walks.is_empty() {
@@ -118,15 +118,18 @@ impl SiteMapBuilder {
             if self.map.site.is_empty() {
                 self.map.site = w.site.clone();
             }
-            if w.frame != self.map.frame {
+            // Frames are the same when their origins are: descriptions may differ per floor (Microsoft
+            // floor plans name their floor) without moving any coordinate.
+            if w.frame.origin_lat_deg != self.map.frame.origin_lat_deg
+                || w.frame.origin_lon_deg != self.map.frame.origin_lon_deg
+            {
                 return Err(Error::invalid(
                     what,
                     format!(
-                        "uses the site frame `{}` ({:?}, {:?}) but the map uses `{}` ({:?}, {:?})",
-                        w.frame.description,
+                        "uses a site frame with origin ({:?}, {:?}) but the map's origin is ({:?}, {:?}): \
+                         coordinates would not be comparable",
                         w.frame.origin_lat_deg,
                         w.frame.origin_lon_deg,
-                        self.map.frame.description,
                         self.map.frame.origin_lat_deg,
                         self.map.frame.origin_lon_deg
                     ),
