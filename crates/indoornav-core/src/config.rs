@@ -29,11 +29,26 @@ pub struct ReaderConfig {
     /// WiFi entries last seen more than this many seconds before their scan's delivery time are dropped as
     /// stale (Microsoft logs carry a last-seen time per entry; cached results can be tens of seconds old).
     pub wifi_stale_threshold_s: f64,
+    /// IPIN logs: quantile of `AppTimestamp - SensorTimestamp` over a stream taken as that stream's clock
+    /// offset (a low quantile follows the smallest app-side latency and ignores a few early outliers).
+    pub ipin_clock_offset_quantile_ratio: f64,
+    /// IPIN logs: take the local frame's origin from a `.cal` georeference found in the dataset tree.
+    pub use_ipin_cal_origin: bool,
+    /// IPIN logs: when no `.cal` origin is used, take the origin from `ipin_origin_lat_deg` /
+    /// `ipin_origin_lon_deg` instead of the log's first landmark.
+    pub use_ipin_config_origin: bool,
+    /// WGS84 latitude of the configured IPIN origin, degrees.
+    pub ipin_origin_lat_deg: f64,
+    /// WGS84 longitude of the configured IPIN origin, degrees.
+    pub ipin_origin_lon_deg: f64,
 }
 
 impl ReaderConfig {
     fn validate(&self) -> Result<()> {
-        check_range("reader.wifi_stale_threshold_s", self.wifi_stale_threshold_s, 0.0, 600.0)
+        check_range("reader.wifi_stale_threshold_s", self.wifi_stale_threshold_s, 0.0, 600.0)?;
+        check_range("reader.ipin_clock_offset_quantile_ratio", self.ipin_clock_offset_quantile_ratio, 0.0, 1.0)?;
+        check_range("reader.ipin_origin_lat_deg", self.ipin_origin_lat_deg, -90.0, 90.0)?;
+        check_range("reader.ipin_origin_lon_deg", self.ipin_origin_lon_deg, -180.0, 180.0)
     }
 }
 

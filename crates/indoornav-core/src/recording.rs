@@ -266,6 +266,11 @@ pub struct ReadStats {
     pub out_of_order: u64,
     /// WiFi entries dropped as stale (last seen too long before the scan).
     pub stale_wifi: u64,
+    /// WiFi entries dropped because their BSSID was already in the same scan (the strongest one is kept).
+    pub duplicate_wifi: u64,
+    /// Data records in the source by record type as the source names it (`TYPE_WIFI`, `ACCE`, ...), kept,
+    /// ignored or unknown alike, counted before any filtering.
+    pub records: BTreeMap<String, u64>,
     /// Lines skipped in lenient mode, by reason.
     pub skipped: BTreeMap<String, u64>,
     /// Record types the reader does not use, by type name, with their counts (never fatal).

@@ -12,16 +12,17 @@ pub enum ReadError {
     Io { path: PathBuf, reason: String },
 
     /// A line or field that does not parse. `line` is 1-based.
-    #[error("{}:{line}: field `{field}`: {reason}", path.display())]
+    #[error("{}:{line}: {field}: {reason}", path.display())]
     Malformed { path: PathBuf, line: u64, field: String, reason: String },
 
     /// The file is empty or holds no records.
     #[error("{}: empty file (no records)", path.display())]
     Empty { path: PathBuf },
 
-    /// The file ends in the middle of a record (e.g. a cut-off last line or gzip stream).
-    #[error("{}: truncated: {reason}", path.display())]
-    Truncated { path: PathBuf, reason: String },
+    /// The file ends in the middle of a record (e.g. a cut-off last line or gzip stream). `line` is the
+    /// 1-based line that is cut off, when the cut is inside a line.
+    #[error("{}{}: truncated: {reason}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+    Truncated { path: PathBuf, line: Option<u64>, reason: String },
 
     /// The content is not any format indoornav reads, or not the format that was asked for.
     #[error("{}: not a recognised log format: {reason}", path.display())]
@@ -54,7 +55,29 @@ impl ReadError {
     pub fn line(&self) -> Option<u64> {
         match self {
             ReadError::Malformed { line, .. } => Some(*line),
+            ReadError::Truncated { line, .. } => *line,
             _ => None,
+        }
+    }
+
+    /// The field a malformed line failed on.
+    pub fn field(&self) -> Option<&str> {
+        match self {
+            ReadError::Malformed { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+
+    /// The reason alone, without the path, line and field.
+    pub fn reason(&self) -> String {
+        match self {
+            ReadError::Io { reason, .. }
+            | ReadError::Malformed { reason, .. }
+            | ReadError::UnknownFormat { reason, .. } => reason.clone(),
+            ReadError::Truncated { reason, .. } => format!("truncated: {reason}"),
+            ReadError::Empty { .. } => "empty file (no records)".to_string(),
+            ReadError::NoLogs { .. } => "no log files found".to_string(),
+            ReadError::Invalid { source, .. } => source.to_string(),
         }
     }
 
