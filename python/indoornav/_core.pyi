@@ -16,6 +16,7 @@ class ReadError(IndoornavError):
     path: str
     line: Optional[int]
     field: Optional[str]
+    reason: str
 
 class InputError(IndoornavError): ...
 class InsufficientDataError(IndoornavError): ...
@@ -55,11 +56,25 @@ class Recording:
     gyro_uncal_t_s: F64
     gyro_uncal_rps: F64
     gyro_uncal_bias_rps: F64
+    mag_uncal_t_s: F64
+    mag_uncal_ut: F64
+    mag_uncal_bias_ut: F64
     truth_t_s: F64
     truth_xy_m: F64
     truth_floor: npt.NDArray[np.int32]
     bssids: list[str]
+    ssids: list[str]
     wifi: dict[str, npt.NDArray[Any]]
+    ble_ids: list[str]
+    ble: dict[str, npt.NDArray[Any]]
+    frame: dict[str, Any]
+    floor_plan: Optional[dict[str, Any]]
     stats: dict[str, Any]
     def with_gyro_bias(self, bias_rps: tuple[float, float, float]) -> Recording: ...
     def validate(self) -> None: ...
+
+def read_recording(
+    path: str, format: Optional[str] = None, strict: bool = True, config: Optional[Config] = None
+) -> Recording: ...
+def list_logs(path: str) -> list[str]: ...
+def write_canonical(rec: Recording, dir: str) -> None: ...

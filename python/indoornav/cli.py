@@ -17,6 +17,7 @@ from ._core import IndoornavError
 
 # Subcommand modules, in the order `indoornav --help` lists them.
 COMMANDS = [
+    "info",
     "config",
 ]
 

@@ -37,20 +37,16 @@ pub fn core_err(e: indoornav_core::Error) -> PyErr {
     }
 }
 
-#[allow(dead_code)] // wired up by the readers (read_recording)
-/// Maps a reader error to `ReadError` with `path`, `line` and `field` attributes.
+/// Maps a reader error to `ReadError` with `path`, `line`, `field` and `reason` attributes.
 pub fn read_err(e: indoornav_io::ReadError) -> PyErr {
     Python::attach(|py| {
         let err = ReadError::new_err(e.to_string());
         let value = err.value(py);
-        let field = match &e {
-            indoornav_io::ReadError::Malformed { field, .. } => Some(field.clone()),
-            _ => None,
-        };
         // Attribute setting on a fresh exception instance cannot fail in practice; ignore if it does.
         let _ = value.setattr("path", e.path().display().to_string());
         let _ = value.setattr("line", e.line());
-        let _ = value.setattr("field", field);
+        let _ = value.setattr("field", e.field().map(str::to_string));
+        let _ = value.setattr("reason", e.reason());
         err
     })
 }

@@ -117,6 +117,20 @@ impl PyRecording {
     fn gyro_uncal_bias_rps<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         rows_to_array(py, &self.inner.gyro_uncal_rps.bias)
     }
+    #[getter]
+    fn mag_uncal_t_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vec_to_array(py, &self.inner.mag_uncal_ut.t_s)
+    }
+    /// Uncalibrated magnetometer, (n, 3), microtesla.
+    #[getter]
+    fn mag_uncal_ut<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        rows_to_array(py, &self.inner.mag_uncal_ut.raw)
+    }
+    /// The OS hard-iron estimate per uncalibrated magnetometer sample, (n, 3), microtesla.
+    #[getter]
+    fn mag_uncal_bias_ut<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        rows_to_array(py, &self.inner.mag_uncal_ut.bias)
+    }
 
     #[getter]
     fn truth_t_s<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
@@ -140,8 +154,51 @@ impl PyRecording {
     fn bssids(&self) -> Vec<String> {
         self.inner.bssids.clone()
     }
+    /// SSIDs by AP index (empty when hidden or unknown).
+    #[getter]
+    fn ssids(&self) -> Vec<String> {
+        self.inner.ssids.clone()
+    }
+    /// Beacon identifiers by beacon index.
+    #[getter]
+    fn ble_ids(&self) -> Vec<String> {
+        self.inner.ble_ids.clone()
+    }
+    /// BLE advertisements as flat arrays: `t_s`, `beacon` (index into `ble_ids`), `rss_dbm`.
+    #[getter]
+    fn ble<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let b = &self.inner.ble;
+        let d = PyDict::new(py);
+        d.set_item("t_s", PyArray1::from_iter(py, b.iter().map(|x| x.t_s)))?;
+        d.set_item("beacon", PyArray1::from_iter(py, b.iter().map(|x| x.beacon)))?;
+        d.set_item("rss_dbm", PyArray1::from_iter(py, b.iter().map(|x| x.rss_dbm)))?;
+        Ok(d)
+    }
+    /// The site frame of the truth points: `description`, `origin_lat_deg`, `origin_lon_deg` (None when the
+    /// frame is not tied to the globe).
+    #[getter]
+    fn frame<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let f = &self.inner.meta.frame;
+        let d = PyDict::new(py);
+        d.set_item("description", f.description.clone())?;
+        d.set_item("origin_lat_deg", f.origin_lat_deg)?;
+        d.set_item("origin_lon_deg", f.origin_lon_deg)?;
+        Ok(d)
+    }
+    /// The floor plan (`image_path`, `x_min_m`, `y_min_m`, `width_m`, `height_m`), or None.
+    #[getter]
+    fn floor_plan<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(p) = &self.inner.meta.floor_plan else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("image_path", p.image_path.clone())?;
+        d.set_item("x_min_m", p.x_min_m)?;
+        d.set_item("y_min_m", p.y_min_m)?;
+        d.set_item("width_m", p.width_m)?;
+        d.set_item("height_m", p.height_m)?;
+        Ok(Some(d))
+    }
     /// WiFi as flat arrays: `scan_t_s` (per scan), and per row `row_scan` (scan index), `row_ap` (AP index into
-    /// `bssids`), `row_rss_dbm`, `row_freq_mhz`.
+    /// `bssids`), `row_rss_dbm`, `row_freq_mhz`, `row_last_seen_s` (NaN where the log has no last-seen time).
     #[getter]
     fn wifi<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let rec = &self.inner;
@@ -150,12 +207,14 @@ impl PyRecording {
         let mut row_ap = Vec::new();
         let mut row_rss = Vec::new();
         let mut row_freq = Vec::new();
+        let mut row_seen = Vec::new();
         for (k, scan) in rec.wifi.iter().enumerate() {
             for o in &scan.obs {
                 row_scan.push(k as u32);
                 row_ap.push(o.ap);
                 row_rss.push(o.rss_dbm);
                 row_freq.push(o.freq_mhz);
+                row_seen.push(o.last_seen_s.unwrap_or(f64::NAN));
             }
         }
         let d = PyDict::new(py);
@@ -164,10 +223,12 @@ impl PyRecording {
         d.set_item("row_ap", PyArray1::from_vec(py, row_ap))?;
         d.set_item("row_rss_dbm", PyArray1::from_vec(py, row_rss))?;
         d.set_item("row_freq_mhz", PyArray1::from_vec(py, row_freq))?;
+        d.set_item("row_last_seen_s", PyArray1::from_vec(py, row_seen))?;
         Ok(d)
     }
 
-    /// What the reader saw: line count, out-of-order, stale, skipped and unknown record counts.
+    /// What the reader saw: `lines`, `out_of_order`, `stale_wifi`, `duplicate_wifi`, and by name `skipped`
+    /// (reason), `unknown_types`, `ignored_types` and `records` (every record type in the source).
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = &self.inner.stats;
@@ -175,6 +236,8 @@ impl PyRecording {
         d.set_item("lines", s.lines)?;
         d.set_item("out_of_order", s.out_of_order)?;
         d.set_item("stale_wifi", s.stale_wifi)?;
+        d.set_item("duplicate_wifi", s.duplicate_wifi)?;
+        d.set_item("records", s.records.clone())?;
         d.set_item("skipped", s.skipped.clone())?;
         d.set_item("unknown_types", s.unknown_types.clone())?;
         d.set_item("ignored_types", s.ignored_types.clone())?;

@@ -1,0 +1,136 @@
+"""``indoornav info PATH... [--json] [--lenient] [--config FILE] [--format NAME]``: what is in each log.
+
+Per recording: format, device, duration, the rate of each sensor stream, WiFi scans, distinct APs and the
+median scan period, truth points, and what the reader counted (lines out of order, stale WiFi entries,
+skipped lines by reason, unknown record types). Strict by default: the first malformed line ends the
+command with exit code 2 and one line ``file:line: field: reason``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Optional
+
+import numpy as np
+
+from .. import _core
+from .._core import ReadError, Recording
+from ..config import load_config
+from ..io import FORMATS, list_logs, read
+
+# (name in the output, time attribute) of every sensor stream whose rate is reported.
+STREAMS = [
+    ("accel", "accel_t_s"),
+    ("gyro", "gyro_t_s"),
+    ("mag", "mag_t_s"),
+    ("pressure", "pressure_t_s"),
+    ("orientation", "orientation_t_s"),
+    ("gyro_uncal", "gyro_uncal_t_s"),
+    ("mag_uncal", "mag_uncal_t_s"),
+]
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("info", help="summarise logs: streams, rates, WiFi, truth, and what the reader skipped")
+    p.add_argument("paths", nargs="+", metavar="PATH", help="log files or directories (searched recursively)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--lenient", action="store_true", help="skip and count malformed lines instead of stopping")
+    p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
+    p.add_argument("--format", choices=FORMATS, help="read every file as this format (default: detect)")
+    return p
+
+
+def rate_hz(t_s: np.ndarray) -> Optional[float]:
+    """Mean sample rate over the stream's span, None with fewer than two samples or no span."""
+    if len(t_s) < 2:
+        return None
+    span = float(t_s[-1] - t_s[0])
+    return (len(t_s) - 1) / span if span > 0 else None
+
+
+def median_period_s(t_s: np.ndarray) -> Optional[float]:
+    d = np.diff(t_s)
+    d = d[d > 0]
+    return float(np.median(d)) if len(d) else None
+
+
+def summary(rec: Recording) -> dict[str, Any]:
+    """The per-recording JSON object of ``indoornav info --json``."""
+    rates = {}
+    for name, attr in STREAMS:
+        r = rate_hz(getattr(rec, attr))
+        if r is not None:
+            rates[name] = round(r, 3)
+    wifi = rec.wifi
+    stats = rec.stats
+    period = median_period_s(wifi["scan_t_s"])
+    return {
+        "path": rec.path,
+        "format": rec.format,
+        "device": rec.device,
+        "duration_s": round(rec.duration_s, 3),
+        "rates_hz": rates,
+        "wifi_scans": int(len(wifi["scan_t_s"])),
+        "aps": int(len(np.unique(wifi["row_ap"]))),
+        "scan_period_s": None if period is None else round(period, 3),
+        "truth_points": int(len(rec.truth_t_s)),
+        "out_of_order": int(stats["out_of_order"]),
+        "stale_wifi": int(stats["stale_wifi"]),
+        "skipped": dict(stats["skipped"]),
+        "unknown_types": dict(stats["unknown_types"]),
+    }
+
+
+def _counts(d: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(d.items())) if d else "none"
+
+
+def table(rec: Recording, s: dict[str, Any]) -> str:
+    stats = rec.stats
+    rates = "  ".join(f"{k} {v:.1f} Hz" for k, v in s["rates_hz"].items()) or "no sensor streams"
+    period = "-" if s["scan_period_s"] is None else f"{s['scan_period_s']:.2f} s"
+    lines = [
+        s["path"],
+        f"  format {s['format']}   device {s['device'] or '?'}   site {rec.site or '?'}   floor {rec.floor or '?'}",
+        f"  duration {s['duration_s']:.1f} s   start {rec.start_unix_ns} ns (Unix)   lines {stats['lines']}",
+        f"  rates    {rates}",
+        f"  wifi     {s['wifi_scans']} scans, {s['aps']} APs, median scan period {period}; "
+        f"dropped {s['stale_wifi']} stale and {stats['duplicate_wifi']} duplicate entries",
+        f"  truth    {s['truth_points']} points; frame: {rec.frame['description']}",
+        f"  reader   {s['out_of_order']} records out of order (sorted); skipped: {_counts(s['skipped'])}; "
+        f"unknown types: {_counts(s['unknown_types'])}",
+        f"           ignored types: {_counts(stats['ignored_types'])}",
+    ]
+    return "\n".join(lines)
+
+
+def error_line(e: ReadError) -> str:
+    """``file:line: field: reason``, leaving out the parts the error does not have."""
+    where = e.path if e.line is None else f"{e.path}:{e.line}"
+    reason = getattr(e, "reason", None) or str(e)
+    return f"{where}: {e.field}: {reason}" if e.field else f"{where}: {reason}"
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_config(args.config)
+    out = []
+    try:
+        for p in args.paths:
+            for log in list_logs(p):
+                rec = read(log, format=args.format, strict=not args.lenient, config=config)
+                s = summary(rec)
+                out.append(s)
+                if not args.json:
+                    print(table(rec, s), flush=True)
+    except ReadError as e:
+        print(error_line(e), file=sys.stderr)
+        return 2
+    if args.json:
+        json.dump({"recordings": out}, sys.stdout, indent=2, ensure_ascii=False)
+        print()
+    else:
+        total = sum(s["duration_s"] for s in out)
+        print(f"{len(out)} recording(s), {total / 60:.1f} min in total (indoornav {_core.__version__})")
+    return 0
