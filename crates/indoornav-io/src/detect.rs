@@ -25,8 +25,15 @@ fn looks_ipin(line: &str) -> bool {
     b.len() > 5 && b[4] == b';' && b[..4].iter().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit())
 }
 
-/// The format of a log from the start of its text, `None` when it is none we read.
+/// The format of a log from the start of its text, `None` when it is none we read. A file of header lines
+/// alone counts (it is then an empty log).
 pub(crate) fn sniff_text(head: &[u8]) -> Option<SourceFormat> {
+    sniff(head).map(|(f, _)| f)
+}
+
+/// The format and whether the evidence is firm (a data line or a signature header line) rather than only
+/// comment lines in the format's style.
+fn sniff(head: &[u8]) -> Option<(SourceFormat, bool)> {
     let text = String::from_utf8_lossy(head);
     let mut hint = None;
     for line in text.lines().take(200) {
@@ -36,23 +43,25 @@ pub(crate) fn sniff_text(head: &[u8]) -> Option<SourceFormat> {
         }
         if line.starts_with('#') {
             if line.contains("startTime:") || line.contains("SiteID:") {
-                return Some(SourceFormat::Ilc2020);
+                return Some((SourceFormat::Ilc2020, true));
             }
-            hint = hint.or(Some(SourceFormat::Ilc2020));
+            if line.starts_with("#\t") {
+                hint = hint.or(Some((SourceFormat::Ilc2020, false)));
+            }
             continue;
         }
         if line.starts_with('%') {
             if line.contains("GetSensorData") {
-                return Some(SourceFormat::Ipin);
+                return Some((SourceFormat::Ipin, true));
             }
-            hint = hint.or(Some(SourceFormat::Ipin));
+            hint = hint.or(Some((SourceFormat::Ipin, false)));
             continue;
         }
         if looks_ilc(line) {
-            return Some(SourceFormat::Ilc2020);
+            return Some((SourceFormat::Ilc2020, true));
         }
         if looks_ipin(line) {
-            return Some(SourceFormat::Ipin);
+            return Some((SourceFormat::Ipin, true));
         }
         return None;
     }
@@ -117,7 +126,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), ReadError> {
             }
         } else if meta.is_file() {
             if let Ok(head) = source::head(&p, SNIFF_BYTES) {
-                if matches!(sniff_text(&head), Some(SourceFormat::Ilc2020 | SourceFormat::Ipin)) {
+                if matches!(sniff(&head), Some((SourceFormat::Ilc2020 | SourceFormat::Ipin, true))) {
                     out.push(p);
                 }
             }
@@ -155,5 +164,7 @@ mod tests {
         assert_eq!(sniff_text(b"\nACCE;0.1;2.0;1;2;3;3\n"), Some(SourceFormat::Ipin));
         assert_eq!(sniff_text(b"pointID,Lat,Lon\n9001,49.4,11.1\n"), None);
         assert_eq!(sniff_text(b"\x89PNG\r\n\x1a\n"), None);
+        assert_eq!(sniff_text(b"# A markdown title\n\nSome text.\n"), None);
+        assert_eq!(sniff(b"% a comment only\n"), Some((SourceFormat::Ipin, false)));
     }
 }

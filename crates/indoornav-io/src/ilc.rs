@@ -394,7 +394,8 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     let Some(start_ms) = header.start_ms.or(first_ms) else {
         return Err(ReadError::Empty { path: path.to_path_buf() });
     };
-    let ts = |ms: i64| (ms - start_ms) as f64 / 1000.0;
+    // In i128 so that no time in a file can overflow the subtraction.
+    let ts = |ms: i64| (ms as i128 - start_ms as i128) as f64 / 1000.0;
 
     let mut rec = Recording { stats: ReadStats::default(), ..Recording::default() };
     let vec3_series = |v: &mut Vec<(i64, [f64; 3])>| {
@@ -431,7 +432,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
         while i < c.wifi.len() && c.wifi[i].0 == t {
             let row = &c.wifi[i].1;
             i += 1;
-            if (t - row.last_seen_ms) as f64 > stale_ms {
+            if (t as i128 - row.last_seen_ms as i128) as f64 > stale_ms {
                 stats.stale_wifi += 1;
                 continue;
             }

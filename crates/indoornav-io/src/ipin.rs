@@ -29,6 +29,19 @@ const CAL_SEARCH_DEPTH: usize = 4;
 /// At most this many directory entries are looked at in the whole search (keeps it cheap anywhere).
 const CAL_SEARCH_BUDGET: usize = 5000;
 
+/// Timestamps beyond this magnitude (about 300 years in seconds) are rejected as out of range, so that no
+/// later arithmetic on them can overflow.
+const MAX_ABS_TIME_S: f64 = 1e10;
+
+/// A finite timestamp within range.
+fn time(s: &str, field: &dyn Fn() -> String) -> Result<f64, LineError> {
+    let t = num(s, field)?;
+    if t.abs() > MAX_ABS_TIME_S {
+        return Err(LineError::new(field(), format!("{} is out of range for a timestamp", shown(s)), "out_of_range"));
+    }
+    Ok(t)
+}
+
 /// One inertial sample on both clocks.
 struct Inertial<V> {
     app_s: f64,
@@ -144,8 +157,8 @@ fn parse_header(line: &str, h: &mut Header) {
 fn inertial3(f: &[&str; 16], n: usize, ty: &str) -> Result<Inertial<[f64; 3]>, LineError> {
     const N: &[&str] = &["type", "app_timestamp_s", "sensor_timestamp_s", "x", "y", "z", "accuracy"];
     need(n, 6, ty, N)?;
-    let app_s = num(f[1], &|| format!("{ty}.app_timestamp_s"))?;
-    let sensor_s = num(f[2], &|| format!("{ty}.sensor_timestamp_s"))?;
+    let app_s = time(f[1], &|| format!("{ty}.app_timestamp_s"))?;
+    let sensor_s = time(f[2], &|| format!("{ty}.sensor_timestamp_s"))?;
     let mut v = [0.0; 3];
     for (k, slot) in v.iter_mut().enumerate() {
         *slot = num(f[3 + k], &|| format!("{ty}.{}", N[3 + k]))?;
@@ -184,8 +197,8 @@ fn parse_data<'a>(
                 "qz",
             ];
             need(n, 9, ty, N)?;
-            let app_s = num(f[1], &|| "AHRS.app_timestamp_s".into())?;
-            let sensor_s = num(f[2], &|| "AHRS.sensor_timestamp_s".into())?;
+            let app_s = time(f[1], &|| "AHRS.app_timestamp_s".into())?;
+            let sensor_s = time(f[2], &|| "AHRS.sensor_timestamp_s".into())?;
             for (k, name) in N.iter().enumerate().take(6).skip(3) {
                 num(f[k], &|| format!("AHRS.{name}"))?;
             }
@@ -201,8 +214,8 @@ fn parse_data<'a>(
         "PRES" => {
             const N: &[&str] = &["type", "app_timestamp_s", "sensor_timestamp_s", "pressure_hpa"];
             need(n, 4, ty, N)?;
-            let app_s = num(f[1], &|| "PRES.app_timestamp_s".into())?;
-            let sensor_s = num(f[2], &|| "PRES.sensor_timestamp_s".into())?;
+            let app_s = time(f[1], &|| "PRES.app_timestamp_s".into())?;
+            let sensor_s = time(f[2], &|| "PRES.sensor_timestamp_s".into())?;
             let v = num(f[3], &|| "PRES.pressure_hpa".into())?;
             c.pres.push(Inertial { app_s, sensor_s, value: v });
             Ok((app_s, Some(sensor_s)))
@@ -217,7 +230,7 @@ fn parse_data<'a>(
             if n > f.len() {
                 return Err(LineError::new("WIFI.ssid", "too many `;`-separated fields", "too_many_fields"));
             }
-            let app_s = num(f[1], &|| "WIFI.app_timestamp_s".into())?;
+            let app_s = time(f[1], &|| "WIFI.app_timestamp_s".into())?;
             let mac = f[n - 3].trim();
             if mac.is_empty() {
                 return Err(LineError::new("WIFI.mac", "empty", "missing_field"));
@@ -231,7 +244,7 @@ fn parse_data<'a>(
         "BLE4" => {
             const N: &[&str] = &["type", "app_timestamp_s", "kind", "mac", "rss_dbm"];
             need(n, 5, ty, N)?;
-            let app_s = num(f[1], &|| "BLE4.app_timestamp_s".into())?;
+            let app_s = time(f[1], &|| "BLE4.app_timestamp_s".into())?;
             let mac = f[3].trim();
             if mac.is_empty() {
                 return Err(LineError::new("BLE4.mac", "empty", "missing_field"));
@@ -243,7 +256,7 @@ fn parse_data<'a>(
         "POSI" => {
             const N: &[&str] = &["type", "app_timestamp_s", "counter", "lat_deg", "lon_deg", "floor", "building"];
             need(n, 6, ty, N)?;
-            let app_s = num(f[1], &|| "POSI.app_timestamp_s".into())?;
+            let app_s = time(f[1], &|| "POSI.app_timestamp_s".into())?;
             let lat = num(f[3], &|| "POSI.lat_deg".into())?;
             let lon = num(f[4], &|| "POSI.lon_deg".into())?;
             if !(-90.0..=90.0).contains(&lat) {

@@ -88,6 +88,43 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording, Read
     }
 }
 
+/// Reads a log held in memory (plain text or gzip). `path` only names it in errors and metadata (and is where
+/// the ILC floor plan or the IPIN `.cal` would be looked for). The canonical format is a directory and cannot
+/// be read this way.
+pub fn read_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Recording, ReadError> {
+    let owned;
+    let bytes = if source::is_gzip(bytes) {
+        owned = source::gunzip(path, bytes)?;
+        &owned[..]
+    } else {
+        bytes
+    };
+    if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+        return Err(ReadError::Empty { path: path.to_path_buf() });
+    }
+    let found = detect::sniff_text(&bytes[..bytes.len().min(16 * 1024)]);
+    let format = match (opts.format, found) {
+        (Some(asked), Some(found)) if asked != found => {
+            return Err(ReadError::UnknownFormat {
+                path: path.to_path_buf(),
+                reason: format!("asked to read it as {}, but its content is {}", asked.name(), found.name()),
+            })
+        }
+        (_, Some(found)) => found,
+        (_, None) => {
+            return Err(ReadError::UnknownFormat {
+                path: path.to_path_buf(),
+                reason: "neither a Microsoft ILC 2.0 path file nor an IPIN / GetSensorData logfile".into(),
+            })
+        }
+    };
+    match format {
+        SourceFormat::Ilc2020 => ilc::read(path, bytes, opts),
+        SourceFormat::Ipin => ipin::read(path, bytes, opts),
+        _ => unreachable_memory(path),
+    }
+}
+
 #[cold]
 fn unreachable_memory(path: &Path) -> Result<Recording, ReadError> {
     Err(ReadError::UnknownFormat { path: path.to_path_buf(), reason: "`memory` is not a file format".into() })
