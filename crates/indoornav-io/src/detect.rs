@@ -36,6 +36,7 @@ pub(crate) fn sniff_text(head: &[u8]) -> Option<SourceFormat> {
 fn sniff(head: &[u8]) -> Option<(SourceFormat, bool)> {
     let text = String::from_utf8_lossy(head);
     let mut hint = None;
+    let mut strangers = 0;
     for line in text.lines().take(200) {
         let line = line.trim_end_matches('\r');
         if line.trim().is_empty() {
@@ -63,10 +64,17 @@ fn sniff(head: &[u8]) -> Option<(SourceFormat, bool)> {
         if looks_ipin(line) {
             return Some((SourceFormat::Ipin, true));
         }
-        return None;
+        // A line of neither shape: a log may have a damaged line, so look further, but not for long.
+        strangers += 1;
+        if strangers >= MAX_STRANGE_LINES {
+            return None;
+        }
     }
     hint
 }
+
+/// How many lines of neither format's shape the sniffer passes over before it gives up.
+const MAX_STRANGE_LINES: usize = 3;
 
 /// The format of the file or directory at `path`, from its content.
 pub fn detect_format(path: &Path) -> Result<SourceFormat, ReadError> {
@@ -162,7 +170,8 @@ mod tests {
         assert_eq!(sniff_text(b"1574135867974\tTYPE_DIST1\t1\t2\t3\n"), Some(SourceFormat::Ilc2020));
         assert_eq!(sniff_text(b"% LogFile created by the 'GetSensorData' App\n"), Some(SourceFormat::Ipin));
         assert_eq!(sniff_text(b"\nACCE;0.1;2.0;1;2;3;3\n"), Some(SourceFormat::Ipin));
-        assert_eq!(sniff_text(b"pointID,Lat,Lon\n9001,49.4,11.1\n"), None);
+        assert_eq!(sniff_text(b"pointID,Lat,Lon\n9001,49.4,11.1\n9002,49.4,11.1\n"), None);
+        assert_eq!(sniff_text(b"\tstartTime:1\n#\tSiteID:x\n"), Some(SourceFormat::Ilc2020));
         assert_eq!(sniff_text(b"\x89PNG\r\n\x1a\n"), None);
         assert_eq!(sniff_text(b"# A markdown title\n\nSome text.\n"), None);
         assert_eq!(sniff(b"% a comment only\n"), Some((SourceFormat::Ipin, false)));
