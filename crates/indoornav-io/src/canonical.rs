@@ -341,7 +341,6 @@ fn load_table(
         field: field.to_string(),
         reason,
     };
-    let mut header_problem: Option<ReadError> = None;
     let lines = for_each_line(&bytes, |line| {
         let text = match line.text {
             Ok(t) => t,
@@ -360,7 +359,7 @@ fn load_table(
                 for (i, c) in fields.iter().enumerate() {
                     let c = c.trim();
                     if !required.contains(&c) && !optional.contains(&c) {
-                        header_problem = Some(header_err(
+                        return Err(header_err(
                             format!(
                                 "unknown column {} (known: {})",
                                 shown(c),
@@ -368,13 +367,13 @@ fn load_table(
                             ),
                             c,
                         ));
-                        return Ok(());
                     }
-                    map.insert(c.to_string(), i);
+                    if map.insert(c.to_string(), i).is_some() {
+                        return Err(header_err("the column is listed twice".into(), c));
+                    }
                 }
                 if let Some(missing) = required.iter().find(|r| !map.contains_key(**r)) {
-                    header_problem = Some(header_err("required column missing from the header".into(), missing));
-                    return Ok(());
+                    return Err(header_err("required column missing from the header".into(), missing));
                 }
                 columns = Some(map);
             }
@@ -385,9 +384,6 @@ fn load_table(
         }
         Ok(())
     })?;
-    if let Some(e) = header_problem {
-        return Err(e);
-    }
     stats.lines += lines;
     let Some(columns) = columns else { return Ok(None) };
     Ok(Some(Table2 { path, columns, rows }))
@@ -830,6 +826,56 @@ mod tests {
         assert_eq!(split_csv("\"a,b\",\"say \"\"hi\"\"\",c").unwrap(), vec!["a,b", "say \"hi\"", "c"]);
         assert!(split_csv("\"open").is_err());
         assert!(split_csv("\"a\"b").is_err());
+    }
+
+    fn hand_made(tag: &str, files: &[(&str, &str)]) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("indoornav-canonical-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        for (name, text) in files {
+            std::fs::write(dir.join(name), text).unwrap();
+        }
+        dir
+    }
+
+    #[test]
+    fn a_hand_made_directory_reads_with_defaults_for_what_it_leaves_out() {
+        let dir = hand_made(
+            "hand",
+            &[
+                ("meta.toml", "device = \"my phone\"\n"),
+                ("accel.csv", "t_s,z_mps2,y_mps2,x_mps2\n0.02,9.8,0,0\n0.01,9.7,0,0\n"),
+                (
+                    "wifi.csv",
+                    "t_s,bssid,rss_dbm,ssid\n1.0,AA:00:00:00:00:01,-50,\"cafe, free\"\n1.0,aa:00:00:00:00:02,-60,\n\
+                     1.0,aa:00:00:00:00:01,-40,\n3.0,aa:00:00:00:00:02,-61,\n",
+                ),
+                ("truth.csv", "t_s,x_m,y_m\n0.5,1.5,2.5\n"),
+            ],
+        );
+        let r = read(&dir, &ReadOptions::default()).unwrap();
+        assert_eq!(r.meta.source_format, SourceFormat::Canonical);
+        assert_eq!(r.meta.device, "my phone");
+        assert_eq!(r.accel_mps2.t_s, vec![0.01, 0.02]);
+        assert_eq!(r.accel_mps2.xyz[0], [0.0, 0.0, 9.7]);
+        assert_eq!(r.stats.out_of_order, 1);
+        assert_eq!(r.wifi.len(), 2);
+        assert_eq!(r.wifi[0].obs.len(), 2);
+        assert_eq!(r.wifi[0].obs[0].rss_dbm, -40.0);
+        assert_eq!(r.stats.duplicate_wifi, 1);
+        assert_eq!(r.ssids[0], "cafe, free");
+        assert_eq!(r.truth[0].floor, 0);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_unit_typo_in_a_header_is_an_error_naming_the_column() {
+        let dir = hand_made("typo", &[("meta.toml", ""), ("gyro.csv", "t_s,x_dps,y_rps,z_rps\n0,1,2,3\n")]);
+        match read(&dir, &ReadOptions { strict: false, ..ReadOptions::default() }) {
+            Err(ReadError::Malformed { line: 1, field, .. }) => assert_eq!(field, "x_dps"),
+            other => panic!("{other:?}"),
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

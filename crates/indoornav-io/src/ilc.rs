@@ -14,7 +14,7 @@ use indoornav_core::recording::{
 };
 
 use crate::error::ReadError;
-use crate::source::{self, bump, for_each_line, int, num, sort_by_time, LineError, Policy};
+use crate::source::{self, bump, for_each_line, int, num, sort_by_time, LineError, Policy, TypeCounter};
 use crate::ReadOptions;
 
 /// Record types recognised but deliberately not kept.
@@ -320,6 +320,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     let mut c = Collected::default();
     let mut last_t: Option<i64> = None;
     let mut data_lines = 0u64;
+    let mut records = TypeCounter::default();
+    let mut ignored = TypeCounter::default();
+    let mut unknown = TypeCounter::default();
     let mut fields: [&str; 12] = [""; 12];
 
     stats.lines = for_each_line(bytes, |line| {
@@ -342,7 +345,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
             return policy.bad_line(&mut stats, &line, LineError::missing("type"));
         }
         let ty = fields[1].trim();
-        bump(&mut stats.records, ty);
+        records.bump(ty);
         if is_kept(ty) {
             match parse_data(&fields, n, ty, &mut c) {
                 Ok(t) => {
@@ -356,14 +359,17 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
             }
         } else {
             if IGNORED.contains(&ty) {
-                bump(&mut stats.ignored_types, ty);
+                ignored.bump(ty);
             } else {
-                bump(&mut stats.unknown_types, ty);
+                unknown.bump(ty);
             }
             Ok(())
         }
     })?;
 
+    records.into_map(&mut stats.records);
+    ignored.into_map(&mut stats.ignored_types);
+    unknown.into_map(&mut stats.unknown_types);
     if data_lines == 0 {
         return Err(ReadError::Empty { path: path.to_path_buf() });
     }

@@ -16,11 +16,14 @@ use indoornav_core::recording::{
 use crate::error::ReadError;
 use crate::geo::LocalTangentPlane;
 use crate::ilc::rotation_vector_to_quat;
-use crate::source::{bump, for_each_line, num, shown, sort_by_time, LineError, Policy};
+use crate::source::{bump, for_each_line, num, shown, sort_by_time, LineError, Policy, TypeCounter};
 use crate::ReadOptions;
 
 /// Record types of GetSensorData that are recognised but not kept.
 const IGNORED: &[&str] = &["LIGH", "SOUN", "PROX", "GNSS", "HUMI", "TEMP", "BLUE", "RFID", "IMUX", "IMUL", "IMUI"];
+
+/// The sensor-timed streams.
+const INERTIAL: [&str; 5] = ["ACCE", "GYRO", "MAGN", "AHRS", "PRES"];
 
 /// How many directories above the log are searched for a `.cal` georeference.
 const CAL_SEARCH_LEVELS: usize = 3;
@@ -389,8 +392,12 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     let mut header = Header::default();
     let mut c = Collected::default();
     let mut last_app: Option<f64> = None;
-    let mut last_sensor: HashMap<&'static str, f64> = HashMap::new();
+    // Last sensor time per inertial stream, indexed like INERTIAL.
+    let mut last_sensor: [Option<f64>; 5] = [None; 5];
     let mut data_lines = 0u64;
+    let mut records = TypeCounter::default();
+    let mut ignored = TypeCounter::default();
+    let mut unknown = TypeCounter::default();
     let mut fields: [&str; 16] = [""; 16];
 
     stats.lines = for_each_line(bytes, |line| {
@@ -411,7 +418,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
             return policy.bad_line(&mut stats, &line, LineError::missing("type"));
         }
         let ty = fields[0].trim();
-        bump(&mut stats.records, ty);
+        records.bump(ty);
         let kept: Option<&'static str> = match ty {
             "ACCE" => Some("ACCE"),
             "GYRO" => Some("GYRO"),
@@ -425,7 +432,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
         };
         let Some(kind) = kept else {
             if IGNORED.contains(&ty) {
-                bump(&mut stats.ignored_types, ty);
+                ignored.bump(ty);
                 if ty == "GNSS" && n >= 3 {
                     // The fix's Unix time: a fallback for the absolute start when the header has no date.
                     if let (Ok(app), Ok(unix)) = (fields[1].trim().parse::<f64>(), fields[2].trim().parse::<f64>()) {
@@ -435,7 +442,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
                     }
                 }
             } else {
-                bump(&mut stats.unknown_types, ty);
+                unknown.bump(ty);
             }
             return Ok(());
         };
@@ -443,10 +450,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
             Ok((app, sensor)) => {
                 let mut late = last_app.is_some_and(|p| app < p);
                 last_app = Some(app);
-                if let Some(s) = sensor {
-                    if let Some(p) = last_sensor.insert(kind, s) {
-                        late |= s < p;
-                    }
+                if let (Some(s), Some(k)) = (sensor, INERTIAL.iter().position(|t| *t == kind)) {
+                    late |= last_sensor[k].is_some_and(|p| s < p);
+                    last_sensor[k] = Some(s);
                 }
                 if late {
                     stats.out_of_order += 1;
@@ -457,6 +463,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
         }
     })?;
 
+    records.into_map(&mut stats.records);
+    ignored.into_map(&mut stats.ignored_types);
+    unknown.into_map(&mut stats.unknown_types);
     if data_lines == 0 {
         return Err(ReadError::Empty { path: path.to_path_buf() });
     }

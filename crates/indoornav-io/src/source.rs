@@ -216,6 +216,30 @@ pub(crate) fn bump(map: &mut std::collections::BTreeMap<String, u64>, key: &str)
     }
 }
 
+/// Counts of record types while a file is read: a short list searched linearly (a log has a dozen types),
+/// turned into the `ReadStats` map at the end.
+#[derive(Default)]
+pub(crate) struct TypeCounter<'a> {
+    counts: Vec<(&'a str, u64)>,
+}
+
+impl<'a> TypeCounter<'a> {
+    #[inline]
+    pub fn bump(&mut self, ty: &'a str) {
+        match self.counts.iter_mut().find(|(t, _)| *t == ty) {
+            Some((_, n)) => *n += 1,
+            None => self.counts.push((ty, 1)),
+        }
+    }
+
+    /// Adds the counts into a stats map.
+    pub fn into_map(self, map: &mut std::collections::BTreeMap<String, u64>) {
+        for (t, n) in self.counts {
+            *map.entry(t.to_string()).or_insert(0) += n;
+        }
+    }
+}
+
 /// Sorts `(time, value)` pairs by time, keeping the file order of equal times.
 pub(crate) fn sort_by_time<T, V>(v: &mut [(T, V)])
 where
