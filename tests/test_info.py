@@ -66,3 +66,16 @@ def test_config_file_applies(sample_data, tmp_path, capsys):
     assert main(["info", "--json", "--config", str(cfg), str(walk)]) == 0
     (r,) = json.loads(capsys.readouterr().out)["recordings"]
     assert r["stale_wifi"] == 0
+
+
+def test_a_canonical_directory_is_reported_as_such(sample_data, tmp_path, capsys):
+    from indoornav import io as nio
+
+    walk = sample_data / "ilc2020-site2-F2/data/site2/F2/path_data_files/5dd60ec17da0810006e23f99.txt.gz"
+    nio.write_canonical(nio.read(walk), tmp_path / "walk")
+    assert main(["info", "--json", str(tmp_path), str(walk)]) == 0
+    canon, orig = json.loads(capsys.readouterr().out)["recordings"]
+    assert canon["format"] == "canonical" and canon["path"] == str(tmp_path / "walk")
+    assert {k: v for k, v in canon.items() if k not in ("path", "format")} == {
+        k: v for k, v in orig.items() if k not in ("path", "format")
+    }

@@ -9,7 +9,9 @@ command with exit code 2 and one line ``file:line: field: reason``.
 from __future__ import annotations
 
 import argparse
+import datetime
 import json
+import os
 import sys
 from typing import Any, Optional
 
@@ -56,8 +58,11 @@ def median_period_s(t_s: np.ndarray) -> Optional[float]:
     return float(np.median(d)) if len(d) else None
 
 
-def summary(rec: Recording) -> dict[str, Any]:
-    """The per-recording JSON object of ``indoornav info --json``."""
+def summary(rec: Recording, path: Optional[str] = None) -> dict[str, Any]:
+    """The per-recording JSON object of ``indoornav info --json``. ``path`` is where it was read from (a
+    canonical directory keeps the path and format of its original source in ``rec``; here they are the
+    directory and ``canonical``)."""
+    canonical = path is not None and (os.path.isdir(path) or os.path.basename(path) == "meta.toml")
     rates = {}
     for name, attr in STREAMS:
         r = rate_hz(getattr(rec, attr))
@@ -67,8 +72,8 @@ def summary(rec: Recording) -> dict[str, Any]:
     stats = rec.stats
     period = median_period_s(wifi["scan_t_s"])
     return {
-        "path": rec.path,
-        "format": rec.format,
+        "path": path if path is not None else rec.path,
+        "format": "canonical" if canonical else rec.format,
         "device": rec.device,
         "duration_s": round(rec.duration_s, 3),
         "rates_hz": rates,
@@ -83,6 +88,13 @@ def summary(rec: Recording) -> dict[str, Any]:
     }
 
 
+def _start(ns: int) -> str:
+    if ns == 0:
+        return "unknown"
+    t = datetime.datetime.fromtimestamp(ns / 1e9, tz=datetime.timezone.utc)
+    return t.strftime("%Y-%m-%d %H:%M:%S.%f")[:-3] + " UTC"
+
+
 def _counts(d: dict[str, int]) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(d.items())) if d else "none"
 
@@ -91,10 +103,11 @@ def table(rec: Recording, s: dict[str, Any]) -> str:
     stats = rec.stats
     rates = "  ".join(f"{k} {v:.1f} Hz" for k, v in s["rates_hz"].items()) or "no sensor streams"
     period = "-" if s["scan_period_s"] is None else f"{s['scan_period_s']:.2f} s"
+    fmt = s["format"] if s["format"] == rec.format else f"{s['format']} (first read from {rec.format} {rec.path})"
     lines = [
         s["path"],
-        f"  format {s['format']}   device {s['device'] or '?'}   site {rec.site or '?'}   floor {rec.floor or '?'}",
-        f"  duration {s['duration_s']:.1f} s   start {rec.start_unix_ns} ns (Unix)   lines {stats['lines']}",
+        f"  format {fmt}   device {s['device'] or '?'}   site {rec.site or '?'}   floor {rec.floor or '?'}",
+        f"  duration {s['duration_s']:.1f} s   start {_start(rec.start_unix_ns)}   lines {stats['lines']}",
         f"  rates    {rates}",
         f"  wifi     {s['wifi_scans']} scans, {s['aps']} APs, median scan period {period}; "
         f"dropped {s['stale_wifi']} stale and {stats['duplicate_wifi']} duplicate entries",
@@ -120,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
         for p in args.paths:
             for log in list_logs(p):
                 rec = read(log, format=args.format, strict=not args.lenient, config=config)
-                s = summary(rec)
+                s = summary(rec, log)
                 out.append(s)
                 if not args.json:
                     print(table(rec, s), flush=True)
