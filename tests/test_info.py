@@ -79,3 +79,23 @@ def test_a_canonical_directory_is_reported_as_such(sample_data, tmp_path, capsys
     assert {k: v for k, v in canon.items() if k not in ("path", "format")} == {
         k: v for k, v in orig.items() if k not in ("path", "format")
     }
+
+
+def test_garbage_files_give_exit_code_2_and_one_line_never_a_traceback(tmp_path, capsys):
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    heads = st.sampled_from([b"", b"% GetSensorData\n", b"#\tstartTime:1574135867970\n", b"\x1f\x8b"])
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(head=heads, body=st.binary(max_size=300))
+    def run(head, body):
+        p = tmp_path / "g.txt"
+        p.write_bytes(head + body)
+        code = main(["info", str(p)])
+        out, err = capsys.readouterr()
+        assert code in (0, 2)
+        if code == 2:
+            assert err.count("\n") == 1 and err.startswith(str(p)) and "Traceback" not in err
+
+    run()
