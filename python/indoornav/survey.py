@@ -47,7 +47,7 @@ def _as_recording(item: Union[Recording, PathLike], config: Optional[Config]) ->
         return item
     from . import io as _io  # the readers; imported lazily so this module loads without them
 
-    return _io.read_recording(os.fspath(item), config=config)
+    return _io.read(os.fspath(item), config=config)
 
 
 def build_site_map(

@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 mod arrays;
 mod config;
 mod errors;
+mod io;
 mod recording;
 mod sitemap;
 mod survey;
@@ -23,5 +24,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     recording::register(m)?;
     sitemap::register(m)?;
     survey::register(m)?;
+    io::register(m)?;
     Ok(())
 }
