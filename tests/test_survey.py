@@ -1,0 +1,96 @@
+"""Walk-survey labelling and site-map building from Python, on synthetic walks with known truth."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import indoornav
+from indoornav.survey import SurveyBuilder, label_walk, survey_quality, weighted_ap_counts
+from indoornav.mapplots import wap_band_weights
+
+from test_survey_synth import Walk, field_ut, read
+
+L_PATH = [(0.0, 0.0), (0.0, 12.0), (9.0, 12.0), (9.0, 30.0)]
+
+
+def test_labelling_reproduces_a_known_path(tmp_path):
+    w = Walk(L_PATH)
+    rec = read(w.write_canonical(tmp_path / "w"))
+    # The phone's heading is off by 1 rad and its PDR steps are 25 % long: the labelling removes both.
+    t = np.linspace(w.truth_t[0], w.truth_t[-1], 777)
+    lab = label_walk(rec, w.step_t, w.step_heading + 1.0, np.full(len(w.step_t), 0.75), t_s=t)
+    truth = w.position(t)
+    err = np.hypot(lab["x_m"] - truth[:, 0], lab["y_m"] - truth[:, 1])
+    assert err.max() < 1e-6
+    assert np.all(lab["floor"] == 0)
+    links = lab["links"]
+    assert list(links["mode"]) == ["similarity"] * 3
+    # The residual before correction is the 25 % overshoot of each leg.
+    np.testing.assert_allclose(links["residual_m"], 0.25 * links["truth_distance_m"], rtol=1e-6)
+    assert abs(lab["heading_offset_rad"] + 1.0) < 1e-9
+    # Outside the truth span there is no label.
+    out = label_walk(rec, w.step_t, w.step_heading, t_s=np.array([0.0, w.truth_t[-1] + 1.0]))
+    assert np.all(np.isnan(out["x_m"]))
+
+
+def test_a_walk_with_one_truth_point_is_a_clear_error(tmp_path):
+    w = Walk([(0.0, 0.0), (5.0, 0.0)])
+    d = w.write_canonical(tmp_path / "short")
+    lines = (d / "truth.csv").read_text().splitlines()
+    (d / "truth.csv").write_text("\n".join(lines[:2]) + "\n")
+    rec = read(d)
+    with pytest.raises(indoornav.InsufficientDataError, match="short.*at least two"):
+        label_walk(rec, w.step_t, w.step_heading)
+    b = SurveyBuilder()
+    with pytest.raises(indoornav.InsufficientDataError):
+        b.add_walk_with_inputs(rec, w.step_t, w.step_heading)
+
+
+def test_truth_on_two_floors_splits_the_walk(tmp_path):
+    w = Walk([(0.0, 0.0), (0.0, 10.0), (0.0, 20.0), (10.0, 20.0)])
+    rec = read(w.write_canonical(tmp_path / "stairs", floors=lambda i: 0 if i < 2 else 1))
+    t = np.linspace(w.truth_t[0], w.truth_t[-1], 301)
+    lab = label_walk(rec, w.step_t, w.step_heading, t_s=t)
+    assert len(lab["segments"]) == 2 and len(lab["floor_changes"]) == 1
+    between = (t > w.truth_t[1]) & (t < w.truth_t[2])
+    assert np.all(np.isnan(lab["x_m"][between]))
+    assert set(lab["floor"][t <= w.truth_t[1]]) == {0} and set(lab["floor"][t >= w.truth_t[2]]) == {1}
+
+
+def test_a_synthetic_site_gives_the_field_back_at_every_rp(tmp_path):
+    b = SurveyBuilder()
+    for i, corners in enumerate([L_PATH, [(9.0, 30.0), (20.0, 30.0), (20.0, 10.0)]]):
+        w = Walk(corners)
+        rec = read(w.write_canonical(tmp_path / f"w{i}"))
+        mt, mf = w.mag_features()
+        report = b.add_walk_with_inputs(rec, w.step_t, w.step_heading - 0.3, None, mt, mf)
+        assert report["mag_paths"] == 1 and report["wifi_rps"] > 5
+    site = b.finish(localize_aps=False)
+    mag = site.mag
+    expect = field_ut(mag["x_m"], mag["y_m"])
+    got = np.stack([mag["b_ut"], mag["b_d_ut"], mag["b_h_ut"]], 1)
+    assert np.abs(got - expect).max() < 0.02
+    # RPs at most 0.1 m apart along each path, in walking order.
+    for p in range(len(mag["path_start"])):
+        s = mag["s_m"][mag["path"] == p]
+        assert np.all(np.diff(s) > 0) and np.diff(s).max() <= 0.1 + 1e-9
+    assert site.floors == [0] and len(site.walks) == 2
+
+
+def test_weighted_ap_count_uses_the_thesis_bands(tmp_path):
+    np.testing.assert_array_equal(
+        wap_band_weights(np.array([-40.0, -60.0, -60.5, -70.0, -84.0, -85.0, -85.5, -99.0])),
+        [1.0, 0.75, 0.75, 0.5, 0.5, 0.5, 0.0, 0.0],
+    )
+    w = Walk(L_PATH)
+    rec = read(w.write_canonical(tmp_path / "w"))
+    b = SurveyBuilder()
+    b.add_walk_with_inputs(rec, w.step_t, w.step_heading)
+    site = b.finish(localize_aps=False)
+    wap = weighted_ap_counts(site)
+    wifi = site.wifi
+    expect = np.bincount(wifi["row_rp"], weights=wap_band_weights(wifi["row_rss_dbm"]), minlength=site.wifi_rp_count)
+    np.testing.assert_allclose(wap, expect)
+    q = survey_quality(site)
+    assert q["weighted_aps_per_scan"]["count"] == site.wifi_rp_count
