@@ -12,6 +12,7 @@
 pub mod config;
 pub mod dtw;
 pub mod error;
+pub mod magnetic;
 pub mod recording;
 pub mod sitemap;
 pub mod trajectory;

@@ -1,0 +1,235 @@
+//! Magnetic matching (thesis 4.2, 4.3.3, 5.3): features of the levelled field, measured and candidate
+//! profiles, DTW matching with KNN, and the quality control that keeps mismatches out of the filter.
+//!
+//! The pieces, in the order data flows through them:
+//! - [`features`]: B, B_D, B_H from one magnetometer sample and the device attitude (4-2..4-4). The survey
+//!   builder uses it to make [`crate::sitemap::MagRp`]s, positioning to make measured profiles.
+//! - [`profile`]: the streaming [`ProfileBuffer`] that turns magnetometer samples and step boundaries into the
+//!   measured profile of the last N steps, resampled along the dead-reckoned distance and differenced from
+//!   its first sample (4-5), with the data faults (gaps, saturation, stuck sensor) it detected.
+//! - [`index`]: [`MagIndex`], the site map's magnetic paths resampled at the profile spacing, stored forward
+//!   and reversed so a candidate in either walking direction is one contiguous slice, plus a grid over the
+//!   points so a circular search area touches only nearby ones.
+//! - [`matcher`]: [`MagMatcher`], DTW (4-7, 4-8) against every candidate ending inside the search area, the
+//!   k best weighted 1/D (4-9), with band, lower bounds and early abandoning.
+//! - [`qc`]: level 1 (range and standard deviation of the profile, 4.3.3), the level-2 threshold rule, and
+//!   the search radius from a filter covariance (5.4).
+//! - [`synthetic`]: seeded smooth random fields and corridor sites for tests and benchmarks.
+//!
+//! Every refusal is a [`MagOutcome`] with a stable snake_case reason; nothing here panics on data or
+//! returns NaN.
+
+pub mod features;
+pub mod index;
+pub mod matcher;
+pub mod profile;
+pub mod qc;
+pub mod synthetic;
+
+pub use features::{features_from_attitude, features_from_up, MagFeatures};
+pub use index::{MagIndex, SearchArea, SearchRegion, Segment};
+pub use matcher::{MagCandidate, MagMatch, MagMatcher, MatchStats};
+pub use profile::{Level1Features, MeasuredProfile, ProfileBuffer, ProfileMode};
+pub use qc::{dr_search_radius_m, level1_check, level2_threshold_rule, Level2Outcome};
+
+use serde::{Deserialize, Serialize};
+
+use crate::config::{check_count, check_range};
+use crate::error::{Error, Result};
+
+/// Why a magnetic match was or was not produced. [`MagOutcome::name`] is the stable code used in fix
+/// records and JSON.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum MagOutcome {
+    /// A position was matched.
+    Matched,
+    /// Fewer step boundaries than the profile length needs (the walk has just started).
+    NotEnoughSteps,
+    /// No magnetometer samples, or a gap longer than `magnetic.max_sample_gap_m` inside the profile.
+    MagnetometerGap,
+    /// Samples inside the profile read a field above `magnetic.max_field_ut` (saturated or a magnet).
+    SaturatedMagnetometer,
+    /// The total intensity does not vary at all along the profile (standard deviation at most
+    /// `magnetic.max_stuck_std_ut`): the sensor repeats one reading.
+    StuckMagnetometer,
+    /// The dead-reckoned distance over the profile is below `magnetic.min_profile_length_m`.
+    ProfileTooShort,
+    /// Level 1 (4.3.3): the profile's range or standard deviation of B is below its threshold.
+    Level1Flat,
+    /// The map has no magnetic reference points at all.
+    NoMagneticRps,
+    /// No magnetic RP lies inside the search area (or on the requested floor).
+    NoRpsInSearchArea,
+    /// The profile is longer than every survey path in the map.
+    ProfileLongerThanPaths,
+    /// RPs lie in the search area, but no survey path through them is long enough behind them (in either
+    /// walking direction) to hold a candidate of the profile's length.
+    NoCandidateFits,
+}
+
+impl MagOutcome {
+    /// Stable snake_case code.
+    pub fn name(self) -> &'static str {
+        match self {
+            MagOutcome::Matched => "matched",
+            MagOutcome::NotEnoughSteps => "not_enough_steps",
+            MagOutcome::MagnetometerGap => "magnetometer_gap",
+            MagOutcome::SaturatedMagnetometer => "saturated_magnetometer",
+            MagOutcome::StuckMagnetometer => "stuck_magnetometer",
+            MagOutcome::ProfileTooShort => "profile_too_short",
+            MagOutcome::Level1Flat => "level1_flat_profile",
+            MagOutcome::NoMagneticRps => "no_magnetic_rps",
+            MagOutcome::NoRpsInSearchArea => "no_rps_in_search_area",
+            MagOutcome::ProfileLongerThanPaths => "profile_longer_than_paths",
+            MagOutcome::NoCandidateFits => "no_candidate_fits",
+        }
+    }
+
+    /// Every outcome, for documentation and bindings.
+    pub const ALL: [MagOutcome; 11] = [
+        MagOutcome::Matched,
+        MagOutcome::NotEnoughSteps,
+        MagOutcome::MagnetometerGap,
+        MagOutcome::SaturatedMagnetometer,
+        MagOutcome::StuckMagnetometer,
+        MagOutcome::ProfileTooShort,
+        MagOutcome::Level1Flat,
+        MagOutcome::NoMagneticRps,
+        MagOutcome::NoRpsInSearchArea,
+        MagOutcome::ProfileLongerThanPaths,
+        MagOutcome::NoCandidateFits,
+    ];
+}
+
+/// How the DR/WiFi search radius of `mm@dr+wifi` is chosen (thesis 5.4).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SearchRadiusMode {
+    /// Always `magnetic.dr_search_radius_m`.
+    Fixed,
+    /// `magnetic.dr_search_scale_sigma` times the filter's position standard deviation (largest axis),
+    /// clamped to `[min_search_radius_m, max_search_radius_m]`.
+    Covariance,
+}
+
+/// `[magnetic]`: magnetic matching. Keys in Gauss are converted with [`crate::units::gauss_to_ut`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MagneticConfig {
+    /// Measured profile length in steps (4.4: the last 10 steps).
+    pub profile_length_steps: usize,
+    /// Spacing of the measured profile and of the map paths as matched (4.4: RPs interpolated every 0.1 m).
+    pub profile_spacing_m: f64,
+    /// `difference` (4-5, each feature minus its first sample) or `raw` intensities.
+    pub profile_mode: String,
+    /// A profile shorter than this (dead-reckoned) is not matched.
+    pub min_profile_length_m: f64,
+    /// Largest distance between samples (or map RPs) bridged by interpolation.
+    pub max_sample_gap_m: f64,
+    /// Readings with |B| above this are saturated or implausible.
+    pub max_field_ut: f64,
+    /// Readings with |B| below this are missing (a zero vector from a dead sensor).
+    pub min_field_ut: f64,
+    /// A profile whose B varies by at most this standard deviation comes from a stuck sensor.
+    pub max_stuck_std_ut: f64,
+    /// Apply level 1 (4.3.3) before matching.
+    pub use_level1: bool,
+    /// Level 1: smallest range (max - min) of B over the profile.
+    pub level1_min_range_gauss: f64,
+    /// Level 1: smallest standard deviation of B over the profile.
+    pub level1_min_std_gauss: f64,
+    /// k of the KNN (4-9).
+    pub k_nearest: usize,
+    /// Candidates closer than this to a better selected one are not selected too (0 = plain KNN).
+    pub knn_min_separation_m: f64,
+    /// Sakoe-Chiba band half-width as a share of the profile's point count.
+    pub dtw_band_ratio: f64,
+    /// Candidate lengths span the measured length times 1 -/+ this.
+    pub candidate_length_tolerance_ratio: f64,
+    /// Number of candidate lengths over that span (1 = the measured length only).
+    pub candidate_length_count: usize,
+    /// Prune candidates with LB_Kim and LB_Keogh.
+    pub use_lower_bounds: bool,
+    /// Abandon a DTW evaluation once it cannot beat the current k-th best.
+    pub use_early_abandoning: bool,
+    /// Cell size of the grid over the map's points.
+    pub index_cell_m: f64,
+    /// Search radius around a WiFi fix (`mm@wifi`, 5.5: 15 m).
+    pub wifi_search_radius_m: f64,
+    /// `fixed` or `covariance`: how the search radius around a DR/WiFi estimate is chosen.
+    pub dr_search_radius_mode: String,
+    /// Fixed search radius around a DR/WiFi estimate (`mm@dr+wifi`, 5.5: 10 m).
+    pub dr_search_radius_m: f64,
+    /// Covariance mode: radius = this many standard deviations (5.4: two or three).
+    pub dr_search_scale_sigma: f64,
+    /// Covariance mode: smallest radius.
+    pub min_search_radius_m: f64,
+    /// Covariance mode: largest radius.
+    pub max_search_radius_m: f64,
+    /// Level 2 threshold rule: sigma_mm, the fix's standard deviation when it is close (4.4: 5 m).
+    pub level2_sigma_m: f64,
+    /// Level 2: th_mm1, up to which distance the fix gets sigma_mm (4.4: 10 m).
+    pub level2_threshold1_m: f64,
+    /// Level 2: th_mm2, beyond which the fix is rejected; in between its sigma is scaled by d / sigma_mm
+    /// (4.4: 20 m).
+    pub level2_threshold2_m: f64,
+}
+
+impl MagneticConfig {
+    /// Checks every range; the error names the dotted key.
+    pub fn validate(&self) -> Result<()> {
+        check_count("magnetic.profile_length_steps", self.profile_length_steps, 1, 200)?;
+        check_range("magnetic.profile_spacing_m", self.profile_spacing_m, 0.01, 2.0)?;
+        self.profile_mode()?;
+        check_range("magnetic.min_profile_length_m", self.min_profile_length_m, 0.0, 500.0)?;
+        check_range("magnetic.max_sample_gap_m", self.max_sample_gap_m, self.profile_spacing_m, 50.0)?;
+        check_range("magnetic.max_field_ut", self.max_field_ut, 1.0, 10_000.0)?;
+        check_range("magnetic.min_field_ut", self.min_field_ut, 0.0, self.max_field_ut)?;
+        check_range("magnetic.max_stuck_std_ut", self.max_stuck_std_ut, 0.0, 10.0)?;
+        check_range("magnetic.level1_min_range_gauss", self.level1_min_range_gauss, 0.0, 10.0)?;
+        check_range("magnetic.level1_min_std_gauss", self.level1_min_std_gauss, 0.0, 10.0)?;
+        check_count("magnetic.k_nearest", self.k_nearest, 1, 50)?;
+        check_range("magnetic.knn_min_separation_m", self.knn_min_separation_m, 0.0, 100.0)?;
+        check_range("magnetic.dtw_band_ratio", self.dtw_band_ratio, 0.0, 1.0)?;
+        check_range("magnetic.candidate_length_tolerance_ratio", self.candidate_length_tolerance_ratio, 0.0, 0.5)?;
+        check_count("magnetic.candidate_length_count", self.candidate_length_count, 1, 9)?;
+        check_range("magnetic.index_cell_m", self.index_cell_m, 0.5, 1000.0)?;
+        check_range("magnetic.wifi_search_radius_m", self.wifi_search_radius_m, 0.5, 10_000.0)?;
+        self.dr_search_radius_mode()?;
+        check_range("magnetic.dr_search_radius_m", self.dr_search_radius_m, 0.5, 10_000.0)?;
+        check_range("magnetic.dr_search_scale_sigma", self.dr_search_scale_sigma, 0.5, 10.0)?;
+        check_range("magnetic.min_search_radius_m", self.min_search_radius_m, 0.5, 10_000.0)?;
+        check_range("magnetic.max_search_radius_m", self.max_search_radius_m, self.min_search_radius_m, 10_000.0)?;
+        check_range("magnetic.level2_sigma_m", self.level2_sigma_m, 0.01, 1000.0)?;
+        check_range("magnetic.level2_threshold1_m", self.level2_threshold1_m, 0.0, 10_000.0)?;
+        check_range("magnetic.level2_threshold2_m", self.level2_threshold2_m, self.level2_threshold1_m, 10_000.0)?;
+        Ok(())
+    }
+
+    /// The profile mode as a type.
+    pub fn profile_mode(&self) -> Result<ProfileMode> {
+        match self.profile_mode.as_str() {
+            "difference" => Ok(ProfileMode::Difference),
+            "raw" => Ok(ProfileMode::Raw),
+            other => Err(Error::config("magnetic.profile_mode", format!("`{other}` is not one of: difference, raw"))),
+        }
+    }
+
+    /// The DR search-radius mode as a type.
+    pub fn dr_search_radius_mode(&self) -> Result<SearchRadiusMode> {
+        match self.dr_search_radius_mode.as_str() {
+            "fixed" => Ok(SearchRadiusMode::Fixed),
+            "covariance" => Ok(SearchRadiusMode::Covariance),
+            other => Err(Error::config(
+                "magnetic.dr_search_radius_mode",
+                format!("`{other}` is not one of: fixed, covariance"),
+            )),
+        }
+    }
+}
+
+impl Default for MagneticConfig {
+    /// The `[magnetic]` section of the compiled-in defaults.
+    fn default() -> Self {
+        crate::Config::default().magnetic
+    }
+}
