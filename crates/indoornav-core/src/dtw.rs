@@ -54,6 +54,9 @@ pub struct DtwScratch {
     rows: RowBuffers,
     lo: Vec<usize>,
     hi: Vec<usize>,
+    /// (n, m, band) the limits were computed for: repeated shapes (one query against many candidates) reuse
+    /// them.
+    limits_for: Option<(usize, usize, Option<usize>)>,
     zeros: Vec<f64>,
 }
 
@@ -64,10 +67,14 @@ pub fn dtw_cost_with(a: &[f64], b: &[f64], dim: usize, opts: &DtwOptions, scratc
     }
     let n = a.len() / dim;
     let m = b.len() / dim;
-    band_limits(n, m, opts.band, &mut scratch.lo, &mut scratch.hi);
-    scratch.zeros.clear();
-    scratch.zeros.resize(m + 1, 0.0);
-    let rows = Rows { lo: &scratch.lo, hi: &scratch.hi, tail: &scratch.zeros };
+    if scratch.limits_for != Some((n, m, opts.band)) {
+        band_limits(n, m, opts.band, &mut scratch.lo, &mut scratch.hi);
+        scratch.limits_for = Some((n, m, opts.band));
+    }
+    if scratch.zeros.len() < m + 1 {
+        scratch.zeros.resize(m + 1, 0.0);
+    }
+    let rows = Rows { lo: &scratch.lo, hi: &scratch.hi, tail: &scratch.zeros[..m + 1] };
     accumulate(a, b, dim, &rows, opts.abandon_above, &mut scratch.rows)
 }
 
@@ -121,12 +128,11 @@ struct Rows<'a> {
     tail: &'a [f64],
 }
 
-/// The three row buffers of the recursion.
+/// The two row buffers of the recursion.
 #[derive(Clone, Debug, Default)]
 struct RowBuffers {
     prev: Vec<f64>,
     curr: Vec<f64>,
-    next: Vec<f64>,
 }
 
 #[inline(always)]
@@ -170,11 +176,10 @@ fn accumulate(a: &[f64], b: &[f64], dim: usize, rows: &Rows, abandon: f64, bufs:
 
 /// Rows of the DTW matrix in buffers of `m + 1` cells: buffer index `j + 1` holds column `j`, index 0 is
 /// the virtual column before the first. Only the band of each row is written; a buffer keeps `+inf` wherever
-/// a later row can read it outside the band, so no row is ever cleared in full.
-///
-/// Rows go two at a time: cell (i, j) and cell (i + 1, j - 1) depend only on cells already computed, so
-/// the two recursions interleave and the processor overlaps their add-min chains (each cell waits for its
-/// left neighbour, which is what limits a one-row loop).
+/// a later row can read it outside the band, so no row is ever cleared in full. The inner loop runs over
+/// pre-cut slices zipped together, so it carries no bounds checks. Its speed is set by the chain through
+/// the left neighbour (add, then min, per cell); a variant computing two rows at once to interleave two
+/// chains measured no faster (the processor already overlaps consecutive rows), so the plain loop stays.
 fn accumulate_d<const D: usize>(
     a: &[f64],
     b: &[f64],
@@ -184,100 +189,20 @@ fn accumulate_d<const D: usize>(
     bufs: &mut RowBuffers,
 ) -> f64 {
     let d = if D > 0 { D } else { dim };
-    let n = a.len() / d;
     let m = b.len() / d;
-    let RowBuffers { prev, curr, next } = bufs;
-    for buf in [&mut *prev, &mut *curr, &mut *next] {
+    let RowBuffers { prev, curr } = bufs;
+    for buf in [&mut *prev, &mut *curr] {
         buf.clear();
         buf.resize(m + 1, INF);
     }
     // Virtual row -1: only the corner before (0, 0) is reachable.
     prev[0] = 0.0;
     let tail = rows.tail;
-    let mut i = 0;
-    while i + 1 < n {
-        let (l0, h0) = (rows.lo[i], rows.hi[i]);
-        let (l1, h1) = (rows.lo[i + 1], rows.hi[i + 1]);
-        let (prv, cur, nxt) = (&prev[..], &mut curr[..], &mut next[..]);
-        // Column l - 1 of each row lies outside its band; the row below may read it as its diagonal.
-        cur[l0] = INF;
-        nxt[l1] = INF;
-        let a0 = &a[i * d..(i + 1) * d];
-        let a1 = &a[(i + 1) * d..(i + 2) * d];
-        let (mut best0, mut best1) = (INF, INF);
-        // Row i alone up to where row i + 1 starts: columns l0 ..= ea.
-        let ea = h0.min(l1);
-        let mut left0 = INF;
-        let mut diag0 = prv[l0];
-        for (((c, &up), bj), &t) in cur[l0 + 1..=ea + 1]
-            .iter_mut()
-            .zip(&prv[l0 + 1..=ea + 1])
-            .zip(b[l0 * d..(ea + 1) * d].chunks_exact(d))
-            .zip(&tail[l0 + 1..=ea + 1])
-        {
-            let v = sqdist::<D>(a0, bj) + fmin(left0, fmin(up, diag0));
-            *c = v;
-            best0 = fmin(best0, v + t);
-            left0 = v;
-            diag0 = up;
-        }
-        // Both rows: (i, j) and (i + 1, j - 1) for j in l1 + 1 ..= h0. Row i + 1 reads row i's cells j - 1
-        // (up, = left0 before the update) and j - 2 (diagonal).
-        let mut left1 = INF;
-        let mut r0_jm2 = cur[l1];
-        if l1 < h0 {
-            let (cur_b, nxt_b) = (&mut cur[l1 + 2..=h0 + 1], &mut nxt[l1 + 1..=h0]);
-            let mut b_prev = &b[l1 * d..(l1 + 1) * d];
-            for (((((c0, c1), &up0), bj), &t0), &t1) in cur_b
-                .iter_mut()
-                .zip(nxt_b.iter_mut())
-                .zip(&prv[l1 + 2..=h0 + 1])
-                .zip(b[(l1 + 1) * d..(h0 + 1) * d].chunks_exact(d))
-                .zip(&tail[l1 + 2..=h0 + 1])
-                .zip(&tail[l1 + 1..=h0])
-            {
-                let v0 = sqdist::<D>(a0, bj) + fmin(left0, fmin(up0, diag0));
-                let v1 = sqdist::<D>(a1, b_prev) + fmin(left1, fmin(left0, r0_jm2));
-                *c0 = v0;
-                *c1 = v1;
-                best0 = fmin(best0, v0 + t0);
-                best1 = fmin(best1, v1 + t1);
-                r0_jm2 = left0;
-                left0 = v0;
-                diag0 = up0;
-                left1 = v1;
-                b_prev = bj;
-            }
-        }
-        // Row i + 1 alone to the end of its band (row i reads +inf beyond its own).
-        let start = l1.max(h0);
-        let mut diag1 = cur[start];
-        for (((c, &up), bj), &t) in nxt[start + 1..=h1 + 1]
-            .iter_mut()
-            .zip(&cur[start + 1..=h1 + 1])
-            .zip(b[start * d..(h1 + 1) * d].chunks_exact(d))
-            .zip(&tail[start + 1..=h1 + 1])
-        {
-            let v = sqdist::<D>(a1, bj) + fmin(left1, fmin(up, diag1));
-            *c = v;
-            best1 = fmin(best1, v + t);
-            left1 = v;
-            diag1 = up;
-        }
-        // Every path through a row passes one of its cells and still has the columns after it to visit.
-        if best0 > abandon || best1 > abandon {
-            return INF;
-        }
-        // Rotate: rows i + 1, i - 1 (reused for i + 2), i (reused for i + 3).
-        std::mem::swap(prev, next);
-        std::mem::swap(curr, next);
-        i += 2;
-    }
-    if i < n {
+    for (i, ai) in a.chunks_exact(d).enumerate() {
         let (l, h) = (rows.lo[i], rows.hi[i]);
         let (prv, cur) = (&prev[..], &mut curr[..]);
+        // Column l - 1 of this row lies outside the band; the next row may read it as its diagonal.
         cur[l] = INF;
-        let ai = &a[i * d..(i + 1) * d];
         let mut diag = prv[l];
         let mut left = INF;
         let mut best = INF;
@@ -289,14 +214,16 @@ fn accumulate_d<const D: usize>(
         {
             let v = sqdist::<D>(ai, bj) + fmin(left, fmin(up, diag));
             *c = v;
+            // Every path through this cell still has the later columns to visit.
             best = fmin(best, v + t);
             left = v;
             diag = up;
         }
+        // Every path passes one cell of this row.
         if best > abandon {
             return INF;
         }
-        return curr[m];
+        std::mem::swap(prev, curr);
     }
     prev[m]
 }
