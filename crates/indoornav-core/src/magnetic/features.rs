@@ -72,8 +72,13 @@ pub fn features_from_up(mag_ut: [f64; 3], up_device: [f64; 3]) -> Result<MagFeat
         return Err(Error::invalid("up direction", "zero vector: the device attitude is unknown"));
     }
     let b = (mag_ut[0] * mag_ut[0] + mag_ut[1] * mag_ut[1] + mag_ut[2] * mag_ut[2]).sqrt();
-    let up_component = (mag_ut[0] * up_device[0] + mag_ut[1] * up_device[1] + mag_ut[2] * up_device[2]) / norm_up;
-    Ok(MagFeatures::from_b_and_down(b, -up_component))
+    let u = up_device.map(|x| x / norm_up);
+    let up_component = mag_ut[0] * u[0] + mag_ut[1] * u[1] + mag_ut[2] * u[2];
+    // B_H = sqrt(B^2 - B_D^2) mathematically; the norm of the horizontal part avoids the cancellation of
+    // that difference when the field is nearly vertical.
+    let h = [0, 1, 2].map(|k| mag_ut[k] - up_component * u[k]);
+    let b_h_ut = (h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt();
+    Ok(MagFeatures { b_ut: b, b_d_ut: -up_component, b_h_ut })
 }
 
 /// Features from a magnetometer sample in the device frame and the attitude `q_nav_device` (Hamilton, w
@@ -153,6 +158,13 @@ mod tests {
         let down = [-theta.sin(), phi.sin() * theta.cos(), phi.cos() * theta.cos()];
         let f = features_from_up(m, [-down[0], -down[1], -down[2]]).unwrap();
         assert!((f.b_d_ut - b_d_thesis).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_nearly_vertical_field_keeps_its_small_horizontal_part() {
+        // sqrt(B^2 - B_D^2) would round this to 0.
+        let f = features_from_up([0.0, 6e-8, -4.0], [0.0, 0.0, 1.0]).unwrap();
+        assert!((f.b_h_ut - 6e-8).abs() < 1e-15, "{}", f.b_h_ut);
     }
 
     #[test]
