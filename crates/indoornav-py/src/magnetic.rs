@@ -1,0 +1,461 @@
+//! DTW and magnetic matching for Python: the DTW cost of pairs and batches, features from magnetometer
+//! samples, measured profiles, a map of magnetic paths with the matcher, and the level-1/level-2 rules.
+//! Wrapped by `indoornav.magnetic`.
+
+use numpy::{PyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::arrays::rows_to_array;
+use crate::config::PyConfig;
+use crate::errors::core_err;
+use indoornav_core::dtw::{dtw_cost_with, DtwOptions, DtwScratch};
+use indoornav_core::error::Error;
+use indoornav_core::magnetic::{
+    self, features_from_attitude, features_from_up, level1_check, level2_threshold_rule, Level1Features, MagFeatures,
+    MagIndex, MagMatch, MagMatcher, MagneticConfig, MeasuredProfile, ProfileBuffer, SearchArea,
+};
+use indoornav_core::sitemap::{MagPath, MagRp};
+
+fn magnetic_config(config: Option<&PyConfig>) -> MagneticConfig {
+    config.map(|c| c.inner.magnetic.clone()).unwrap_or_default()
+}
+
+/// A sequence as (values, points, dim): 1-D arrays are one-dimensional sequences, 2-D arrays (n, dim).
+fn sequence(what: &str, a: &PyReadonlyArrayDyn<'_, f64>) -> Result<(Vec<f64>, usize, usize), Error> {
+    let shape = a.shape().to_vec();
+    let (n, dim) = match shape.as_slice() {
+        [n] => (*n, 1),
+        [n, d] => (*n, *d),
+        _ => return Err(Error::invalid(what, format!("expected a 1-D or 2-D array, got shape {shape:?}"))),
+    };
+    let values: Vec<f64> = a.as_array().iter().copied().collect();
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        return Err(Error::invalid(what, format!("value {i} is not finite: {}", values[i])));
+    }
+    Ok((values, n, dim))
+}
+
+/// An (n, k) array as rows of k values.
+fn rows<const K: usize>(what: &str, a: &PyReadonlyArrayDyn<'_, f64>) -> Result<Vec<[f64; K]>, Error> {
+    let shape = a.shape().to_vec();
+    if shape.len() != 2 || shape[1] != K {
+        return Err(Error::invalid(what, format!("expected shape (n, {K}), got {shape:?}")));
+    }
+    let v = a.as_array();
+    Ok((0..shape[0]).map(|i| std::array::from_fn(|k| v[[i, k]])).collect())
+}
+
+fn vector(what: &str, a: &PyReadonlyArrayDyn<'_, f64>) -> Result<Vec<f64>, Error> {
+    if a.ndim() != 1 {
+        return Err(Error::invalid(what, format!("expected a 1-D array, got shape {:?}", a.shape())));
+    }
+    Ok(a.as_array().iter().copied().collect())
+}
+
+/// DTW cost (4-7): sum of squared differences along the best warping path (sqrt of it is dtaidistance's
+/// distance). `a` and `b` are (n,) or (n, dim) arrays; `band` is the Sakoe-Chiba half-width in columns.
+#[pyfunction]
+#[pyo3(signature = (a, b, band = None, abandon_above = f64::INFINITY))]
+fn dtw_cost(
+    py: Python<'_>,
+    a: PyReadonlyArrayDyn<'_, f64>,
+    b: PyReadonlyArrayDyn<'_, f64>,
+    band: Option<usize>,
+    abandon_above: f64,
+) -> PyResult<f64> {
+    let (a, _, da) = sequence("dtw_cost: a", &a).map_err(core_err)?;
+    let (b, _, db) = sequence("dtw_cost: b", &b).map_err(core_err)?;
+    if da != db {
+        return Err(core_err(Error::invalid("dtw_cost", format!("dimensions differ: {da} and {db}"))));
+    }
+    if a.is_empty() || b.is_empty() {
+        return Err(core_err(Error::invalid("dtw_cost", "empty sequence")));
+    }
+    let opts = DtwOptions { band, abandon_above };
+    Ok(py.detach(|| dtw_cost_with(&a, &b, da, &opts, &mut DtwScratch::default())))
+}
+
+/// DTW cost of one query against each of many candidates (one call, one scratch, GIL released).
+#[pyfunction]
+#[pyo3(signature = (query, candidates, band = None))]
+fn dtw_cost_many<'py>(
+    py: Python<'py>,
+    query: PyReadonlyArrayDyn<'py, f64>,
+    candidates: Vec<PyReadonlyArrayDyn<'py, f64>>,
+    band: Option<usize>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (q, _, dq) = sequence("dtw_cost_many: query", &query).map_err(core_err)?;
+    let mut cands = Vec::with_capacity(candidates.len());
+    for (i, c) in candidates.iter().enumerate() {
+        let (v, _, dc) = sequence(&format!("dtw_cost_many: candidate {i}"), c).map_err(core_err)?;
+        if dc != dq || v.is_empty() {
+            return Err(core_err(Error::invalid(
+                "dtw_cost_many",
+                format!("candidate {i} has dimension {dc} or is empty (query dimension {dq})"),
+            )));
+        }
+        cands.push(v);
+    }
+    let opts = DtwOptions { band, abandon_above: f64::INFINITY };
+    let out: Vec<f64> = py.detach(|| {
+        let mut scratch = DtwScratch::default();
+        cands.iter().map(|c| dtw_cost_with(&q, c, dq, &opts, &mut scratch)).collect()
+    });
+    Ok(PyArray1::from_vec(py, out))
+}
+
+/// Features (B, B_D, B_H) per sample from magnetometer (n, 3) and up directions (n, 3) in the device frame.
+#[pyfunction]
+fn mag_features<'py>(
+    py: Python<'py>,
+    mag_ut: PyReadonlyArrayDyn<'py, f64>,
+    up_device: PyReadonlyArrayDyn<'py, f64>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let m = rows::<3>("mag_features: mag_ut", &mag_ut).map_err(core_err)?;
+    let u = rows::<3>("mag_features: up_device", &up_device).map_err(core_err)?;
+    if m.len() != u.len() {
+        return Err(core_err(Error::invalid(
+            "mag_features",
+            format!("{} samples but {} up vectors", m.len(), u.len()),
+        )));
+    }
+    let f: Vec<[f64; 3]> = m
+        .iter()
+        .zip(&u)
+        .enumerate()
+        .map(|(i, (m, u))| {
+            features_from_up(*m, *u)
+                .map(|f| f.to_array())
+                .map_err(|e| Error::invalid(format!("sample {i}"), e.to_string()))
+        })
+        .collect::<Result<_, _>>()
+        .map_err(core_err)?;
+    rows_to_array(py, &f)
+}
+
+/// Features per sample from magnetometer (n, 3) and attitudes q_nav_device (n, 4), w first.
+#[pyfunction]
+fn mag_features_from_attitude<'py>(
+    py: Python<'py>,
+    mag_ut: PyReadonlyArrayDyn<'py, f64>,
+    q_nav_device: PyReadonlyArrayDyn<'py, f64>,
+) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+    let m = rows::<3>("mag_features_from_attitude: mag_ut", &mag_ut).map_err(core_err)?;
+    let q = rows::<4>("mag_features_from_attitude: q_nav_device", &q_nav_device).map_err(core_err)?;
+    if m.len() != q.len() {
+        return Err(core_err(Error::invalid("mag_features_from_attitude", "sample and attitude counts differ")));
+    }
+    let f: Vec<[f64; 3]> = m
+        .iter()
+        .zip(&q)
+        .enumerate()
+        .map(|(i, (m, q))| {
+            features_from_attitude(*m, *q)
+                .map(|f| f.to_array())
+                .map_err(|e| Error::invalid(format!("sample {i}"), e.to_string()))
+        })
+        .collect::<Result<_, _>>()
+        .map_err(core_err)?;
+    rows_to_array(py, &f)
+}
+
+/// A measured profile (what the matcher takes): resampled features, level-1 features and fault.
+#[pyclass(name = "MeasuredProfile", module = "indoornav._core", frozen)]
+#[derive(Clone)]
+pub struct PyMeasuredProfile {
+    inner: MeasuredProfile,
+}
+
+#[pymethods]
+impl PyMeasuredProfile {
+    /// From magnetometer features at dead-reckoned distances and the step boundaries (distances), through
+    /// the streaming profile buffer: the profile of the last `profile_length_steps` steps.
+    #[staticmethod]
+    #[pyo3(signature = (distance_m, features, step_distance_m, config = None))]
+    fn from_samples(
+        distance_m: PyReadonlyArrayDyn<'_, f64>,
+        features: PyReadonlyArrayDyn<'_, f64>,
+        step_distance_m: PyReadonlyArrayDyn<'_, f64>,
+        config: Option<&PyConfig>,
+    ) -> PyResult<Self> {
+        let cfg = magnetic_config(config);
+        let d = vector("from_samples: distance_m", &distance_m).map_err(core_err)?;
+        let f = rows::<3>("from_samples: features", &features).map_err(core_err)?;
+        let steps = vector("from_samples: step_distance_m", &step_distance_m).map_err(core_err)?;
+        if d.len() != f.len() {
+            return Err(core_err(Error::invalid(
+                "from_samples",
+                format!("{} distances, {} features", d.len(), f.len()),
+            )));
+        }
+        let mut buf = ProfileBuffer::new(&cfg).map_err(core_err)?;
+        let mut k = 0;
+        for (&dist, feat) in d.iter().zip(&f) {
+            while k < steps.len() && steps[k] <= dist {
+                buf.mark_step(steps[k]).map_err(core_err)?;
+                k += 1;
+            }
+            buf.push(dist, MagFeatures::from_array(*feat)).map_err(core_err)?;
+        }
+        for &s in &steps[k..] {
+            buf.mark_step(s).map_err(core_err)?;
+        }
+        let mut inner = MeasuredProfile::default();
+        buf.profile(&mut inner);
+        Ok(PyMeasuredProfile { inner })
+    }
+
+    /// From features already resampled at `spacing_m` (n, 3) in walking order, raw intensities.
+    #[staticmethod]
+    #[pyo3(signature = (features, spacing_m = None, mode = None, config = None))]
+    fn from_resampled(
+        features: PyReadonlyArrayDyn<'_, f64>,
+        spacing_m: Option<f64>,
+        mode: Option<&str>,
+        config: Option<&PyConfig>,
+    ) -> PyResult<Self> {
+        let mut cfg = magnetic_config(config);
+        if let Some(m) = mode {
+            cfg.profile_mode = m.to_string();
+        }
+        let mode = cfg.profile_mode().map_err(core_err)?;
+        let f: Vec<MagFeatures> = rows::<3>("from_resampled: features", &features)
+            .map_err(core_err)?
+            .into_iter()
+            .map(MagFeatures::from_array)
+            .collect();
+        let spacing = spacing_m.unwrap_or(cfg.profile_spacing_m);
+        let inner = MeasuredProfile::from_resampled(&f, spacing, mode, &cfg).map_err(core_err)?;
+        Ok(PyMeasuredProfile { inner })
+    }
+
+    /// (n, 3) profile values as matched (differenced or raw), microtesla.
+    #[getter]
+    fn values<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let r: Vec<[f64; 3]> = self.inner.values.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+        rows_to_array(py, &r)
+    }
+    #[getter]
+    fn mode(&self) -> &'static str {
+        self.inner.mode.name()
+    }
+    #[getter]
+    fn spacing_m(&self) -> f64 {
+        self.inner.spacing_m
+    }
+    #[getter]
+    fn length_m(&self) -> f64 {
+        self.inner.length_m()
+    }
+    #[getter]
+    fn steps(&self) -> usize {
+        self.inner.steps
+    }
+    #[getter]
+    fn b_range_ut(&self) -> f64 {
+        self.inner.level1.b_range_ut
+    }
+    #[getter]
+    fn b_std_ut(&self) -> f64 {
+        self.inner.level1.b_std_ut
+    }
+    #[getter]
+    fn max_gap_m(&self) -> f64 {
+        self.inner.max_gap_m
+    }
+    /// Reason code of a data fault, or None when the profile can be matched.
+    #[getter]
+    fn fault(&self) -> Option<&'static str> {
+        self.inner.fault.map(|f| f.name())
+    }
+    fn __len__(&self) -> usize {
+        self.inner.len()
+    }
+    fn __repr__(&self) -> String {
+        format!(
+            "<MeasuredProfile {} points, {:.1} m, {}, fault={}>",
+            self.inner.len(),
+            self.inner.length_m(),
+            self.inner.mode.name(),
+            self.inner.fault.map(|f| f.name()).unwrap_or("none")
+        )
+    }
+}
+
+/// Magnetic paths of a site prepared for matching, with a matcher.
+#[pyclass(name = "MagneticMap", module = "indoornav._core")]
+pub struct PyMagneticMap {
+    index: MagIndex,
+    matcher: MagMatcher,
+}
+
+#[pymethods]
+impl PyMagneticMap {
+    /// `paths`: one (n, 6) array per survey path, columns x_m, y_m, s_m, b_ut, b_d_ut, b_h_ut, in walking
+    /// order; `floors` one floor per path (default 0).
+    #[new]
+    #[pyo3(signature = (paths, floors = None, config = None))]
+    fn new(
+        paths: Vec<PyReadonlyArrayDyn<'_, f64>>,
+        floors: Option<Vec<i32>>,
+        config: Option<&PyConfig>,
+    ) -> PyResult<Self> {
+        let cfg = magnetic_config(config);
+        if let Some(f) = &floors {
+            if f.len() != paths.len() {
+                return Err(core_err(Error::invalid(
+                    "MagneticMap",
+                    format!("{} paths but {} floors", paths.len(), f.len()),
+                )));
+            }
+        }
+        let mut mag_paths = Vec::with_capacity(paths.len());
+        for (p, arr) in paths.iter().enumerate() {
+            let r = rows::<6>(&format!("MagneticMap: path {p}"), arr).map_err(core_err)?;
+            let rps = r
+                .iter()
+                .map(|v| MagRp {
+                    x_m: v[0],
+                    y_m: v[1],
+                    s_m: v[2],
+                    b_ut: v[3],
+                    b_d_ut: v[4],
+                    b_h_ut: v[5],
+                    at_step: false,
+                })
+                .collect();
+            mag_paths.push(MagPath { walk: p as u32, floor: floors.as_ref().map_or(0, |f| f[p]), rps });
+        }
+        let index = MagIndex::from_paths(&mag_paths, cfg.profile_spacing_m, cfg.max_sample_gap_m, cfg.index_cell_m)
+            .map_err(core_err)?;
+        let matcher = MagMatcher::new(&cfg).map_err(core_err)?;
+        Ok(PyMagneticMap { index, matcher })
+    }
+
+    /// Resampled points over all segments.
+    #[getter]
+    fn point_count(&self) -> usize {
+        self.index.point_count()
+    }
+
+    /// Gap-free segments.
+    #[getter]
+    fn segment_count(&self) -> usize {
+        self.index.segments().len()
+    }
+
+    /// Switches the exact speed-ups (lower bounds, early abandoning) on or off; results do not change.
+    #[pyo3(signature = (lower_bounds = true, early_abandoning = true))]
+    fn set_pruning(&mut self, lower_bounds: bool, early_abandoning: bool) {
+        self.matcher.set_pruning(indoornav_core::dtw::Pruning {
+            lb_kim: lower_bounds,
+            lb_keogh: lower_bounds,
+            early_abandon: early_abandoning,
+        });
+    }
+
+    /// Matches a profile; `circle` = (x_m, y_m, radius_m) limits the search area, `floor` the floor.
+    /// Returns a dict (see `indoornav.magnetic.MagMatch`).
+    #[pyo3(signature = (profile, circle = None, floor = None))]
+    fn match_profile<'py>(
+        &mut self,
+        py: Python<'py>,
+        profile: &PyMeasuredProfile,
+        circle: Option<(f64, f64, f64)>,
+        floor: Option<i32>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let mut area = match circle {
+            None => SearchArea::whole(),
+            Some((x, y, r)) => SearchArea::circle(x, y, r),
+        };
+        area.floor = floor;
+        let PyMagneticMap { index, matcher } = self;
+        let p = &profile.inner;
+        let r = py.detach(|| matcher.match_profile(index, p, &area)).map_err(core_err)?;
+        match_to_dict(py, &r)
+    }
+}
+
+fn match_to_dict<'py>(py: Python<'py>, r: &MagMatch) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("outcome", r.outcome.name())?;
+    d.set_item("position_m", r.position_m.map(|p| (p[0], p[1])))?;
+    d.set_item("floor", r.floor)?;
+    let cands = PyList::empty(py);
+    for c in &r.candidates {
+        let cd = PyDict::new(py);
+        cd.set_item("x_m", c.x_m)?;
+        cd.set_item("y_m", c.y_m)?;
+        cd.set_item("floor", c.floor)?;
+        cd.set_item("cost_ut2", c.cost_ut2)?;
+        cd.set_item("path", c.path)?;
+        cd.set_item("walk", c.walk)?;
+        cd.set_item("reversed", c.reversed)?;
+        cd.set_item("length_points", c.length_points)?;
+        cd.set_item("heading_rad", c.heading_rad)?;
+        cands.append(cd)?;
+    }
+    d.set_item("candidates", cands)?;
+    d.set_item("best_cost_ut2", r.best_cost_ut2)?;
+    d.set_item("best_rms_ut", r.best_rms_ut)?;
+    d.set_item("spread_m", r.spread_m)?;
+    d.set_item("b_range_ut", r.level1.b_range_ut)?;
+    d.set_item("b_std_ut", r.level1.b_std_ut)?;
+    d.set_item("profile_points", r.profile_points)?;
+    d.set_item("profile_length_m", r.profile_length_m)?;
+    let s = PyDict::new(py);
+    s.set_item("points_in_area", r.stats.points_in_area)?;
+    s.set_item("profiles_considered", r.stats.profiles_considered)?;
+    s.set_item("profiles_not_fitting", r.stats.profiles_not_fitting)?;
+    s.set_item("pruned_kim", r.stats.pruned_kim)?;
+    s.set_item("pruned_keogh", r.stats.pruned_keogh)?;
+    s.set_item("abandoned", r.stats.abandoned)?;
+    s.set_item("dtw_completed", r.stats.dtw_completed)?;
+    d.set_item("stats", s)?;
+    Ok(d)
+}
+
+/// Level 1 (4.3.3): None when a profile with this B range and standard deviation (uT) may be matched,
+/// else the reason code.
+#[pyfunction]
+#[pyo3(signature = (b_range_ut, b_std_ut, config = None))]
+fn mag_level1_check(b_range_ut: f64, b_std_ut: f64, config: Option<&PyConfig>) -> Option<&'static str> {
+    level1_check(&Level1Features { b_range_ut, b_std_ut }, &magnetic_config(config)).map(|o| o.name())
+}
+
+/// Level-2 threshold rule (4.3.3) on the distance between a fix and the current estimate: (used, sigma_m,
+/// reason).
+#[pyfunction]
+#[pyo3(signature = (d_m, config = None))]
+fn mag_level2_threshold_rule(d_m: f64, config: Option<&PyConfig>) -> (bool, f64, &'static str) {
+    let o = level2_threshold_rule(d_m, &magnetic_config(config));
+    (o.used, o.sigma_m, o.reason)
+}
+
+/// Search radius around a DR/WiFi estimate from its 2x2 covariance (5.4).
+#[pyfunction]
+#[pyo3(signature = (cov_xy_m2, config = None))]
+fn mag_dr_search_radius_m(cov_xy_m2: [[f64; 2]; 2], config: Option<&PyConfig>) -> f64 {
+    magnetic::dr_search_radius_m(cov_xy_m2, &magnetic_config(config))
+}
+
+/// Every magnetic outcome code.
+#[pyfunction]
+fn mag_outcome_names() -> Vec<&'static str> {
+    magnetic::MagOutcome::ALL.iter().map(|o| o.name()).collect()
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(dtw_cost, m)?)?;
+    m.add_function(wrap_pyfunction!(dtw_cost_many, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_features, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_features_from_attitude, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_level1_check, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_level2_threshold_rule, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_dr_search_radius_m, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_outcome_names, m)?)?;
+    m.add_class::<PyMeasuredProfile>()?;
+    m.add_class::<PyMagneticMap>()?;
+    Ok(())
+}

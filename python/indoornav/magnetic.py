@@ -1,0 +1,191 @@
+"""Magnetic matching and DTW (thesis 4.2, 4.3.3, 5.3), typed wrappers over the engine.
+
+- :func:`dtw_cost`, :func:`dtw_cost_many`: the DTW cost of (4-7, 4-8), multi-dimensional as in (5-16):
+  the accumulated sum of squared differences along the best warping path (``sqrt`` of it is what
+  ``dtaidistance`` calls the distance).
+- :func:`mag_features`, :func:`mag_features_from_attitude`: B, B_D (positive down) and B_H per sample
+  (4-2..4-4).
+- :class:`MeasuredProfile`: the measured profile of the last N steps, resampled along the dead-reckoned
+  distance and differenced from its first point (4-5), with its level-1 features and data faults.
+- :class:`MagneticMap`: survey paths prepared for matching; :meth:`MagneticMap.match` returns a
+  :class:`MagMatch` (KNN position of 4-9, the candidates, the work done and why it did or did not match).
+- :func:`level1_check`, :func:`level2_threshold_rule`, :func:`dr_search_radius_m`: quality control
+  (4.3.3, 5.4) as pure functions.
+
+Units: microtesla, metres, radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from ._core import Config, MeasuredProfile
+
+__all__ = [
+    "OUTCOMES",
+    "Level2Outcome",
+    "MagCandidate",
+    "MagMatch",
+    "MagneticMap",
+    "MeasuredProfile",
+    "dr_search_radius_m",
+    "dtw_cost",
+    "dtw_cost_many",
+    "level1_check",
+    "level2_threshold_rule",
+    "mag_features",
+    "mag_features_from_attitude",
+]
+
+F64 = npt.NDArray[np.float64]
+
+#: Every outcome code a match can have (``matched`` and the reasons for not matching).
+OUTCOMES: Tuple[str, ...] = tuple(_core.mag_outcome_names())
+
+
+def _f64(a: Any) -> F64:
+    return np.ascontiguousarray(a, dtype=np.float64)
+
+
+def dtw_cost(a: Any, b: Any, band: Optional[int] = None, abandon_above: float = math.inf) -> float:
+    """DTW cost between two sequences, (n,) or (n, dim) arrays.
+
+    ``band`` is the Sakoe-Chiba half-width in columns of ``b`` around the diagonal from the first to the
+    last cell (``|i - j| <= band`` for equal lengths, i.e. ``window = band + 1`` in dtaidistance). Returns
+    ``inf`` when abandoned (every cell of a row above ``abandon_above``).
+    """
+    return float(_core.dtw_cost(_f64(a), _f64(b), band, abandon_above))
+
+
+def dtw_cost_many(query: Any, candidates: Sequence[Any], band: Optional[int] = None) -> F64:
+    """DTW cost of ``query`` against each candidate, in one call."""
+    return _core.dtw_cost_many(_f64(query), [_f64(c) for c in candidates], band)
+
+
+def mag_features(mag_ut: Any, up_device: Any) -> F64:
+    """(n, 3) features ``[B, B_D, B_H]`` from magnetometer samples and up directions (e.g. the
+    accelerometer's specific force at rest), both (n, 3) in the device frame."""
+    return _core.mag_features(_f64(mag_ut), _f64(up_device))
+
+
+def mag_features_from_attitude(mag_ut: Any, q_nav_device: Any) -> F64:
+    """(n, 3) features from magnetometer samples (n, 3) and attitudes ``q_nav_device`` (n, 4), w first."""
+    return _core.mag_features_from_attitude(_f64(mag_ut), _f64(q_nav_device))
+
+
+@dataclass(frozen=True)
+class MagCandidate:
+    """One selected candidate profile: its end point, cost and direction."""
+
+    x_m: float
+    y_m: float
+    floor: int
+    cost_ut2: float
+    path: int
+    walk: int
+    reversed: bool
+    length_points: int
+    heading_rad: float
+
+
+@dataclass(frozen=True)
+class MagMatch:
+    """The result of one match. ``outcome`` is ``matched`` or the reason there is no position."""
+
+    outcome: str
+    position_m: Optional[Tuple[float, float]]
+    floor: Optional[int]
+    candidates: Tuple[MagCandidate, ...]
+    best_cost_ut2: float
+    best_rms_ut: float
+    spread_m: float
+    b_range_ut: float
+    b_std_ut: float
+    profile_points: int
+    profile_length_m: float
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def matched(self) -> bool:
+        return self.outcome == "matched"
+
+    @staticmethod
+    def _from_dict(d: dict) -> "MagMatch":
+        cands = tuple(MagCandidate(**c) for c in d["candidates"])
+        pos = d["position_m"]
+        return MagMatch(
+            outcome=d["outcome"],
+            position_m=None if pos is None else (float(pos[0]), float(pos[1])),
+            floor=d["floor"],
+            candidates=cands,
+            best_cost_ut2=d["best_cost_ut2"],
+            best_rms_ut=d["best_rms_ut"],
+            spread_m=d["spread_m"],
+            b_range_ut=d["b_range_ut"],
+            b_std_ut=d["b_std_ut"],
+            profile_points=d["profile_points"],
+            profile_length_m=d["profile_length_m"],
+            stats=dict(d["stats"]),
+        )
+
+
+class MagneticMap:
+    """Survey paths prepared for matching.
+
+    ``paths``: one (n, 6) array per survey path in walking order, columns ``x_m, y_m, s_m, b_ut, b_d_ut,
+    b_h_ut`` (``s_m`` the distance along the path, non-decreasing). ``floors``: one per path (default 0).
+    """
+
+    def __init__(self, paths: Sequence[Any], floors: Optional[Sequence[int]] = None, config: Optional[Config] = None):
+        self._inner = _core.MagneticMap([_f64(p) for p in paths], None if floors is None else list(floors), config)
+
+    @property
+    def point_count(self) -> int:
+        return int(self._inner.point_count)
+
+    @property
+    def segment_count(self) -> int:
+        return int(self._inner.segment_count)
+
+    def set_pruning(self, lower_bounds: bool = True, early_abandoning: bool = True) -> None:
+        """Switches the exact speed-ups; the result of a match does not change."""
+        self._inner.set_pruning(lower_bounds, early_abandoning)
+
+    def match(
+        self,
+        profile: MeasuredProfile,
+        circle: Optional[Tuple[float, float, float]] = None,
+        floor: Optional[int] = None,
+    ) -> MagMatch:
+        """Matches ``profile`` against the candidates ending inside ``circle`` = (x_m, y_m, radius_m), or the
+        whole map, on ``floor`` when given."""
+        c = None if circle is None else (float(circle[0]), float(circle[1]), float(circle[2]))
+        return MagMatch._from_dict(self._inner.match_profile(profile, c, floor))
+
+
+def level1_check(b_range_ut: float, b_std_ut: float, config: Optional[Config] = None) -> Optional[str]:
+    """Level 1 (4.3.3): ``None`` when the profile has distinct features, else ``level1_flat_profile``."""
+    return _core.mag_level1_check(b_range_ut, b_std_ut, config)
+
+
+class Level2Outcome(NamedTuple):
+    used: bool
+    sigma_m: float
+    reason: str
+
+
+def level2_threshold_rule(d_m: float, config: Optional[Config] = None) -> Level2Outcome:
+    """Level-2 threshold rule (4.3.3) on the distance between a fix and the current estimate."""
+    return Level2Outcome(*_core.mag_level2_threshold_rule(d_m, config))
+
+
+def dr_search_radius_m(cov_xy_m2: Any, config: Optional[Config] = None) -> float:
+    """Search radius around a DR/WiFi estimate from its 2x2 position covariance (5.4)."""
+    c = np.asarray(cov_xy_m2, dtype=np.float64).reshape(2, 2)
+    return float(_core.mag_dr_search_radius_m([[c[0, 0], c[0, 1]], [c[1, 0], c[1, 1]]], config))
