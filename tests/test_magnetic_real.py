@@ -18,49 +18,33 @@ import numpy as np
 import pytest
 
 from indoornav import Config
+from indoornav.io import read
 from indoornav.magnetic import MagneticMap, MeasuredProfile, level1_check, mag_features
 
 STEP_M = 0.7
 
 
 def read_walk(path: Path) -> dict | None:
-    """Magnetometer, accelerometer and waypoints of one Microsoft log (tab-separated, ms timestamps)."""
-    acc, mag, wp = [], [], []
-    with open(path, encoding="utf-8") as f:
-        for line in f:
-            if line.startswith("#"):
-                continue
-            p = line.rstrip("\n").split("\t")
-            if len(p) < 4:
-                continue
-            kind = p[1]
-            if kind == "TYPE_ACCELEROMETER":
-                acc.append((float(p[0]), float(p[2]), float(p[3]), float(p[4])))
-            elif kind == "TYPE_MAGNETIC_FIELD":
-                mag.append((float(p[0]), float(p[2]), float(p[3]), float(p[4])))
-            elif kind == "TYPE_WAYPOINT":
-                wp.append((float(p[0]), float(p[2]), float(p[3])))
-    if len(wp) < 2 or len(mag) < 50 or len(acc) < 50:
+    """Features along the truth distance of one Microsoft log, read with the project's reader."""
+    rec = read(path)
+    if len(rec.truth_t_s) < 2 or len(rec.mag_t_s) < 50 or len(rec.accel_t_s) < 50:
         return None
-    acc_a, mag_a, wp_a = (np.array(sorted(x)) for x in (acc, mag, wp))
-    t0 = mag_a[0, 0]
-    t_mag = (mag_a[:, 0] - t0) / 1000.0
-    t_acc = (acc_a[:, 0] - t0) / 1000.0
+    t_mag, t_acc = rec.mag_t_s, rec.accel_t_s
     # Up direction: the accelerometer averaged over 1 s (gravity dominates), at the magnetometer times.
-    k = max(1, int(round(len(acc_a) / max(t_acc[-1] - t_acc[0], 1e-3))))
+    k = max(1, int(round(len(t_acc) / max(t_acc[-1] - t_acc[0], 1e-3))))
     kernel = np.ones(k) / k
-    up = np.stack([np.interp(t_mag, t_acc, np.convolve(acc_a[:, j], kernel, mode="same")) for j in (1, 2, 3)], axis=1)
-    feats = mag_features(mag_a[:, 1:4], up)
-    t_wp = (wp_a[:, 0] - t0) / 1000.0
-    seg = np.hypot(np.diff(wp_a[:, 1]), np.diff(wp_a[:, 2]))
-    s_wp = np.concatenate([[0.0], np.cumsum(seg)])
+    acc = rec.accel_mps2
+    up = np.stack([np.interp(t_mag, t_acc, np.convolve(acc[:, j], kernel, mode="same")) for j in range(3)], axis=1)
+    feats = mag_features(rec.mag_ut, up)
+    t_wp, wp = rec.truth_t_s, rec.truth_xy_m
+    s_wp = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(wp[:, 0]), np.diff(wp[:, 1])))])
     inside = (t_mag >= t_wp[0]) & (t_mag <= t_wp[-1])
     if inside.sum() < 50 or s_wp[-1] < 10.0:
         return None
     t = t_mag[inside]
     s = np.interp(t, t_wp, s_wp)
-    xy = np.stack([np.interp(t, t_wp, wp_a[:, 1]), np.interp(t, t_wp, wp_a[:, 2])], axis=1)
-    return {"name": path.stem, "s": s, "xy": xy, "f": feats[inside], "s_wp": s_wp, "wp": wp_a[:, 1:3]}
+    xy = np.stack([np.interp(t, t_wp, wp[:, 0]), np.interp(t, t_wp, wp[:, 1])], axis=1)
+    return {"name": path.stem, "s": s, "xy": xy, "f": feats[inside], "s_wp": s_wp, "wp": wp}
 
 
 def survey_path(w: dict) -> np.ndarray:

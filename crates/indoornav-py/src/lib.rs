@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 mod arrays;
 mod config;
 mod errors;
+mod io;
 mod magnetic;
 mod recording;
 mod trajectory;
@@ -20,6 +21,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     config::register(m)?;
     recording::register(m)?;
+    io::register(m)?;
     magnetic::register(m)?;
     Ok(())
 }
