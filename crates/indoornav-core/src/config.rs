@@ -20,6 +20,8 @@ pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
 pub struct Config {
     /// Log readers.
     pub reader: ReaderConfig,
+    /// Magnetic matching.
+    pub magnetic: crate::magnetic::MagneticConfig,
     /// Walk-survey labelling and site-map building.
     pub survey: crate::survey::SurveyConfig,
 }
@@ -130,6 +132,7 @@ impl Config {
     /// Checks every section's ranges; the first violation is returned with its dotted key.
     pub fn validate(&self) -> Result<()> {
         self.reader.validate()?;
+        self.magnetic.validate()?;
         self.survey.validate()?;
         Ok(())
     }

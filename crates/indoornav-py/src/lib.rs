@@ -10,6 +10,7 @@ mod arrays;
 mod config;
 mod errors;
 mod io;
+mod magnetic;
 mod recording;
 mod sitemap;
 mod survey;
@@ -25,5 +26,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sitemap::register(m)?;
     survey::register(m)?;
     io::register(m)?;
+    magnetic::register(m)?;
     Ok(())
 }
