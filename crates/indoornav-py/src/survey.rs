@@ -10,7 +10,7 @@ use crate::recording::PyRecording;
 use crate::sitemap::PySiteMap;
 use indoornav_core::survey::label::Labelling;
 use indoornav_core::survey::quality::{mag_windows, Summary};
-use indoornav_core::survey::{self, MagFeatures, SiteMapBuilder, SurveyStep, WalkSurvey};
+use indoornav_core::survey::{self, MagFeatureSeries, SiteMapBuilder, SurveyStep, WalkSurvey};
 use indoornav_core::Config;
 
 fn config_or_default(config: Option<&PyConfig>) -> Config {
@@ -204,7 +204,7 @@ impl PySurveyBuilder {
                 if f.ncols() != 3 {
                     return Err(InputError::new_err(format!("mag_feat_ut must be (n, 3), got {:?}", f.shape())));
                 }
-                Some(MagFeatures {
+                Some(MagFeatureSeries {
                     t_s: t.as_array().to_vec(),
                     feat_ut: f.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
                 })

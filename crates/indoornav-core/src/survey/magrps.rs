@@ -13,14 +13,14 @@ use crate::survey::label::LabelledSegment;
 /// Magnetic features per magnetometer sample: `feat_ut[i] = [B, B_D, B_H]` at `t_s[i]`, microtesla, from the
 /// levelled magnetometer (thesis 4-2..4-4; B_D positive down).
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct MagFeatures {
+pub struct MagFeatureSeries {
     /// Sample times, seconds from the recording start, non-decreasing.
     pub t_s: Vec<f64>,
     /// `[B, B_D, B_H]` per sample, microtesla.
     pub feat_ut: Vec<[f64; 3]>,
 }
 
-impl MagFeatures {
+impl MagFeatureSeries {
     /// Features at `t_s` by linear interpolation, `None` outside the series or across a gap longer than
     /// `max_gap_s` (a gap means the magnetometer stopped; interpolating would invent a field).
     pub fn at(&self, t_s: f64, max_gap_s: f64) -> Option<[f64; 3]> {
@@ -90,7 +90,7 @@ fn time_at_distance(seg: &LabelledSegment, s_knots: &[f64], t_a: f64, t_b: f64, 
 /// RPs of one labelled segment in walking order: one at the segment start, one at every step, RPs at most
 /// `spacing_m` apart in between (the gap between two anchors divided evenly), and one at the segment end. RPs
 /// whose time has no magnetometer coverage are left out; `s_m` still counts the path walked.
-pub fn mag_rps_for_segment(seg: &LabelledSegment, mag: &MagFeatures, spacing_m: f64, max_gap_s: f64) -> Vec<MagRp> {
+pub fn mag_rps_for_segment(seg: &LabelledSegment, mag: &MagFeatureSeries, spacing_m: f64, max_gap_s: f64) -> Vec<MagRp> {
     let mut out = Vec::new();
     if seg.t_s.len() < 2 || spacing_m.is_nan() || spacing_m <= 0.0 {
         return out;
@@ -159,8 +159,8 @@ mod tests {
         [b, bd, (b * b - bd * bd).sqrt()]
     }
 
-    fn features_along(seg: &LabelledSegment, rate_hz: f64) -> MagFeatures {
-        let mut m = MagFeatures::default();
+    fn features_along(seg: &LabelledSegment, rate_hz: f64) -> MagFeatureSeries {
+        let mut m = MagFeatureSeries::default();
         let n = ((seg.t_end_s() - seg.t_start_s()) * rate_hz).round() as usize;
         for i in 0..=n {
             let t = seg.t_start_s() + i as f64 / rate_hz;
@@ -218,7 +218,7 @@ mod tests {
 
     #[test]
     fn features_are_not_invented_outside_the_series() {
-        let m = MagFeatures { t_s: vec![1.0, 2.0], feat_ut: vec![[1.0; 3], [3.0; 3]] };
+        let m = MagFeatureSeries { t_s: vec![1.0, 2.0], feat_ut: vec![[1.0; 3], [3.0; 3]] };
         assert_eq!(m.at(1.5, 5.0), Some([2.0; 3]));
         assert_eq!(m.at(0.5, 5.0), None);
         assert_eq!(m.at(2.5, 5.0), None);

@@ -24,7 +24,7 @@ use crate::error::Result;
 
 pub use label::{label_walk, Labelling, LinkMode, LinkReport, SurveyStep};
 pub use quality::{survey_quality, SurveyQuality};
-pub use walk::{survey_walk, MagFeatures, WalkSurvey};
+pub use walk::{survey_walk, MagFeatureSeries, WalkSurvey};
 pub use wifirps::{weighted_ap_count, SiteMapBuilder};
 
 /// `[survey]`: walk-survey labelling and site-map building.
@@ -99,7 +99,7 @@ mod tests {
     /// A walker going around a 12 m x 8 m rectangle clockwise from (2, 3), 0.6 m steps every 0.55 s,
     /// truth at the corners; magnetometer features at 50 Hz sampled from the known field at the true
     /// position; a WiFi scan every 2 s hearing two of three APs.
-    fn rectangle_walk(name: &str, bssids: &[&str]) -> (Recording, Vec<SurveyStep>, MagFeatures) {
+    fn rectangle_walk(name: &str, bssids: &[&str]) -> (Recording, Vec<SurveyStep>, MagFeatureSeries) {
         let corners: [[f64; 2]; 5] = [[2.0, 3.0], [2.0, 11.0], [14.0, 11.0], [14.0, 3.0], [2.0, 3.0]];
         let step_m = 0.6;
         let dt = 0.55;
@@ -135,7 +135,7 @@ mod tests {
             let (a, b) = (knots_p[k - 1], knots_p[k]);
             [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])]
         };
-        let mut mag = MagFeatures::default();
+        let mut mag = MagFeatureSeries::default();
         for i in 0..=((t * 50.0).ceil() as usize + 1) {
             let tt = i as f64 / 50.0;
             let p = pos(tt);

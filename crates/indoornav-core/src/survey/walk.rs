@@ -8,7 +8,7 @@ use crate::sitemap::{MagRp, SurveyWalk};
 use crate::survey::label::{label_walk, Labelling, SurveyStep};
 use crate::survey::magrps::mag_rps_for_segment;
 
-pub use crate::survey::magrps::MagFeatures;
+pub use crate::survey::magrps::MagFeatureSeries;
 
 /// One WiFi scan at its labelled position (thesis 5.2: one WiFi RP per scan).
 #[derive(Clone, Debug, PartialEq)]
@@ -67,7 +67,7 @@ pub fn walk_name(rec: &Recording) -> String {
 pub fn survey_walk(
     rec: &Recording,
     steps: &[SurveyStep],
-    mag: Option<&MagFeatures>,
+    mag: Option<&MagFeatureSeries>,
     config: &Config,
 ) -> Result<WalkSurvey> {
     let cfg = &config.survey;
