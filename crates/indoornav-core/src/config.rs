@@ -20,6 +20,8 @@ pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
 pub struct Config {
     /// Log readers.
     pub reader: ReaderConfig,
+    /// Attitude and gyro calibration (thesis chapter 3).
+    pub attitude: crate::attitude::AttitudeConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -113,6 +115,7 @@ impl Config {
     /// Checks every section's ranges; the first violation is returned with its dotted key.
     pub fn validate(&self) -> Result<()> {
         self.reader.validate()?;
+        self.attitude.validate()?;
         Ok(())
     }
 

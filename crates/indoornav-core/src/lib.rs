@@ -9,9 +9,11 @@
 //! device frame is Android's (x right, y to the top of the phone, z out of the screen); SI units inside, the
 //! unit in every name.
 
+pub mod attitude;
 pub mod config;
 pub mod dtw;
 pub mod error;
+pub mod frames;
 pub mod recording;
 pub mod sitemap;
 pub mod trajectory;
