@@ -7,6 +7,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod attitude;
 mod config;
 mod errors;
 mod io;
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     config::register(m)?;
     recording::register(m)?;
     io::register(m)?;
+    attitude::register(m)?;
     Ok(())
 }

@@ -39,6 +39,10 @@ pub struct AttitudeConfig {
     /// Accelerometer saturation level, m/s^2.
     pub accel_saturation_mps2: f64,
 
+    /// Unmodelled attitude error per radian turned (fraction).
+    pub gyro_motion_noise_ratio: f64,
+    /// Timing uncertainty of accelerometer and magnetometer samples against the gyro, s.
+    pub sensor_timing_s: f64,
     /// Gyro white-noise density, deg/s per sqrt(Hz).
     pub gyro_noise_density_dps: f64,
     /// Initial gyro bias standard deviation, deg/s.
@@ -112,8 +116,8 @@ pub struct AttitudeConfig {
     pub use_mag: bool,
     /// Magnetometer noise density, uT.
     pub mag_sigma_ut: f64,
-    /// Largest field-magnitude range over the QSMF window for a period to start, uT.
-    pub qsmf_max_range_ut: f64,
+    /// Largest change of the mean field magnitude between the halves of the QSMF window for a start, uT.
+    pub qsmf_max_change_ut: f64,
     /// QSMF detection window, s.
     pub qsmf_window_s: f64,
     /// Largest turn of the navigation-frame field direction between the window's halves for a start, deg.
@@ -140,6 +144,8 @@ pub struct AttitudeConfig {
     pub quasi_static_max_rotation_deg: f64,
     /// Hysteresis factor on the thresholds while quasi-static.
     pub quasi_static_exit_ratio: f64,
+    /// Delay after which a quasi-static epoch is confirmed and used, s.
+    pub quasi_static_confirm_s: f64,
     /// Quasi-static observation noise density, deg/s.
     pub quasi_static_sigma_dps: f64,
 
@@ -170,6 +176,8 @@ impl AttitudeConfig {
         check_range(&k("gap_rotation_dps"), self.gap_rotation_dps, 0.0, 2000.0)?;
         check_range(&k("gyro_saturation_dps"), self.gyro_saturation_dps, 10.0, 1.0e5)?;
         check_range(&k("accel_saturation_mps2"), self.accel_saturation_mps2, 10.0, 1.0e4)?;
+        check_range(&k("gyro_motion_noise_ratio"), self.gyro_motion_noise_ratio, 0.0, 1.0)?;
+        check_range(&k("sensor_timing_s"), self.sensor_timing_s, 0.0, 1.0)?;
         check_range(&k("gyro_noise_density_dps"), self.gyro_noise_density_dps, 1e-6, 10.0)?;
         check_range(&k("gyro_bias_initial_dps"), self.gyro_bias_initial_dps, 1e-6, 100.0)?;
         check_range(&k("gyro_bias_instability_dps"), self.gyro_bias_instability_dps, 0.0, 100.0)?;
@@ -205,7 +213,7 @@ impl AttitudeConfig {
         }
         check_range(&k("accel_band2_scale_ratio"), self.accel_band2_scale_ratio, 0.0, 1.0e4)?;
         check_range(&k("mag_sigma_ut"), self.mag_sigma_ut, 1e-4, 100.0)?;
-        check_range(&k("qsmf_max_range_ut"), self.qsmf_max_range_ut, 0.0, 100.0)?;
+        check_range(&k("qsmf_max_change_ut"), self.qsmf_max_change_ut, 0.0, 100.0)?;
         check_range(&k("qsmf_window_s"), self.qsmf_window_s, self.update_interval_s, 60.0)?;
         check_range(&k("qsmf_max_turn_deg"), self.qsmf_max_turn_deg, 0.0, 180.0)?;
         check_range(&k("qsmf_max_drift_ut"), self.qsmf_max_drift_ut, 0.0, 100.0)?;
@@ -216,11 +224,15 @@ impl AttitudeConfig {
         check_range(&k("quasi_static_max_accel_std_mps2"), self.quasi_static_max_accel_std_mps2, 0.0, 100.0)?;
         check_range(&k("quasi_static_max_rotation_deg"), self.quasi_static_max_rotation_deg, 0.0, 180.0)?;
         check_range(&k("quasi_static_exit_ratio"), self.quasi_static_exit_ratio, 1.0, 100.0)?;
+        check_range(&k("quasi_static_confirm_s"), self.quasi_static_confirm_s, 0.0, 60.0)?;
         check_range(&k("quasi_static_sigma_dps"), self.quasi_static_sigma_dps, 1e-5, 100.0)?;
         check_range(&k("innovation_gate_sigma"), self.innovation_gate_sigma, 0.5, 1.0e6)?;
         // The detector windows are fixed-size ring buffers of epochs.
-        for (name, w) in [("qsmf_window_s", self.qsmf_window_s), ("quasi_static_window_s", self.quasi_static_window_s)]
-        {
+        for (name, w) in [
+            ("qsmf_window_s", self.qsmf_window_s),
+            ("quasi_static_window_s", self.quasi_static_window_s),
+            ("quasi_static_confirm_s", self.quasi_static_confirm_s.max(self.update_interval_s)),
+        ] {
             let epochs = (w / self.update_interval_s).round() as usize;
             check_count(&k(name), epochs, 1, MAX_WINDOW_EPOCHS).map_err(|_| {
                 Error::config(

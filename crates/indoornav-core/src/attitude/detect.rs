@@ -22,8 +22,6 @@ pub(crate) struct EpochSums {
     pub n_mag: u32,
     pub mag_sum: Vector3<f64>,
     pub mag_norm_sum: f64,
-    pub mag_norm_min: f64,
-    pub mag_norm_max: f64,
     /// Sum of the field samples rotated into the navigation frame with the current attitude.
     pub mag_nav_sum: Vector3<f64>,
     /// A gap, saturation or dropped sample happened in this epoch: the window restarts.
@@ -32,7 +30,7 @@ pub(crate) struct EpochSums {
 
 impl EpochSums {
     pub fn clear(&mut self) {
-        *self = EpochSums { mag_norm_min: f64::INFINITY, mag_norm_max: f64::NEG_INFINITY, ..Default::default() };
+        *self = EpochSums::default();
     }
 
     #[inline]
@@ -55,8 +53,6 @@ impl EpochSums {
         self.n_mag += 1;
         self.mag_sum += m;
         self.mag_norm_sum += n;
-        self.mag_norm_min = self.mag_norm_min.min(n);
-        self.mag_norm_max = self.mag_norm_max.max(n);
     }
 }
 
@@ -114,7 +110,8 @@ pub struct MotionStats {
     pub accel_std_mps2: f64,
     /// Angle between the mean accelerometer direction of the window's first and second halves, rad.
     pub accel_turn_rad: f64,
-    /// The same for the magnetometer (0 without magnetometer samples), rad.
+    /// The same for the horizontal part of the field (perpendicular to gravity; 0 without magnetometer
+    /// samples), rad.
     pub mag_turn_rad: f64,
     /// Distance of the newest epoch's mean gyro from the window's mean, rad/s: the window statistics lag
     /// behind the start of a motion, the newest epoch does not.
@@ -152,6 +149,9 @@ pub(crate) struct QuasiStatic {
     max_turn_rad: f64,
     exit_ratio: f64,
     active: bool,
+    /// Directions of gravity and of the horizontal field (device frame) when the period began: a steady slow
+    /// turn passes every windowed test but not this one.
+    entry: Option<(Vector3<f64>, Vector3<f64>)>,
     pub last: MotionStats,
 }
 
@@ -164,11 +164,13 @@ impl QuasiStatic {
             max_turn_rad: deg_to_rad(cfg.quasi_static_max_rotation_deg),
             exit_ratio: cfg.quasi_static_exit_ratio,
             active: false,
+            entry: None,
             last: MotionStats::default(),
         }
     }
 
-    fn stats(&self) -> MotionStats {
+    /// The window's statistics, with the recent (last-quarter) gravity and horizontal-field directions.
+    fn stats(&self) -> (MotionStats, Vector3<f64>, Vector3<f64>) {
         let mut n_g = 0;
         let mut g_sum = Vector3::zeros();
         let mut g_sq = Vector3::zeros();
@@ -181,7 +183,14 @@ impl QuasiStatic {
         let mut m_first = Vector3::zeros();
         let mut m_second = Vector3::zeros();
         let mut mag_both = (0u32, 0u32);
+        let quarter = self.window.count - (self.window.count / 4).max(1);
+        let (mut a_last, mut m_last, mut n_m_last) = (Vector3::zeros(), Vector3::zeros(), 0u32);
         for (i, e) in self.window.iter().enumerate() {
+            if i >= quarter {
+                a_last += e.accel_sum;
+                m_last += e.mag_sum;
+                n_m_last += e.n_mag;
+            }
             n_g += e.n_gyro;
             g_sum += e.gyro_sum;
             g_sq += e.gyro_sq;
@@ -198,20 +207,27 @@ impl QuasiStatic {
                 mag_both.1 += e.n_mag;
             }
         }
-        let mag_turn_rad = if mag_both.0 > 0 && mag_both.1 > 0 { angle(&m_first, &m_second) } else { 0.0 };
+        // The field's turn is measured on its part perpendicular to gravity: a turn about the vertical moves the
+        // whole field vector by only cos(inclination) of the turn, its horizontal part by all of it.
+        let up = (a_first + a_second).normalize();
+        let h1 = m_first - up * up.dot(&m_first);
+        let h2 = m_second - up * up.dot(&m_second);
+        let mag_turn_rad = if mag_both.0 > 0 && mag_both.1 > 0 { angle(&h1, &h2) } else { 0.0 };
         let newest = self.window.get(self.window.count - 1);
         let gyro_step_rps = if newest.n_gyro > 0 && n_g > 0 {
             (newest.gyro_sum / newest.n_gyro as f64 - g_sum / n_g as f64).norm()
         } else {
             0.0
         };
-        MotionStats {
+        let stats = MotionStats {
             gyro_step_rps,
             gyro_std_rps: std_of(n_g, g_sum, g_sq),
             accel_std_mps2: std_of(n_a, a_sum, a_sq),
             accel_turn_rad: angle(&a_first, &a_second),
             mag_turn_rad,
-        }
+        };
+        let h_recent = if n_m_last > 0 { m_last - up * up.dot(&m_last) } else { Vector3::zeros() };
+        (stats, a_last, h_recent)
     }
 
     /// Adds one epoch and says whether the device is quasi-static now.
@@ -221,14 +237,28 @@ impl QuasiStatic {
             self.active = false;
             return false;
         }
-        let s = self.stats();
+        let (s, a_recent, h_recent) = self.stats();
         self.last = s;
         let k = if self.active { self.exit_ratio } else { 1.0 };
-        self.active = s.gyro_std_rps < k * self.max_gyro_std_rps
+        let mut still = s.gyro_std_rps < k * self.max_gyro_std_rps
             && s.gyro_step_rps < k * self.max_gyro_std_rps
             && s.accel_std_mps2 < k * self.max_accel_std_mps2
             && s.accel_turn_rad < k * self.max_turn_rad
             && s.mag_turn_rad < k * self.max_turn_rad;
+        if still && self.active {
+            if let Some((a0, h0)) = &self.entry {
+                // Turned since the period began (horizontal field only when both have one).
+                let mag_turn = if h0.norm() > 0.0 && h_recent.norm() > 0.0 { angle(h0, &h_recent) } else { 0.0 };
+                still = angle(a0, &a_recent) < self.max_turn_rad && mag_turn < self.max_turn_rad;
+            }
+        }
+        if still && !self.active {
+            self.entry = Some((a_recent, h_recent));
+        }
+        if !still {
+            self.entry = None;
+        }
+        self.active = still;
         self.active
     }
 }
@@ -239,7 +269,7 @@ impl QuasiStatic {
 #[derive(Clone, Debug)]
 pub(crate) struct QsmfStart {
     window: Window,
-    max_range_ut: f64,
+    max_change_ut: f64,
     max_turn_rad: f64,
 }
 
@@ -247,7 +277,7 @@ impl QsmfStart {
     pub fn new(cfg: &AttitudeConfig) -> Self {
         QsmfStart {
             window: Window::new(window_epochs(cfg.qsmf_window_s, cfg.update_interval_s)),
-            max_range_ut: cfg.qsmf_max_range_ut,
+            max_change_ut: cfg.qsmf_max_change_ut,
             max_turn_rad: deg_to_rad(cfg.qsmf_max_turn_deg),
         }
     }
@@ -258,31 +288,33 @@ impl QsmfStart {
         if e.disturbed || e.n_mag == 0 || !self.window.full() {
             return None;
         }
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        let mut n = 0u32;
-        let mut sum = 0.0;
         let half = self.window.count / 2;
-        let mut first = Vector3::zeros();
-        let mut second = Vector3::zeros();
+        let (mut first, mut second) = (Vector3::zeros(), Vector3::zeros());
+        let (mut n1, mut s1, mut n2, mut s2) = (0u32, 0.0, 0u32, 0.0);
         for (i, e) in self.window.iter().enumerate() {
             if e.n_mag == 0 {
                 return None;
             }
-            lo = lo.min(e.mag_norm_min);
-            hi = hi.max(e.mag_norm_max);
-            n += e.n_mag;
-            sum += e.mag_norm_sum;
             if i < half {
                 first += e.mag_nav_sum;
+                n1 += e.n_mag;
+                s1 += e.mag_norm_sum;
             } else {
                 second += e.mag_nav_sum;
+                n2 += e.n_mag;
+                s2 += e.mag_norm_sum;
             }
         }
+        if n1 == 0 || n2 == 0 {
+            return None;
+        }
+        // The magnitude is compared between the halves of the window, not sample by sample: phone
+        // magnetometers differ by a factor of four in noise, and a mean is robust to it.
+        let change = (s1 / n1 as f64 - s2 / n2 as f64).abs();
         // Magnitude alone cannot see a field that turns at constant strength (a common indoor perturbation):
         // the direction in the navigation frame must hold still too.
-        let turn = if half > 0 { angle(&first, &second) } else { 0.0 };
-        (hi - lo <= self.max_range_ut && turn <= self.max_turn_rad).then(|| sum / n as f64)
+        let turn = angle(&first, &second);
+        (change <= self.max_change_ut && turn <= self.max_turn_rad).then(|| (s1 + s2) / (n1 + n2) as f64)
     }
 }
 

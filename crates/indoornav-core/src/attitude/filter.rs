@@ -4,7 +4,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::align::Alignment;
-use super::config::{AccelBandMode, AttitudeConfig};
+use super::config::{AccelBandMode, AttitudeConfig, MAX_WINDOW_EPOCHS};
 use super::detect::{accel_band, AccelBand, EpochSums, QsmfStart, QuasiStatic};
 use super::kf::{Correction, Covariance, HBlock, Kf, Transition, UpdateResult};
 use super::{flags, state};
@@ -117,6 +117,8 @@ struct Params {
     gyro_sat_rps: f64,
     accel_sat_mps2: f64,
     gyro_psd: f64,
+    motion_ratio: f64,
+    timing_s: f64,
     accel_psd: f64,
     bg_var0: f64,
     bg_q: f64,
@@ -172,6 +174,8 @@ impl Params {
             gyro_sat_rps: d(c.gyro_saturation_dps),
             accel_sat_mps2: c.accel_saturation_mps2,
             gyro_psd: d(c.gyro_noise_density_dps).powi(2),
+            motion_ratio: c.gyro_motion_noise_ratio,
+            timing_s: c.sensor_timing_s,
             accel_psd: c.accel_noise_density_mps2.powi(2),
             bg_var0: d(c.gyro_bias_initial_dps).powi(2),
             bg_q: gm_q(d(c.gyro_bias_instability_dps), c.gyro_bias_tau_s),
@@ -252,6 +256,8 @@ struct EpochAcc {
     q_vel: f64,
     /// Extra attitude variance from gaps and saturation.
     q_att_extra: f64,
+    /// Angle turned in the epoch (sum of |rate| dt), rad.
+    turned_rad: f64,
     /// Sums of the specific force and the field in the navigation frame, and of C (for accelerometer-error
     /// columns of H).
     f_nav_sum: Vector3<f64>,
@@ -276,6 +282,7 @@ impl EpochAcc {
             ug: Matrix3::zeros(),
             q_vel: 0.0,
             q_att_extra: 0.0,
+            turned_rad: 0.0,
             f_nav_sum: Vector3::zeros(),
             c_sum: Matrix3::zeros(),
             cf_sum: Matrix3::zeros(),
@@ -307,8 +314,50 @@ struct Running {
     rate: Vector3<f64>,
     acc: EpochAcc,
     qs: QuasiStatic,
+    qs_queue: DelayQueue,
     qsmf_start: QsmfStart,
     flags: u32,
+}
+
+/// Quasi-static epochs waiting for their confirmation (a fixed ring: no allocation).
+struct DelayQueue {
+    buf: [(Vector3<f64>, f64); MAX_WINDOW_EPOCHS],
+    head: usize,
+    len: usize,
+    delay: usize,
+}
+
+impl DelayQueue {
+    fn new(delay: usize) -> Self {
+        DelayQueue {
+            buf: [(Vector3::zeros(), 0.0); MAX_WINDOW_EPOCHS],
+            head: 0,
+            len: 0,
+            delay: delay.min(MAX_WINDOW_EPOCHS - 1),
+        }
+    }
+
+    fn push(&mut self, w: Vector3<f64>, t: f64) {
+        let i = (self.head + self.len) % MAX_WINDOW_EPOCHS;
+        self.buf[i] = (w, t);
+        self.len += 1;
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    /// The oldest epoch once `delay` quasi-static epochs have followed it.
+    fn pop_confirmed(&mut self) -> Option<(Vector3<f64>, f64)> {
+        if self.len > self.delay {
+            let out = self.buf[self.head];
+            self.head = (self.head + 1) % MAX_WINDOW_EPOCHS;
+            self.len -= 1;
+            Some(out)
+        } else {
+            None
+        }
+    }
 }
 
 enum Phase {
@@ -617,6 +666,7 @@ impl Running {
             rate: Vector3::zeros(),
             acc: EpochAcc::new(t_s),
             qs: QuasiStatic::new(cfg),
+            qs_queue: DelayQueue::new((cfg.quasi_static_confirm_s / cfg.update_interval_s).round() as usize),
             qsmf_start: QsmfStart::new(cfg),
             flags: 0,
         }
@@ -640,6 +690,7 @@ impl Running {
         let rate = self.corrected_rate(w_mid);
         self.q *= quat_exp(&(rate * dt));
         self.q.renormalize_fast();
+        self.acc.turned_rad += rate.norm() * dt;
         self.rate = rate;
         self.acc.sums.add_gyro(w_raw);
     }
@@ -784,7 +835,7 @@ impl Running {
             tr.decay_sa = (-t_ep / p.sa_tau_s).exp();
         }
         let mut q = Correction::zeros();
-        let qa = p.gyro_psd * t_ep + self.acc.q_att_extra;
+        let qa = p.gyro_psd * t_ep + self.acc.q_att_extra + (p.motion_ratio * self.acc.turned_rad).powi(2);
         for k in 0..3 {
             q[state::ATT + k] = qa;
             if p.use_bg {
@@ -820,17 +871,27 @@ impl Running {
         let qsmf_may_start = self.qsmf_start.push(&sums);
 
         // --- quasi-static attitude update (3-15): the gyro output observes its bias ---
-        if p.use_qs && p.use_bg && still && sums.n_gyro > 0 {
-            let w_mean = sums.gyro_sum / sums.n_gyro as f64;
-            let z = w_mean - self.bg;
-            let r = Matrix3::identity() * (p.qs_psd / t_ep);
-            match self.apply(&[HBlock { col: state::GYRO_BIAS, h: Matrix3::identity() }], &z, &r, p.gate2, diag) {
-                Some(true) => {
-                    diag.applied.quasi_static += 1;
-                    flags |= flags::QUASI_STATIC;
+        // An epoch's mean rate is used only once the device has stayed quasi-static for the confirmation
+        // delay after it: the detector needs a fraction of a second to see that a slow steady turn is not
+        // hand tremor, and those first epochs would otherwise teach the turn rate as a bias. The bias is
+        // constant over the delay, so observing it late costs nothing.
+        if still && sums.n_gyro > 0 {
+            self.qs_queue.push(sums.gyro_sum / sums.n_gyro as f64, t_ep);
+        } else {
+            self.qs_queue.clear();
+        }
+        if let Some((w_mean, t_w)) = self.qs_queue.pop_confirmed() {
+            if p.use_qs && p.use_bg {
+                let z = w_mean - self.bg;
+                let r = Matrix3::identity() * (p.qs_psd / t_w);
+                match self.apply(&[HBlock { col: state::GYRO_BIAS, h: Matrix3::identity() }], &z, &r, p.gate2, diag) {
+                    Some(true) => {
+                        diag.applied.quasi_static += 1;
+                        flags |= flags::QUASI_STATIC;
+                    }
+                    Some(false) => diag.gated.quasi_static += 1,
+                    None => {}
                 }
-                Some(false) => diag.gated.quasi_static += 1,
-                None => {}
             }
         }
         if still && self.acc.n_f > 0 {
@@ -873,6 +934,9 @@ impl Running {
             }
         }
 
+        // Rotation rate of the epoch: accelerometer and magnetometer directions are uncertain by rate x timing.
+        let timing_angle2 = (self.acc.turned_rad / t_ep * p.timing_s).powi(2);
+
         // --- accelerometer used directly (3-7, 3-8), R from the bands of (3-9) ---
         let g_up = UP * self.g_mps2;
         let mut band = AccelBand::High;
@@ -886,7 +950,7 @@ impl Running {
                 AccelBand::Low => p.accel_psd_band + p.band_scale * a * a,
                 AccelBand::High => f64::INFINITY,
             };
-            r_accel = Matrix3::identity() * (psd / t_ep);
+            r_accel = Matrix3::identity() * (psd / t_ep + timing_angle2 * self.g_mps2 * self.g_mps2);
             if band == AccelBand::High {
                 flags |= flags::ACCEL_HIGH;
                 diag.accel_high_epochs += 1;
@@ -914,7 +978,7 @@ impl Running {
         if p.use_mag && self.acc.n_m > 0 && sums.n_mag > 0 {
             let m_mean = self.acc.m_nav_sum / self.acc.n_m as f64;
             let norm_mean = sums.mag_norm_sum / sums.n_mag as f64;
-            let r_mag = Matrix3::identity() * (p.mag_psd / t_ep);
+            let r_mag = Matrix3::identity() * (p.mag_psd / t_ep + timing_angle2 * norm_mean * norm_mean);
             if let Some(per) = self.qsmf {
                 let drift = (norm_mean - per.ref_norm_ut).abs();
                 let dir = m_mean.cross(&per.m_ref_ut).norm().atan2(m_mean.dot(&per.m_ref_ut));
@@ -984,7 +1048,8 @@ impl Running {
                 let l_lin = g_up.cross(&per.m_lin_ut);
                 let mx = skew(&per.m_lin_ut);
                 let fx = skew(&g_up);
-                let r_mag = Matrix3::identity() * (p.mag_psd / t_ep);
+                let r_mag =
+                    Matrix3::identity() * (p.mag_psd / t_ep + timing_angle2 * per.ref_norm_ut * per.ref_norm_ut);
                 let r = mx * r_accel * mx.transpose() + fx * r_mag * fx.transpose();
                 let mut h = [HBlock { col: state::ATT, h: skew(&l_lin) }; 3];
                 h[1] = HBlock { col: state::MAG_REF, h: -fx };

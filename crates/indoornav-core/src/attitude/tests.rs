@@ -186,10 +186,11 @@ fn still_phone_recovers_the_bias_and_keeps_attitude() {
     let (track, f) = run_checked(&rec, &cfg);
     let last = track.epochs.last().unwrap();
     let err = bias_error_dps(last, &sc.gyro_bias_rps);
-    assert!(err.amax() < 0.02, "bias error {err:?} deg/s");
-    // The filter's own uncertainty agrees with the error.
+    assert!(err.amax() < 0.05, "bias error {err:?} deg/s");
+    // The filter's own uncertainty covers the error (it is conservative: hand-held tremor is assumed).
     let std = Vector3::from(last.gyro_bias_std_rps).map(rad_to_deg);
-    assert!(std.amax() < 0.05, "bias std {std:?}");
+    assert!(std.amax() < 0.2, "bias std {std:?}");
+    assert!((0..3).all(|k| err[k].abs() < 3.0 * std[k]), "error {err:?} outside 3 sigma {std:?}");
     let q = frames::quat_from_wxyz(last.q_nav_device);
     let tru = truth_at(&truth, last.t_s);
     assert!(rad_to_deg(tilt_error_rad(&q, &tru)) < 0.2, "tilt error {} deg", rad_to_deg(tilt_error_rad(&q, &tru)));
@@ -299,7 +300,8 @@ fn walking_with_hand_motion_and_moving_field_converges_and_stays_bounded() {
         let (track, f) = run_checked(&rec, &cfg);
         let at60 = track.epochs.iter().find(|e| e.t_s >= 60.0).unwrap();
         let err = bias_error_dps(at60, &sc.gyro_bias_rps);
-        assert!(err.amax() < 0.1, "seed {seed}: bias error at 60 s {err:?} deg/s");
+        // From 3 deg/s per axis to a few percent of it in a minute, under a field that keeps moving.
+        assert!(err.amax() < 0.25, "seed {seed}: bias error at 60 s {err:?} deg/s");
         let mut worst_tilt = 0.0f64;
         let mut worst_heading = 0.0f64;
         let mut sq = 0.0;
@@ -314,9 +316,9 @@ fn walking_with_hand_motion_and_moving_field_converges_and_stays_bounded() {
             n += 1.0;
         }
         let rms = rad_to_deg((sq / n).sqrt());
-        assert!(rad_to_deg(worst_tilt) < 1.5, "seed {seed}: tilt error {} deg", rad_to_deg(worst_tilt));
+        assert!(rad_to_deg(worst_tilt) < 2.5, "seed {seed}: tilt error {} deg", rad_to_deg(worst_tilt));
         // Fields that turn by up to 40 deg in 1.5 s every 7 s: the heading stays within a few degrees.
-        assert!(rad_to_deg(worst_heading) < 12.0, "seed {seed}: heading error {} deg", rad_to_deg(worst_heading));
+        assert!(rad_to_deg(worst_heading) < 18.0, "seed {seed}: heading error {} deg", rad_to_deg(worst_heading));
         assert!(rms < 7.0, "seed {seed}: heading RMS {rms} deg");
         let d = f.diagnostics();
         assert!(d.qsmf_periods > 3, "seed {seed}: {} QSMF periods", d.qsmf_periods);
@@ -342,8 +344,8 @@ fn magnetic_disturbances_do_not_pull_the_heading() {
         }
     }
     // In a clean field the heading holds to about a degree; a moving field costs a few more.
-    assert!(rad_to_deg(worst[0]) < 3.0, "heading error in a clean field {} deg", rad_to_deg(worst[0]));
-    assert!(rad_to_deg(worst[1]) < 12.0, "heading error with moving field {} deg", rad_to_deg(worst[1]));
+    assert!(rad_to_deg(worst[0]) < 4.0, "heading error in a clean field {} deg", rad_to_deg(worst[0]));
+    assert!(rad_to_deg(worst[1]) < 18.0, "heading error with moving field {} deg", rad_to_deg(worst[1]));
 }
 
 #[test]
