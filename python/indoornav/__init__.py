@@ -23,6 +23,7 @@ from ._core import (
     StrategyError,
 )
 from .config import load_config
+from .attitude import attitude  # the function; the module is still `from indoornav.attitude import ...`
 
 __version__: str = _core.__version__
 
@@ -36,5 +37,6 @@ __all__ = [
     "Recording",
     "StrategyError",
     "load_config",
+    "attitude",
     "__version__",
 ]

@@ -19,6 +19,7 @@ from ._core import IndoornavError
 COMMANDS = [
     "info",
     "config",
+    "calibrate",
 ]
 
 EXIT_OK = 0
