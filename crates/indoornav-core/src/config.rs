@@ -22,6 +22,8 @@ pub struct Config {
     pub reader: ReaderConfig,
     /// Attitude and gyro calibration (thesis chapter 3).
     pub attitude: crate::attitude::AttitudeConfig,
+    /// Magnetic matching.
+    pub magnetic: crate::magnetic::MagneticConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -131,6 +133,7 @@ impl Config {
     pub fn validate(&self) -> Result<()> {
         self.reader.validate()?;
         self.attitude.validate()?;
+        self.magnetic.validate()?;
         Ok(())
     }
 

@@ -14,6 +14,7 @@ pub mod config;
 pub mod dtw;
 pub mod error;
 pub mod frames;
+pub mod magnetic;
 pub mod recording;
 pub mod sitemap;
 pub mod trajectory;

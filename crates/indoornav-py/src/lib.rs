@@ -11,6 +11,7 @@ mod attitude;
 mod config;
 mod errors;
 mod io;
+mod magnetic;
 mod recording;
 mod trajectory;
 
@@ -23,5 +24,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     recording::register(m)?;
     io::register(m)?;
     attitude::register(m)?;
+    magnetic::register(m)?;
     Ok(())
 }
