@@ -13,9 +13,15 @@ SAMPLE_DATA = REPO / "data"
 
 
 def shared_data_dir() -> Path:
-    """``$INDOORNAV_SHARED_DATA`` or ``../shared/data`` next to the repository."""
+    """``$INDOORNAV_SHARED_DATA``, else ``shared/data`` beside the repository or beside its parent folder
+    (a git worktree under ``wt/NAME`` sees the same ``shared/`` as the main checkout)."""
     env = os.environ.get("INDOORNAV_SHARED_DATA")
-    return Path(env) if env else REPO.parent / "shared" / "data"
+    if env:
+        return Path(env)
+    for base in (REPO.parent, REPO.parent.parent):
+        if (base / "shared" / "data").is_dir():
+            return base / "shared" / "data"
+    return REPO.parent / "shared" / "data"
 
 
 @pytest.fixture(scope="session")

@@ -173,7 +173,7 @@ def _lines(sample_data, rel, limit=400):
     which=st.sampled_from([ILC_WALK, IPIN_LOG]),
     k=st.integers(min_value=0, max_value=390),
     pos=st.integers(min_value=0, max_value=200),
-    text=st.text(alphabet=st.characters(blacklist_characters="\r\n"), max_size=6),
+    text=st.text(alphabet=st.characters(blacklist_characters="\r\n", blacklist_categories=("Cs",)), max_size=6),
     cut=st.booleans(),
 )
 def test_mutated_real_lines_raise_read_error_on_that_line(sample_data, tmp_path, which, k, pos, text, cut):
