@@ -20,6 +20,10 @@ pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
 pub struct Config {
     /// Log readers.
     pub reader: ReaderConfig,
+    /// WiFi positioning.
+    pub wifi: crate::wifi::WifiConfig,
+    /// Access-point localization.
+    pub aps: crate::wifi::ApsConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -113,6 +117,8 @@ impl Config {
     /// Checks every section's ranges; the first violation is returned with its dotted key.
     pub fn validate(&self) -> Result<()> {
         self.reader.validate()?;
+        self.wifi.validate()?;
+        self.aps.validate()?;
         Ok(())
     }
 

@@ -16,6 +16,7 @@ pub mod recording;
 pub mod sitemap;
 pub mod trajectory;
 pub mod units;
+pub mod wifi;
 
 pub use config::Config;
 pub use error::{Error, Result};

@@ -1,0 +1,410 @@
+//! Nearest RPs by fingerprint distance and the KNN position (2-2, 2-3) with level-1 criteria 3 and 4.
+//!
+//! Two metrics: the Euclidean distance (2-2) over the union of APs, and the differential distance of
+//! 5-13 (all pairwise AP differences, DIFF). The differential one never forms the pairs: with the per-AP
+//! difference `e_a = q_a - r_a` over a set of `m` APs,
+//!
+//! ```text
+//! sum_{j<k} ((q_j - q_k) - (r_j - r_k))^2 = sum_{j<k} (e_j - e_k)^2 = m sum e^2 - (sum e)^2
+//! ```
+//!
+//! so it costs the same single pass over the inverted index as the plain distance, O(APs) instead of
+//! O(APs^2) per RP. [`differential_distance_explicit`] forms the pairs and is the reference in tests.
+
+use super::config::WifiConfig;
+use super::radiomap::{MatchScratch, PreparedScan, RadioMap};
+use super::reason;
+
+/// Fingerprint distance used to rank RPs.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Metric {
+    /// Euclidean distance over the union of APs (2-2).
+    Euclidean,
+    /// Pairwise-difference distance (5-13). `max_aps = 0`: all pairs of the union; `N >= 2`: only pairs
+    /// among the scan's strongest N APs.
+    Differential {
+        /// Cap on the APs that form pairs (0 = none).
+        max_aps: usize,
+    },
+}
+
+/// One selected RP.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Neighbour {
+    /// RP index in the radio map.
+    pub rp: u32,
+    /// Distance by the metric used (dB for the fingerprint metrics, sqrt of the DTW cost for profiles).
+    pub distance: f64,
+    /// The distance as an RMS difference per compared component (per AP, or per AP pair), dB.
+    pub rms_db: f64,
+}
+
+/// Buffers of [`nearest_rps`], reused between scans.
+#[derive(Clone, Debug, Default)]
+pub struct KnnScratch {
+    /// Per-RP accumulators.
+    pub pass: MatchScratch,
+    /// The scan cut to its strongest APs (capped differential metric).
+    pub strongest: PreparedScan,
+    order: Vec<usize>,
+}
+
+/// Fills `out` with the `k` nearest RPs to `scan` by `metric`, nearest first (ties: lower RP index).
+pub fn nearest_rps(
+    map: &RadioMap,
+    scan: &PreparedScan,
+    metric: Metric,
+    k: usize,
+    s: &mut KnnScratch,
+    out: &mut Vec<Neighbour>,
+) {
+    out.clear();
+    if k == 0 || map.rp_count() == 0 {
+        return;
+    }
+    match metric {
+        Metric::Euclidean => {
+            map.accumulate(scan, &mut s.pass);
+            let qn = scan.len() as f64;
+            for rp in 0..map.rp_count() {
+                let d2 = (map.rp_sq(rp) + scan.sq - 2.0 * s.pass.dot[rp]).max(0.0);
+                let m = qn + map.rp_ap_count(rp) as f64 - s.pass.common[rp] as f64;
+                let rms = if m > 0.0 { (d2 / m).sqrt() } else { 0.0 };
+                insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: rms });
+            }
+        }
+        Metric::Differential { max_aps } if max_aps >= 2 && scan.len() > max_aps => {
+            strongest_aps(scan, max_aps, map.missing_rss_dbm(), &mut s.order, &mut s.strongest);
+            let q = &s.strongest;
+            map.accumulate_restricted(q, &mut s.pass);
+            let m = q.len() as f64;
+            let pairs = m * (m - 1.0) / 2.0;
+            for rp in 0..map.rp_count() {
+                let se2 = (q.sq - 2.0 * s.pass.dot[rp] + s.pass.sq_in[rp]).max(0.0);
+                let se = q.lin - s.pass.lin_in[rp];
+                let d2 = (m * se2 - se * se).max(0.0);
+                let rms = if pairs > 0.0 { (d2 / pairs).sqrt() } else { 0.0 };
+                insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: rms });
+            }
+        }
+        Metric::Differential { .. } => {
+            map.accumulate(scan, &mut s.pass);
+            let qn = scan.len() as f64;
+            for rp in 0..map.rp_count() {
+                let se2 = (map.rp_sq(rp) + scan.sq - 2.0 * s.pass.dot[rp]).max(0.0);
+                let se = scan.lin - map.rp_lin(rp);
+                let m = qn + map.rp_ap_count(rp) as f64 - s.pass.common[rp] as f64;
+                let d2 = (m * se2 - se * se).max(0.0);
+                let pairs = m * (m - 1.0) / 2.0;
+                let rms = if pairs > 0.0 { (d2 / pairs).sqrt() } else { 0.0 };
+                insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: rms });
+            }
+        }
+    }
+}
+
+/// Keeps `out` sorted ascending and at most `k` long.
+#[inline]
+fn insert(out: &mut Vec<Neighbour>, k: usize, n: Neighbour) {
+    if out.len() == k && n.distance >= out[k - 1].distance {
+        return;
+    }
+    let pos = out.partition_point(|e| e.distance <= n.distance);
+    if out.len() == k {
+        out.pop();
+    }
+    out.insert(pos, n);
+}
+
+/// The `n` strongest APs of `scan` (ties: lower AP index), sorted by AP index again.
+fn strongest_aps(scan: &PreparedScan, n: usize, missing: f64, order: &mut Vec<usize>, out: &mut PreparedScan) {
+    order.clear();
+    order.extend(0..scan.len());
+    order.sort_by(|&a, &b| scan.rss_dbm[b].total_cmp(&scan.rss_dbm[a]).then(scan.aps[a].cmp(&scan.aps[b])));
+    order.truncate(n);
+    order.sort_unstable();
+    out.clear();
+    for &i in order.iter() {
+        out.aps.push(scan.aps[i]);
+        out.rss_dbm.push(scan.rss_dbm[i]);
+    }
+    out.finish(missing);
+}
+
+/// The differential distance of 5-13 by forming every AP pair explicitly: the reference for the
+/// one-pass form and the baseline of the cost trade-off. `q` and `r` are (AP, RSS dBm) lists; an AP heard
+/// on one side only counts as `missing_rss_dbm` on the other. With `restrict_to_scan` the AP set is `q`'s
+/// APs only (the capped form), else the union.
+pub fn differential_distance_explicit(
+    q: &[(u32, f64)],
+    r: &[(u32, f64)],
+    missing_rss_dbm: f64,
+    restrict_to_scan: bool,
+) -> f64 {
+    let mut aps: Vec<u32> = q.iter().map(|e| e.0).collect();
+    if !restrict_to_scan {
+        aps.extend(r.iter().map(|e| e.0));
+    }
+    aps.sort_unstable();
+    aps.dedup();
+    let value = |list: &[(u32, f64)], ap: u32| list.iter().find(|e| e.0 == ap).map_or(missing_rss_dbm, |e| e.1);
+    let qv: Vec<f64> = aps.iter().map(|&a| value(q, a)).collect();
+    let rv: Vec<f64> = aps.iter().map(|&a| value(r, a)).collect();
+    let mut sum = 0.0;
+    for j in 0..aps.len() {
+        for k in j + 1..aps.len() {
+            let d = (qv[j] - qv[k]) - (rv[j] - rv[k]);
+            sum += d * d;
+        }
+    }
+    sum.sqrt()
+}
+
+/// A KNN position from selected RPs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KnnEstimate {
+    /// East, metres.
+    pub x_m: f64,
+    /// North, metres.
+    pub y_m: f64,
+    /// Floor by weighted vote of the kept RPs.
+    pub floor: i32,
+    /// Building by weighted vote of the kept RPs.
+    pub building: i32,
+    /// Weighted spread of the kept RPs about the estimate plus `min_sigma_m^2` on the diagonal, m^2.
+    pub cov_xy_m2: [[f64; 2]; 2],
+    /// `sqrt` of the mean diagonal of `cov_xy_m2`, metres.
+    pub sigma_m: f64,
+    /// The RPs the position was averaged from, best first.
+    pub kept: Vec<Neighbour>,
+    /// Number of selected RPs dropped by the spread check.
+    pub dropped: usize,
+    /// Largest distance of a kept RP from the estimate, metres.
+    pub spread_m: f64,
+}
+
+/// Level-1 criteria 3 and 4 on the selected RPs, then the weighted average (2-3).
+///
+/// Criterion 4 keeps the most consistent group: the selected RP with the most other selected RPs within
+/// `max_rp_spread_m` (same floor and building; ties go to the better match) and those neighbours; the
+/// rest are mismatches (fig. 5-2). When fewer than `min_consistent_rps_count` remain the selection is
+/// ambiguous (fig. 5-3) and the scan gets no fix.
+pub fn combine(
+    map: &RadioMap,
+    neighbours: &[Neighbour],
+    cfg: &WifiConfig,
+    check_best_distance: bool,
+) -> Result<KnnEstimate, &'static str> {
+    let Some(best) = neighbours.first() else {
+        return Err(reason::RADIO_MAP_TOO_SMALL);
+    };
+    if check_best_distance && cfg.max_best_rms_db > 0.0 && best.rms_db > cfg.max_best_rms_db {
+        return Err(reason::MIN_DISTANCE_ABOVE_THRESHOLD);
+    }
+    let close = |a: &Neighbour, b: &Neighbour| {
+        let (ra, rb) = (a.rp as usize, b.rp as usize);
+        let [xa, ya] = map.rp_xy(ra);
+        let [xb, yb] = map.rp_xy(rb);
+        map.rp_floor(ra) == map.rp_floor(rb)
+            && map.rp_building(ra) == map.rp_building(rb)
+            && (xa - xb).hypot(ya - yb) <= cfg.max_rp_spread_m
+    };
+    let mut kept: Vec<Neighbour> = Vec::with_capacity(neighbours.len());
+    if cfg.use_rp_spread_check && neighbours.len() > 1 {
+        let mut anchor = 0;
+        let mut anchor_count = 0;
+        for (i, a) in neighbours.iter().enumerate() {
+            let c = neighbours.iter().enumerate().filter(|(j, b)| *j != i && close(a, b)).count();
+            if c > anchor_count {
+                anchor = i;
+                anchor_count = c;
+            }
+        }
+        let a = neighbours[anchor];
+        kept.extend(neighbours.iter().enumerate().filter(|(j, b)| *j == anchor || close(&a, b)).map(|(_, b)| *b));
+        if kept.len() < cfg.min_consistent_rps_count.min(neighbours.len()) {
+            return Err(reason::RP_SPREAD);
+        }
+    } else {
+        kept.extend_from_slice(neighbours);
+    }
+    // (2-3): weights 1/d; an RP at distance zero is the estimate (several: their mean).
+    let any_zero = kept.iter().any(|n| n.distance == 0.0);
+    let weight = |n: &Neighbour| {
+        if any_zero {
+            if n.distance == 0.0 {
+                1.0
+            } else {
+                0.0
+            }
+        } else {
+            1.0 / n.distance
+        }
+    };
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for n in &kept {
+        let w = weight(n);
+        let [x, y] = map.rp_xy(n.rp as usize);
+        sw += w;
+        sx += w * x;
+        sy += w * y;
+    }
+    let (x, y) = (sx / sw, sy / sw);
+    let (mut cxx, mut cxy, mut cyy, mut spread) = (0.0, 0.0, 0.0, 0.0f64);
+    for n in &kept {
+        let w = weight(n) / sw;
+        let [px, py] = map.rp_xy(n.rp as usize);
+        let (dx, dy) = (px - x, py - y);
+        cxx += w * dx * dx;
+        cxy += w * dx * dy;
+        cyy += w * dy * dy;
+        spread = spread.max(dx.hypot(dy));
+    }
+    let s2 = cfg.min_sigma_m * cfg.min_sigma_m;
+    let cov = [[cxx + s2, cxy], [cxy, cyy + s2]];
+    let building = vote(&kept, |n| map.rp_building(n.rp as usize), &weight, |_| true);
+    let floor = vote(&kept, |n| map.rp_floor(n.rp as usize), &weight, |n| map.rp_building(n.rp as usize) == building);
+    Ok(KnnEstimate {
+        x_m: x,
+        y_m: y,
+        floor,
+        building,
+        cov_xy_m2: cov,
+        sigma_m: ((cov[0][0] + cov[1][1]) / 2.0).sqrt(),
+        dropped: neighbours.len() - kept.len(),
+        kept,
+        spread_m: spread,
+    })
+}
+
+/// Weighted majority of `label` over the neighbours passing `filter`; ties go to the best-ranked one.
+fn vote(
+    kept: &[Neighbour],
+    label: impl Fn(&Neighbour) -> i32,
+    weight: &impl Fn(&Neighbour) -> f64,
+    filter: impl Fn(&Neighbour) -> bool,
+) -> i32 {
+    let mut best: Option<(i32, f64)> = None;
+    for n in kept.iter().filter(|n| filter(n)) {
+        let l = label(n);
+        let total: f64 = kept.iter().filter(|m| filter(m) && label(m) == l).map(weight).sum();
+        if best.map_or(true, |(_, w)| total > w) {
+            best = Some((l, total));
+        }
+    }
+    best.map_or(0, |(l, _)| l)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::wifi::radiomap::RadioPoint;
+
+    type Rp = (f64, f64, Vec<(u32, f64)>);
+
+    fn map_of(points: &[Rp], n_aps: usize) -> RadioMap {
+        let pts: Vec<RadioPoint> = points
+            .iter()
+            .map(|(x, y, r)| RadioPoint { x_m: *x, y_m: *y, floor: 0, building: 0, rss: r.clone() })
+            .collect();
+        RadioMap::new((0..n_aps).map(|i| format!("ap{i}")).collect(), &pts, &Config::default().wifi).unwrap()
+    }
+
+    fn scan(list: &[(u32, f64)]) -> PreparedScan {
+        let mut s = PreparedScan::default();
+        for &(a, r) in list {
+            s.aps.push(a);
+            s.rss_dbm.push(r);
+        }
+        s.finish(-100.0);
+        s
+    }
+
+    #[test]
+    fn one_pass_differential_equals_the_explicit_pairs() {
+        let rps = vec![
+            (0.0, 0.0, vec![(0, -50.0), (1, -60.0), (3, -75.0), (5, -80.0)]),
+            (3.0, 0.0, vec![(1, -55.0), (2, -70.0), (4, -62.0)]),
+            (6.0, 0.0, vec![]),
+            (9.0, 0.0, vec![(0, -45.0), (1, -47.0), (2, -49.0), (3, -51.0), (4, -53.0), (5, -55.0)]),
+        ];
+        let map = map_of(&rps, 6);
+        let q = [(0u32, -52.0), (1, -58.0), (2, -66.0), (4, -61.0), (5, -84.0)];
+        let ps = scan(&q);
+        let mut s = KnnScratch::default();
+        let mut out = Vec::new();
+        for (metric, restrict, k) in
+            [(Metric::Differential { max_aps: 0 }, false, 5), (Metric::Differential { max_aps: 3 }, true, 3)]
+        {
+            nearest_rps(&map, &ps, metric, 4, &mut s, &mut out);
+            assert_eq!(out.len(), 4);
+            let qq: Vec<(u32, f64)> = if restrict {
+                let mut v = q.to_vec();
+                v.sort_by(|a, b| b.1.total_cmp(&a.1));
+                v.truncate(k);
+                v
+            } else {
+                q.to_vec()
+            };
+            for n in &out {
+                let want = differential_distance_explicit(&qq, &rps[n.rp as usize].2, -100.0, restrict);
+                assert!(
+                    (n.distance - want).abs() < 1e-6 * want.max(1.0),
+                    "{metric:?} rp {}: {} vs {want}",
+                    n.rp,
+                    n.distance
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_constant_device_offset_cancels_in_the_differential_distance() {
+        let rps = vec![
+            (0.0, 0.0, vec![(0, -50.0), (1, -60.0), (2, -70.0)]),
+            (5.0, 0.0, vec![(0, -70.0), (1, -50.0), (2, -60.0)]),
+        ];
+        let map = map_of(&rps, 3);
+        // The first RP's fingerprint seen by a phone reading 8 dB low.
+        let ps = scan(&[(0, -58.0), (1, -68.0), (2, -78.0)]);
+        let mut s = KnnScratch::default();
+        let mut out = Vec::new();
+        nearest_rps(&map, &ps, Metric::Differential { max_aps: 0 }, 2, &mut s, &mut out);
+        assert_eq!(out[0].rp, 0);
+        assert!(out[0].distance < 1e-6, "{}", out[0].distance);
+        nearest_rps(&map, &ps, Metric::Euclidean, 2, &mut s, &mut out);
+        assert!((out[0].distance - (3.0f64 * 64.0).sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn weighting_follows_2_3_with_the_zero_distance_case() {
+        let cfg = Config::default().wifi;
+        let map = map_of(&[(0.0, 0.0, vec![]), (4.0, 0.0, vec![]), (0.0, 4.0, vec![])], 1);
+        let n = |rp, d| Neighbour { rp, distance: d, rms_db: 1.0 };
+        let e = combine(&map, &[n(0, 1.0), n(1, 3.0), n(2, 3.0)], &cfg, true).unwrap();
+        // Weights 1, 1/3, 1/3 -> (4/3 / (5/3), ...) = (0.8, 0.8).
+        assert!((e.x_m - 0.8).abs() < 1e-12 && (e.y_m - 0.8).abs() < 1e-12);
+        let e = combine(&map, &[n(1, 0.0), n(0, 2.0), n(2, 3.0)], &cfg, true).unwrap();
+        assert_eq!((e.x_m, e.y_m), (4.0, 0.0));
+        assert!(e.sigma_m >= cfg.min_sigma_m);
+    }
+
+    #[test]
+    fn a_far_minority_is_dropped_and_a_split_is_refused() {
+        let cfg = Config::default().wifi;
+        let map = map_of(&[(0.0, 0.0, vec![]), (2.0, 0.0, vec![]), (0.0, 2.0, vec![]), (60.0, 0.0, vec![])], 1);
+        let n = |rp, d| Neighbour { rp, distance: d, rms_db: 1.0 };
+        // Fig. 5-2: three close, one far -> the far one goes.
+        let e = combine(&map, &[n(3, 1.0), n(0, 2.0), n(1, 2.0), n(2, 2.0)], &cfg, true).unwrap();
+        assert_eq!(e.dropped, 1);
+        assert!(e.x_m < 3.0);
+        // Every selected RP far from every other: no consistent group of two.
+        let map = map_of(&[(0.0, 0.0, vec![]), (40.0, 0.0, vec![]), (0.0, 40.0, vec![]), (40.0, 40.0, vec![])], 1);
+        let r = combine(&map, &[n(0, 1.0), n(1, 1.0), n(2, 1.0), n(3, 1.0)], &cfg, true).unwrap_err();
+        assert_eq!(r, reason::RP_SPREAD);
+        // Criterion 3.
+        let far = Neighbour { rp: 0, distance: 100.0, rms_db: cfg.max_best_rms_db + 1.0 };
+        assert_eq!(combine(&map, &[far], &cfg, true).unwrap_err(), reason::MIN_DISTANCE_ABOVE_THRESHOLD);
+    }
+}

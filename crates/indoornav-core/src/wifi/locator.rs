@@ -1,0 +1,522 @@
+//! The streaming WiFi locator: one scan at a time, causal, against a [`RadioMap`] (fig. 5-1 and its
+//! variants). It keeps the few scans it averages, the earlier scans of the profile, and the history of
+//! recent fixes for level-1 criterion 5; everything else lives in reusable scratch buffers.
+
+use std::collections::VecDeque;
+
+use crate::error::Result;
+use crate::trajectory::{FixRecord, FixSource};
+
+use super::config::WifiConfig;
+use super::knn::{combine, nearest_rps, KnnEstimate, KnnScratch, Metric, Neighbour};
+use super::profile::{rank_candidates, EarlierScan, ProfileScratch};
+use super::radiomap::{PreparedScan, RadioMap};
+use super::reason;
+use super::trilat::{trilaterate, TrilatObs};
+
+/// The WiFi positioning methods (the strategies `wifi`, `wifi-diff`, `wifi-profile`, `wifi-trilat`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum WifiMethod {
+    /// Single-scan KNN on the Euclidean distance (2-2, 2-3, fig. 5-1).
+    Knn,
+    /// Single-scan KNN on differential fingerprints (5-13).
+    Diff,
+    /// Profile-based matching with MD-DTW (5.2.3, 5-16).
+    Profile,
+    /// Trilateration from the AP models (5.2.1 models, level-1 criterion 6).
+    Trilat,
+}
+
+impl WifiMethod {
+    /// Every method.
+    pub const ALL: [WifiMethod; 4] = [WifiMethod::Knn, WifiMethod::Diff, WifiMethod::Profile, WifiMethod::Trilat];
+
+    /// The strategy name.
+    pub fn name(self) -> &'static str {
+        self.source().name()
+    }
+
+    /// Inverse of [`WifiMethod::name`].
+    pub fn from_name(name: &str) -> Option<WifiMethod> {
+        WifiMethod::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// The fix source it produces.
+    pub fn source(self) -> FixSource {
+        match self {
+            WifiMethod::Knn => FixSource::Wifi,
+            WifiMethod::Diff => FixSource::WifiDiff,
+            WifiMethod::Profile => FixSource::WifiProfile,
+            WifiMethod::Trilat => FixSource::WifiTrilat,
+        }
+    }
+}
+
+/// Dead-reckoned displacement from where an earlier scan was taken to the current place (site frame),
+/// given by the caller for profile matching. `t_s` is the time the earlier scan was passed to
+/// [`WifiLocator::locate`] with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProfileLink {
+    /// Time of the earlier scan, seconds.
+    pub t_s: f64,
+    /// Displacement east, metres.
+    pub dx_m: f64,
+    /// Displacement north, metres.
+    pub dy_m: f64,
+}
+
+/// A computed WiFi position.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FixPosition {
+    /// East, metres.
+    pub x_m: f64,
+    /// North, metres.
+    pub y_m: f64,
+    /// Floor.
+    pub floor: i32,
+    /// Building.
+    pub building: i32,
+    /// Covariance, m^2 (symmetric positive definite).
+    pub cov_xy_m2: [[f64; 2]; 2],
+    /// Standard deviation per axis, metres.
+    pub sigma_m: f64,
+}
+
+/// The outcome of one scan: a position (or none) and why it was accepted or rejected.
+#[derive(Clone, Debug, PartialEq)]
+pub struct WifiFix {
+    /// Scan time, seconds.
+    pub t_s: f64,
+    /// Method used.
+    pub method: WifiMethod,
+    /// True when every check passed.
+    pub accepted: bool,
+    /// Stable reason code ([`reason`]).
+    pub reason: &'static str,
+    /// The position when one was computed (also for fixes rejected by the history or DOP check).
+    pub position: Option<FixPosition>,
+    /// APs of the scan that are in the map.
+    pub known_ap_count: usize,
+    /// APs used after preprocessing (threshold, averaging).
+    pub ap_count: usize,
+    /// Match cost: RMS dB per AP (KNN), per AP pair (diff), sqrt of the DTW cost (profile), RSS residual RMS
+    /// (trilat); NaN when nothing was matched.
+    pub cost: f64,
+    /// HDOP of a trilateration, NaN for the other methods.
+    pub hdop: f64,
+    /// Distance to the history reference, NaN without history.
+    pub history_distance_m: f64,
+    /// The RPs the position was averaged from (KNN, diff, profile), best first.
+    pub neighbours: Vec<Neighbour>,
+    /// Selected RPs dropped by the spread check.
+    pub dropped_rps: usize,
+    /// Earlier scans the profile used (0: the profile method fell back to the single scan).
+    pub profile_scans: usize,
+}
+
+impl WifiFix {
+    fn new(t_s: f64, method: WifiMethod) -> WifiFix {
+        WifiFix {
+            t_s,
+            method,
+            accepted: false,
+            reason: reason::ACCEPTED,
+            position: None,
+            known_ap_count: 0,
+            ap_count: 0,
+            cost: f64::NAN,
+            hdop: f64::NAN,
+            history_distance_m: f64::NAN,
+            neighbours: Vec::new(),
+            dropped_rps: 0,
+            profile_scans: 0,
+        }
+    }
+
+    fn reject(mut self, why: &'static str) -> WifiFix {
+        self.accepted = false;
+        self.reason = why;
+        self
+    }
+
+    /// The fix as offered to a filter (`used` = accepted; no innovation yet); `None` without a position.
+    pub fn to_fix_record(&self) -> Option<FixRecord> {
+        let p = self.position?;
+        Some(FixRecord {
+            t_s: self.t_s,
+            source: self.method.source(),
+            x_m: p.x_m,
+            y_m: p.y_m,
+            sigma_m: p.sigma_m,
+            used: self.accepted,
+            reason: self.reason,
+            innovation_m: f64::NAN,
+            cost: self.cost,
+        })
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+struct StoredScan {
+    t_s: f64,
+    aps: Vec<u32>,
+    rss_dbm: Vec<f64>,
+}
+
+/// Streaming WiFi positioning with one method. Feed scans in time order with [`WifiLocator::locate`].
+#[derive(Clone, Debug)]
+pub struct WifiLocator {
+    cfg: WifiConfig,
+    method: WifiMethod,
+    last_t_s: Option<f64>,
+    recent: VecDeque<StoredScan>,
+    earlier: VecDeque<StoredScan>,
+    history: VecDeque<(f64, f64, f64)>,
+    spare: Vec<StoredScan>,
+    known: Vec<(u32, f64)>,
+    current: PreparedScan,
+    averaged: PreparedScan,
+    knn: KnnScratch,
+    selected: Vec<Neighbour>,
+    ranked: Vec<Neighbour>,
+    profile: ProfileScratch,
+    merge: Vec<(u32, f64, u32)>,
+}
+
+impl WifiLocator {
+    /// A locator with a validated configuration.
+    pub fn new(cfg: &WifiConfig, method: WifiMethod) -> Result<WifiLocator> {
+        cfg.validate()?;
+        Ok(WifiLocator {
+            cfg: cfg.clone(),
+            method,
+            last_t_s: None,
+            recent: VecDeque::new(),
+            earlier: VecDeque::new(),
+            history: VecDeque::new(),
+            spare: Vec::new(),
+            known: Vec::new(),
+            current: PreparedScan::default(),
+            averaged: PreparedScan::default(),
+            knn: KnnScratch::default(),
+            selected: Vec::new(),
+            ranked: Vec::new(),
+            profile: ProfileScratch::default(),
+            merge: Vec::new(),
+        })
+    }
+
+    /// The method.
+    pub fn method(&self) -> WifiMethod {
+        self.method
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &WifiConfig {
+        &self.cfg
+    }
+
+    /// Forgets every earlier scan and fix (e.g. at the start of a new walk).
+    pub fn reset(&mut self) {
+        self.last_t_s = None;
+        while let Some(s) = self.recent.pop_front() {
+            self.spare.push(s);
+        }
+        while let Some(s) = self.earlier.pop_front() {
+            self.spare.push(s);
+        }
+        self.history.clear();
+    }
+
+    /// Locates one scan taken at `t_s`. `scan` is (AP index into `map`, RSS dBm) in any order; indices the
+    /// map does not have (e.g. [`super::UNKNOWN_AP`]) are ignored. `links` gives, for profile matching, the
+    /// dead-reckoned displacement since earlier scans (the caller keeps it to the last 10 steps); the
+    /// other methods ignore it. Never panics; every refusal is a fix without position and a reason.
+    pub fn locate(&mut self, map: &RadioMap, t_s: f64, scan: &[(u32, f64)], links: &[ProfileLink]) -> WifiFix {
+        let fix = WifiFix::new(t_s, self.method);
+        if !t_s.is_finite() || self.last_t_s.is_some_and(|last| t_s < last) {
+            return fix.reject(reason::INVALID_TIME);
+        }
+        if map.rp_count() < 2 {
+            return fix.reject(reason::RADIO_MAP_TOO_SMALL);
+        }
+        let c = &self.cfg;
+        if scan.iter().any(|&(_, r)| !r.is_finite() || r > c.max_valid_rss_dbm || r < c.min_valid_rss_dbm) {
+            return fix.reject(reason::RSS_OUT_OF_RANGE);
+        }
+        self.known.clear();
+        self.known.extend(scan.iter().copied().filter(|&(ap, _)| (ap as usize) < map.ap_count()));
+        self.known.sort_by_key(|e| e.0);
+        if self.known.windows(2).any(|w| w[0].0 == w[1].0) {
+            return fix.reject(reason::DUPLICATE_AP);
+        }
+        let mut fix = fix;
+        fix.known_ap_count = self.known.len();
+        if self.known.is_empty() {
+            return fix.reject(reason::NO_KNOWN_AP);
+        }
+        self.last_t_s = Some(t_s);
+        // Preprocessing (fig. 5-1): threshold, then the average of the latest scans.
+        self.current.clear();
+        for &(ap, r) in &self.known {
+            if r >= c.min_rss_dbm {
+                self.current.aps.push(ap);
+                self.current.rss_dbm.push(r);
+            }
+        }
+        self.current.finish(map.missing_rss_dbm());
+        self.push_recent(t_s);
+        self.average(t_s, map.missing_rss_dbm());
+        let fix = self.match_scan(map, fix, links);
+        self.push_earlier(t_s);
+        fix
+    }
+
+    fn take_spare(&mut self) -> StoredScan {
+        self.spare.pop().unwrap_or_default()
+    }
+
+    fn push_recent(&mut self, t_s: f64) {
+        let mut s = self.take_spare();
+        s.t_s = t_s;
+        s.aps.clear();
+        s.aps.extend_from_slice(&self.current.aps);
+        s.rss_dbm.clear();
+        s.rss_dbm.extend_from_slice(&self.current.rss_dbm);
+        self.recent.push_back(s);
+        while self.recent.len() > self.cfg.average_scans_count {
+            if let Some(old) = self.recent.pop_front() {
+                self.spare.push(old);
+            }
+        }
+    }
+
+    fn push_earlier(&mut self, t_s: f64) {
+        if self.method != WifiMethod::Profile {
+            return;
+        }
+        let mut s = self.take_spare();
+        s.t_s = t_s;
+        s.aps.clear();
+        s.aps.extend_from_slice(&self.current.aps);
+        s.rss_dbm.clear();
+        s.rss_dbm.extend_from_slice(&self.current.rss_dbm);
+        self.earlier.push_back(s);
+        while self.earlier.len() > self.cfg.profile_max_scans_count {
+            if let Some(old) = self.earlier.pop_front() {
+                self.spare.push(old);
+            }
+        }
+    }
+
+    /// Per-AP mean over the recent scans no older than `average_max_age_s` (an AP missing from some of
+    /// them is averaged over the scans that heard it).
+    fn average(&mut self, t_s: f64, missing: f64) {
+        self.merge.clear();
+        for s in self.recent.iter().filter(|s| t_s - s.t_s <= self.cfg.average_max_age_s) {
+            for (ap, r) in s.aps.iter().zip(&s.rss_dbm) {
+                self.merge.push((*ap, *r, 1));
+            }
+        }
+        self.merge.sort_by_key(|e| e.0);
+        self.averaged.clear();
+        let mut i = 0;
+        while i < self.merge.len() {
+            let ap = self.merge[i].0;
+            let (mut sum, mut n) = (0.0, 0u32);
+            while i < self.merge.len() && self.merge[i].0 == ap {
+                sum += self.merge[i].1;
+                n += self.merge[i].2;
+                i += 1;
+            }
+            self.averaged.aps.push(ap);
+            self.averaged.rss_dbm.push(sum / n as f64);
+        }
+        self.averaged.finish(missing);
+    }
+
+    fn match_scan(&mut self, map: &RadioMap, mut fix: WifiFix, links: &[ProfileLink]) -> WifiFix {
+        let cfg = self.cfg.clone();
+        let scan = if self.method == WifiMethod::Profile { &self.current } else { &self.averaged };
+        fix.ap_count = scan.len();
+        if scan.len() < cfg.min_aps_count {
+            let why = if fix.known_ap_count >= cfg.min_aps_count { reason::WEAK_RSS } else { reason::TOO_FEW_APS };
+            return fix.reject(why);
+        }
+        let estimate: std::result::Result<KnnEstimate, &'static str> = match self.method {
+            WifiMethod::Knn | WifiMethod::Diff => {
+                let metric = if self.method == WifiMethod::Knn {
+                    Metric::Euclidean
+                } else {
+                    Metric::Differential { max_aps: cfg.diff_max_aps_count }
+                };
+                nearest_rps(map, scan, metric, cfg.k_nearest, &mut self.knn, &mut self.selected);
+                fix.cost = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
+                combine(map, &self.selected, &cfg, true)
+            }
+            WifiMethod::Profile => {
+                let k = cfg.profile_candidates_count.max(cfg.k_nearest);
+                nearest_rps(map, scan, Metric::Euclidean, k, &mut self.knn, &mut self.selected);
+                let best_rms = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
+                fix.cost = best_rms;
+                if cfg.max_best_rms_db > 0.0 && best_rms > cfg.max_best_rms_db {
+                    Err(reason::MIN_DISTANCE_ABOVE_THRESHOLD)
+                } else {
+                    // The earlier scans the caller linked, oldest first.
+                    let mut earlier: Vec<EarlierScan<'_>> = Vec::with_capacity(links.len());
+                    for s in self.earlier.iter() {
+                        if let Some(l) = links.iter().find(|l| (l.t_s - s.t_s).abs() <= 1e-6) {
+                            if l.dx_m.is_finite() && l.dy_m.is_finite() {
+                                earlier.push(EarlierScan {
+                                    aps: &s.aps,
+                                    rss_dbm: &s.rss_dbm,
+                                    dx_m: l.dx_m,
+                                    dy_m: l.dy_m,
+                                });
+                            }
+                        }
+                    }
+                    fix.profile_scans = earlier.len();
+                    if earlier.is_empty() {
+                        self.selected.truncate(cfg.k_nearest);
+                        combine(map, &self.selected, &cfg, false)
+                    } else {
+                        rank_candidates(map, &cfg, scan, &earlier, &self.selected, &mut self.profile, &mut self.ranked);
+                        self.ranked.truncate(cfg.k_nearest);
+                        fix.cost = self.ranked.first().map_or(f64::NAN, |n| n.distance);
+                        combine(map, &self.ranked, &cfg, false)
+                    }
+                }
+            }
+            WifiMethod::Trilat => self.trilat(map, &cfg, &mut fix),
+        };
+        let est = match estimate {
+            Ok(e) => e,
+            Err(why) => return fix.reject(why),
+        };
+        fix.dropped_rps = est.dropped;
+        fix.position = Some(FixPosition {
+            x_m: est.x_m,
+            y_m: est.y_m,
+            floor: est.floor,
+            building: est.building,
+            cov_xy_m2: est.cov_xy_m2,
+            sigma_m: est.sigma_m,
+        });
+        fix.neighbours = est.kept;
+        if !(est.x_m.is_finite() && est.y_m.is_finite()) {
+            fix.position = None;
+            return fix.reject(reason::TRILAT_NOT_CONVERGED);
+        }
+        if self.method == WifiMethod::Trilat && fix.hdop > cfg.max_trilat_hdop {
+            return fix.reject(reason::DOP_ABOVE_THRESHOLD);
+        }
+        // Level-1 criterion 5: the median of the recent fixes as the reference, the gate widening with
+        // the time since the newest of them. Every fix that got this far enters the history, so a real
+        // jump is followed after a couple of scans while a lone outlier is refused.
+        if cfg.use_history_check {
+            let t = fix.t_s;
+            while self.history.front().is_some_and(|h| t - h.0 > cfg.history_max_age_s) {
+                self.history.pop_front();
+            }
+            if !self.history.is_empty() {
+                let xs: Vec<f64> = self.history.iter().map(|h| h.1).collect();
+                let ys: Vec<f64> = self.history.iter().map(|h| h.2).collect();
+                let (rx, ry) = (median(xs), median(ys));
+                let newest = self.history.iter().map(|h| h.0).fold(f64::NEG_INFINITY, f64::max);
+                let d = (est.x_m - rx).hypot(est.y_m - ry);
+                fix.history_distance_m = d;
+                let allowed = cfg.max_history_distance_m + cfg.history_speed_mps * (t - newest).max(0.0);
+                self.history.push_back((t, est.x_m, est.y_m));
+                while self.history.len() > cfg.history_fixes_count {
+                    self.history.pop_front();
+                }
+                if d > allowed {
+                    return fix.reject(reason::HISTORY_INCONSISTENT);
+                }
+            } else {
+                self.history.push_back((t, est.x_m, est.y_m));
+            }
+        }
+        fix.accepted = true;
+        fix.reason = reason::ACCEPTED;
+        fix
+    }
+
+    fn trilat(
+        &mut self,
+        map: &RadioMap,
+        cfg: &WifiConfig,
+        fix: &mut WifiFix,
+    ) -> std::result::Result<KnnEstimate, &'static str> {
+        let scan = &self.averaged;
+        let obs: Vec<TrilatObs> = scan
+            .aps
+            .iter()
+            .zip(&scan.rss_dbm)
+            .filter_map(|(ap, r)| map.ap_model(*ap as usize).map(|m| TrilatObs { model: *m, rss_dbm: *r }))
+            .collect();
+        if obs.len() < cfg.trilat_min_aps_count {
+            return Err(reason::TOO_FEW_MODELLED_APS);
+        }
+        let Some(sol) = trilaterate(&obs, cfg.trilat_min_range_m, cfg.trilat_max_iterations_count) else {
+            return Err(reason::TRILAT_NOT_CONVERGED);
+        };
+        let b = map.bbox_m();
+        let m = cfg.trilat_max_outside_map_m;
+        if sol.x_m < b[0] - m || sol.x_m > b[2] + m || sol.y_m < b[1] - m || sol.y_m > b[3] + m {
+            return Err(reason::TRILAT_NOT_CONVERGED);
+        }
+        fix.cost = sol.residual_rms_db;
+        fix.hdop = sol.hdop;
+        // Floor and building from the fingerprints (the AP models are 2-D).
+        nearest_rps(map, scan, Metric::Euclidean, cfg.k_nearest, &mut self.knn, &mut self.selected);
+        let mut relaxed = cfg.clone();
+        relaxed.use_rp_spread_check = false;
+        let (floor, building) = combine(map, &self.selected, &relaxed, false).map_or((0, 0), |e| (e.floor, e.building));
+        let s2 = cfg.min_sigma_m * cfg.min_sigma_m;
+        let cov = [[sol.cov_xy_m2[0][0] + s2, sol.cov_xy_m2[0][1]], [sol.cov_xy_m2[1][0], sol.cov_xy_m2[1][1] + s2]];
+        Ok(KnnEstimate {
+            x_m: sol.x_m,
+            y_m: sol.y_m,
+            floor,
+            building,
+            cov_xy_m2: cov,
+            sigma_m: ((cov[0][0] + cov[1][1]) / 2.0).sqrt(),
+            kept: Vec::new(),
+            dropped: 0,
+            spread_m: 0.0,
+        })
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Locates each scan on its own (no averaging across scans, no history): the mode of fingerprint tables
+/// such as UJIIndoorLoc, where rows are independent. Uses a fresh state per scan.
+pub fn locate_independent(
+    map: &RadioMap,
+    cfg: &WifiConfig,
+    method: WifiMethod,
+    scans: &[Vec<(u32, f64)>],
+) -> Result<Vec<WifiFix>> {
+    let mut c = cfg.clone();
+    c.average_scans_count = 1;
+    c.use_history_check = false;
+    let mut loc = WifiLocator::new(&c, method)?;
+    Ok(scans
+        .iter()
+        .map(|s| {
+            loc.reset();
+            loc.locate(map, 0.0, s, &[])
+        })
+        .collect())
+}
