@@ -18,9 +18,11 @@ from ._core import (
     IndoornavError,
     InputError,
     InsufficientDataError,
+    RadioMap,
     ReadError,
     Recording,
     StrategyError,
+    WifiLocator,
 )
 from .config import load_config
 
@@ -32,9 +34,11 @@ __all__ = [
     "IndoornavError",
     "InputError",
     "InsufficientDataError",
+    "RadioMap",
     "ReadError",
     "Recording",
     "StrategyError",
+    "WifiLocator",
     "load_config",
     "__version__",
 ]

@@ -63,3 +63,54 @@ class Recording:
     stats: dict[str, Any]
     def with_gyro_bias(self, bias_rps: tuple[float, float, float]) -> Recording: ...
     def validate(self) -> None: ...
+
+# WiFi positioning and AP localization (indoornav.wifi wraps these).
+
+class RadioMap:
+    @staticmethod
+    def from_dense(
+        xy_m: F64,
+        rss_dbm: F64,
+        ap_names: Optional[list[str]] = None,
+        floor: Optional[npt.NDArray[np.int32]] = None,
+        building: Optional[npt.NDArray[np.int32]] = None,
+        config: Optional[Config] = None,
+    ) -> RadioMap: ...
+    @staticmethod
+    def from_uji(path: str, config: Optional[Config] = None) -> RadioMap: ...
+    rp_count: int
+    ap_count: int
+    ap_names: list[str]
+    model_count: int
+    rp_xy_m: F64
+    rp_floor: npt.NDArray[np.int32]
+    rp_building: npt.NDArray[np.int32]
+    def localize_aps(self, config: Optional[Config] = None) -> dict[str, Any]: ...
+
+class WifiLocator:
+    def __init__(self, map: RadioMap, method: str = "wifi", config: Optional[Config] = None) -> None: ...
+    method: str
+    def locate(
+        self,
+        t_s: float,
+        ap: list[int],
+        rss_dbm: list[float],
+        links: list[tuple[float, float, float]] = ...,
+    ) -> dict[str, Any]: ...
+    def reset(self) -> None: ...
+
+def locate_dense(
+    map: RadioMap,
+    rss_dbm: F64,
+    method: str = "wifi",
+    config: Optional[Config] = None,
+    independent: bool = True,
+    t_s: Optional[F64] = None,
+) -> dict[str, Any]: ...
+def locate_uji(map: RadioMap, path: str, method: str = "wifi", config: Optional[Config] = None) -> dict[str, Any]: ...
+def read_uji(path: str) -> dict[str, Any]: ...
+def localize_ap(x_m: F64, y_m: F64, rss_dbm: F64, config: Optional[Config] = None) -> dict[str, Any]: ...
+def predict_rss_dbm(
+    ap: tuple[float, float, float, float], x_m: F64, y_m: F64, min_range_m: float = 1.0
+) -> F64: ...
+def ap_importance_db(heard_rss_dbm: list[float], rp_count: int, missing_rss_dbm: float = -100.0) -> float: ...

@@ -18,6 +18,7 @@ from ._core import IndoornavError
 # Subcommand modules, in the order `indoornav --help` lists them.
 COMMANDS = [
     "config",
+    "fingerprint-eval",
 ]
 
 EXIT_OK = 0

@@ -5,5 +5,6 @@
 //! content the line number and field.
 
 pub mod error;
+pub mod uji;
 
 pub use error::ReadError;

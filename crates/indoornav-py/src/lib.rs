@@ -11,6 +11,7 @@ mod config;
 mod errors;
 mod recording;
 mod trajectory;
+mod wifi;
 
 /// The native module.
 #[pymodule]
@@ -19,5 +20,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     config::register(m)?;
     recording::register(m)?;
+    wifi::register(m)?;
     Ok(())
 }

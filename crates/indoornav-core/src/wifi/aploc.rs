@@ -27,6 +27,7 @@ use nalgebra::{Matrix4, Vector4};
 use crate::sitemap::{ApEstimate, ApFlag, SiteMap};
 
 use super::config::ApsConfig;
+use super::radiomap::{ApModel, RadioMap};
 
 /// One survey observation of an AP: where it was heard and how strongly.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -98,20 +99,61 @@ pub fn mahalanobis_2d(c: [[f64; 2]; 2], de_m: f64, dn_m: f64) -> f64 {
 pub struct ApFit {
     /// `Ok` when the estimate is usable, else why not.
     pub flag: ApFlag,
-    /// The estimate; present for `Ok`, and for `NotConverged` when an iteration ended (diagnostic only).
+    /// The estimate; present whenever an iteration produced one, usable only when `flag` is `Ok`.
     pub estimate: Option<ApEstimate>,
     /// Standard error ellipse of the position, when there is an estimate.
     pub ellipse: Option<ErrorEllipse>,
-    /// Observations used (after the RSS threshold).
+    /// Observations used: places (cells of `aps.bin_size_m`) after the RSS threshold and the censoring
+    /// refit.
     pub observations: usize,
+    /// Readings that went into them.
+    pub readings: usize,
     /// Iterations of the chosen start.
     pub iterations: usize,
+    /// True when n or A is held at a bound of its accepted range (the free fit ended outside it).
+    pub bounded: bool,
+    /// Share of the RSS variance over the observations the model explains (1 - SSR / SST); NaN without fit.
+    pub explained_ratio: f64,
 }
 
 impl ApFit {
-    fn flagged(flag: ApFlag, observations: usize) -> ApFit {
-        ApFit { flag, estimate: None, ellipse: None, observations, iterations: 0 }
+    fn flagged(flag: ApFlag, observations: usize, readings: usize) -> ApFit {
+        ApFit {
+            flag,
+            estimate: None,
+            ellipse: None,
+            observations,
+            readings,
+            iterations: 0,
+            bounded: false,
+            explained_ratio: f64::NAN,
+        }
     }
+}
+
+/// Averages the readings per square cell of `size_m` (RSS in dB, position as the mean of the cell's
+/// readings). Readings repeated at one place share its shadowing, so they are one observation of the
+/// model, not many: counted separately they would shrink the covariance far below the real error.
+fn bin_observations(obs: &[ApObservation], size_m: f64) -> Vec<ApObservation> {
+    let mut keyed: Vec<((i64, i64), ApObservation)> =
+        obs.iter().map(|o| (((o.x_m / size_m).floor() as i64, (o.y_m / size_m).floor() as i64), *o)).collect();
+    keyed.sort_by_key(|e| e.0);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < keyed.len() {
+        let key = keyed[i].0;
+        let (mut sx, mut sy, mut sr, mut n) = (0.0, 0.0, 0.0, 0.0);
+        while i < keyed.len() && keyed[i].0 == key {
+            let o = keyed[i].1;
+            sx += o.x_m;
+            sy += o.y_m;
+            sr += o.rss_dbm;
+            n += 1.0;
+            i += 1;
+        }
+        out.push(ApObservation { x_m: sx / n, y_m: sy / n, rss_dbm: sr / n });
+    }
+    out
 }
 
 /// Predicted RSS of an estimated AP at (x, y), dBm, the distance clamped to `min_range_m` (5-1).
@@ -158,6 +200,7 @@ struct Solve {
     chi2: f64,
     converged: bool,
     iterations: usize,
+    fixed: [bool; 4],
 }
 
 /// Weighted residuals and Jacobian terms at `x`: returns (normal matrix J^T W J, J^T W r, chi2 with the
@@ -207,7 +250,7 @@ fn effective_weights(obs: &[ApObservation], x: &Vector4<f64>, cfg: &ApsConfig, o
     }
 }
 
-fn solve_from(obs: &[ApObservation], start: Vector4<f64>, cfg: &ApsConfig) -> Option<Solve> {
+fn solve_from(obs: &[ApObservation], start: Vector4<f64>, cfg: &ApsConfig, fixed: [bool; 4]) -> Option<Solve> {
     let mut x = start;
     let mut weights = Vec::with_capacity(obs.len());
     let mut lambda = 1e-3;
@@ -216,7 +259,8 @@ fn solve_from(obs: &[ApObservation], start: Vector4<f64>, cfg: &ApsConfig) -> Op
     while iterations < cfg.max_iterations_count {
         iterations += 1;
         effective_weights(obs, &x, cfg, &mut weights);
-        let (nm, g, chi2, _, _) = system(obs, &x, &weights, cfg.min_range_m);
+        let (mut nm, mut g, chi2, _, _) = system(obs, &x, &weights, cfg.min_range_m);
+        hold(&mut nm, &mut g, fixed);
         let mut stepped = false;
         while lambda < 1e12 {
             let mut a = nm;
@@ -251,8 +295,50 @@ fn solve_from(obs: &[ApObservation], start: Vector4<f64>, cfg: &ApsConfig) -> Op
         return None;
     }
     effective_weights(obs, &x, cfg, &mut weights);
-    let (normal, _, chi2, normal_unit, ssr) = system(obs, &x, &weights, cfg.min_range_m);
-    Some(Solve { x, ssr, normal, normal_unit, chi2, converged, iterations })
+    let (mut normal, mut g, chi2, mut normal_unit, ssr) = system(obs, &x, &weights, cfg.min_range_m);
+    hold(&mut normal, &mut g, fixed);
+    hold(&mut normal_unit, &mut g, fixed);
+    Some(Solve { x, ssr, normal, normal_unit, chi2, converged, iterations, fixed })
+}
+
+/// Holds the `fixed` parameters: their rows and columns of the normal matrix become unit rows, their
+/// gradient zero, so the step leaves them and the inverse's free block is the free parameters' cofactor.
+fn hold(nm: &mut Matrix4<f64>, g: &mut Vector4<f64>, fixed: [bool; 4]) {
+    for (i, f) in fixed.iter().enumerate() {
+        if *f {
+            for j in 0..4 {
+                nm[(i, j)] = 0.0;
+                nm[(j, i)] = 0.0;
+            }
+            nm[(i, i)] = 1.0;
+            g[i] = 0.0;
+        }
+    }
+}
+
+/// Bound-constrained solve (active set): the free solution first; a path-loss parameter that ends
+/// outside its accepted range ([`ApsConfig::min_n`].. and [`ApsConfig::min_a_db`]..) is held at the bound
+/// it crossed and the others are solved again, as the thesis checks n and A against their typical
+/// ranges (5-1).
+fn solve_bounded(obs: &[ApObservation], start: Vector4<f64>, cfg: &ApsConfig) -> Option<Solve> {
+    let mut fixed = [false; 4];
+    let mut s = solve_from(obs, start, cfg, fixed)?;
+    for _ in 0..2 {
+        let mut x = s.x;
+        let mut changed = false;
+        for (i, lo, hi) in [(2, cfg.min_n, cfg.max_n), (3, cfg.min_a_db, cfg.max_a_db)] {
+            if !fixed[i] && (x[i] < lo || x[i] > hi) {
+                x[i] = x[i].clamp(lo, hi);
+                fixed[i] = true;
+                changed = true;
+            }
+        }
+        if !changed {
+            break;
+        }
+        s = solve_from(obs, x, cfg, fixed)?;
+    }
+    Some(s)
 }
 
 /// (n, A) by linear least squares for a fixed AP position (5-1 is linear in them), clamped to the
@@ -291,15 +377,17 @@ pub fn localize_ap(observations: &[ApObservation], cfg: &ApsConfig) -> ApFit {
         .copied()
         .filter(|o| o.x_m.is_finite() && o.y_m.is_finite() && o.rss_dbm.is_finite() && o.rss_dbm >= cfg.min_rss_dbm)
         .collect();
+    let readings = obs.len();
+    let obs = if cfg.bin_size_m > 0.0 { bin_observations(&obs, cfg.bin_size_m) } else { obs };
     let m = obs.len();
     if m < cfg.min_observations_count.max(5) {
-        return ApFit::flagged(ApFlag::TooFewObservations, m);
+        return ApFit::flagged(ApFlag::TooFewObservations, m, readings);
     }
     // Geometry of the observation points: their scatter ellipse must have some width.
     let mf = m as f64;
     let (mx, my) = (obs.iter().map(|o| o.x_m).sum::<f64>() / mf, obs.iter().map(|o| o.y_m).sum::<f64>() / mf);
     if scatter_minor_axis(&obs) < cfg.min_observation_spread_m {
-        return ApFit::flagged(ApFlag::DegenerateGeometry, m);
+        return ApFit::flagged(ApFlag::DegenerateGeometry, m, readings);
     }
     let bbox = obs.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, o| {
         [b[0].min(o.x_m), b[1].min(o.y_m), b[2].max(o.x_m), b[3].max(o.y_m)]
@@ -338,7 +426,7 @@ pub fn localize_ap(observations: &[ApObservation], cfg: &ApsConfig) -> ApFit {
     };
     let mut best: Option<(bool, Solve)> = None;
     for start in starts {
-        let Some(s) = solve_from(&obs, start, cfg) else { continue };
+        let Some(s) = solve_bounded(&obs, start, cfg) else { continue };
         let ok = valid(&s);
         let better = match &best {
             None => true,
@@ -349,7 +437,7 @@ pub fn localize_ap(observations: &[ApObservation], cfg: &ApsConfig) -> ApFit {
         }
     }
     let Some((ok, mut s)) = best else {
-        return ApFit::flagged(ApFlag::NotConverged, m);
+        return ApFit::flagged(ApFlag::NotConverged, m, readings);
     };
     // Censoring: survey RSS exists only above the threshold, so far from the AP only the readings with
     // favourable shadowing survive and the fit sees too slow a decay (n too low). Refit on the places where
@@ -374,7 +462,7 @@ pub fn localize_ap(observations: &[ApObservation], cfg: &ApsConfig) -> ApFit {
             if spread < cfg.min_observation_spread_m {
                 break;
             }
-            match solve_from(&sel, s.x, cfg) {
+            match solve_from(&sel, s.x, cfg, s.fixed) {
                 Some(s2) if valid(&s2) => {
                     s = s2;
                     obs = sel;
@@ -386,16 +474,18 @@ pub fn localize_ap(observations: &[ApObservation], cfg: &ApsConfig) -> ApFit {
     let m = obs.len();
     let mf = m as f64;
     let Some(q) = s.normal.try_inverse() else {
-        return ApFit::flagged(ApFlag::DegenerateGeometry, m);
+        return ApFit::flagged(ApFlag::DegenerateGeometry, m, readings);
     };
     let q_unit = s.normal_unit.try_inverse();
-    let dof = (mf - 4.0).max(1.0);
+    let free = s.fixed.iter().filter(|f| !**f).count() as f64;
+    let dof = (mf - free).max(1.0);
     let var_factor = s.chi2 / dof;
     let cov_m = q * var_factor;
     let mut cov = [[0.0; 4]; 4];
     for (i, row) in cov.iter_mut().enumerate() {
         for (j, c) in row.iter_mut().enumerate() {
-            *c = 0.5 * (cov_m[(i, j)] + cov_m[(j, i)]);
+            // A parameter held at its bound has no variance of its own.
+            *c = if s.fixed[i] || s.fixed[j] { 0.0 } else { 0.5 * (cov_m[(i, j)] + cov_m[(j, i)]) };
         }
     }
     let hdop = q_unit.map_or(f64::INFINITY, |qu| (qu[(0, 0)] + qu[(1, 1)]).max(0.0).sqrt());
@@ -410,14 +500,28 @@ pub fn localize_ap(observations: &[ApObservation], cfg: &ApsConfig) -> ApFit {
     };
     let ellipse = ErrorEllipse::from_cov([[cov[0][0], cov[0][1]], [cov[1][0], cov[1][1]]]);
     let finite = cov.iter().flatten().all(|v| v.is_finite()) && ellipse.is_some();
-    let flag = if !finite {
+    // Degenerate observations: the model must explain part of the RSS variation over the places, else the
+    // RSS carries no distance information (flat, or rising away from every position the ranges allow).
+    let mean_rss = obs.iter().map(|o| o.rss_dbm).sum::<f64>() / mf;
+    let sst: f64 = obs.iter().map(|o| (o.rss_dbm - mean_rss).powi(2)).sum();
+    let explained = if sst > 0.0 { 1.0 - s.ssr / sst } else { 0.0 };
+    let flag = if !finite || explained < cfg.min_explained_ratio {
         ApFlag::DegenerateGeometry
     } else if ok {
         ApFlag::Ok
     } else {
         ApFlag::NotConverged
     };
-    ApFit { flag, estimate: Some(estimate), ellipse, observations: m, iterations: s.iterations }
+    ApFit {
+        flag,
+        estimate: Some(estimate),
+        ellipse,
+        observations: m,
+        readings,
+        iterations: s.iterations,
+        bounded: s.fixed[2] || s.fixed[3],
+        explained_ratio: explained,
+    }
 }
 
 /// Fills every AP of a site map from its WiFi RPs: `observations`, `rss_mean_dbm`, `importance_db`, and
@@ -459,6 +563,38 @@ pub fn localize_site_map_aps(map: &mut SiteMap, cfg: &ApsConfig, missing_rss_dbm
         rec.estimate = if fit.flag == ApFlag::Ok { fit.estimate } else { None };
         rec.flag = Some(fit.flag);
     }
+}
+
+/// Localises every AP of a radio map from its RPs (RSS as stored, i.e. above `wifi.min_rss_dbm`), on the
+/// floor where each AP was heard most often, and attaches the models of the `Ok` ones to the map (the
+/// others get none). Returns one fit per AP index.
+pub fn localize_radio_map_aps(map: &mut RadioMap, cfg: &ApsConfig) -> Vec<ApFit> {
+    let missing = map.missing_rss_dbm();
+    let mut fits = Vec::with_capacity(map.ap_count());
+    let mut models = Vec::with_capacity(map.ap_count());
+    for ap in 0..map.ap_count() {
+        let (rps, vals) = map.ap_rps(ap);
+        let floor = map.dominant_floor(ap).unwrap_or(0);
+        let obs: Vec<ApObservation> = rps
+            .iter()
+            .zip(vals)
+            .filter(|(rp, _)| map.rp_floor(**rp as usize) == floor)
+            .map(|(rp, v)| {
+                let [x, y] = map.rp_xy(*rp as usize);
+                ApObservation { x_m: x, y_m: y, rss_dbm: v + missing }
+            })
+            .collect();
+        let fit = localize_ap(&obs, cfg);
+        models.push(match (&fit.estimate, fit.flag) {
+            (Some(e), ApFlag::Ok) => Some(ApModel { floor: Some(floor), ..ApModel::from_estimate(e) }),
+            _ => None,
+        });
+        fits.push(fit);
+    }
+    // The models come from finite, checked estimates, so attaching them cannot fail; keep the map
+    // unchanged if it ever did.
+    let _ = map.set_ap_models(models);
+    fits
 }
 
 #[cfg(test)]

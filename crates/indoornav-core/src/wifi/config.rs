@@ -126,6 +126,8 @@ pub struct ApsConfig {
     pub min_observations_count: usize,
     /// Survey RSS weaker than this is not used for AP localization.
     pub min_rss_dbm: f64,
+    /// Readings are averaged per square cell of this size into one observation; 0 keeps every reading.
+    pub bin_size_m: f64,
     /// A-priori standard deviation of one RSS observation (C_L of 5-2).
     pub rss_sigma_db: f64,
     /// A-priori standard deviation of a labelled survey position, per axis (C_L of 5-2).
@@ -152,6 +154,8 @@ pub struct ApsConfig {
     pub min_observation_spread_m: f64,
     /// Distances from the AP are clamped to at least this in the model.
     pub min_range_m: f64,
+    /// The model must explain at least this share of the RSS variance, else `degenerate_geometry`.
+    pub min_explained_ratio: f64,
     /// Refit on the places predicted this many residual sigmas above `min_rss_dbm` (censoring); 0: off.
     pub censoring_margin_sigma: f64,
     /// The estimate must lie within this distance of the observations' bounding box.
@@ -163,6 +167,7 @@ impl ApsConfig {
     pub fn validate(&self) -> Result<()> {
         check_count("aps.min_observations_count", self.min_observations_count, 4, 1_000_000)?;
         check_range("aps.min_rss_dbm", self.min_rss_dbm, -200.0, 0.0)?;
+        check_range("aps.bin_size_m", self.bin_size_m, 0.0, 100.0)?;
         check_range("aps.rss_sigma_db", self.rss_sigma_db, 0.01, 100.0)?;
         check_range("aps.position_sigma_m", self.position_sigma_m, 0.0, 100.0)?;
         check_range("aps.min_n", self.min_n, 0.1, 20.0)?;
@@ -181,6 +186,7 @@ impl ApsConfig {
         check_range("aps.convergence_step_m", self.convergence_step_m, 1e-9, 10.0)?;
         check_range("aps.min_observation_spread_m", self.min_observation_spread_m, 0.0, 1000.0)?;
         check_range("aps.min_range_m", self.min_range_m, 0.01, 100.0)?;
+        check_range("aps.min_explained_ratio", self.min_explained_ratio, -1.0, 1.0)?;
         check_range("aps.censoring_margin_sigma", self.censoring_margin_sigma, 0.0, 10.0)?;
         check_range("aps.max_outside_observations_m", self.max_outside_observations_m, 0.0, 100_000.0)?;
         Ok(())

@@ -450,11 +450,18 @@ impl WifiLocator {
         fix: &mut WifiFix,
     ) -> std::result::Result<KnnEstimate, &'static str> {
         let scan = &self.averaged;
+        // Floor and building from the fingerprints (the AP models are 2-D); then only the models of that
+        // floor, as an AP on another floor is attenuated by the floors in between, which (5-1) ignores.
+        nearest_rps(map, scan, Metric::Euclidean, cfg.k_nearest, &mut self.knn, &mut self.selected);
+        let mut relaxed = cfg.clone();
+        relaxed.use_rp_spread_check = false;
+        let (floor, building) = combine(map, &self.selected, &relaxed, false).map_or((0, 0), |e| (e.floor, e.building));
         let obs: Vec<TrilatObs> = scan
             .aps
             .iter()
             .zip(&scan.rss_dbm)
             .filter_map(|(ap, r)| map.ap_model(*ap as usize).map(|m| TrilatObs { model: *m, rss_dbm: *r }))
+            .filter(|o| o.model.floor.map_or(true, |f| f == floor))
             .collect();
         if obs.len() < cfg.trilat_min_aps_count {
             return Err(reason::TOO_FEW_MODELLED_APS);
@@ -469,11 +476,6 @@ impl WifiLocator {
         }
         fix.cost = sol.residual_rms_db;
         fix.hdop = sol.hdop;
-        // Floor and building from the fingerprints (the AP models are 2-D).
-        nearest_rps(map, scan, Metric::Euclidean, cfg.k_nearest, &mut self.knn, &mut self.selected);
-        let mut relaxed = cfg.clone();
-        relaxed.use_rp_spread_check = false;
-        let (floor, building) = combine(map, &self.selected, &relaxed, false).map_or((0, 0), |e| (e.floor, e.building));
         let s2 = cfg.min_sigma_m * cfg.min_sigma_m;
         let cov = [[sol.cov_xy_m2[0][0] + s2, sol.cov_xy_m2[0][1]], [sol.cov_xy_m2[1][0], sol.cov_xy_m2[1][1] + s2]];
         Ok(KnnEstimate {

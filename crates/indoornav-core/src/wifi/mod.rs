@@ -25,7 +25,7 @@ pub mod reason;
 pub mod synthetic;
 pub mod trilat;
 
-pub use aploc::{localize_ap, localize_site_map_aps, ApFit, ApObservation, ErrorEllipse};
+pub use aploc::{localize_ap, localize_radio_map_aps, localize_site_map_aps, ApFit, ApObservation, ErrorEllipse};
 pub use config::{ApsConfig, WifiConfig};
 pub use locator::{locate_independent, FixPosition, ProfileLink, WifiFix, WifiLocator, WifiMethod};
 pub use radiomap::{ApModel, RadioMap, RadioPoint, UNKNOWN_AP};
@@ -112,27 +112,6 @@ mod tests {
         assert!(md < mp, "diff {md} should beat plain {mp} with a 12 dB device offset");
     }
 
-    fn localized(s: &SyntheticSite) -> Vec<Option<ApModel>> {
-        let cfg = Config::default().aps;
-        (0..s.aps.len())
-            .map(|a| {
-                let obs: Vec<ApObservation> = s
-                    .rps
-                    .iter()
-                    .filter_map(|rp| {
-                        rp.rss.iter().find(|e| e.0 == a as u32).map(|e| ApObservation {
-                            x_m: rp.x_m,
-                            y_m: rp.y_m,
-                            rss_dbm: e.1,
-                        })
-                    })
-                    .collect();
-                let fit = localize_ap(&obs, &cfg);
-                (fit.flag == ApFlag::Ok).then(|| ApModel::from_estimate(&fit.estimate.unwrap()))
-            })
-            .collect()
-    }
-
     #[test]
     fn ap_localization_recovers_the_aps_within_their_ellipses() {
         let s = site(13);
@@ -179,7 +158,10 @@ mod tests {
         let cfg = Config::default().wifi;
         let mut s = site(14);
         let mut map = map_of(&s, &cfg);
-        map.set_ap_models(localized(&s)).unwrap();
+        let fits = localize_radio_map_aps(&mut map, &Config::default().aps);
+        assert_eq!(fits.len(), s.aps.len());
+        assert_eq!(map.model_count(), fits.iter().filter(|f| f.flag == ApFlag::Ok).count());
+        assert!(map.model_count() >= s.aps.len() - 2);
         let e = run_points(&mut s, &map, &cfg, WifiMethod::Trilat, 150);
         assert!(e.len() >= 120, "only {} of 150 trilateration fixes", e.len());
         let m = mean(&e);

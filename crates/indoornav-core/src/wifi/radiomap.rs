@@ -48,12 +48,22 @@ pub struct ApModel {
     pub a_db: f64,
     /// Standard deviation of the model's RSS residuals, dB.
     pub sigma_db: f64,
+    /// Floor the model was fitted on (trilateration uses only the models of the fix's floor); `None`
+    /// when unknown.
+    pub floor: Option<i32>,
 }
 
 impl ApModel {
     /// The model of an estimate from the site map.
     pub fn from_estimate(e: &ApEstimate) -> ApModel {
-        ApModel { x_m: e.x_m, y_m: e.y_m, n: e.path_loss_exponent, a_db: e.a_db, sigma_db: e.rss_residual_std_db }
+        ApModel {
+            x_m: e.x_m,
+            y_m: e.y_m,
+            n: e.path_loss_exponent,
+            a_db: e.a_db,
+            sigma_db: e.rss_residual_std_db,
+            floor: None,
+        }
     }
 
     /// Predicted RSS at (x, y), dBm (5-1 without the shadowing term), the distance clamped to `min_range_m`.
@@ -309,8 +319,11 @@ impl RadioMap {
         let models = site
             .aps
             .iter()
-            .map(|a| match (&a.estimate, a.flag) {
-                (Some(e), None | Some(ApFlag::Ok)) => Some(ApModel::from_estimate(e)),
+            .enumerate()
+            .map(|(i, a)| match (&a.estimate, a.flag) {
+                (Some(e), None | Some(ApFlag::Ok)) => {
+                    Some(ApModel { floor: map.dominant_floor(i), ..ApModel::from_estimate(e) })
+                }
                 _ => None,
             })
             .collect();
@@ -437,6 +450,21 @@ impl RadioMap {
     #[inline]
     pub fn ap_model(&self, ap: usize) -> Option<&ApModel> {
         self.models.get(ap).and_then(|m| m.as_ref())
+    }
+
+    /// The floor on which an AP was heard by the most RPs (ties: the lower floor); `None` when no RP
+    /// heard it. AP localization uses this floor's RPs (the model is 2-D).
+    pub fn dominant_floor(&self, ap: usize) -> Option<i32> {
+        let (rps, _) = self.ap_rps(ap);
+        let mut floors: Vec<(i32, usize)> = Vec::new();
+        for &rp in rps {
+            let f = self.floor[rp as usize];
+            match floors.iter_mut().find(|e| e.0 == f) {
+                Some(e) => e.1 += 1,
+                None => floors.push((f, 1)),
+            }
+        }
+        floors.into_iter().max_by(|x, y| x.1.cmp(&y.1).then(y.0.cmp(&x.0))).map(|e| e.0)
     }
 
     /// Number of APs with a model.

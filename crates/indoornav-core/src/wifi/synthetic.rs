@@ -136,6 +136,7 @@ impl SyntheticSite {
                     n: rng.range(params.n_range.0, params.n_range.1),
                     a_db: rng.range(params.a_range_db.0, params.a_range_db.1),
                     sigma_db: params.shadowing_db,
+                    floor: Some(f as i32),
                 };
                 aps.push(TrueAp { model, floor: f as i32 });
             }

@@ -103,7 +103,7 @@ pub fn trilaterate(obs: &[TrilatObs], min_range_m: f64, max_iterations: usize) -
                 p = trial;
                 nm = tn;
                 g = tg;
-                let small = dx.hypot(dy) < 1e-4 || cost - tc <= 1e-12 * cost.max(1e-300);
+                let small = dx.hypot(dy) < 1e-3 || cost - tc <= 1e-10 * cost.max(1e-300);
                 cost = tc;
                 lambda = (lambda / 3.0).max(1e-9);
                 stepped = true;
@@ -152,7 +152,7 @@ mod tests {
     use super::*;
 
     fn model(x: f64, y: f64) -> ApModel {
-        ApModel { x_m: x, y_m: y, n: 3.0, a_db: 35.0, sigma_db: 3.0 }
+        ApModel { x_m: x, y_m: y, n: 3.0, a_db: 35.0, sigma_db: 3.0, floor: None }
     }
 
     #[test]
