@@ -15,7 +15,7 @@ import csv
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Tuple, Union
+from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -173,3 +173,83 @@ def ap_observations(logs: List[CanteenLog], ap: str, every: int = 1) -> Tuple[F6
         ys.append(xy[ok, 1])
         rs.append(r[ok])
     return np.concatenate(xs), np.concatenate(ys), np.concatenate(rs)
+
+
+def evaluate_ap_localization(
+    root: Union[str, Path],
+    every: int = 1,
+    phones: Tuple[str, ...] = ("M1", "M2"),
+    config: "Optional[object]" = None,
+    logs: Optional[List[CanteenLog]] = None,
+) -> List[Dict[str, object]]:
+    """Localises the six APs from the RSS of the given phones (every ``every``-th row) with
+    :func:`indoornav.wifi.localize` and compares with ``AP_idx_Canteen.csv``. One dict per AP: ``ap``,
+    ``flag``, ``error_m``, ``x_m``, ``y_m``, ``n``, ``a_db``, ``semi_major_m``, ``semi_minor_m``,
+    ``mahalanobis`` (truth in standard ellipses), ``observations`` (places), ``readings``,
+    ``rss_residual_std_db``, ``bounded``. ``logs`` saves reading the files again."""
+    from .wifi import localize  # late import: keeps this loader usable without the native module
+
+    logs = [log for log in (load_logs(root) if logs is None else logs) if log.phone in phones]
+    truth = load_true_aps(root)
+    out: List[Dict[str, object]] = []
+    for ap in AP_NAMES:
+        x, y, r = ap_observations(logs, ap, every)
+        fit = localize(x, y, r, config)  # type: ignore[arg-type]
+        tx, ty = truth[ap]
+        out.append(
+            {
+                "ap": ap,
+                "flag": fit.flag,
+                "error_m": fit.error_to(tx, ty),
+                "x_m": fit.x_m,
+                "y_m": fit.y_m,
+                "n": fit.n,
+                "a_db": fit.a_db,
+                "semi_major_m": fit.semi_major_m,
+                "semi_minor_m": fit.semi_minor_m,
+                "mahalanobis": fit.mahalanobis_to(tx, ty),
+                "observations": fit.observations,
+                "readings": fit.readings,
+                "rss_residual_std_db": fit.rss_residual_std_db,
+                "bounded": fit.bounded,
+            }
+        )
+    return out
+
+
+def markdown_table(rows: List[Dict[str, object]]) -> str:
+    """The rows of :func:`evaluate_ap_localization` as a Markdown table."""
+    lines = [
+        "| AP | flag | error m | n | A dB | ellipse m (1 sigma) | truth in ellipses | places / readings | resid dB |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        bound = " (at bound)" if r["bounded"] else ""
+        lines.append(
+            f"| {r['ap']} | {r['flag']} | {r['error_m']:.2f} | {r['n']:.2f}{bound} | {r['a_db']:.1f} "
+            f"| {r['semi_major_m']:.2f} x {r['semi_minor_m']:.2f} | {r['mahalanobis']:.1f} "
+            f"| {r['observations']} / {r['readings']} | {r['rss_residual_std_db']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """``python -m indoornav.rtt_canteen [DATASET_DIR]``: prints the AP-localization tables."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    root = Path(args[0]) if args else Path("../shared/data/rtt-canteen")
+    logs = load_logs(root)
+    for title, every, phones in (
+        ("all rows, both phones", 1, ("M1", "M2")),
+        ("every 10th row, both phones", 10, ("M1", "M2")),
+        ("all rows, phone M1 only", 1, ("M1",)),
+        ("all rows, phone M2 only", 1, ("M2",)),
+    ):
+        print(f"\n### {title}\n")
+        print(markdown_table(evaluate_ap_localization(root, every, phones, logs=logs)))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

@@ -17,6 +17,38 @@ use indoornav_core::wifi::{
     WifiLocator, WifiMethod,
 };
 
+/// `locate_independent` over the scans, split across the machine's cores (each scan is located on its own,
+/// so the result does not depend on the split).
+fn locate_independent_parallel(
+    map: &RadioMap,
+    cfg: &indoornav_core::wifi::WifiConfig,
+    method: WifiMethod,
+    scans: &[Vec<(u32, f64)>],
+) -> indoornav_core::Result<Vec<WifiFix>> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(8);
+    if threads < 2 || scans.len() < 64 {
+        return wifi::locate_independent(map, cfg, method, scans);
+    }
+    let chunk = scans.len().div_ceil(threads);
+    let parts: Vec<indoornav_core::Result<Vec<WifiFix>>> = std::thread::scope(|sc| {
+        let handles: Vec<_> = scans
+            .chunks(chunk)
+            .map(|part| sc.spawn(move || wifi::locate_independent(map, cfg, method, part)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| Err(indoornav_core::Error::invalid("WiFi batch", "a worker thread failed")))
+            })
+            .collect()
+    });
+    let mut out = Vec::with_capacity(scans.len());
+    for p in parts {
+        out.extend(p?);
+    }
+    Ok(out)
+}
+
 fn config_of(config: Option<&PyConfig>) -> Config {
     config.map_or_else(Config::default, |c| c.inner.clone())
 }
@@ -354,7 +386,7 @@ fn locate_dense<'py>(
     let fixes = py
         .detach(move || -> indoornav_core::Result<Vec<WifiFix>> {
             if independent {
-                wifi::locate_independent(&m, &cfg.wifi, method, &scans)
+                locate_independent_parallel(&m, &cfg.wifi, method, &scans)
             } else {
                 let mut loc = WifiLocator::new(&cfg.wifi, method)?;
                 Ok(scans.iter().zip(&times).map(|(s, t)| loc.locate(&m, *t, s, &[])).collect())
@@ -382,7 +414,7 @@ fn locate_uji<'py>(
     let out = py.detach(move || {
         let table = indoornav_io::uji::read_uji(&path).map_err(Err)?;
         let scans = table.scans_for(m.ap_names());
-        let fixes = wifi::locate_independent(&m, &cfg.wifi, method, &scans).map_err(Ok)?;
+        let fixes = locate_independent_parallel(&m, &cfg.wifi, method, &scans).map_err(Ok)?;
         Ok((table, fixes))
     });
     let (table, fixes) = match out {

@@ -46,7 +46,8 @@ pub struct WifiConfig {
     pub history_speed_mps: f64,
     /// Floor of the standard deviation given to a fix.
     pub min_sigma_m: f64,
-    /// Differential fingerprints (5-13): use only the strongest N APs of the scan; 0 uses the whole union.
+    /// Differential fingerprints (5-13): scan and RPs contribute only their strongest N APs; 0: all. Takes
+    /// effect when the radio map is built.
     pub diff_max_aps_count: usize,
     /// Profile matching (5.2.3): single-scan candidates whose histories are tested.
     pub profile_candidates_count: usize,

@@ -20,12 +20,9 @@ use super::reason;
 pub enum Metric {
     /// Euclidean distance over the union of APs (2-2).
     Euclidean,
-    /// Pairwise-difference distance (5-13). `max_aps = 0`: all pairs of the union; `N >= 2`: only pairs
-    /// among the scan's strongest N APs.
-    Differential {
-        /// Cap on the APs that form pairs (0 = none).
-        max_aps: usize,
-    },
+    /// Pairwise-difference distance (5-13) over the union of APs. When the map was built with
+    /// `wifi.diff_max_aps_count = N >= 2`, the scan and every RP contribute only their strongest N APs.
+    Differential,
 }
 
 /// One selected RP.
@@ -44,7 +41,7 @@ pub struct Neighbour {
 pub struct KnnScratch {
     /// Per-RP accumulators.
     pub pass: MatchScratch,
-    /// The scan cut to its strongest APs (capped differential metric).
+    /// The scan cut to its strongest APs (capped differential distance).
     pub strongest: PreparedScan,
     order: Vec<usize>,
 }
@@ -64,36 +61,34 @@ pub fn nearest_rps(
     }
     match metric {
         Metric::Euclidean => {
-            map.accumulate(scan, &mut s.pass);
-            let qn = scan.len() as f64;
+            // The ranking needs only the dot products; the union size of the RMS is counted for the k
+            // selected RPs alone (a merge each), which saves a third of the inner loop's memory traffic.
+            map.accumulate_dot(scan, &mut s.pass);
             for rp in 0..map.rp_count() {
                 let d2 = (map.rp_sq(rp) + scan.sq - 2.0 * s.pass.dot[rp]).max(0.0);
-                let m = qn + map.rp_ap_count(rp) as f64 - s.pass.common[rp] as f64;
-                let rms = if m > 0.0 { (d2 / m).sqrt() } else { 0.0 };
-                insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: rms });
+                insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: f64::NAN });
+            }
+            for n in out.iter_mut() {
+                let rp = n.rp as usize;
+                let m = (scan.len() + map.rp_ap_count(rp) - map.common_count(rp, scan)) as f64;
+                n.rms_db = if m > 0.0 { n.distance / m.sqrt() } else { 0.0 };
             }
         }
-        Metric::Differential { max_aps } if max_aps >= 2 && scan.len() > max_aps => {
-            strongest_aps(scan, max_aps, map.missing_rss_dbm(), &mut s.order, &mut s.strongest);
-            let q = &s.strongest;
-            map.accumulate_restricted(q, &mut s.pass);
-            let m = q.len() as f64;
-            let pairs = m * (m - 1.0) / 2.0;
-            for rp in 0..map.rp_count() {
-                let se2 = (q.sq - 2.0 * s.pass.dot[rp] + s.pass.sq_in[rp]).max(0.0);
-                let se = q.lin - s.pass.lin_in[rp];
-                let d2 = (m * se2 - se * se).max(0.0);
-                let rms = if pairs > 0.0 { (d2 / pairs).sqrt() } else { 0.0 };
-                insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: rms });
-            }
-        }
-        Metric::Differential { .. } => {
-            map.accumulate(scan, &mut s.pass);
-            let qn = scan.len() as f64;
-            for rp in 0..map.rp_count() {
-                let se2 = (map.rp_sq(rp) + scan.sq - 2.0 * s.pass.dot[rp]).max(0.0);
-                let se = scan.lin - map.rp_lin(rp);
-                let m = qn + map.rp_ap_count(rp) as f64 - s.pass.common[rp] as f64;
+        Metric::Differential => {
+            // With a cap the map keeps every RP's strongest N APs; the scan is cut the same way.
+            let (map_used, scan_used) = match map.strongest() {
+                Some((cap, sub)) => {
+                    strongest_aps(scan, cap, map.missing_rss_dbm(), &mut s.order, &mut s.strongest);
+                    (sub, &s.strongest)
+                }
+                None => (map, scan),
+            };
+            map_used.accumulate(scan_used, &mut s.pass);
+            let qn = scan_used.len() as f64;
+            for rp in 0..map_used.rp_count() {
+                let se2 = (map_used.rp_sq(rp) + scan_used.sq - 2.0 * s.pass.dot[rp]).max(0.0);
+                let se = scan_used.lin - map_used.rp_lin(rp);
+                let m = qn + map_used.rp_ap_count(rp) as f64 - s.pass.common[rp] as f64;
                 let d2 = (m * se2 - se * se).max(0.0);
                 let pairs = m * (m - 1.0) / 2.0;
                 let rms = if pairs > 0.0 { (d2 / pairs).sqrt() } else { 0.0 };
@@ -303,12 +298,17 @@ mod tests {
 
     type Rp = (f64, f64, Vec<(u32, f64)>);
 
-    fn map_of(points: &[Rp], n_aps: usize) -> RadioMap {
+    fn map_with(points: &[Rp], n_aps: usize, diff_cap: usize) -> RadioMap {
         let pts: Vec<RadioPoint> = points
             .iter()
             .map(|(x, y, r)| RadioPoint { x_m: *x, y_m: *y, floor: 0, building: 0, rss: r.clone() })
             .collect();
-        RadioMap::new((0..n_aps).map(|i| format!("ap{i}")).collect(), &pts, &Config::default().wifi).unwrap()
+        let cfg = WifiConfig { diff_max_aps_count: diff_cap, ..Config::default().wifi };
+        RadioMap::new((0..n_aps).map(|i| format!("ap{i}")).collect(), &pts, &cfg).unwrap()
+    }
+
+    fn map_of(points: &[Rp], n_aps: usize) -> RadioMap {
+        map_with(points, n_aps, 0)
     }
 
     fn scan(list: &[(u32, f64)]) -> PreparedScan {
@@ -329,29 +329,31 @@ mod tests {
             (6.0, 0.0, vec![]),
             (9.0, 0.0, vec![(0, -45.0), (1, -47.0), (2, -49.0), (3, -51.0), (4, -53.0), (5, -55.0)]),
         ];
-        let map = map_of(&rps, 6);
         let q = [(0u32, -52.0), (1, -58.0), (2, -66.0), (4, -61.0), (5, -84.0)];
         let ps = scan(&q);
         let mut s = KnnScratch::default();
         let mut out = Vec::new();
-        for (metric, restrict, k) in
-            [(Metric::Differential { max_aps: 0 }, false, 5), (Metric::Differential { max_aps: 3 }, true, 3)]
-        {
-            nearest_rps(&map, &ps, metric, 4, &mut s, &mut out);
+        let top = |list: &[(u32, f64)], n: usize| {
+            let mut v = list.to_vec();
+            v.sort_by(|a, b| b.1.total_cmp(&a.1));
+            v.truncate(n);
+            v
+        };
+        for cap in [0usize, 3] {
+            let map = map_with(&rps, 6, cap);
+            nearest_rps(&map, &ps, Metric::Differential, 4, &mut s, &mut out);
             assert_eq!(out.len(), 4);
-            let qq: Vec<(u32, f64)> = if restrict {
-                let mut v = q.to_vec();
-                v.sort_by(|a, b| b.1.total_cmp(&a.1));
-                v.truncate(k);
-                v
-            } else {
-                q.to_vec()
-            };
+            let n_keep = if cap == 0 { usize::MAX } else { cap };
             for n in &out {
-                let want = differential_distance_explicit(&qq, &rps[n.rp as usize].2, -100.0, restrict);
+                let want = differential_distance_explicit(
+                    &top(&q, n_keep),
+                    &top(&rps[n.rp as usize].2, n_keep),
+                    -100.0,
+                    false,
+                );
                 assert!(
                     (n.distance - want).abs() < 1e-6 * want.max(1.0),
-                    "{metric:?} rp {}: {} vs {want}",
+                    "cap {cap} rp {}: {} vs {want}",
                     n.rp,
                     n.distance
                 );
@@ -370,7 +372,7 @@ mod tests {
         let ps = scan(&[(0, -58.0), (1, -68.0), (2, -78.0)]);
         let mut s = KnnScratch::default();
         let mut out = Vec::new();
-        nearest_rps(&map, &ps, Metric::Differential { max_aps: 0 }, 2, &mut s, &mut out);
+        nearest_rps(&map, &ps, Metric::Differential, 2, &mut s, &mut out);
         assert_eq!(out[0].rp, 0);
         assert!(out[0].distance < 1e-6, "{}", out[0].distance);
         nearest_rps(&map, &ps, Metric::Euclidean, 2, &mut s, &mut out);

@@ -312,6 +312,15 @@ impl WifiLocator {
     /// Per-AP mean over the recent scans no older than `average_max_age_s` (an AP missing from some of
     /// them is averaged over the scans that heard it).
     fn average(&mut self, t_s: f64, missing: f64) {
+        let in_window = self.recent.iter().filter(|s| t_s - s.t_s <= self.cfg.average_max_age_s).count();
+        if in_window <= 1 {
+            // Only the current scan: nothing to merge.
+            self.averaged.clear();
+            self.averaged.aps.extend_from_slice(&self.current.aps);
+            self.averaged.rss_dbm.extend_from_slice(&self.current.rss_dbm);
+            self.averaged.finish(missing);
+            return;
+        }
         self.merge.clear();
         for s in self.recent.iter().filter(|s| t_s - s.t_s <= self.cfg.average_max_age_s) {
             for (ap, r) in s.aps.iter().zip(&s.rss_dbm) {
@@ -345,11 +354,7 @@ impl WifiLocator {
         }
         let estimate: std::result::Result<KnnEstimate, &'static str> = match self.method {
             WifiMethod::Knn | WifiMethod::Diff => {
-                let metric = if self.method == WifiMethod::Knn {
-                    Metric::Euclidean
-                } else {
-                    Metric::Differential { max_aps: cfg.diff_max_aps_count }
-                };
+                let metric = if self.method == WifiMethod::Knn { Metric::Euclidean } else { Metric::Differential };
                 nearest_rps(map, scan, metric, cfg.k_nearest, &mut self.knn, &mut self.selected);
                 fix.cost = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
                 combine(map, &self.selected, &cfg, true)

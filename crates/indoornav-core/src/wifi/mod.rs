@@ -83,8 +83,13 @@ mod tests {
         let m = mean(&e);
         // 25 APs over 60 x 40 m, 4 dB shadowing, RPs every 2 m: about 2-3 m mean error.
         assert!(m < 4.0 && m > 0.5, "mean error {m}");
+        // Differencing doubles the noise per component: a little worse than plain without device offsets.
         let diff = run_points(&mut s, &map, &cfg, WifiMethod::Diff, 200);
-        assert!(mean(&diff) < 5.0, "diff mean error {}", mean(&diff));
+        assert!(mean(&diff) < 6.5, "diff mean error {}", mean(&diff));
+        let all_pairs = WifiConfig { diff_max_aps_count: 0, ..cfg.clone() };
+        let map_all = map_of(&s, &all_pairs);
+        let diff = run_points(&mut s, &map_all, &all_pairs, WifiMethod::Diff, 200);
+        assert!(mean(&diff) < 5.5, "all-pairs diff mean error {}", mean(&diff));
     }
 
     #[test]

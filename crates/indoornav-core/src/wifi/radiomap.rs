@@ -132,10 +132,6 @@ pub struct MatchScratch {
     pub dot: Vec<f64>,
     /// Number of APs both heard, per RP.
     pub common: Vec<u32>,
-    /// `sum r'^2` over the query's APs, per RP (capped differential form only).
-    pub sq_in: Vec<f64>,
-    /// `sum r'` over the query's APs, per RP (capped differential form only).
-    pub lin_in: Vec<f64>,
 }
 
 /// A uniform grid over the RPs for nearest-RP queries.
@@ -209,6 +205,9 @@ pub struct RadioMap {
     models: Vec<Option<ApModel>>,
     bbox: [f64; 4],
     grid: Grid,
+    /// With `wifi.diff_max_aps_count = N >= 2`: the same RPs with only their strongest N APs each, for the
+    /// capped differential distance.
+    strongest: Option<(usize, Box<RadioMap>)>,
 }
 
 impl RadioMap {
@@ -303,7 +302,27 @@ impl RadioMap {
         }
         map.bbox = bbox;
         map.grid = Grid::build(&map.xy, bbox, cfg.profile_max_rp_distance_m);
+        let cap = cfg.diff_max_aps_count;
+        if cap >= 2 {
+            let truncated: Vec<RadioPoint> = points
+                .iter()
+                .map(|p| {
+                    let mut rss: Vec<(u32, f64)> = p.rss.iter().copied().filter(|e| e.1 >= cfg.min_rss_dbm).collect();
+                    rss.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+                    rss.truncate(cap);
+                    RadioPoint { rss, ..p.clone() }
+                })
+                .collect();
+            let sub_cfg = WifiConfig { diff_max_aps_count: 0, ..cfg.clone() };
+            map.strongest = Some((cap, Box::new(RadioMap::new(map.ap_names.clone(), &truncated, &sub_cfg)?)));
+        }
         Ok(map)
+    }
+
+    /// The cap N of `wifi.diff_max_aps_count` the map was built with and the map of every RP's strongest N
+    /// APs; `None` when built with 0 (all pairs).
+    pub fn strongest(&self) -> Option<(usize, &RadioMap)> {
+        self.strongest.as_ref().map(|(n, m)| (*n, m.as_ref()))
     }
 
     /// The radio map of a site map: its WiFi RPs (building 0), its APs by BSSID, and the AP models of
@@ -495,30 +514,37 @@ impl RadioMap {
         }
     }
 
-    /// Like [`RadioMap::accumulate`] and also `sum r'` and `sum r'^2` over the scan's APs per RP, for the
-    /// differential distance restricted to the scan's AP set.
-    pub fn accumulate_restricted(&self, scan: &PreparedScan, s: &mut MatchScratch) {
-        let n = self.rp_count();
+    /// Only `dot` per RP (the Euclidean ranking needs no more; `common` is left untouched).
+    pub fn accumulate_dot(&self, scan: &PreparedScan, s: &mut MatchScratch) {
         s.dot.clear();
-        s.dot.resize(n, 0.0);
-        s.common.clear();
-        s.common.resize(n, 0);
-        s.sq_in.clear();
-        s.sq_in.resize(n, 0.0);
-        s.lin_in.clear();
-        s.lin_in.resize(n, 0.0);
+        s.dot.resize(self.rp_count(), 0.0);
         let f = self.missing_rss_dbm;
+        let dot = &mut s.dot[..];
         for (&ap, &rss) in scan.aps.iter().zip(&scan.rss_dbm) {
             let q = rss - f;
-            let (rps, vals) = self.ap_rps(ap as usize);
-            for (&rp, &v) in rps.iter().zip(vals) {
-                let rp = rp as usize;
-                s.dot[rp] += q * v;
-                s.common[rp] += 1;
-                s.sq_in[rp] += v * v;
-                s.lin_in[rp] += v;
+            let (lo, hi) = (self.inv_offsets[ap as usize] as usize, self.inv_offsets[ap as usize + 1] as usize);
+            for (&rp, &v) in self.inv_rps[lo..hi].iter().zip(&self.inv_shifted[lo..hi]) {
+                dot[rp as usize] += q * v;
             }
         }
+    }
+
+    /// Number of APs both the scan and an RP heard (a merge of the two sorted lists).
+    pub fn common_count(&self, rp: usize, scan: &PreparedScan) -> usize {
+        let (aps, _) = self.rp_fingerprint(rp);
+        let (mut i, mut j, mut c) = (0, 0, 0);
+        while i < aps.len() && j < scan.aps.len() {
+            match aps[i].cmp(&scan.aps[j]) {
+                std::cmp::Ordering::Less => i += 1,
+                std::cmp::Ordering::Greater => j += 1,
+                std::cmp::Ordering::Equal => {
+                    c += 1;
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        c
     }
 
     /// The nearest RP to (x, y) on `floor` within `max_distance_m`, if any.
