@@ -64,15 +64,13 @@ fn bench(c: &mut Criterion) {
     ] {
         let mut c2 = wcfg.clone();
         c2.diff_max_aps_count = diff_cap;
-        // The cap is read when the map is built.
-        let m2 = RadioMap::new(site.ap_names.clone(), &site.rps, &c2).unwrap();
         let mut loc = WifiLocator::new(&c2, method).unwrap();
         let (mut i, mut t) = (0, 0.0);
         group.bench_function(name, |b| {
             b.iter(|| {
                 i = (i + 1) % scans.len();
                 t += 2.0;
-                loc.locate(&m2, t, black_box(&scans[i]), &[])
+                loc.locate(&map, t, black_box(&scans[i]), &[])
             })
         });
     }

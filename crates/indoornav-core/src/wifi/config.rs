@@ -46,9 +46,12 @@ pub struct WifiConfig {
     pub history_speed_mps: f64,
     /// Floor of the standard deviation given to a fix.
     pub min_sigma_m: f64,
-    /// Differential fingerprints (5-13): scan and RPs contribute only their strongest N APs; 0: all. Takes
-    /// effect when the radio map is built.
+    /// Differential fingerprints (5-13): pairs among the scan's strongest N APs only; 0: all its APs.
     pub diff_max_aps_count: usize,
+    /// Differential fingerprints: an RP must have heard this share of the best RP's count of scan APs.
+    pub diff_min_coverage_ratio: f64,
+    /// Level-1 criterion 3 for differential fingerprints: the best RP's RMS difference per AP pair.
+    pub max_best_diff_rms_db: f64,
     /// Profile matching (5.2.3): single-scan candidates whose histories are tested.
     pub profile_candidates_count: usize,
     /// Profile matching: number of earlier scans kept for the profile.
@@ -100,6 +103,8 @@ impl WifiConfig {
         check_range("wifi.history_speed_mps", self.history_speed_mps, 0.0, 20.0)?;
         check_range("wifi.min_sigma_m", self.min_sigma_m, 0.01, 1000.0)?;
         check_count("wifi.diff_max_aps_count", self.diff_max_aps_count, 0, 10_000)?;
+        check_range("wifi.diff_min_coverage_ratio", self.diff_min_coverage_ratio, 0.0, 1.0)?;
+        check_range("wifi.max_best_diff_rms_db", self.max_best_diff_rms_db, 0.0, 200.0)?;
         if self.diff_max_aps_count == 1 {
             return Err(Error::config("wifi.diff_max_aps_count", "1 gives no AP pair; use 0 (all) or at least 2"));
         }

@@ -1,8 +1,8 @@
 //! Nearest RPs by fingerprint distance and the KNN position (2-2, 2-3) with level-1 criteria 3 and 4.
 //!
 //! Two metrics: the Euclidean distance (2-2) over the union of APs, and the differential distance of
-//! 5-13 (all pairwise AP differences, DIFF). The differential one never forms the pairs: with the per-AP
-//! difference `e_a = q_a - r_a` over a set of `m` APs,
+//! 5-13 (all pairwise differences of the scan's APs, DIFF). The differential one never forms the pairs:
+//! with the per-AP difference `e_a = q_a - r_a` over a set of `m` APs,
 //!
 //! ```text
 //! sum_{j<k} ((q_j - q_k) - (r_j - r_k))^2 = sum_{j<k} (e_j - e_k)^2 = m sum e^2 - (sum e)^2
@@ -16,13 +16,19 @@ use super::radiomap::{MatchScratch, PreparedScan, RadioMap};
 use super::reason;
 
 /// Fingerprint distance used to rank RPs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Metric {
     /// Euclidean distance over the union of APs (2-2).
     Euclidean,
-    /// Pairwise-difference distance (5-13) over the union of APs. When the map was built with
-    /// `wifi.diff_max_aps_count = N >= 2`, the scan and every RP contribute only their strongest N APs.
-    Differential,
+    /// Pairwise-difference distance (5-13) over the pairs of the scan's APs (`max_aps >= 2`: of its
+    /// strongest `max_aps`), among the RPs that heard at least `min_coverage_ratio` times as many of those
+    /// APs as the best-covering RP.
+    Differential {
+        /// Cap on the scan's APs that form pairs (0: all).
+        max_aps: usize,
+        /// Share of the best RP coverage an RP needs to compete.
+        min_coverage_ratio: f64,
+    },
 }
 
 /// One selected RP.
@@ -74,23 +80,33 @@ pub fn nearest_rps(
                 n.rms_db = if m > 0.0 { n.distance / m.sqrt() } else { 0.0 };
             }
         }
-        Metric::Differential => {
-            // With a cap the map keeps every RP's strongest N APs; the scan is cut the same way.
-            let (map_used, scan_used) = match map.strongest() {
-                Some((cap, sub)) => {
-                    strongest_aps(scan, cap, map.missing_rss_dbm(), &mut s.order, &mut s.strongest);
-                    (sub, &s.strongest)
-                }
-                None => (map, scan),
+        Metric::Differential { max_aps, min_coverage_ratio } => {
+            // The components are the pairs of the scan's APs (5-13: n_r (n_r - 1) / 2 of them), or of its
+            // strongest `max_aps`; an RP that did not hear one counts at the floor value.
+            let q = if max_aps >= 2 && scan.len() > max_aps {
+                strongest_aps(scan, max_aps, map.missing_rss_dbm(), &mut s.order, &mut s.strongest);
+                &s.strongest
+            } else {
+                scan
             };
-            map_used.accumulate(scan_used, &mut s.pass);
-            let qn = scan_used.len() as f64;
-            for rp in 0..map_used.rp_count() {
-                let se2 = (map_used.rp_sq(rp) + scan_used.sq - 2.0 * s.pass.dot[rp]).max(0.0);
-                let se = scan_used.lin - map_used.rp_lin(rp);
-                let m = qn + map_used.rp_ap_count(rp) as f64 - s.pass.common[rp] as f64;
-                let d2 = (m * se2 - se * se).max(0.0);
-                let pairs = m * (m - 1.0) / 2.0;
+            map.accumulate_over_scan(q, &mut s.pass);
+            // Coverage: an RP that heard few of the scan's APs has nearly constant (floor) values, which the
+            // differences cannot tell from a device offset; only RPs sharing a good part of the best
+            // coverage compete.
+            let best_common = s.pass.common.iter().copied().max().unwrap_or(0);
+            if best_common == 0 {
+                return; // no RP heard any of the scan's APs
+            }
+            let need = (min_coverage_ratio * best_common as f64).ceil() as u32;
+            let n = q.len() as f64;
+            let pairs = n * (n - 1.0) / 2.0;
+            for rp in 0..map.rp_count() {
+                if s.pass.common[rp] < need {
+                    continue;
+                }
+                let se2 = (q.sq - 2.0 * s.pass.dot[rp] + s.pass.sq_in[rp]).max(0.0);
+                let se = q.lin - s.pass.lin_in[rp];
+                let d2 = (n * se2 - se * se).max(0.0);
                 let rms = if pairs > 0.0 { (d2 / pairs).sqrt() } else { 0.0 };
                 insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: rms });
             }
@@ -178,7 +194,8 @@ pub struct KnnEstimate {
     pub spread_m: f64,
 }
 
-/// Level-1 criteria 3 and 4 on the selected RPs, then the weighted average (2-3).
+/// Level-1 criteria 3 (the best RP's `rms_db` at most `max_best_rms_db`; 0 switches it off) and 4 on the
+/// selected RPs, then the weighted average (2-3).
 ///
 /// Criterion 4 keeps the most consistent group: the selected RP with the most other selected RPs within
 /// `max_rp_spread_m` (same floor and building; ties go to the better match) and those neighbours; the
@@ -188,12 +205,12 @@ pub fn combine(
     map: &RadioMap,
     neighbours: &[Neighbour],
     cfg: &WifiConfig,
-    check_best_distance: bool,
+    max_best_rms_db: f64,
 ) -> Result<KnnEstimate, &'static str> {
     let Some(best) = neighbours.first() else {
-        return Err(reason::RADIO_MAP_TOO_SMALL);
+        return Err(reason::NO_MATCHING_RP);
     };
-    if check_best_distance && cfg.max_best_rms_db > 0.0 && best.rms_db > cfg.max_best_rms_db {
+    if max_best_rms_db > 0.0 && best.rms_db > max_best_rms_db {
         return Err(reason::MIN_DISTANCE_ABOVE_THRESHOLD);
     }
     let close = |a: &Neighbour, b: &Neighbour| {
@@ -298,17 +315,12 @@ mod tests {
 
     type Rp = (f64, f64, Vec<(u32, f64)>);
 
-    fn map_with(points: &[Rp], n_aps: usize, diff_cap: usize) -> RadioMap {
+    fn map_of(points: &[Rp], n_aps: usize) -> RadioMap {
         let pts: Vec<RadioPoint> = points
             .iter()
             .map(|(x, y, r)| RadioPoint { x_m: *x, y_m: *y, floor: 0, building: 0, rss: r.clone() })
             .collect();
-        let cfg = WifiConfig { diff_max_aps_count: diff_cap, ..Config::default().wifi };
-        RadioMap::new((0..n_aps).map(|i| format!("ap{i}")).collect(), &pts, &cfg).unwrap()
-    }
-
-    fn map_of(points: &[Rp], n_aps: usize) -> RadioMap {
-        map_with(points, n_aps, 0)
+        RadioMap::new((0..n_aps).map(|i| format!("ap{i}")).collect(), &pts, &Config::default().wifi).unwrap()
     }
 
     fn scan(list: &[(u32, f64)]) -> PreparedScan {
@@ -333,24 +345,18 @@ mod tests {
         let ps = scan(&q);
         let mut s = KnnScratch::default();
         let mut out = Vec::new();
-        let top = |list: &[(u32, f64)], n: usize| {
-            let mut v = list.to_vec();
-            v.sort_by(|a, b| b.1.total_cmp(&a.1));
-            v.truncate(n);
-            v
-        };
+        let map = map_of(&rps, 6);
         for cap in [0usize, 3] {
-            let map = map_with(&rps, 6, cap);
-            nearest_rps(&map, &ps, Metric::Differential, 4, &mut s, &mut out);
+            let metric = Metric::Differential { max_aps: cap, min_coverage_ratio: 0.0 };
+            nearest_rps(&map, &ps, metric, 4, &mut s, &mut out);
             assert_eq!(out.len(), 4);
-            let n_keep = if cap == 0 { usize::MAX } else { cap };
+            let mut qq = q.to_vec();
+            if cap > 0 {
+                qq.sort_by(|a, b| b.1.total_cmp(&a.1));
+                qq.truncate(cap);
+            }
             for n in &out {
-                let want = differential_distance_explicit(
-                    &top(&q, n_keep),
-                    &top(&rps[n.rp as usize].2, n_keep),
-                    -100.0,
-                    false,
-                );
+                let want = differential_distance_explicit(&qq, &rps[n.rp as usize].2, -100.0, true);
                 assert!(
                     (n.distance - want).abs() < 1e-6 * want.max(1.0),
                     "cap {cap} rp {}: {} vs {want}",
@@ -358,6 +364,13 @@ mod tests {
                     n.distance
                 );
             }
+        }
+        // Coverage: RP 3 heard all five scan APs; RPs 0 and 1 three of them, RP 2 none.
+        for (ratio, want) in [(0.7, vec![3u32]), (0.6, vec![0, 1, 3])] {
+            nearest_rps(&map, &ps, Metric::Differential { max_aps: 0, min_coverage_ratio: ratio }, 4, &mut s, &mut out);
+            let mut got: Vec<u32> = out.iter().map(|n| n.rp).collect();
+            got.sort_unstable();
+            assert_eq!(got, want, "ratio {ratio}");
         }
     }
 
@@ -372,7 +385,7 @@ mod tests {
         let ps = scan(&[(0, -58.0), (1, -68.0), (2, -78.0)]);
         let mut s = KnnScratch::default();
         let mut out = Vec::new();
-        nearest_rps(&map, &ps, Metric::Differential, 2, &mut s, &mut out);
+        nearest_rps(&map, &ps, Metric::Differential { max_aps: 0, min_coverage_ratio: 0.7 }, 2, &mut s, &mut out);
         assert_eq!(out[0].rp, 0);
         assert!(out[0].distance < 1e-6, "{}", out[0].distance);
         nearest_rps(&map, &ps, Metric::Euclidean, 2, &mut s, &mut out);
@@ -384,10 +397,10 @@ mod tests {
         let cfg = Config::default().wifi;
         let map = map_of(&[(0.0, 0.0, vec![]), (4.0, 0.0, vec![]), (0.0, 4.0, vec![])], 1);
         let n = |rp, d| Neighbour { rp, distance: d, rms_db: 1.0 };
-        let e = combine(&map, &[n(0, 1.0), n(1, 3.0), n(2, 3.0)], &cfg, true).unwrap();
+        let e = combine(&map, &[n(0, 1.0), n(1, 3.0), n(2, 3.0)], &cfg, cfg.max_best_rms_db).unwrap();
         // Weights 1, 1/3, 1/3 -> (4/3 / (5/3), ...) = (0.8, 0.8).
         assert!((e.x_m - 0.8).abs() < 1e-12 && (e.y_m - 0.8).abs() < 1e-12);
-        let e = combine(&map, &[n(1, 0.0), n(0, 2.0), n(2, 3.0)], &cfg, true).unwrap();
+        let e = combine(&map, &[n(1, 0.0), n(0, 2.0), n(2, 3.0)], &cfg, cfg.max_best_rms_db).unwrap();
         assert_eq!((e.x_m, e.y_m), (4.0, 0.0));
         assert!(e.sigma_m >= cfg.min_sigma_m);
     }
@@ -398,15 +411,15 @@ mod tests {
         let map = map_of(&[(0.0, 0.0, vec![]), (2.0, 0.0, vec![]), (0.0, 2.0, vec![]), (60.0, 0.0, vec![])], 1);
         let n = |rp, d| Neighbour { rp, distance: d, rms_db: 1.0 };
         // Fig. 5-2: three close, one far -> the far one goes.
-        let e = combine(&map, &[n(3, 1.0), n(0, 2.0), n(1, 2.0), n(2, 2.0)], &cfg, true).unwrap();
+        let e = combine(&map, &[n(3, 1.0), n(0, 2.0), n(1, 2.0), n(2, 2.0)], &cfg, cfg.max_best_rms_db).unwrap();
         assert_eq!(e.dropped, 1);
         assert!(e.x_m < 3.0);
         // Every selected RP far from every other: no consistent group of two.
         let map = map_of(&[(0.0, 0.0, vec![]), (40.0, 0.0, vec![]), (0.0, 40.0, vec![]), (40.0, 40.0, vec![])], 1);
-        let r = combine(&map, &[n(0, 1.0), n(1, 1.0), n(2, 1.0), n(3, 1.0)], &cfg, true).unwrap_err();
+        let r = combine(&map, &[n(0, 1.0), n(1, 1.0), n(2, 1.0), n(3, 1.0)], &cfg, cfg.max_best_rms_db).unwrap_err();
         assert_eq!(r, reason::RP_SPREAD);
         // Criterion 3.
         let far = Neighbour { rp: 0, distance: 100.0, rms_db: cfg.max_best_rms_db + 1.0 };
-        assert_eq!(combine(&map, &[far], &cfg, true).unwrap_err(), reason::MIN_DISTANCE_ABOVE_THRESHOLD);
+        assert_eq!(combine(&map, &[far], &cfg, cfg.max_best_rms_db).unwrap_err(), reason::MIN_DISTANCE_ABOVE_THRESHOLD);
     }
 }

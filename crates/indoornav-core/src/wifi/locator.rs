@@ -354,10 +354,18 @@ impl WifiLocator {
         }
         let estimate: std::result::Result<KnnEstimate, &'static str> = match self.method {
             WifiMethod::Knn | WifiMethod::Diff => {
-                let metric = if self.method == WifiMethod::Knn { Metric::Euclidean } else { Metric::Differential };
+                let metric = if self.method == WifiMethod::Knn {
+                    Metric::Euclidean
+                } else {
+                    Metric::Differential {
+                        max_aps: cfg.diff_max_aps_count,
+                        min_coverage_ratio: cfg.diff_min_coverage_ratio,
+                    }
+                };
                 nearest_rps(map, scan, metric, cfg.k_nearest, &mut self.knn, &mut self.selected);
                 fix.cost = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
-                combine(map, &self.selected, &cfg, true)
+                let limit = if self.method == WifiMethod::Knn { cfg.max_best_rms_db } else { cfg.max_best_diff_rms_db };
+                combine(map, &self.selected, &cfg, limit)
             }
             WifiMethod::Profile => {
                 let k = cfg.profile_candidates_count.max(cfg.k_nearest);
@@ -384,12 +392,12 @@ impl WifiLocator {
                     fix.profile_scans = earlier.len();
                     if earlier.is_empty() {
                         self.selected.truncate(cfg.k_nearest);
-                        combine(map, &self.selected, &cfg, false)
+                        combine(map, &self.selected, &cfg, 0.0)
                     } else {
                         rank_candidates(map, &cfg, scan, &earlier, &self.selected, &mut self.profile, &mut self.ranked);
                         self.ranked.truncate(cfg.k_nearest);
                         fix.cost = self.ranked.first().map_or(f64::NAN, |n| n.distance);
-                        combine(map, &self.ranked, &cfg, false)
+                        combine(map, &self.ranked, &cfg, 0.0)
                     }
                 }
             }
@@ -460,7 +468,7 @@ impl WifiLocator {
         nearest_rps(map, scan, Metric::Euclidean, cfg.k_nearest, &mut self.knn, &mut self.selected);
         let mut relaxed = cfg.clone();
         relaxed.use_rp_spread_check = false;
-        let (floor, building) = combine(map, &self.selected, &relaxed, false).map_or((0, 0), |e| (e.floor, e.building));
+        let (floor, building) = combine(map, &self.selected, &relaxed, 0.0).map_or((0, 0), |e| (e.floor, e.building));
         let obs: Vec<TrilatObs> = scan
             .aps
             .iter()

@@ -132,6 +132,10 @@ pub struct MatchScratch {
     pub dot: Vec<f64>,
     /// Number of APs both heard, per RP.
     pub common: Vec<u32>,
+    /// `sum r'^2` over the scan's APs, per RP (differential distance).
+    pub sq_in: Vec<f64>,
+    /// `sum r'` over the scan's APs, per RP (differential distance).
+    pub lin_in: Vec<f64>,
 }
 
 /// A uniform grid over the RPs for nearest-RP queries.
@@ -205,9 +209,6 @@ pub struct RadioMap {
     models: Vec<Option<ApModel>>,
     bbox: [f64; 4],
     grid: Grid,
-    /// With `wifi.diff_max_aps_count = N >= 2`: the same RPs with only their strongest N APs each, for the
-    /// capped differential distance.
-    strongest: Option<(usize, Box<RadioMap>)>,
 }
 
 impl RadioMap {
@@ -302,27 +303,7 @@ impl RadioMap {
         }
         map.bbox = bbox;
         map.grid = Grid::build(&map.xy, bbox, cfg.profile_max_rp_distance_m);
-        let cap = cfg.diff_max_aps_count;
-        if cap >= 2 {
-            let truncated: Vec<RadioPoint> = points
-                .iter()
-                .map(|p| {
-                    let mut rss: Vec<(u32, f64)> = p.rss.iter().copied().filter(|e| e.1 >= cfg.min_rss_dbm).collect();
-                    rss.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-                    rss.truncate(cap);
-                    RadioPoint { rss, ..p.clone() }
-                })
-                .collect();
-            let sub_cfg = WifiConfig { diff_max_aps_count: 0, ..cfg.clone() };
-            map.strongest = Some((cap, Box::new(RadioMap::new(map.ap_names.clone(), &truncated, &sub_cfg)?)));
-        }
         Ok(map)
-    }
-
-    /// The cap N of `wifi.diff_max_aps_count` the map was built with and the map of every RP's strongest N
-    /// APs; `None` when built with 0 (all pairs).
-    pub fn strongest(&self) -> Option<(usize, &RadioMap)> {
-        self.strongest.as_ref().map(|(n, m)| (*n, m.as_ref()))
     }
 
     /// The radio map of a site map: its WiFi RPs (building 0), its APs by BSSID, and the AP models of
@@ -525,6 +506,30 @@ impl RadioMap {
             let (lo, hi) = (self.inv_offsets[ap as usize] as usize, self.inv_offsets[ap as usize + 1] as usize);
             for (&rp, &v) in self.inv_rps[lo..hi].iter().zip(&self.inv_shifted[lo..hi]) {
                 dot[rp as usize] += q * v;
+            }
+        }
+    }
+
+    /// Like [`RadioMap::accumulate`], and also `sum r'` and `sum r'^2` over the scan's APs per RP: what the
+    /// differential distance over the scan's APs needs.
+    pub fn accumulate_over_scan(&self, scan: &PreparedScan, s: &mut MatchScratch) {
+        let n = self.rp_count();
+        for v in [&mut s.dot, &mut s.sq_in, &mut s.lin_in] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        s.common.clear();
+        s.common.resize(n, 0);
+        let f = self.missing_rss_dbm;
+        for (&ap, &rss) in scan.aps.iter().zip(&scan.rss_dbm) {
+            let q = rss - f;
+            let (rps, vals) = self.ap_rps(ap as usize);
+            for (&rp, &v) in rps.iter().zip(vals) {
+                let rp = rp as usize;
+                s.dot[rp] += q * v;
+                s.common[rp] += 1;
+                s.sq_in[rp] += v * v;
+                s.lin_in[rp] += v;
             }
         }
     }

@@ -16,6 +16,8 @@ pub const RSS_OUT_OF_RANGE: &str = "rss_out_of_range";
 pub const DUPLICATE_AP: &str = "duplicate_ap";
 /// No AP of the scan is in the radio map.
 pub const NO_KNOWN_AP: &str = "no_known_ap";
+/// No RP of the map heard any AP of the scan (or, for differential fingerprints, enough of them).
+pub const NO_MATCHING_RP: &str = "no_matching_rp";
 /// Criterion 1: fewer known APs than `wifi.min_aps_count`.
 pub const TOO_FEW_APS: &str = "too_few_aps";
 /// Criterion 2: enough known APs, but too few of them above `wifi.min_rss_dbm`.
@@ -34,13 +36,14 @@ pub const TOO_FEW_MODELLED_APS: &str = "too_few_modelled_aps";
 pub const TRILAT_NOT_CONVERGED: &str = "trilat_not_converged";
 
 /// Every code, for documentation and tests.
-pub const ALL: [&str; 14] = [
+pub const ALL: [&str; 15] = [
     ACCEPTED,
     RADIO_MAP_TOO_SMALL,
     INVALID_TIME,
     RSS_OUT_OF_RANGE,
     DUPLICATE_AP,
     NO_KNOWN_AP,
+    NO_MATCHING_RP,
     TOO_FEW_APS,
     WEAK_RSS,
     MIN_DISTANCE_ABOVE_THRESHOLD,
