@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Union
+from typing import Any, Dict, List, Optional, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -239,13 +239,3 @@ def fingerprint_eval(
         summary=s, rows=len(ok), located=n_ok, reasons=reasons, errors_m=err, fixes=dict(fx)
     )
 
-
-def scans_from_dense(rss_dbm: npt.ArrayLike) -> List[Sequence[Any]]:
-    """Rows of a dense (m, a) RSS matrix (NaN = not heard) as (AP indices, RSS) pairs for
-    :meth:`WifiLocator.locate`."""
-    a = np.asarray(rss_dbm, dtype=np.float64)
-    out: List[Sequence[Any]] = []
-    for row in a:
-        idx = np.flatnonzero(~np.isnan(row))
-        out.append((idx.tolist(), row[idx].tolist()))
-    return out
