@@ -16,6 +16,7 @@ class ReadError(IndoornavError):
     path: str
     line: Optional[int]
     field: Optional[str]
+    reason: str
 
 class InputError(IndoornavError): ...
 class InsufficientDataError(IndoornavError): ...
@@ -55,14 +56,67 @@ class Recording:
     gyro_uncal_t_s: F64
     gyro_uncal_rps: F64
     gyro_uncal_bias_rps: F64
+    mag_uncal_t_s: F64
+    mag_uncal_ut: F64
+    mag_uncal_bias_ut: F64
     truth_t_s: F64
     truth_xy_m: F64
     truth_floor: npt.NDArray[np.int32]
     bssids: list[str]
+    ssids: list[str]
     wifi: dict[str, npt.NDArray[Any]]
+    ble_ids: list[str]
+    ble: dict[str, npt.NDArray[Any]]
+    frame: dict[str, Any]
+    floor_plan: Optional[dict[str, Any]]
     stats: dict[str, Any]
     def with_gyro_bias(self, bias_rps: tuple[float, float, float]) -> Recording: ...
     def validate(self) -> None: ...
+
+def read_recording(
+    path: str, format: Optional[str] = None, strict: bool = True, config: Optional[Config] = None
+) -> Recording: ...
+def list_logs(path: str) -> list[str]: ...
+def write_canonical(rec: Recording, dir: str) -> None: ...
+
+# Magnetic matching and DTW (indoornav.magnetic wraps these).
+def dtw_cost(a: F64, b: F64, band: Optional[int] = None, abandon_above: float = ...) -> float: ...
+def dtw_cost_many(query: F64, candidates: list[F64], band: Optional[int] = None) -> F64: ...
+def mag_features(mag_ut: F64, up_device: F64) -> F64: ...
+def mag_features_from_attitude(mag_ut: F64, q_nav_device: F64) -> F64: ...
+def mag_level1_check(b_range_ut: float, b_std_ut: float, config: Optional[Config] = None) -> Optional[str]: ...
+def mag_level2_threshold_rule(d_m: float, config: Optional[Config] = None) -> tuple[bool, float, str]: ...
+def mag_dr_search_radius_m(cov_xy_m2: list[list[float]], config: Optional[Config] = None) -> float: ...
+def mag_outcome_names() -> list[str]: ...
+
+class MeasuredProfile:
+    @staticmethod
+    def from_samples(
+        distance_m: F64, features: F64, step_distance_m: F64, config: Optional[Config] = None
+    ) -> MeasuredProfile: ...
+    @staticmethod
+    def from_resampled(
+        features: F64, spacing_m: Optional[float] = None, mode: Optional[str] = None, config: Optional[Config] = None
+    ) -> MeasuredProfile: ...
+    values: F64
+    mode: str
+    spacing_m: float
+    length_m: float
+    steps: int
+    b_range_ut: float
+    b_std_ut: float
+    max_gap_m: float
+    fault: Optional[str]
+    def __len__(self) -> int: ...
+
+class MagneticMap:
+    def __init__(self, paths: list[F64], floors: Optional[list[int]] = None, config: Optional[Config] = None) -> None: ...
+    point_count: int
+    segment_count: int
+    def set_pruning(self, lower_bounds: bool = True, early_abandoning: bool = True) -> None: ...
+    def match_profile(
+        self, profile: MeasuredProfile, circle: Optional[tuple[float, float, float]] = None, floor: Optional[int] = None
+    ) -> dict[str, Any]: ...
 
 # WiFi positioning and AP localization (indoornav.wifi wraps these).
 

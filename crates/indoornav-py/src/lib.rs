@@ -9,6 +9,8 @@ use pyo3::prelude::*;
 mod arrays;
 mod config;
 mod errors;
+mod io;
+mod magnetic;
 mod recording;
 mod trajectory;
 mod wifi;
@@ -20,6 +22,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     config::register(m)?;
     recording::register(m)?;
+    io::register(m)?;
+    magnetic::register(m)?;
     wifi::register(m)?;
     Ok(())
 }
