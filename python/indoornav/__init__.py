@@ -18,9 +18,11 @@ from ._core import (
     IndoornavError,
     InputError,
     InsufficientDataError,
+    RadioMap,
     ReadError,
     Recording,
     StrategyError,
+    WifiLocator,
 )
 from .config import load_config
 from .attitude import attitude  # the function; the module is still `from indoornav.attitude import ...`
@@ -33,9 +35,11 @@ __all__ = [
     "IndoornavError",
     "InputError",
     "InsufficientDataError",
+    "RadioMap",
     "ReadError",
     "Recording",
     "StrategyError",
+    "WifiLocator",
     "load_config",
     "attitude",
     "__version__",

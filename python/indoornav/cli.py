@@ -20,6 +20,7 @@ COMMANDS = [
     "info",
     "config",
     "calibrate",
+    "fingerprint-eval",
 ]
 
 EXIT_OK = 0

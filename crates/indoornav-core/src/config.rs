@@ -24,6 +24,10 @@ pub struct Config {
     pub attitude: crate::attitude::AttitudeConfig,
     /// Magnetic matching.
     pub magnetic: crate::magnetic::MagneticConfig,
+    /// WiFi positioning.
+    pub wifi: crate::wifi::WifiConfig,
+    /// Access-point localization.
+    pub aps: crate::wifi::ApsConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -134,6 +138,8 @@ impl Config {
         self.reader.validate()?;
         self.attitude.validate()?;
         self.magnetic.validate()?;
+        self.wifi.validate()?;
+        self.aps.validate()?;
         Ok(())
     }
 

@@ -76,7 +76,7 @@ pub struct WifiRp {
 pub enum ApFlag {
     /// Localized; the estimate is usable.
     Ok,
-    /// Seen at fewer RPs than `survey.ap_min_observations_count`.
+    /// Seen at fewer RPs than `aps.min_observations_count`.
     TooFewObservations,
     /// The observation geometry is degenerate (all on a line, or the normal matrix is singular).
     DegenerateGeometry,

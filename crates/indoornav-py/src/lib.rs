@@ -14,6 +14,7 @@ mod io;
 mod magnetic;
 mod recording;
 mod trajectory;
+mod wifi;
 
 /// The native module.
 #[pymodule]
@@ -25,5 +26,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     io::register(m)?;
     attitude::register(m)?;
     magnetic::register(m)?;
+    wifi::register(m)?;
     Ok(())
 }
