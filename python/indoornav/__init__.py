@@ -18,11 +18,14 @@ from ._core import (
     IndoornavError,
     InputError,
     InsufficientDataError,
+    RadioMap,
     ReadError,
     Recording,
     StrategyError,
+    WifiLocator,
 )
 from .config import load_config
+from .attitude import attitude  # the function; the module is still `from indoornav.attitude import ...`
 
 __version__: str = _core.__version__
 
@@ -32,9 +35,12 @@ __all__ = [
     "IndoornavError",
     "InputError",
     "InsufficientDataError",
+    "RadioMap",
     "ReadError",
     "Recording",
     "StrategyError",
+    "WifiLocator",
     "load_config",
+    "attitude",
     "__version__",
 ]

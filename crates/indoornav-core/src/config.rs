@@ -20,8 +20,14 @@ pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
 pub struct Config {
     /// Log readers.
     pub reader: ReaderConfig,
+    /// Attitude and gyro calibration (thesis chapter 3).
+    pub attitude: crate::attitude::AttitudeConfig,
     /// Magnetic matching.
     pub magnetic: crate::magnetic::MagneticConfig,
+    /// WiFi positioning.
+    pub wifi: crate::wifi::WifiConfig,
+    /// Access-point localization.
+    pub aps: crate::wifi::ApsConfig,
     /// Walk-survey labelling and site-map building.
     pub survey: crate::survey::SurveyConfig,
 }
@@ -132,7 +138,10 @@ impl Config {
     /// Checks every section's ranges; the first violation is returned with its dotted key.
     pub fn validate(&self) -> Result<()> {
         self.reader.validate()?;
+        self.attitude.validate()?;
         self.magnetic.validate()?;
+        self.wifi.validate()?;
+        self.aps.validate()?;
         self.survey.validate()?;
         Ok(())
     }

@@ -17,6 +17,7 @@ pub mod ilc;
 pub mod ipin;
 pub mod sitemap_file;
 mod source;
+pub mod uji;
 
 use std::path::{Path, PathBuf};
 

@@ -7,6 +7,7 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod attitude;
 mod config;
 mod errors;
 mod io;
@@ -15,6 +16,7 @@ mod recording;
 mod sitemap;
 mod survey;
 mod trajectory;
+mod wifi;
 
 /// The native module.
 #[pymodule]
@@ -26,6 +28,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sitemap::register(m)?;
     survey::register(m)?;
     io::register(m)?;
+    attitude::register(m)?;
     magnetic::register(m)?;
+    wifi::register(m)?;
     Ok(())
 }

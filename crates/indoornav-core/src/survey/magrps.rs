@@ -90,7 +90,12 @@ fn time_at_distance(seg: &LabelledSegment, s_knots: &[f64], t_a: f64, t_b: f64, 
 /// RPs of one labelled segment in walking order: one at the segment start, one at every step, RPs at most
 /// `spacing_m` apart in between (the gap between two anchors divided evenly), and one at the segment end. RPs
 /// whose time has no magnetometer coverage are left out; `s_m` still counts the path walked.
-pub fn mag_rps_for_segment(seg: &LabelledSegment, mag: &MagFeatureSeries, spacing_m: f64, max_gap_s: f64) -> Vec<MagRp> {
+pub fn mag_rps_for_segment(
+    seg: &LabelledSegment,
+    mag: &MagFeatureSeries,
+    spacing_m: f64,
+    max_gap_s: f64,
+) -> Vec<MagRp> {
     let mut out = Vec::new();
     if seg.t_s.len() < 2 || spacing_m.is_nan() || spacing_m <= 0.0 {
         return out;
