@@ -224,8 +224,7 @@ impl PySurveyBuilder {
     fn finish(&mut self, py: Python<'_>, localize_aps: bool) -> PyResult<PySiteMap> {
         let b =
             self.builder.take().ok_or_else(|| InputError::new_err("this SurveyBuilder has already been finished"))?;
-        let _ = localize_aps;
-        let map = py.detach(move || b.finish_without_localization());
+        let map = py.detach(move || b.finish(localize_aps));
         Ok(PySiteMap::new(map))
     }
 

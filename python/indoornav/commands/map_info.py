@@ -49,9 +49,12 @@ def _print_text(s: dict[str, Any], quality: bool) -> None:
     print(f"schema        version {s['schema_version']}, written by indoornav {s['software_version']}")
     cfg = s.get("config", {})
     sv = cfg.get("survey", {}) if isinstance(cfg, dict) else {}
+    av = cfg.get("aps", {}) if isinstance(cfg, dict) else {}
     if sv:
-        print(f"config        survey.mag_rp_spacing_m = {sv.get('mag_rp_spacing_m')}, "
-              f"ap_min_observations_count = {sv.get('ap_min_observations_count')} (map-info --json shows all)")
+        print(
+            f"config        survey.mag_rp_spacing_m = {sv.get('mag_rp_spacing_m')}, "
+            f"aps.min_observations_count = {av.get('min_observations_count')} (map-info --json shows all)"
+        )
     if quality and "survey_quality" in s:
         q = s["survey_quality"]
         print("survey quality")

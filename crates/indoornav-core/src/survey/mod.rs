@@ -13,6 +13,7 @@
 
 pub mod label;
 pub mod magrps;
+pub mod prepare;
 pub mod quality;
 pub mod walk;
 pub mod wifirps;
@@ -45,8 +46,8 @@ pub struct SurveyConfig {
     pub min_link_steps_count: usize,
     /// Longest magnetometer gap interpolated across, seconds.
     pub max_mag_gap_s: f64,
-    /// APs heard at fewer WiFi RPs are flagged and not localised.
-    pub ap_min_observations_count: usize,
+    /// Attitude epochs per second used to level the magnetometer, Hz.
+    pub attitude_rate_hz: f64,
     /// Grid cell of the quality report, metres.
     pub quality_cell_m: f64,
     /// A cell is covered when an RP lies within this distance of its centre, metres.
@@ -66,7 +67,7 @@ impl SurveyConfig {
         check_range("survey.min_link_straightness_ratio", self.min_link_straightness_ratio, 0.0, 1.0)?;
         check_count("survey.min_link_steps_count", self.min_link_steps_count, 1, 1000)?;
         check_range("survey.max_mag_gap_s", self.max_mag_gap_s, 0.0, 60.0)?;
-        check_count("survey.ap_min_observations_count", self.ap_min_observations_count, 1, 1_000_000)?;
+        check_range("survey.attitude_rate_hz", self.attitude_rate_hz, 1.0, 1000.0)?;
         check_range("survey.quality_cell_m", self.quality_cell_m, 0.1, 100.0)?;
         check_range("survey.quality_coverage_radius_m", self.quality_coverage_radius_m, 0.0, 100.0)?;
         check_count("survey.quality_window_steps", self.quality_window_steps, 2, 1000)?;
@@ -174,7 +175,7 @@ mod tests {
         }
         let mut b = SiteMapBuilder::new(&config);
         b.add_walk(w).unwrap();
-        let map = b.finish_with(|_| Err(ApFlag::NotConverged));
+        let map = b.finish(false);
         assert_eq!(map.mag_paths.len(), 1);
         let rps = &map.mag_paths[0].rps;
         // 40 m around the rectangle, RPs at most 0.1 m apart (8 m legs have 0.615 m steps cut in 7).
@@ -199,32 +200,34 @@ mod tests {
     #[test]
     fn walks_share_ap_indices_and_statistics() {
         let mut config = crate::Config::default();
-        config.survey.ap_min_observations_count = 12;
+        config.aps.min_observations_count = 12;
         let (r1, s1, m1) = rectangle_walk("one", &["aa:00:00:00:00:01", "aa:00:00:00:00:02", "aa:00:00:00:00:03"]);
         let (r2, s2, m2) = rectangle_walk("two", &["aa:00:00:00:00:03", "bb:00:00:00:00:09"]);
         let mut b = SiteMapBuilder::new(&config);
         b.add_walk(survey_walk(&r1, &s1, Some(&m1), &config).unwrap()).unwrap();
         b.add_walk(survey_walk(&r2, &s2, Some(&m2), &config).unwrap()).unwrap();
-        let mut calls = 0;
-        let map = b.finish_with(|o| {
-            calls += 1;
-            assert!(o.x_m.len() >= 12);
-            Err(ApFlag::DegenerateGeometry)
-        });
+        let unlocalised = b.clone().finish(false);
+        let map = b.finish(true);
         let bssids: Vec<&str> = map.aps.iter().map(|a| a.bssid.as_str()).collect();
         assert_eq!(bssids, ["aa:00:00:00:00:02", "aa:00:00:00:00:03", "aa:00:00:00:00:01", "bb:00:00:00:00:09"]);
         // Every RSS entry points at the AP with that BSSID.
         let counted: Vec<usize> = (0..map.aps.len())
             .map(|i| map.wifi_rps.iter().filter(|r| r.rss.iter().any(|e| e.0 == i as u32)).count())
             .collect();
-        for (i, ap) in map.aps.iter().enumerate() {
+        for (i, (ap, plain)) in map.aps.iter().zip(&unlocalised.aps).enumerate() {
             assert_eq!(ap.observations, counted[i]);
-            assert!(ap.rss_mean_dbm < -40.0 && ap.importance_db >= 0.0);
-            let expect = if ap.observations < 12 { ApFlag::TooFewObservations } else { ApFlag::DegenerateGeometry };
-            assert_eq!(ap.flag, Some(expect), "{}", ap.bssid);
-            assert!(ap.estimate.is_none());
+            assert_eq!(plain.observations, counted[i]);
+            assert!(plain.rss_mean_dbm < -40.0 && plain.importance_db > 0.0);
+            assert_eq!(plain.importance_db, ap.importance_db, "one importance definition");
+            if ap.observations < 12 {
+                assert_eq!(ap.flag, Some(ApFlag::TooFewObservations), "{}", ap.bssid);
+                assert_eq!(plain.flag, Some(ApFlag::TooFewObservations));
+            } else {
+                assert!(ap.flag.is_some(), "localization gives every AP a flag");
+                assert_eq!(plain.flag, None, "not attempted");
+            }
+            assert!(plain.estimate.is_none());
         }
-        assert_eq!(calls, map.aps.iter().filter(|a| a.observations >= 12).count());
         assert!(map.wifi_rps.iter().all(|r| r.rss.windows(2).all(|w| w[0].0 < w[1].0)));
         assert_eq!(map.walks.len(), 2);
         assert_eq!(map.walks[1].name, "two");

@@ -3,16 +3,17 @@
 //! [`SiteMapBuilder`] collects surveyed walks: it keeps their magnetic paths, turns every labelled scan into
 //! a WiFi RP, gives each BSSID one site-wide AP index (in order of first appearance, so the result depends
 //! only on the order of the walks) and keeps per-AP statistics: how many RPs heard it, its mean RSS, and
-//! its importance, read from (5-7) as the spread (standard deviation) of its RSS over the RPs that heard it
-//! (the formula as printed sums deviations and is always zero).
+//! its importance (5-7 read as the spread of its RSS over the map, as the wifi module computes it). AP
+//! localization itself (5.2.1, 5-1..5-6) is the wifi module's.
 
 use std::collections::{BTreeSet, HashMap};
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::sitemap::{ApEstimate, ApFlag, ApRecord, MagPath, SiteMap, WifiRp};
+use crate::sitemap::{ApFlag, ApRecord, MagPath, SiteMap, WifiRp};
 use crate::survey::walk::WalkSurvey;
-use crate::survey::SurveyConfig;
+use crate::wifi::aploc::{ap_importance_db, localize_site_map_aps};
+use crate::wifi::ApsConfig;
 
 /// Weight of one RSS in the weighted AP count of thesis 5.5.1 (fig. 5-12): 1 above -60 dBm, 0.75 from -70
 /// to -60, 0.5 from -85 to -70, 0 below -85. The thesis leaves the band edges open; here -60 and -70 belong
@@ -34,48 +35,13 @@ pub fn weighted_ap_count(rss_dbm: impl IntoIterator<Item = f64>) -> f64 {
     rss_dbm.into_iter().map(rss_weight).sum()
 }
 
-/// Running mean and variance (Welford), so long surveys do not lose precision.
-#[derive(Clone, Copy, Debug, Default)]
-struct Moments {
-    n: usize,
-    mean: f64,
-    m2: f64,
-}
-
-impl Moments {
-    fn add(&mut self, x: f64) {
-        self.n += 1;
-        let d = x - self.mean;
-        self.mean += d / self.n as f64;
-        self.m2 += d * (x - self.mean);
-    }
-    fn std(&self) -> f64 {
-        if self.n == 0 {
-            f64::NAN
-        } else {
-            (self.m2 / self.n as f64).sqrt()
-        }
-    }
-}
-
-/// The labelled observations of one AP, as AP localization needs them.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ApObservations {
-    /// East of each RP that heard the AP, metres.
-    pub x_m: Vec<f64>,
-    /// North of each RP that heard the AP, metres.
-    pub y_m: Vec<f64>,
-    /// RSS at each of those RPs, dBm.
-    pub rss_dbm: Vec<f64>,
-}
-
 /// Gathers surveyed walks into a [`SiteMap`].
 #[derive(Clone, Debug)]
 pub struct SiteMapBuilder {
-    cfg: SurveyConfig,
+    aps_cfg: ApsConfig,
+    missing_rss_dbm: f64,
     map: SiteMap,
     ap_index: HashMap<String, u32>,
-    moments: Vec<Moments>,
     floors: BTreeSet<i32>,
 }
 
@@ -88,10 +54,10 @@ impl SiteMapBuilder {
             ..SiteMap::default()
         };
         SiteMapBuilder {
-            cfg: config.survey.clone(),
+            aps_cfg: config.aps.clone(),
+            missing_rss_dbm: config.wifi.missing_rss_dbm,
             map,
             ap_index: HashMap::new(),
-            moments: Vec::new(),
             floors: BTreeSet::new(),
         }
     }
@@ -166,7 +132,6 @@ impl SiteMapBuilder {
                                     ssid: w.ssids.get(local as usize).cloned().unwrap_or_default(),
                                     ..ApRecord::default()
                                 });
-                                self.moments.push(Moments::default());
                                 i
                             }
                         };
@@ -181,7 +146,6 @@ impl SiteMapBuilder {
                 if ap.ssid.is_empty() {
                     ap.ssid = w.ssids.get(local as usize).cloned().unwrap_or_default();
                 }
-                self.moments[site_ap as usize].add(value);
                 rss.push((site_ap, value));
             }
             rss.sort_by_key(|e| e.0);
@@ -198,64 +162,30 @@ impl SiteMapBuilder {
         Ok(())
     }
 
-    /// The labelled observations of every AP, indexed like [`SiteMap::aps`].
-    pub fn ap_observations(&self) -> Vec<ApObservations> {
-        let mut obs = vec![ApObservations::default(); self.map.aps.len()];
+    /// Finishes the map: AP statistics (observations, mean RSS, importance as the wifi module defines it)
+    /// and, with `localize_aps`, each AP's position and path-loss model from the wifi module's AP
+    /// localization (5.2.1, `[aps]`), or the flag saying why there is none. Without localization, APs heard
+    /// at fewer than `aps.min_observations_count` RPs are flagged and the others keep no estimate and no
+    /// flag (not attempted).
+    pub fn finish(mut self, localize_aps: bool) -> SiteMap {
+        let rp_count = self.map.wifi_rps.len();
+        let mut heard: Vec<Vec<f64>> = vec![Vec::new(); self.map.aps.len()];
         for rp in &self.map.wifi_rps {
             for &(ap, rss) in &rp.rss {
-                let o = &mut obs[ap as usize];
-                o.x_m.push(rp.x_m);
-                o.y_m.push(rp.y_m);
-                o.rss_dbm.push(rss);
+                heard[ap as usize].push(rss);
             }
         }
-        obs
-    }
-
-    /// Finishes the map: AP statistics, and each AP's position estimate from `localize` (given the AP's
-    /// labelled observations; it returns the estimate or the reason there is none). APs heard at fewer than
-    /// `survey.ap_min_observations_count` RPs are flagged [`ApFlag::TooFewObservations`] without calling it.
-    pub fn finish_with(
-        self,
-        mut localize: impl FnMut(&ApObservations) -> std::result::Result<ApEstimate, ApFlag>,
-    ) -> SiteMap {
-        self.finish_inner(Some(&mut localize))
-    }
-
-    /// Finishes the map without AP localization: statistics only; APs with too few observations are
-    /// flagged, the others keep no estimate and no flag (localization was not attempted).
-    pub fn finish_without_localization(self) -> SiteMap {
-        self.finish_inner(None)
-    }
-
-    #[allow(clippy::type_complexity)]
-    fn finish_inner(
-        mut self,
-        mut localize: Option<&mut dyn FnMut(&ApObservations) -> std::result::Result<ApEstimate, ApFlag>>,
-    ) -> SiteMap {
-        let obs = if localize.is_some() { self.ap_observations() } else { Vec::new() };
-        for (i, ap) in self.map.aps.iter_mut().enumerate() {
-            let m = self.moments[i];
-            ap.observations = m.n;
-            ap.rss_mean_dbm = if m.n > 0 { m.mean } else { f64::NAN };
-            ap.importance_db = m.std();
+        for (ap, rss) in self.map.aps.iter_mut().zip(&heard) {
+            ap.observations = rss.len();
+            ap.rss_mean_dbm = if rss.is_empty() { f64::NAN } else { rss.iter().sum::<f64>() / rss.len() as f64 };
+            ap.importance_db = ap_importance_db(rss, rp_count, self.missing_rss_dbm);
             ap.estimate = None;
-            ap.flag = None;
-            if m.n < self.cfg.ap_min_observations_count {
-                ap.flag = Some(ApFlag::TooFewObservations);
-                continue;
-            }
-            if let Some(f) = localize.as_mut() {
-                match f(&obs[i]) {
-                    Ok(e) => {
-                        ap.estimate = Some(e);
-                        ap.flag = Some(ApFlag::Ok);
-                    }
-                    Err(flag) => ap.flag = Some(flag),
-                }
-            }
+            ap.flag = (ap.observations < self.aps_cfg.min_observations_count).then_some(ApFlag::TooFewObservations);
         }
         self.map.floors = self.floors.into_iter().collect();
+        if localize_aps {
+            localize_site_map_aps(&mut self.map, &self.aps_cfg, self.missing_rss_dbm);
+        }
         self.map
     }
 }

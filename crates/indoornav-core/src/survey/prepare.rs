@@ -1,0 +1,145 @@
+//! From a raw survey recording to what the labelling and the RPs need: the attitude track (attitude
+//! module), the magnetic features per magnetometer sample (magnetic module, 4-2..4-4, levelled with that
+//! attitude), and the detected steps with walking heading and length (PDR module).
+
+use crate::attitude::{run_attitude, AttitudeTrack};
+use crate::config::Config;
+use crate::error::Result;
+use crate::magnetic::features::features_from_attitude;
+use crate::magnetic::MagneticConfig;
+use crate::recording::Recording;
+use crate::survey::magrps::MagFeatureSeries;
+
+/// What happened to the magnetometer samples on their way to features.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MagSeriesStats {
+    /// Samples turned into features.
+    pub used: usize,
+    /// Samples outside the attitude track or in a gap of it (no levelling available).
+    pub no_attitude: usize,
+    /// Samples whose |B| lies outside [`magnetic.min_field_ut`, `magnetic.max_field_ut`] (missing or saturated).
+    pub out_of_range: usize,
+    /// Samples the feature function refused (non-finite).
+    pub invalid: usize,
+}
+
+/// `q_nav_device` at `t_s` between two attitude epochs: normalised linear interpolation on the shorter arc
+/// (the epochs are a few hundredths of a second apart, where it equals slerp to well below a millidegree).
+/// `None` outside the track or across a gap longer than `max_gap_s`.
+fn attitude_at(track: &AttitudeTrack, t_s: f64, max_gap_s: f64) -> Option<[f64; 4]> {
+    let e = &track.epochs;
+    let k = e.partition_point(|x| x.t_s <= t_s);
+    if k == 0 {
+        return None;
+    }
+    if k == e.len() {
+        return (e[k - 1].t_s == t_s).then_some(e[k - 1].q_nav_device);
+    }
+    let (a, b) = (&e[k - 1], &e[k]);
+    if b.t_s - a.t_s > max_gap_s {
+        return None;
+    }
+    let w = if b.t_s > a.t_s { (t_s - a.t_s) / (b.t_s - a.t_s) } else { 1.0 };
+    let (qa, mut qb) = (a.q_nav_device, b.q_nav_device);
+    if qa.iter().zip(&qb).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
+        qb = qb.map(|x| -x);
+    }
+    let q: [f64; 4] = [0, 1, 2, 3].map(|i| qa[i] + w * (qb[i] - qa[i]));
+    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+    (n > 1e-12).then(|| q.map(|x| x / n))
+}
+
+/// Magnetic features B, B_D, B_H of every magnetometer sample, levelled with the attitude track.
+pub fn mag_feature_series(
+    rec: &Recording,
+    track: &AttitudeTrack,
+    mcfg: &MagneticConfig,
+    max_gap_s: f64,
+) -> (MagFeatureSeries, MagSeriesStats) {
+    let mut out = MagFeatureSeries::default();
+    let mut stats = MagSeriesStats::default();
+    for (t, m) in rec.mag_ut.t_s.iter().zip(&rec.mag_ut.xyz) {
+        let Some(q) = attitude_at(track, *t, max_gap_s) else {
+            stats.no_attitude += 1;
+            continue;
+        };
+        let b = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+        if !(b >= mcfg.min_field_ut && b <= mcfg.max_field_ut) {
+            stats.out_of_range += 1;
+            continue;
+        }
+        match features_from_attitude(*m, q) {
+            Ok(f) if f.is_finite() => {
+                out.t_s.push(*t);
+                out.feat_ut.push(f.to_array());
+                stats.used += 1;
+            }
+            _ => stats.invalid += 1,
+        }
+    }
+    (out, stats)
+}
+
+/// The attitude track the survey levels the magnetometer with: the attitude filter of `[attitude]`, with
+/// its output every `1 / survey.attitude_rate_hz` seconds so the levelling keeps up with the magnetometer.
+pub fn survey_attitude(rec: &Recording, config: &Config) -> Result<AttitudeTrack> {
+    let mut acfg = config.attitude.clone();
+    acfg.output_rate_hz = config.survey.attitude_rate_hz;
+    run_attitude(rec, &acfg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::attitude::AttitudeEpoch;
+
+    fn epoch(t_s: f64, q: [f64; 4]) -> AttitudeEpoch {
+        AttitudeEpoch {
+            t_s,
+            q_nav_device: q,
+            heading_rad: 0.0,
+            gyro_bias_rps: [0.0; 3],
+            gyro_bias_std_rps: [0.0; 3],
+            flags: 0,
+        }
+    }
+
+    #[test]
+    fn attitude_is_interpolated_on_the_short_arc_and_not_across_gaps() {
+        let h = std::f64::consts::FRAC_PI_4;
+        // A rotation about the vertical by 0 and by 90 degrees; the second stored with the opposite sign.
+        let q0 = [1.0, 0.0, 0.0, 0.0];
+        let q1 = [-(h.cos()), 0.0, 0.0, -(h.sin())];
+        let track =
+            AttitudeTrack { epochs: vec![epoch(1.0, q0), epoch(1.1, q1), epoch(5.0, q0)], ..Default::default() };
+        let q = attitude_at(&track, 1.05, 0.5).unwrap();
+        // Half-way: 45 degrees about z, w > 0 (the short way).
+        let half = std::f64::consts::FRAC_PI_8;
+        assert!((q[0] - half.cos()).abs() < 1e-12 && (q[3] - half.sin()).abs() < 1e-12, "{q:?}");
+        assert!(attitude_at(&track, 0.5, 0.5).is_none());
+        assert!(attitude_at(&track, 3.0, 0.5).is_none(), "a 3.9 s gap is not bridged");
+        assert_eq!(attitude_at(&track, 5.0, 0.5), Some(q0));
+    }
+
+    #[test]
+    fn features_of_a_level_phone_are_the_field_itself() {
+        // Phone lying flat (device = ENU), field 20 uT north and 40 uT down.
+        let mut rec = Recording::default();
+        for i in 0..100 {
+            rec.mag_ut.push(i as f64 * 0.02, [0.0, 20.0, -40.0]);
+        }
+        rec.mag_ut.push(2.0, [0.0, 0.0, 0.0]);
+        let track = AttitudeTrack {
+            epochs: (0..=20).map(|i| epoch(i as f64 * 0.1, [1.0, 0.0, 0.0, 0.0])).collect(),
+            ..Default::default()
+        };
+        let mcfg = Config::default().magnetic;
+        let (series, stats) = mag_feature_series(&rec, &track, &mcfg, 0.5);
+        assert_eq!(stats.used, 100);
+        assert_eq!(stats.out_of_range, 1, "a zero reading is a missing one");
+        let b = 2000f64.sqrt();
+        for f in &series.feat_ut {
+            assert!((f[0] - b).abs() < 1e-9 && (f[1] - 40.0).abs() < 1e-9 && (f[2] - 20.0).abs() < 1e-9, "{f:?}");
+        }
+    }
+}
