@@ -20,6 +20,10 @@ pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
 pub struct Config {
     /// Log readers.
     pub reader: ReaderConfig,
+    /// Pedestrian dead reckoning: step detection, step length, walking heading.
+    pub pdr: crate::pdr::PdrConfig,
+    /// The position-tracking Kalman filter.
+    pub filter: crate::filter::FilterConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -113,6 +117,8 @@ impl Config {
     /// Checks every section's ranges; the first violation is returned with its dotted key.
     pub fn validate(&self) -> Result<()> {
         self.reader.validate()?;
+        self.pdr.validate()?;
+        self.filter.validate()?;
         Ok(())
     }
 

@@ -12,6 +12,8 @@
 pub mod config;
 pub mod dtw;
 pub mod error;
+pub mod filter;
+pub mod pdr;
 pub mod recording;
 pub mod sitemap;
 pub mod trajectory;

@@ -1,0 +1,472 @@
+//! Streaming step detection from the accelerometer (thesis 2.3.2).
+//!
+//! The signal is the norm of the specific force, so it does not depend on how the phone is held: in front,
+//! swinging in the hand or in a pocket it still shows one impact per step. The norm goes through two
+//! cascaded first-order low-pass filters (time-stamp aware, so irregular sampling is fine), and a slow mean
+//! (the local gravity level) is removed. A step is a peak of that signal found by hysteresis: a peak counts
+//! once the signal has fallen a set height below it, and its swing (peak minus the valley before it) must
+//! exceed both a fixed floor and a share of the recent typical swing (the adaptive threshold). Peaks closer
+//! than the shortest human step period are merged, keeping the stronger one; a gap longer than the longest
+//! step period starts a new walking bout.
+//!
+//! Each step carries its time, the step frequency f_k = 1 / (t_k - t_{k-1}) and the variance v_k of the
+//! filtered magnitude over [t_{k-1}, t_k] (2-8), and the swing a_max - a_min over the same window (Weinberg).
+//! Because a peak is only known after the signal falls and a merge partner may still come, a step is
+//! emitted with a delay of about `min_step_period_s`; [`StepDetector::finish`] flushes the last one.
+
+use std::collections::VecDeque;
+
+use super::PdrConfig;
+use crate::recording::Vec3Series;
+
+/// One detected step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepEvent {
+    /// Time of the step (the peak of the filtered magnitude), seconds from the recording start.
+    pub t_s: f64,
+    /// Step period t_k - t_{k-1}, seconds (`first_step_period_s` for the first step of a bout).
+    pub period_s: f64,
+    /// Step frequency f_k = 1 / period (2-8), Hz.
+    pub f_hz: f64,
+    /// Variance v_k of the filtered acceleration magnitude over the step (2-8), (m/s^2)^2.
+    pub accel_var_m2s4: f64,
+    /// Swing a_max - a_min of the filtered magnitude over the step (Weinberg), m/s^2.
+    pub swing_mps2: f64,
+    /// True for the first step after standing or after a gap (its period is assumed, not measured).
+    pub first_of_bout: bool,
+}
+
+/// Counters of what the detector saw, for diagnostics.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepStats {
+    /// Samples used.
+    pub samples: u64,
+    /// Samples skipped: non-finite values or a time before the previous sample.
+    pub skipped_samples: u64,
+    /// Gaps in the stream longer than `max_step_period_s` (the filters restart after each).
+    pub gaps: u64,
+    /// Peaks that passed the swing threshold.
+    pub peaks: u64,
+    /// Peaks whose swing was below the threshold (standing, fidgeting, phone noise).
+    pub rejected_small: u64,
+    /// Peaks merged into a neighbour because they came faster than `min_step_period_s` (a human walking
+    /// does not step faster; many of these mean vibration or shaking, not walking).
+    pub merged_too_fast: u64,
+    /// Steps emitted.
+    pub steps: u64,
+    /// Walking bouts (runs of steps without a gap longer than `max_step_period_s`).
+    pub bouts: u64,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Peak {
+    t_s: f64,
+    value: f64,
+    swing: f64,
+}
+
+/// The streaming detector: push accelerometer samples in time order, collect steps as they are confirmed.
+#[derive(Clone, Debug)]
+pub struct StepDetector {
+    cfg: PdrConfig,
+    tau_lp_s: f64,
+    last_t_s: Option<f64>,
+    lp1: f64,
+    lp2: f64,
+    gravity: f64,
+    // Hysteresis state: true while looking for a peak (signal rising), false while looking for a valley.
+    rising: bool,
+    cand_peak: f64,
+    cand_peak_t_s: f64,
+    cand_valley: f64,
+    last_valley: f64,
+    typical_swing: f64,
+    pending: Option<Peak>,
+    last_step_t_s: Option<f64>,
+    // (t_s, filtered magnitude) for the variance and swing of each step window.
+    buffer: VecDeque<(f64, f64)>,
+    stats: StepStats,
+}
+
+impl StepDetector {
+    /// A detector with the `[pdr]` thresholds (the config is assumed validated).
+    pub fn new(cfg: &PdrConfig) -> Self {
+        StepDetector {
+            cfg: cfg.clone(),
+            tau_lp_s: 1.0 / (std::f64::consts::TAU * cfg.lowpass_cutoff_hz),
+            last_t_s: None,
+            lp1: 0.0,
+            lp2: 0.0,
+            gravity: 0.0,
+            rising: true,
+            cand_peak: f64::NEG_INFINITY,
+            cand_peak_t_s: 0.0,
+            cand_valley: f64::INFINITY,
+            last_valley: 0.0,
+            typical_swing: 0.0,
+            pending: None,
+            last_step_t_s: None,
+            buffer: VecDeque::with_capacity(512),
+            stats: StepStats::default(),
+        }
+    }
+
+    /// Counters so far.
+    pub fn stats(&self) -> StepStats {
+        self.stats
+    }
+
+    fn swing_threshold(&self) -> f64 {
+        self.cfg.min_swing_mps2.max(self.cfg.min_swing_ratio * self.typical_swing)
+    }
+
+    fn restart(&mut self, t_s: f64, mag: f64) {
+        self.lp1 = mag;
+        self.lp2 = mag;
+        self.gravity = mag;
+        self.rising = true;
+        self.cand_peak = 0.0;
+        self.cand_peak_t_s = t_s;
+        self.cand_valley = f64::INFINITY;
+        self.last_valley = 0.0;
+    }
+
+    /// Pushes one accelerometer sample (specific force, m/s^2, any frame). Returns a step when one is
+    /// confirmed (at most one per sample). Non-finite samples and samples going back in time are skipped
+    /// and counted.
+    pub fn push(&mut self, t_s: f64, accel_mps2: [f64; 3]) -> Option<StepEvent> {
+        let mag =
+            (accel_mps2[0] * accel_mps2[0] + accel_mps2[1] * accel_mps2[1] + accel_mps2[2] * accel_mps2[2]).sqrt();
+        if !t_s.is_finite() || !mag.is_finite() {
+            self.stats.skipped_samples += 1;
+            return None;
+        }
+        let mut out = None;
+        match self.last_t_s {
+            None => self.restart(t_s, mag),
+            Some(last) if t_s < last => {
+                self.stats.skipped_samples += 1;
+                return None;
+            }
+            Some(last) => {
+                let dt = t_s - last;
+                if dt > self.cfg.max_step_period_s {
+                    // A hole in the stream: whatever was pending is complete, the filters start afresh.
+                    self.stats.gaps += 1;
+                    out = self.emit_pending();
+                    self.restart(t_s, mag);
+                } else {
+                    let a = 1.0 - (-dt / self.tau_lp_s).exp();
+                    self.lp1 += a * (mag - self.lp1);
+                    self.lp2 += a * (self.lp1 - self.lp2);
+                    let b = 1.0 - (-dt / self.cfg.gravity_window_s).exp();
+                    self.gravity += b * (self.lp2 - self.gravity);
+                }
+            }
+        }
+        self.last_t_s = Some(t_s);
+        self.stats.samples += 1;
+        self.buffer.push_back((t_s, self.lp2));
+        let keep_from = t_s - 2.0 * self.cfg.max_step_period_s - 1.0;
+        while self.buffer.front().is_some_and(|(t, _)| *t < keep_from) {
+            self.buffer.pop_front();
+        }
+
+        let s = self.lp2 - self.gravity;
+        let h = 0.5 * self.swing_threshold();
+        if self.rising {
+            if s > self.cand_peak {
+                self.cand_peak = s;
+                self.cand_peak_t_s = t_s;
+            } else if s < self.cand_peak - h {
+                let peak =
+                    Peak { t_s: self.cand_peak_t_s, value: self.cand_peak, swing: self.cand_peak - self.last_valley };
+                self.rising = false;
+                self.cand_valley = s;
+                if let Some(e) = self.offer_peak(peak) {
+                    out = Some(e);
+                }
+            }
+        } else if s < self.cand_valley {
+            self.cand_valley = s;
+        } else if s > self.cand_valley + h {
+            self.last_valley = self.cand_valley;
+            self.rising = true;
+            self.cand_peak = s;
+            self.cand_peak_t_s = t_s;
+        }
+
+        // The pending step is final once no peak that could still be confirmed can fall within
+        // `min_step_period_s` of it (or it has waited a whole step period).
+        if out.is_none() {
+            if let Some(p) = self.pending {
+                let earliest_next = if self.rising { self.cand_peak_t_s } else { t_s };
+                if earliest_next - p.t_s >= self.cfg.min_step_period_s || t_s - p.t_s > self.cfg.max_step_period_s {
+                    out = self.emit_pending();
+                }
+            }
+        }
+        out
+    }
+
+    fn offer_peak(&mut self, peak: Peak) -> Option<StepEvent> {
+        if peak.swing < self.swing_threshold() {
+            self.stats.rejected_small += 1;
+            return None;
+        }
+        self.stats.peaks += 1;
+        if let Some(p) = self.pending {
+            if peak.t_s - p.t_s < self.cfg.min_step_period_s {
+                // Two peaks faster than a human step: one step, the stronger peak marks it.
+                self.stats.merged_too_fast += 1;
+                if peak.value > p.value {
+                    self.pending = Some(Peak { swing: peak.swing.max(p.swing), ..peak });
+                }
+                return None;
+            }
+            let out = self.emit_pending();
+            self.pending = Some(peak);
+            return out;
+        }
+        if self.last_step_t_s.is_some_and(|t| peak.t_s - t < self.cfg.min_step_period_s) {
+            self.stats.merged_too_fast += 1;
+            return None;
+        }
+        self.pending = Some(peak);
+        None
+    }
+
+    fn emit_pending(&mut self) -> Option<StepEvent> {
+        let p = self.pending.take()?;
+        let (period_s, first_of_bout) = match self.last_step_t_s {
+            Some(t) if p.t_s - t <= self.cfg.max_step_period_s => (p.t_s - t, false),
+            _ => (self.cfg.first_step_period_s, true),
+        };
+        let from = p.t_s - period_s;
+        let (mut n, mut sum, mut sum2) = (0.0_f64, 0.0_f64, 0.0_f64);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &(t, m) in self.buffer.iter().filter(|(t, _)| *t > from && *t <= p.t_s) {
+            let _ = t;
+            n += 1.0;
+            sum += m;
+            sum2 += m * m;
+            lo = lo.min(m);
+            hi = hi.max(m);
+        }
+        let (var, swing) = if n >= 2.0 {
+            let mean = sum / n;
+            ((sum2 / n - mean * mean).max(0.0), hi - lo)
+        } else {
+            (0.0, p.swing)
+        };
+        self.last_step_t_s = Some(p.t_s);
+        self.stats.steps += 1;
+        if first_of_bout {
+            self.stats.bouts += 1;
+        }
+        self.typical_swing = if self.typical_swing == 0.0 {
+            p.swing
+        } else {
+            let w = 1.0 - (-period_s / self.cfg.swing_window_s).exp();
+            self.typical_swing + w * (p.swing - self.typical_swing)
+        };
+        Some(StepEvent {
+            t_s: p.t_s,
+            period_s,
+            f_hz: 1.0 / period_s,
+            accel_var_m2s4: var,
+            swing_mps2: swing,
+            first_of_bout,
+        })
+    }
+
+    /// Ends the stream: returns the step still waiting for confirmation, if any.
+    pub fn finish(&mut self) -> Option<StepEvent> {
+        self.emit_pending()
+    }
+}
+
+/// Detects every step of an accelerometer stream (the streaming detector run to the end).
+pub fn detect_steps(accel: &Vec3Series, cfg: &PdrConfig) -> (Vec<StepEvent>, StepStats) {
+    let mut det = StepDetector::new(cfg);
+    let mut steps = Vec::with_capacity(accel.len() / 20);
+    for (t, a) in accel.t_s.iter().zip(&accel.xyz) {
+        if let Some(s) = det.push(*t, *a) {
+            steps.push(s);
+        }
+    }
+    if let Some(s) = det.finish() {
+        steps.push(s);
+    }
+    (steps, det.stats())
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::Config;
+
+    /// A tiny deterministic generator (xorshift64*) for seeded noise in tests.
+    pub struct Rng(pub u64);
+    impl Rng {
+        pub fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            ((self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64) / ((1u64 << 53) as f64)
+        }
+        pub fn normal(&mut self) -> f64 {
+            let u1 = self.uniform().max(1e-300);
+            let u2 = self.uniform();
+            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+        }
+    }
+
+    /// How the phone is carried in a synthetic walk.
+    #[derive(Clone, Copy)]
+    pub enum Carry {
+        /// Held flat in front: gravity on z, one impact per step.
+        InFront,
+        /// Swinging in the hand: a pendulum at the stride frequency adds a centripetal pull at the bottom of
+        /// each swing (twice per stride) and tilts gravity across the axes.
+        Swinging,
+        /// In a trouser pocket: the impacts of the pocket leg are much stronger than those of the other leg.
+        Pocket,
+    }
+
+    /// Accelerometer samples of a walk with steps at the given times (gravity plus a per-step impact
+    /// pulse), at `rate_hz`, with seeded white noise. Returns the series.
+    pub fn synth_accel(step_times: &[f64], t_end_s: f64, rate_hz: f64, carry: Carry, seed: u64) -> Vec3Series {
+        let g = crate::units::STANDARD_GRAVITY_MPS2;
+        let mut rng = Rng(seed | 1);
+        let mut out = Vec3Series::default();
+        let n = (t_end_s * rate_hz) as usize;
+        for i in 0..n {
+            let t = i as f64 / rate_hz;
+            // Each step is a smooth impact pulse followed by an unloading dip (about 0.3 s wide).
+            let mut vert = 0.0;
+            for (k, ts) in step_times.iter().enumerate() {
+                let d = t - ts;
+                if d.abs() < 0.6 {
+                    let gain = match carry {
+                        Carry::Pocket if k % 2 == 1 => 0.5,
+                        _ => 1.0,
+                    };
+                    vert += gain * (3.0 * (-(d / 0.07).powi(2)).exp() - 1.4 * (-((d - 0.18) / 0.1).powi(2)).exp());
+                }
+            }
+            let noise = [0.15 * rng.normal(), 0.15 * rng.normal(), 0.15 * rng.normal()];
+            let xyz = match carry {
+                Carry::InFront | Carry::Pocket => [noise[0], noise[1], g + vert + noise[2]],
+                Carry::Swinging => {
+                    // Arm angle swings +-35 deg at half the step rate; centripetal acceleration peaks at the
+                    // bottom of the swing, i.e. twice per stride.
+                    let f_stride = 0.5 / 0.55;
+                    // The arm swings only while walking.
+                    let walking =
+                        step_times.first().zip(step_times.last()).is_some_and(|(a, b)| t > a - 0.3 && t < b + 0.3);
+                    let amp = if walking { 0.6 } else { 0.0 };
+                    let theta = amp * (std::f64::consts::TAU * f_stride * t).sin();
+                    let omega = amp * std::f64::consts::TAU * f_stride * (std::f64::consts::TAU * f_stride * t).cos();
+                    let radial = 0.6 * omega * omega;
+                    let f_up = g + vert;
+                    [noise[0], -(f_up * theta.cos() + radial) + noise[1], f_up * theta.sin() + noise[2]]
+                }
+            };
+            out.push(t, xyz);
+        }
+        out
+    }
+
+    pub fn regular_steps(t0: f64, period: f64, count: usize) -> Vec<f64> {
+        (0..count).map(|k| t0 + k as f64 * period).collect()
+    }
+
+    fn cfg() -> PdrConfig {
+        Config::default().pdr
+    }
+
+    fn count_matches(detected: &[StepEvent], truth: &[f64], tol_s: f64) -> usize {
+        truth.iter().filter(|t| detected.iter().any(|d| (d.t_s - *t).abs() < tol_s)).count()
+    }
+
+    #[test]
+    fn counts_every_step_of_a_handheld_walk() {
+        let truth = regular_steps(2.0, 0.55, 60);
+        let acc = synth_accel(&truth, 40.0, 50.0, Carry::InFront, 7);
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        assert_eq!(steps.len(), 60, "{stats:?}");
+        assert_eq!(count_matches(&steps, &truth, 0.15), 60);
+        assert_eq!(stats.bouts, 1);
+        assert!(steps[0].first_of_bout && !steps[1].first_of_bout);
+        // Frequency of (2-8): 1 / 0.55 s within timing jitter.
+        for s in &steps[1..] {
+            assert!((s.f_hz - 1.0 / 0.55).abs() < 0.15, "{s:?}");
+            assert!(s.accel_var_m2s4 > 0.1 && s.swing_mps2 > 1.0, "{s:?}");
+        }
+    }
+
+    #[test]
+    fn counts_steps_of_a_swinging_and_a_pocketed_phone() {
+        let truth = regular_steps(1.0, 0.55, 50);
+        for (carry, seed) in [(Carry::Swinging, 3), (Carry::Pocket, 5)] {
+            let acc = synth_accel(&truth, 30.0, 100.0, carry, seed);
+            let (steps, stats) = detect_steps(&acc, &cfg());
+            let hit = count_matches(&steps, &truth, 0.2);
+            assert!(hit >= 48 && steps.len() <= 52, "hit {hit} of 50, detected {}: {stats:?}", steps.len());
+        }
+    }
+
+    #[test]
+    fn standing_still_gives_no_steps() {
+        let acc = synth_accel(&[], 30.0, 50.0, Carry::InFront, 11);
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        assert!(steps.is_empty(), "{stats:?}");
+        assert_eq!(stats.samples, 1500);
+    }
+
+    #[test]
+    fn shaking_faster_than_walking_is_merged_and_reported() {
+        // A phone vibrating at 6 Hz with a large amplitude: peaks come faster than any human step.
+        let g = crate::units::STANDARD_GRAVITY_MPS2;
+        let mut acc = Vec3Series::default();
+        for i in 0..1000 {
+            let t = i as f64 / 100.0;
+            acc.push(t, [0.0, 0.0, g + 6.0 * (std::f64::consts::TAU * 6.0 * t).sin()]);
+        }
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        let max_steps = (10.0 / cfg().min_step_period_s) as usize + 1;
+        assert!(steps.len() <= max_steps, "{} steps", steps.len());
+        assert!(steps.windows(2).all(|w| w[1].t_s - w[0].t_s >= cfg().min_step_period_s - 1e-9));
+        assert!(stats.merged_too_fast > 0, "{stats:?}");
+    }
+
+    #[test]
+    fn two_bouts_separated_by_standing() {
+        let mut truth = regular_steps(1.0, 0.5, 20);
+        truth.extend(regular_steps(20.0, 0.6, 20));
+        let acc = synth_accel(&truth, 35.0, 50.0, Carry::InFront, 13);
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        assert_eq!(steps.len(), 40, "{stats:?}");
+        assert_eq!(stats.bouts, 2);
+        assert!(steps[20].first_of_bout);
+        assert!((steps[21].f_hz - 1.0 / 0.6).abs() < 0.2);
+    }
+
+    #[test]
+    fn bad_samples_and_gaps_are_counted_not_fatal() {
+        let truth = regular_steps(1.0, 0.55, 20);
+        let mut acc = synth_accel(&truth, 15.0, 50.0, Carry::InFront, 17);
+        acc.xyz[100][2] = f64::NAN;
+        acc.t_s[200] = acc.t_s[199] - 1.0;
+        // A 3 s hole.
+        for t in acc.t_s.iter_mut().skip(400) {
+            *t += 3.0;
+        }
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        assert_eq!(stats.skipped_samples, 2);
+        assert_eq!(stats.gaps, 1);
+        assert!(steps.iter().all(|s| s.t_s.is_finite() && s.f_hz.is_finite() && s.accel_var_m2s4.is_finite()));
+        assert!(steps.len() >= 17, "{}", steps.len());
+    }
+}
