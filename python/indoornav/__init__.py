@@ -23,6 +23,8 @@ from ._core import (
     StrategyError,
 )
 from .config import load_config
+from . import pdr  # a callable module: indoornav.pdr(recording, ...) runs the strategy dr
+from .pdr import StepModel
 
 __version__: str = _core.__version__
 
@@ -34,7 +36,9 @@ __all__ = [
     "InsufficientDataError",
     "ReadError",
     "Recording",
+    "StepModel",
     "StrategyError",
     "load_config",
+    "pdr",
     "__version__",
 ]

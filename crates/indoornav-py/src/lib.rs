@@ -9,6 +9,7 @@ use pyo3::prelude::*;
 mod arrays;
 mod config;
 mod errors;
+mod pdr;
 mod recording;
 mod trajectory;
 
@@ -19,5 +20,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     config::register(m)?;
     recording::register(m)?;
+    pdr::register(m)?;
     Ok(())
 }

@@ -213,7 +213,9 @@ pub enum FitLaw {
     Weinberg,
 }
 
-fn plausible(seg: &TruthSegment, cfg: &PdrConfig) -> bool {
+/// Whether a segment can inform a fit: at least one step and one metre, and an implied step length inside
+/// `[pdr.min_step_length_m, pdr.max_step_length_m]`.
+pub fn is_plausible_segment(seg: &TruthSegment, cfg: &PdrConfig) -> bool {
     // Very short segments say nothing about step length (and amplify truth-point errors); segments whose
     // implied step length is outside the configured bounds are missed or phantom steps, not gait.
     if seg.steps < 1.0 || seg.distance_m < 1.0 {
@@ -230,7 +232,7 @@ fn plausible(seg: &TruthSegment, cfg: &PdrConfig) -> bool {
 /// times each column's own energy) only pulls the frequency and variance terms towards zero, never the mean
 /// step length. Weinberg has one unknown, K.
 pub fn fit_step_model(segments: &[TruthSegment], law: FitLaw, device: &str, cfg: &PdrConfig) -> Result<StepModel> {
-    let used: Vec<&TruthSegment> = segments.iter().filter(|s| plausible(s, cfg)).collect();
+    let used: Vec<&TruthSegment> = segments.iter().filter(|s| is_plausible_segment(s, cfg)).collect();
     let rejected = segments.len() - used.len();
     if used.len() < cfg.min_fit_segments_count {
         return Err(Error::insufficient(

@@ -23,7 +23,9 @@ use crate::error::Result;
 
 pub use dr::{run_dr_with_heading, DrInit, DrOutput};
 pub use heading::{HeadingTrack, WalkingHeading};
-pub use length::{fit_step_model, truth_segments, FitLaw, FitSummary, StepLaw, StepModel, TruthSegment};
+pub use length::{
+    fit_step_model, is_plausible_segment, truth_segments, FitLaw, FitSummary, StepLaw, StepModel, TruthSegment,
+};
 pub use steps::{detect_steps, StepDetector, StepEvent, StepStats};
 
 /// One step of the walker, as the position filter consumes it (`docs/architecture.md`, data contracts).
