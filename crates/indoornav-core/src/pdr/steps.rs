@@ -81,6 +81,7 @@ pub struct StepDetector {
     cand_valley: f64,
     last_valley: f64,
     typical_swing: f64,
+    typical_t_s: Option<f64>,
     pending: Option<Peak>,
     last_step_t_s: Option<f64>,
     // (t_s, filtered magnitude) for the variance and swing of each step window.
@@ -104,6 +105,7 @@ impl StepDetector {
             cand_valley: f64::INFINITY,
             last_valley: 0.0,
             typical_swing: 0.0,
+            typical_t_s: None,
             pending: None,
             last_step_t_s: None,
             buffer: VecDeque::with_capacity(512),
@@ -210,7 +212,19 @@ impl StepDetector {
     }
 
     fn offer_peak(&mut self, peak: Peak) -> Option<StepEvent> {
-        if peak.swing < self.swing_threshold() {
+        let threshold = self.swing_threshold();
+        // Every peak above the fixed floor updates the typical swing, weighted by the time since the last
+        // update, so the threshold follows the current motion: after vigorous handling (IPIN logs start with
+        // it) gentle walking steps pull it back down within a few seconds instead of being locked out.
+        if peak.swing >= self.cfg.min_swing_mps2 {
+            let w = match self.typical_t_s {
+                None => 1.0,
+                Some(t) => 1.0 - (-(peak.t_s - t).max(0.0) / self.cfg.swing_window_s).exp(),
+            };
+            self.typical_swing += w * (peak.swing - self.typical_swing);
+            self.typical_t_s = Some(peak.t_s);
+        }
+        if peak.swing < threshold {
             self.stats.rejected_small += 1;
             return None;
         }
@@ -264,12 +278,6 @@ impl StepDetector {
         if first_of_bout {
             self.stats.bouts += 1;
         }
-        self.typical_swing = if self.typical_swing == 0.0 {
-            p.swing
-        } else {
-            let w = 1.0 - (-period_s / self.cfg.swing_window_s).exp();
-            self.typical_swing + w * (p.swing - self.typical_swing)
-        };
         Some(StepEvent {
             t_s: p.t_s,
             period_s,
