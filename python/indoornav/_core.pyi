@@ -109,3 +109,35 @@ def plausible_segments(segments: dict[str, Any], config: Optional[Config] = None
 def run_dr(
     recording: Recording, config: Optional[Config] = None, step_model: Optional[StepModel] = None
 ) -> dict[str, Any]: ...
+
+class PositionFilter:
+    t_s: float
+    position_m: tuple[float, float]
+    heading_rad: float
+    step_scale: float
+    cov_xy_m2: list[list[float]]
+    covariance: list[list[float]]
+    steps: int
+    def __init__(
+        self,
+        t_s: float,
+        x_m: float,
+        y_m: float,
+        heading_rad: float,
+        floor: int = 0,
+        config: Optional[Config] = None,
+        position_sigma_m: Optional[float] = None,
+        heading_sigma_rad: Optional[float] = None,
+    ) -> None: ...
+    def predict_step(self, t_s: float, length_m: float, dheading_rad: float) -> None: ...
+    def update_position(
+        self,
+        t_s: float,
+        x_m: float,
+        y_m: float,
+        sigma_m: Optional[float] = None,
+        cov_m2: Optional[list[list[float]]] = None,
+        source: str = "known",
+        gate: str = "config",
+        adaptive: bool = False,
+    ) -> dict[str, Any]: ...

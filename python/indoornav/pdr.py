@@ -32,9 +32,10 @@ from typing import Any, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
-from ._core import Config, Recording, StepModel
+from ._core import Config, PositionFilter, Recording, StepModel
 
 __all__ = [
+    "PositionFilter",
     "StepModel",
     "detect_steps",
     "step_segments",

@@ -8,7 +8,9 @@ use pyo3::types::PyDict;
 use crate::config::PyConfig;
 use crate::errors::{core_err, InputError};
 use crate::recording::PyRecording;
+use indoornav_core::filter::{FilterInit, FixOutcome, Gate, PositionFilter, PositionFix};
 use indoornav_core::pdr::{self, FitLaw, StepEvent, StepLaw, StepModel, StepStats, TruthSegment};
+use indoornav_core::trajectory::FixSource;
 use indoornav_core::Config;
 
 fn config_or_default(config: Option<&PyConfig>) -> Config {
@@ -285,8 +287,145 @@ fn plausible_segments<'py>(
     Ok(PyArray1::from_iter(py, segs.iter().map(|s| pdr::is_plausible_segment(s, &cfg.pdr))))
 }
 
+fn fix_source(name: &str) -> PyResult<FixSource> {
+    let all = [
+        FixSource::Wifi,
+        FixSource::WifiDiff,
+        FixSource::WifiProfile,
+        FixSource::WifiTrilat,
+        FixSource::Mm,
+        FixSource::Known,
+    ];
+    all.into_iter().find(|s| s.name() == name).ok_or_else(|| {
+        let known: Vec<&str> = all.iter().map(|s| s.name()).collect();
+        InputError::new_err(format!("unknown fix source `{name}` (known: {})", known.join(", ")))
+    })
+}
+
+fn outcome_dict<'py>(py: Python<'py>, o: &FixOutcome) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("innovation_e_m", o.innovation_e_m)?;
+    d.set_item("innovation_n_m", o.innovation_n_m)?;
+    d.set_item("innovation_m", o.innovation_m)?;
+    d.set_item("nis", o.nis)?;
+    d.set_item("used", o.used)?;
+    d.set_item("reason", o.reason)?;
+    d.set_item("effective_sigma_m", o.effective_sigma_m)?;
+    Ok(d)
+}
+
+/// The position-tracking Kalman filter (4-10, 4-11) for experiments from Python: predict per step, update
+/// with 2-D fixes. Gates: `"config"` (both `[filter]` gates), `"none"`, `"innovation"`, `"chi2"`.
+#[pyclass(name = "PositionFilter", module = "indoornav._core")]
+pub struct PyPositionFilter {
+    inner: PositionFilter,
+    cfg: Config,
+}
+
+#[pymethods]
+impl PyPositionFilter {
+    #[new]
+    #[pyo3(signature = (t_s, x_m, y_m, heading_rad, floor = 0, config = None, position_sigma_m = None, heading_sigma_rad = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        t_s: f64,
+        x_m: f64,
+        y_m: f64,
+        heading_rad: f64,
+        floor: i32,
+        config: Option<&PyConfig>,
+        position_sigma_m: Option<f64>,
+        heading_sigma_rad: Option<f64>,
+    ) -> PyResult<Self> {
+        let cfg = config_or_default(config);
+        let init = FilterInit { t_s, x_m, y_m, heading_rad, floor, position_sigma_m, heading_sigma_rad };
+        let inner = PositionFilter::new(&init, &cfg.filter).map_err(core_err)?;
+        Ok(PyPositionFilter { inner, cfg })
+    }
+
+    /// One step: model length (m) after a heading change (rad).
+    fn predict_step(&mut self, t_s: f64, length_m: f64, dheading_rad: f64) -> PyResult<()> {
+        self.inner.predict_step(t_s, length_m, dheading_rad).map_err(core_err)
+    }
+
+    /// The plain update with a fix (isotropic `sigma_m`, or a 2x2 `cov_m2`); returns the outcome dict.
+    #[pyo3(signature = (t_s, x_m, y_m, sigma_m = None, cov_m2 = None, source = "known", gate = "config", adaptive = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn update_position<'py>(
+        &mut self,
+        py: Python<'py>,
+        t_s: f64,
+        x_m: f64,
+        y_m: f64,
+        sigma_m: Option<f64>,
+        cov_m2: Option<[[f64; 2]; 2]>,
+        source: &str,
+        gate: &str,
+        adaptive: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let src = fix_source(source)?;
+        let fix = match (sigma_m, cov_m2) {
+            (Some(s), None) => PositionFix::isotropic(src, t_s, x_m, y_m, s),
+            (None, Some(c)) => PositionFix { source: src, t_s, x_m, y_m, cov_m2: c },
+            _ => return Err(InputError::new_err("update_position: give exactly one of sigma_m and cov_m2")),
+        };
+        let f = &self.cfg.filter;
+        let gate = match gate {
+            "config" => Gate::from_config(f),
+            "none" => Gate::None,
+            "innovation" => Gate::Innovation { max_m: f.max_innovation_m },
+            "chi2" => Gate::ChiSquare { max_nis: f.max_nis },
+            other => {
+                return Err(InputError::new_err(format!(
+                    "unknown gate `{other}` (known: config, none, innovation, chi2)"
+                )))
+            }
+        };
+        let out = if adaptive {
+            self.inner.update_position_adaptive(&fix, gate)
+        } else {
+            self.inner.update_position(&fix, gate)
+        };
+        outcome_dict(py, &out)
+    }
+
+    #[getter]
+    fn t_s(&self) -> f64 {
+        self.inner.t_s()
+    }
+    /// (east, north), metres.
+    #[getter]
+    fn position_m(&self) -> (f64, f64) {
+        let [e, n] = self.inner.position_m();
+        (e, n)
+    }
+    #[getter]
+    fn heading_rad(&self) -> f64 {
+        self.inner.heading_rad()
+    }
+    #[getter]
+    fn step_scale(&self) -> f64 {
+        self.inner.step_scale()
+    }
+    /// Position covariance, 2x2, m^2.
+    #[getter]
+    fn cov_xy_m2(&self) -> [[f64; 2]; 2] {
+        self.inner.cov_xy_m2()
+    }
+    /// Full 4x4 covariance in the order POS_E, POS_N, HEADING, STEP_SCALE.
+    #[getter]
+    fn covariance(&self) -> [[f64; 4]; 4] {
+        self.inner.covariance()
+    }
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.inner.steps()
+    }
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStepModel>()?;
+    m.add_class::<PyPositionFilter>()?;
     m.add_function(wrap_pyfunction!(detect_steps, m)?)?;
     m.add_function(wrap_pyfunction!(step_segments, m)?)?;
     m.add_function(wrap_pyfunction!(fit_step_model_segments, m)?)?;

@@ -1,0 +1,156 @@
+"""PDR from Python on synthetic, seeded recordings with known steps (written in the canonical format)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import indoornav
+from indoornav import io
+from indoornav.pdr import (
+    StepModel,
+    detect_steps,
+    fit_step_model,
+    loo_distance_error,
+    step_length_survey,
+    step_segments,
+)
+
+G = 9.80665
+
+
+def synth_walk(
+    tmp: Path,
+    name: str,
+    step_times: np.ndarray,
+    step_lengths: np.ndarray,
+    headings: np.ndarray,
+    t_end: float,
+    truth_every: int = 8,
+    rate_hz: float = 50.0,
+    seed: int = 0,
+    device: str = "synthetic phone",
+    with_gyro: bool = True,
+) -> Path:
+    """A phone held flat in front: gravity on z plus an impact pulse per step, gyro z = heading rate, truth
+    points every `truth_every` steps. Returns the canonical directory."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, t_end, 1.0 / rate_hz)
+    vert = np.zeros_like(t)
+    for ts in step_times:
+        d = t - ts
+        vert += 3.0 * np.exp(-((d / 0.07) ** 2)) - 1.4 * np.exp(-(((d - 0.18) / 0.1) ** 2))
+    acc = np.stack([0.15 * rng.standard_normal(t.size), 0.15 * rng.standard_normal(t.size), G + vert], 1)
+    acc[:, 2] += 0.15 * rng.standard_normal(t.size)
+    # Heading as a function of time (changes at the steps), gyro z = -d(heading)/dt (heading is clockwise).
+    psi = np.interp(t, step_times, headings, left=headings[0], right=headings[-1])
+    gz = -np.gradient(psi, t)
+    e = np.cumsum(step_lengths * np.sin(headings))
+    n = np.cumsum(step_lengths * np.cos(headings))
+    idx = np.arange(truth_every - 1, len(step_times), truth_every)
+    truth_t = np.concatenate([[step_times[0] - 0.55], step_times[idx]])
+    truth_e = np.concatenate([[0.0], e[idx]])
+    truth_n = np.concatenate([[0.0], n[idx]])
+    d = tmp / name
+    d.mkdir(parents=True)
+    np.savetxt(d / "accel.csv", np.column_stack([t, acc]), delimiter=",", header="t_s,x_mps2,y_mps2,z_mps2", comments="")
+    if with_gyro:
+        gyro = np.column_stack([t, np.zeros_like(t), np.zeros_like(t), gz])
+        np.savetxt(d / "gyro.csv", gyro, delimiter=",", header="t_s,x_rps,y_rps,z_rps", comments="")
+    np.savetxt(
+        d / "truth.csv", np.column_stack([truth_t, truth_e, truth_n]), delimiter=",", header="t_s,x_m,y_m", comments=""
+    )
+    (d / "meta.toml").write_text(f'device = "{device}"\n')
+    return d
+
+
+def regular(t0: float, period: float, count: int) -> np.ndarray:
+    return t0 + period * np.arange(count)
+
+
+@pytest.fixture
+def straight_walk(tmp_path: Path) -> Path:
+    st = regular(2.0, 0.55, 60)
+    return synth_walk(tmp_path, "walk", st, np.full(60, 0.7), np.full(60, 0.3), 38.0, seed=1)
+
+
+def test_steps_of_a_synthetic_walk_are_counted(straight_walk: Path) -> None:
+    rec = io.read(straight_walk)
+    s = detect_steps(rec)
+    assert len(s["t_s"]) == 60, s["stats"]
+    truth = regular(2.0, 0.55, 60)
+    assert np.all(np.min(np.abs(s["t_s"][:, None] - truth[None, :]), axis=1) < 0.15)
+    assert s["first_of_bout"][0] and not s["first_of_bout"][1:].any()
+    assert np.allclose(s["f_hz"][1:], 1 / 0.55, atol=0.15)
+    assert np.all(s["accel_var_m2s4"] > 0) and np.all(np.isfinite(s["swing_mps2"]))
+    assert s["stats"]["bouts"] == 1
+
+
+def test_fit_recovers_a_known_linear_law(tmp_path: Path) -> None:
+    # Steps whose lengths follow SL = a f + c exactly (variance constant): the fitted model must reproduce the
+    # truth distances; the law itself is seen through the detector's f, so compare distances.
+    rng = np.random.default_rng(4)
+    recs = []
+    for w in range(4):
+        periods = rng.uniform(0.45, 0.65, 80)
+        st = 2.0 + np.cumsum(periods)
+        f = 1.0 / periods
+        sl = 0.3 * f + 0.1
+        recs.append(io.read(synth_walk(tmp_path, f"w{w}", st, sl, np.full(80, 1.0), st[-1] + 3.0, seed=w)))
+    segs = step_segments(recs)
+    assert set(np.unique(segs["walk"])) == {0, 1, 2, 3}
+    model = fit_step_model(recs, law="linear")
+    assert model.law == "linear" and model.device == "synthetic phone"
+    assert model.fit is not None and model.fit["walks_count"] == 4
+    assert model.fit["residual_percent"] < 3.0, model.fit
+    # A constant model is clearly worse on these variable steps than the linear one.
+    loo = loo_distance_error(recs, law="linear")
+    assert loo["per_device"]["synthetic phone"]["abs_percent"] < 4.0, loo
+    w = fit_step_model(segs, law="weinberg", device="x")
+    assert w.law == "weinberg" and w.params["k"] > 0
+
+
+def test_step_model_round_trip_and_lengths() -> None:
+    m = StepModel.linear(0.25, 0.05, 0.2, device="SM-A520F")
+    again = StepModel.from_toml(m.to_toml())
+    assert again.params == m.params and again.device == "SM-A520F"
+    lengths = m.lengths_m(np.array([1.8, 2.0]), np.array([1.0, 2.0]), np.array([2.0, 3.0]))
+    assert np.allclose(lengths, [0.25 * 1.8 + 0.05 + 0.2, 0.25 * 2.0 + 0.1 + 0.2])
+    # Clamped to the configured bounds.
+    assert StepModel.linear(-5.0, 0.0, 0.0).lengths_m([2.0], [1.0], [1.0])[0] == pytest.approx(0.25)
+    with pytest.raises(indoornav.InputError):
+        StepModel.weinberg(float("nan"))
+    with pytest.raises(indoornav.InputError):
+        StepModel.from_toml("law = 3")
+    d = StepModel.default()
+    assert d.law == "weinberg" and d.fit is None
+
+
+def test_survey_flags_implausible_walks(tmp_path: Path) -> None:
+    st = regular(2.0, 0.55, 40)
+    good = io.read(synth_walk(tmp_path, "good", st, np.full(40, 0.7), np.zeros(40), 28.0, seed=2))
+    # Truth points say 2.0 m per step: missed steps or a wrong truth path.
+    bad = io.read(synth_walk(tmp_path, "bad", st, np.full(40, 2.0), np.zeros(40), 28.0, seed=3))
+    s = step_length_survey([good, bad])
+    rows = {r["walk"]: r for r in s["walks"]}
+    assert rows["good"]["plausible"] and abs(rows["good"]["step_length_m"] - 0.7) < 0.05
+    assert not rows["bad"]["plausible"]
+    assert s["per_device"]["synthetic phone"]["implausible"] == 1
+
+
+def test_standing_and_shaking_give_clear_outcomes(tmp_path: Path) -> None:
+    stand = io.read(synth_walk(tmp_path, "stand", np.array([100.0]), np.array([0.7]), np.zeros(1), 30.0, truth_every=1))
+    s = detect_steps(stand)
+    assert len(s["t_s"]) == 0 and s["stats"]["samples"] == 1500
+    # A vibrating phone: peaks at 6 Hz, far faster than anyone walks.
+    d = tmp_path / "shake"
+    d.mkdir()
+    t = np.arange(0, 10, 0.01)
+    acc = np.column_stack([t, 0 * t, 0 * t, G + 6.0 * np.sin(2 * np.pi * 6.0 * t)])
+    np.savetxt(d / "accel.csv", acc, delimiter=",", header="t_s,x_mps2,y_mps2,z_mps2", comments="")
+    (d / "meta.toml").write_text('device = "shaker"\n')
+    s = detect_steps(io.read(d))
+    assert np.all(np.diff(s["t_s"]) >= 0.3 - 1e-9)
+    assert s["stats"]["merged_too_fast"] > 0
