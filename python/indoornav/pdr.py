@@ -40,6 +40,7 @@ __all__ = [
     "detect_steps",
     "step_segments",
     "fit_step_model",
+    "fit_step_models",
     "pdr",
     "step_length_survey",
     "loo_distance_error",
@@ -89,11 +90,32 @@ def pdr(
     recording: Recording,
     config: Optional[Config] = None,
     step_model: Optional[StepModel] = None,
+    start_pose: Optional[tuple[float, float, float, float, int]] = None,
 ) -> dict[str, Any]:
     """The strategy ``dr`` on one recording: PDR alone, started at the first truth point with the heading
-    of the first truth segment, headings from the attitude module. ``step_model`` defaults to Weinberg with
-    ``pdr.k_weinberg``. See the module docstring for the returned dict."""
-    return _core.run_dr(recording, config, step_model)
+    of the first truth segment (the known start pose), headings from the attitude module. ``step_model``
+    defaults to Weinberg with ``pdr.k_weinberg``; pass the device's fitted model (:func:`fit_step_models`).
+    ``start_pose`` = (t_s, x_m, y_m, heading_rad, floor) starts there instead. See the module docstring for
+    the returned dict. Raises :class:`indoornav.InsufficientDataError` without a gyroscope, accelerometer or
+    truth point (for the known start pose), or when the attitude alignment never completes."""
+    return _core.run_dr(recording, config, step_model, start_pose)
+
+
+def fit_step_models(
+    recordings: Sequence[Recording], law: str = "linear", config: Optional[Config] = None
+) -> dict[str, StepModel]:
+    """One fitted model per device of ``recordings`` (devices with too few usable segments are left out), for
+    ``pdr(..., step_model=models.get(rec.device))``."""
+    recs = list(recordings)
+    segs = step_segments(recs, config)
+    out: dict[str, StepModel] = {}
+    for dev in sorted({r.device for r in recs}):
+        idx = [i for i, r in enumerate(recs) if r.device == dev]
+        try:
+            out[dev] = fit_step_model(_subset(segs, np.isin(segs["walk"], idx)), law=law, device=dev, config=config)
+        except _core.InsufficientDataError:
+            pass
+    return out
 
 
 def _walk_name(rec: Recording) -> str:
@@ -224,9 +246,13 @@ class _CallableModule(types.ModuleType):
     (so ``from indoornav.pdr import detect_steps`` and ``import indoornav.pdr`` keep working)."""
 
     def __call__(
-        self, recording: Recording, config: Optional[Config] = None, step_model: Optional[StepModel] = None
+        self,
+        recording: Recording,
+        config: Optional[Config] = None,
+        step_model: Optional[StepModel] = None,
+        start_pose: Optional[tuple[float, float, float, float, int]] = None,
     ) -> dict[str, Any]:
-        return pdr(recording, config, step_model)
+        return pdr(recording, config, step_model, start_pose)
 
 
 sys.modules[__name__].__class__ = _CallableModule

@@ -1,0 +1,156 @@
+#!/usr/bin/env python3
+"""The PDR figures of docs/algorithms/pdr.md on the shared walking datasets.
+
+    python scripts/pdr_figures.py [--data ../shared/data] [--json OUT.json] [--only steps|fit|dr]
+
+1. Step counts: per walk, the truth path length against the detected steps; per device median and spread of
+   the implied step length; implausible walks flagged.
+2. Step-length fit per device (linear 2-7 and Weinberg), leave one walk out: distance error between truth
+   points as a share of the distance.
+3. Strategy dr on every walk, started from the first truth point, with the per-device linear model fitted on
+   the other walks of the same device (leave one walk out) and with the default Weinberg model: error at every
+   truth point (mean, p75, max) and drift as a share of the distance travelled.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import indoornav
+from indoornav import io
+from indoornav.pdr import fit_step_model, loo_distance_error, pdr, step_length_survey, step_segments
+
+DATASETS = ["ipin2023-floor0", "ilc2020-site2-F2"]
+
+
+def dr_errors(recs: list, config: indoornav.Config, model_for) -> dict:
+    """dr on each recording; errors at the truth points after the first."""
+    per_walk = []
+    for w, rec in enumerate(recs):
+        out = pdr(rec, config, model_for(w, rec))
+        tr = out["trajectory"]
+        tt = np.asarray(rec.truth_t_s)
+        xy = np.asarray(rec.truth_xy_m)
+        ex = np.interp(tt, tr["t_s"], tr["x_m"])
+        ey = np.interp(tt, tr["t_s"], tr["y_m"])
+        err = np.hypot(ex - xy[:, 0], ey - xy[:, 1])[1:]
+        dist = np.cumsum(np.hypot(*np.diff(xy, axis=0).T))
+        per_walk.append(
+            {
+                "walk": Path(rec.path).name,
+                "device": rec.device,
+                "points": int(err.size),
+                "distance_m": float(dist[-1]) if dist.size else 0.0,
+                "mean_m": float(err.mean()) if err.size else float("nan"),
+                "max_m": float(err.max()) if err.size else float("nan"),
+                "end_m": float(err[-1]) if err.size else float("nan"),
+                "end_percent": float(100 * err[-1] / dist[-1]) if dist.size and dist[-1] > 0 else float("nan"),
+                "errors_m": err.tolist(),
+                "dist_m": dist.tolist(),
+            }
+        )
+    def summary(rows: list) -> dict:
+        e = np.concatenate([r["errors_m"] for r in rows]) if rows else np.zeros(0)
+        d = np.concatenate([r["dist_m"] for r in rows]) if rows else np.zeros(0)
+        endp = np.array([r["end_percent"] for r in rows])
+        return {
+            "walks": len(rows),
+            "points": int(e.size),
+            "mean_m": float(e.mean()),
+            "p75_m": float(np.percentile(e, 75)),
+            "max_m": float(e.max()),
+            "rms_m": float(np.sqrt(np.mean(e**2))),
+            # Pooled drift: sum of errors over sum of distances travelled to each truth point.
+            "drift_percent": float(100 * e.sum() / d.sum()),
+            "end_percent_median": float(np.nanmedian(endp)),
+            "end_percent_mean": float(np.nanmean(endp)),
+        }
+    devs = sorted({r["device"] for r in per_walk})
+    return {
+        "overall": summary(per_walk),
+        "per_device": {d: summary([r for r in per_walk if r["device"] == d]) for d in devs},
+        "per_walk": [{k: v for k, v in r.items() if k not in ("errors_m", "dist_m")} for r in per_walk],
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    here = Path(__file__).resolve().parents[1]
+    ap.add_argument("--data", default=os.environ.get("INDOORNAV_SHARED_DATA", str(here.parent / "shared" / "data")))
+    ap.add_argument("--json", help="write every figure as JSON here")
+    ap.add_argument("--only", choices=["steps", "fit", "dr"])
+    ap.add_argument("--config", help="TOML overriding the defaults")
+    args = ap.parse_args()
+    config = indoornav.load_config(args.config)
+    out: dict = {}
+    for name in DATASETS:
+        recs = io.read_many(Path(args.data) / name, config=config)
+        res: dict = {}
+        if args.only in (None, "steps"):
+            s = step_length_survey(recs, config)
+            res["steps"] = s
+            print(f"\n== {name}: steps against the truth path ({len(recs)} walks)")
+            for dev, v in s["per_device"].items():
+                print(
+                    f"  {dev:18s} walks {v['walks']:2d}  median {v['median_m']:.3f} m/step  IQR {v['iqr_m']:.3f}"
+                    f"  range {v['min_m']:.3f}-{v['max_m']:.3f}  implausible {v['implausible']}"
+                )
+            for w in s["walks"]:
+                if not w["plausible"]:
+                    print(f"  flagged: {w['walk']} ({w['device']}): {w['path_m']:.1f} m / {w['steps']:.1f} steps"
+                          f" = {w['step_length_m']:.3f} m")
+        if args.only in (None, "fit"):
+            res["fit"] = {}
+            print(f"\n== {name}: step-length fit per device, leave one walk out")
+            for law in ("linear", "weinberg"):
+                loo = loo_distance_error(recs, config, law=law)
+                res["fit"][law] = loo
+                for dev, v in loo["per_device"].items():
+                    print(
+                        f"  {law:8s} {dev:18s} segments |err| {v['abs_percent']:5.2f} % of {v['distance_m']:.0f} m;"
+                        f" walk length |err| median {v['total_abs_percent_median']:.2f} %, max"
+                        f" {v['total_abs_percent_max']:.2f} %"
+                    )
+            segs = step_segments(recs, config)
+            res["models"] = {}
+            for dev in sorted({r.device for r in recs}):
+                idx = [i for i, r in enumerate(recs) if r.device == dev]
+                m = np.isin(segs["walk"], idx)
+                model = fit_step_model({k: v[m] for k, v in segs.items()}, law="linear", device=dev, config=config)
+                res["models"][dev] = {"params": model.params, "fit": model.fit}
+                p = model.params
+                print(f"  model {dev}: SL = {p['a_m_per_hz']:.4f} f + {p['b_m_per_m2s4']:.4f} v + {p['c_m']:.4f}"
+                      f" (all walks; residual {model.fit['residual_percent']:.2f} %)")
+        if args.only in (None, "dr"):
+            segs = step_segments(recs, config)
+            devices = np.array([recs[int(w)].device for w in segs["walk"]])
+
+            def loo_model(w: int, rec):
+                m = (segs["walk"] != w) & (devices == rec.device)
+                return fit_step_model({k: v[m] for k, v in segs.items()}, law="linear", device=rec.device,
+                                      config=config)
+
+            res["dr"] = {"linear_loo": dr_errors(recs, config, loo_model),
+                         "weinberg_default": dr_errors(recs, config, lambda w, r: None)}
+            print(f"\n== {name}: strategy dr from the first truth point (errors at the later truth points)")
+            for label, r in res["dr"].items():
+                for dev, v in list(r["per_device"].items()) + [("overall", r["overall"])]:
+                    print(
+                        f"  {label:16s} {dev:18s} n {v['points']:4d}  mean {v['mean_m']:5.2f}  p75 {v['p75_m']:5.2f}"
+                        f"  max {v['max_m']:5.2f}  rms {v['rms_m']:5.2f} m  drift {v['drift_percent']:5.2f} %"
+                        f"  end {v['end_percent_median']:5.2f} % (median)"
+                    )
+        out[name] = res
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
