@@ -18,11 +18,14 @@ from ._core import (
     IndoornavError,
     InputError,
     InsufficientDataError,
+    RadioMap,
     ReadError,
     Recording,
     StrategyError,
+    WifiLocator,
 )
 from .config import load_config
+from .attitude import attitude  # the function; the module is still `from indoornav.attitude import ...`
 from . import pdr  # a callable module: indoornav.pdr(recording, ...) runs the strategy dr
 from .pdr import StepModel
 
@@ -34,11 +37,14 @@ __all__ = [
     "IndoornavError",
     "InputError",
     "InsufficientDataError",
+    "RadioMap",
     "ReadError",
     "Recording",
     "StepModel",
     "StrategyError",
+    "WifiLocator",
     "load_config",
+    "attitude",
     "pdr",
     "__version__",
 ]

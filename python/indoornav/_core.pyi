@@ -79,6 +79,101 @@ def read_recording(
 def list_logs(path: str) -> list[str]: ...
 def write_canonical(rec: Recording, dir: str) -> None: ...
 
+def run_attitude(
+    recording: Recording, config: Optional[Config] = None, gyro: str = "calibrated"
+) -> dict[str, Any]: ...
+def attitude_flag_bits() -> dict[str, int]: ...
+
+# Magnetic matching and DTW (indoornav.magnetic wraps these).
+def dtw_cost(a: F64, b: F64, band: Optional[int] = None, abandon_above: float = ...) -> float: ...
+def dtw_cost_many(query: F64, candidates: list[F64], band: Optional[int] = None) -> F64: ...
+def mag_features(mag_ut: F64, up_device: F64) -> F64: ...
+def mag_features_from_attitude(mag_ut: F64, q_nav_device: F64) -> F64: ...
+def mag_level1_check(b_range_ut: float, b_std_ut: float, config: Optional[Config] = None) -> Optional[str]: ...
+def mag_level2_threshold_rule(d_m: float, config: Optional[Config] = None) -> tuple[bool, float, str]: ...
+def mag_dr_search_radius_m(cov_xy_m2: list[list[float]], config: Optional[Config] = None) -> float: ...
+def mag_outcome_names() -> list[str]: ...
+
+class MeasuredProfile:
+    @staticmethod
+    def from_samples(
+        distance_m: F64, features: F64, step_distance_m: F64, config: Optional[Config] = None
+    ) -> MeasuredProfile: ...
+    @staticmethod
+    def from_resampled(
+        features: F64, spacing_m: Optional[float] = None, mode: Optional[str] = None, config: Optional[Config] = None
+    ) -> MeasuredProfile: ...
+    values: F64
+    mode: str
+    spacing_m: float
+    length_m: float
+    steps: int
+    b_range_ut: float
+    b_std_ut: float
+    max_gap_m: float
+    fault: Optional[str]
+    def __len__(self) -> int: ...
+
+class MagneticMap:
+    def __init__(self, paths: list[F64], floors: Optional[list[int]] = None, config: Optional[Config] = None) -> None: ...
+    point_count: int
+    segment_count: int
+    def set_pruning(self, lower_bounds: bool = True, early_abandoning: bool = True) -> None: ...
+    def match_profile(
+        self, profile: MeasuredProfile, circle: Optional[tuple[float, float, float]] = None, floor: Optional[int] = None
+    ) -> dict[str, Any]: ...
+
+# WiFi positioning and AP localization (indoornav.wifi wraps these).
+
+class RadioMap:
+    @staticmethod
+    def from_dense(
+        xy_m: F64,
+        rss_dbm: F64,
+        ap_names: Optional[list[str]] = None,
+        floor: Optional[npt.NDArray[np.int32]] = None,
+        building: Optional[npt.NDArray[np.int32]] = None,
+        config: Optional[Config] = None,
+    ) -> RadioMap: ...
+    @staticmethod
+    def from_uji(path: str, config: Optional[Config] = None) -> RadioMap: ...
+    rp_count: int
+    ap_count: int
+    ap_names: list[str]
+    model_count: int
+    rp_xy_m: F64
+    rp_floor: npt.NDArray[np.int32]
+    rp_building: npt.NDArray[np.int32]
+    def localize_aps(self, config: Optional[Config] = None) -> dict[str, Any]: ...
+
+class WifiLocator:
+    def __init__(self, map: RadioMap, method: str = "wifi", config: Optional[Config] = None) -> None: ...
+    method: str
+    def locate(
+        self,
+        t_s: float,
+        ap: list[int],
+        rss_dbm: list[float],
+        links: list[tuple[float, float, float]] = ...,
+    ) -> dict[str, Any]: ...
+    def reset(self) -> None: ...
+
+def locate_dense(
+    map: RadioMap,
+    rss_dbm: F64,
+    method: str = "wifi",
+    config: Optional[Config] = None,
+    independent: bool = True,
+    t_s: Optional[F64] = None,
+) -> dict[str, Any]: ...
+def locate_uji(map: RadioMap, path: str, method: str = "wifi", config: Optional[Config] = None) -> dict[str, Any]: ...
+def read_uji(path: str) -> dict[str, Any]: ...
+def localize_ap(x_m: F64, y_m: F64, rss_dbm: F64, config: Optional[Config] = None) -> dict[str, Any]: ...
+def predict_rss_dbm(
+    ap: tuple[float, float, float, float], x_m: F64, y_m: F64, min_range_m: float = 1.0
+) -> F64: ...
+def ap_importance_db(heard_rss_dbm: list[float], rp_count: int, missing_rss_dbm: float = -100.0) -> float: ...
+
 # --- pdr (pedestrian dead reckoning, strategy dr) ---
 
 class StepModel:

@@ -19,6 +19,8 @@ from ._core import IndoornavError
 COMMANDS = [
     "info",
     "config",
+    "calibrate",
+    "fingerprint-eval",
 ]
 
 EXIT_OK = 0

@@ -9,15 +9,19 @@
 //! device frame is Android's (x right, y to the top of the phone, z out of the screen); SI units inside, the
 //! unit in every name.
 
+pub mod attitude;
 pub mod config;
 pub mod dtw;
 pub mod error;
+pub mod frames;
+pub mod magnetic;
 pub mod filter;
 pub mod pdr;
 pub mod recording;
 pub mod sitemap;
 pub mod trajectory;
 pub mod units;
+pub mod wifi;
 
 pub use config::Config;
 pub use error::{Error, Result};

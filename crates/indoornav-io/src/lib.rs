@@ -16,6 +16,7 @@ pub mod geo;
 pub mod ilc;
 pub mod ipin;
 mod source;
+pub mod uji;
 
 use std::path::{Path, PathBuf};
 

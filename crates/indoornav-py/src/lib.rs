@@ -7,12 +7,15 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod attitude;
 mod config;
 mod errors;
 mod io;
+mod magnetic;
 mod pdr;
 mod recording;
 mod trajectory;
+mod wifi;
 
 /// The native module.
 #[pymodule]
@@ -22,6 +25,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     config::register(m)?;
     recording::register(m)?;
     io::register(m)?;
+    attitude::register(m)?;
+    magnetic::register(m)?;
+    wifi::register(m)?;
     pdr::register(m)?;
     Ok(())
 }
