@@ -202,7 +202,10 @@ def fit_step_model_segments(
 ) -> StepModel: ...
 def plausible_segments(segments: dict[str, Any], config: Optional[Config] = None) -> npt.NDArray[np.bool_]: ...
 def run_dr(
-    recording: Recording, config: Optional[Config] = None, step_model: Optional[StepModel] = None
+    recording: Recording,
+    config: Optional[Config] = None,
+    step_model: Optional[StepModel] = None,
+    start_pose: Optional[tuple[float, float, float, float, int]] = None,
 ) -> dict[str, Any]: ...
 
 class PositionFilter:

@@ -8,8 +8,9 @@ use pyo3::types::PyDict;
 use crate::config::PyConfig;
 use crate::errors::{core_err, InputError};
 use crate::recording::PyRecording;
+use crate::trajectory::trajectory_to_dict;
 use indoornav_core::filter::{FilterInit, FixOutcome, Gate, PositionFilter, PositionFix};
-use indoornav_core::pdr::{self, FitLaw, StepEvent, StepLaw, StepModel, StepStats, TruthSegment};
+use indoornav_core::pdr::{self, DrInit, FitLaw, StepEvent, StepLaw, StepModel, StepStats, TruthSegment};
 use indoornav_core::trajectory::FixSource;
 use indoornav_core::Config;
 
@@ -423,6 +424,42 @@ impl PyPositionFilter {
     }
 }
 
+/// The strategy `dr` on one recording. `start_pose` (t_s, x_m, y_m, heading_rad, floor) replaces the known
+/// start pose from the truth. Returns `trajectory` (the dict `Trajectory.from_dict` takes), `steps` (every
+/// detected step with `length_m`, `heading_rad`, `dheading_rad`), `first_used_step`, `heading_offset_rad`,
+/// `step_model` and `stats`.
+#[pyfunction]
+#[pyo3(signature = (recording, config = None, step_model = None, start_pose = None))]
+fn run_dr<'py>(
+    py: Python<'py>,
+    recording: &PyRecording,
+    config: Option<&PyConfig>,
+    step_model: Option<&PyStepModel>,
+    start_pose: Option<(f64, f64, f64, f64, i32)>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = config_or_default(config);
+    let rec = recording.inner.clone();
+    let model = step_model.map(|m| m.inner.clone());
+    let init = match start_pose {
+        None => DrInit::FirstTruthPose,
+        Some((t_s, x_m, y_m, heading_rad, floor)) => DrInit::Pose { t_s, x_m, y_m, heading_rad, floor },
+    };
+    let out = py.detach(move || pdr::dead_reckon(&rec, &cfg, &init, model.as_ref())).map_err(core_err)?;
+    let d = PyDict::new(py);
+    d.set_item("trajectory", trajectory_to_dict(py, &out.trajectory)?)?;
+    let events: Vec<StepEvent> = out.steps.iter().map(|s| s.event).collect();
+    let steps = events_dict(py, &events)?;
+    steps.set_item("length_m", PyArray1::from_iter(py, out.steps.iter().map(|s| s.length_m)))?;
+    steps.set_item("heading_rad", PyArray1::from_iter(py, out.steps.iter().map(|s| s.heading_rad)))?;
+    steps.set_item("dheading_rad", PyArray1::from_iter(py, out.steps.iter().map(|s| s.dheading_rad)))?;
+    d.set_item("steps", steps)?;
+    d.set_item("first_used_step", out.first_used_step)?;
+    d.set_item("heading_offset_rad", out.heading_offset_rad)?;
+    d.set_item("step_model", PyStepModel { inner: out.model })?;
+    d.set_item("stats", stats_dict(py, &out.stats)?)?;
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStepModel>()?;
     m.add_class::<PyPositionFilter>()?;
@@ -430,5 +467,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_segments, m)?)?;
     m.add_function(wrap_pyfunction!(fit_step_model_segments, m)?)?;
     m.add_function(wrap_pyfunction!(plausible_segments, m)?)?;
+    m.add_function(wrap_pyfunction!(run_dr, m)?)?;
     Ok(())
 }

@@ -22,7 +22,7 @@ use crate::units::{rad_to_deg, wrap_pi};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DrInit {
     /// Position of the first truth point; heading from the direction of the first truth segment (the first
-    /// truth point at least `MIN_INIT_SEGMENT_M` away), matched against the dead-reckoned displacement over
+    /// truth point at least `pdr.init_baseline_m` away), matched against the dead-reckoned displacement over
     /// the same time span.
     FirstTruthPose,
     /// An explicit start: walking heading `heading_rad` at time `t_s`.
@@ -40,9 +40,6 @@ pub enum DrInit {
     },
 }
 
-/// Shortest first truth segment used to set the initial heading, metres.
-pub const MIN_INIT_SEGMENT_M: f64 = 2.0;
-
 /// Everything `dr` computed.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DrOutput {
@@ -59,6 +56,32 @@ pub struct DrOutput {
     pub heading_offset_rad: f64,
     /// The step model used.
     pub model: StepModel,
+}
+
+/// The strategy `dr` with the default step model (Weinberg): the trajectory alone.
+pub fn run_dr(rec: &Recording, cfg: &Config, init: &DrInit) -> Result<Trajectory> {
+    Ok(dead_reckon(rec, cfg, init, None)?.trajectory)
+}
+
+/// The strategy `dr`: the attitude module (`attitude::run_attitude`) gives the heading track, then
+/// [`run_dr_with_heading`]. `model` is the device's fitted step model, if any.
+///
+/// Errors: no gyroscope (heading changes need it), no accelerometer, an attitude alignment that never
+/// completed (too short a log), no truth point for [`DrInit::FirstTruthPose`].
+pub fn dead_reckon(rec: &Recording, cfg: &Config, init: &DrInit, model: Option<&StepModel>) -> Result<DrOutput> {
+    if rec.gyro_rps.is_empty() {
+        return Err(Error::insufficient(
+            "gyroscope",
+            "dr needs the gyroscope for the heading changes between steps; the recording has none",
+        ));
+    }
+    let att = crate::attitude::run_attitude(rec, &cfg.attitude)?;
+    let t: Vec<f64> = att.epochs.iter().map(|e| e.t_s).collect();
+    let q: Vec<[f64; 4]> = att.epochs.iter().map(|e| e.q_nav_device).collect();
+    let track = HeadingTrack::from_quaternions(&t, &q);
+    let mut out = run_dr_with_heading(rec, cfg, init, model, &track)?;
+    out.trajectory.notes.extend(att.notes.iter().map(|n| format!("attitude: {n}")));
+    Ok(out)
 }
 
 /// Runs `dr` with a given heading track (the integrated attitude heading, see [`HeadingTrack`]).
@@ -117,16 +140,12 @@ pub fn run_dr_with_heading(
                     "the known start pose needs truth points; the recording has none",
                 ));
             };
-            let offset = match rec
-                .truth
-                .iter()
-                .skip(1)
-                .find(|p| (p.x_m - p0.x_m).hypot(p.y_m - p0.y_m) >= MIN_INIT_SEGMENT_M)
-            {
+            let baseline_m = pcfg.init_baseline_m;
+            let offset = match rec.truth.iter().skip(1).find(|p| (p.x_m - p0.x_m).hypot(p.y_m - p0.y_m) >= baseline_m) {
                 None => {
                     notes.push(format!(
-                        "no truth point {MIN_INIT_SEGMENT_M} m from the first: initial heading taken from the attitude \
-                         frame as it is (no phone-to-walk offset)"
+                        "no truth point {baseline_m} m from the first (pdr.init_baseline_m): initial heading taken \
+                         from the attitude frame as it is (no phone-to-walk offset)"
                     ));
                     0.0
                 }
@@ -378,6 +397,25 @@ pub(crate) mod tests {
         assert!(e.to_string().contains("attitude"), "{e}");
         let bad = DrInit::Pose { t_s: 0.0, x_m: f64::NAN, y_m: 0.0, heading_rad: 0.0, floor: 0 };
         assert!(run_dr_with_heading(&rec, &cfg, &bad, None, &track).is_err());
+    }
+
+    #[test]
+    fn dead_reckon_needs_a_gyroscope_and_runs_the_attitude_module() {
+        let (rec, _, path) = synthetic_walk(&[(30, 0.0)], 0.5, 0.7, 0.0, 0.0, 12);
+        let e = dead_reckon(&rec, &Config::default(), &DrInit::FirstTruthPose, None).unwrap_err();
+        assert!(matches!(e, Error::InsufficientData { .. }) && e.to_string().contains("gyroscope"), "{e}");
+        // With a still gyroscope (a straight walk), the attitude module runs and dr follows the walk.
+        let mut rec = rec;
+        for (t, _) in rec.accel_mps2.t_s.iter().zip(0..) {
+            rec.gyro_rps.push(*t, [0.0, 0.0, 0.0]);
+        }
+        let out = dead_reckon(&rec, &Config::default(), &DrInit::FirstTruthPose, None).unwrap();
+        let last = out.trajectory.epochs.last().unwrap();
+        let (_, e, n) = path.last().unwrap();
+        // Direction from the first truth segment; the default Weinberg length sets the distance.
+        let along = ((last.x_m - 10.0) * 0.5f64.sin() + (last.y_m + 5.0) * 0.5f64.cos()) / (e - 10.0).hypot(n + 5.0);
+        let across = ((last.x_m - 10.0) * 0.5f64.cos() - (last.y_m + 5.0) * 0.5f64.sin()).abs();
+        assert!(along > 0.5 && along < 1.5 && across < 1.0, "along {along}, across {across} m");
     }
 
     #[test]

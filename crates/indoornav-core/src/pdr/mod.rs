@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::{check_count, check_range};
 use crate::error::Result;
 
-pub use dr::{run_dr_with_heading, DrInit, DrOutput};
+pub use dr::{dead_reckon, run_dr, run_dr_with_heading, DrInit, DrOutput};
 pub use heading::{HeadingTrack, WalkingHeading};
 pub use length::{
     fit_step_model, is_plausible_segment, truth_segments, FitLaw, FitSummary, StepLaw, StepModel, TruthSegment,
@@ -74,6 +74,8 @@ pub struct PdrConfig {
     pub min_fit_segments_count: usize,
     /// Steps over which the attitude heading is averaged for the walking heading.
     pub heading_window_steps: usize,
+    /// Known start pose: the heading comes from the first truth point at least this far from the start, m.
+    pub init_baseline_m: f64,
 }
 
 impl PdrConfig {
@@ -104,6 +106,7 @@ impl PdrConfig {
         check_range("pdr.fit_ridge_ratio", self.fit_ridge_ratio, 0.0, 1e3)?;
         check_count("pdr.min_fit_segments_count", self.min_fit_segments_count, 3, 100_000)?;
         check_count("pdr.heading_window_steps", self.heading_window_steps, 1, 8)?;
+        check_range("pdr.init_baseline_m", self.init_baseline_m, 0.5, 100.0)?;
         Ok(())
     }
 }
