@@ -82,7 +82,10 @@ def dr_errors(recs: list, config: indoornav.Config, model_for) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     here = Path(__file__).resolve().parents[1]
-    ap.add_argument("--data", default=os.environ.get("INDOORNAV_SHARED_DATA", str(here.parent / "shared" / "data")))
+    # The shared data sits beside the repository (or beside its parent, for a git worktree).
+    found = next((p for p in (here.parent / "shared" / "data", here.parent.parent / "shared" / "data") if p.is_dir()),
+                 here.parent / "shared" / "data")
+    ap.add_argument("--data", default=os.environ.get("INDOORNAV_SHARED_DATA", str(found)))
     ap.add_argument("--json", help="write every figure as JSON here")
     ap.add_argument("--only", choices=["steps", "fit", "dr"])
     ap.add_argument("--config", help="TOML overriding the defaults")

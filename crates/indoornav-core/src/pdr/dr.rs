@@ -9,7 +9,8 @@
 
 use super::heading::HeadingTrack;
 use super::length::StepModel;
-use super::steps::{detect_steps, StepEvent, StepStats};
+use super::steps::{StepEvent, StepStats};
+use super::stream::PdrStream;
 use super::Step;
 use crate::config::Config;
 use crate::error::{Error, Result};
@@ -113,17 +114,28 @@ pub fn run_dr_with_heading(
         }
         None => StepModel::default_weinberg(pcfg),
     };
-    let (events, stats) = detect_steps(&rec.accel_mps2, pcfg);
+    // Replay the recording through the streaming PDR (offset 0: the raw attitude heading per step), feeding
+    // every heading epoch up to each accelerometer sample's time first, as a phone would see them.
+    let mut stream = PdrStream::new(pcfg, model.clone());
+    let mut raw_steps: Vec<Step> = Vec::with_capacity(rec.accel_mps2.len() / 20);
+    let mut j = 0;
+    for (t, a) in rec.accel_mps2.t_s.iter().zip(&rec.accel_mps2.xyz) {
+        while j < track.len() && track.t_s[j] <= *t {
+            stream.push_heading(track.t_s[j], track.psi_rad[j]);
+            j += 1;
+        }
+        raw_steps.extend(stream.push_accel(*t, *a));
+    }
+    while j < track.len() {
+        stream.push_heading(track.t_s[j], track.psi_rad[j]);
+        j += 1;
+    }
+    raw_steps.extend(stream.finish());
+    let stats = stream.stats();
+    let events: Vec<StepEvent> = raw_steps.iter().map(|s| s.event).collect();
+    let lengths: Vec<f64> = raw_steps.iter().map(|s| s.length_m).collect();
+    let raw_heading: Vec<f64> = raw_steps.iter().map(|s| s.heading_rad).collect();
     let mut notes = Vec::new();
-
-    // Lengths and the attitude heading per step (before any offset).
-    let lengths: Vec<f64> = events.iter().map(|e| model.length_m(e, pcfg)).collect();
-    let raw_heading: Vec<f64> = (0..events.len())
-        .map(|k| {
-            let from = window_start(&events, k, pcfg.heading_window_steps);
-            track.mean_over(from, events[k].t_s).unwrap_or(0.0)
-        })
-        .collect();
 
     let (t0, x0, y0, floor, offset) = match *init {
         DrInit::Pose { t_s, x_m, y_m, heading_rad, floor } => {
@@ -170,16 +182,7 @@ pub fn run_dr_with_heading(
     };
     let offset = wrap_pi(offset);
 
-    let steps: Vec<Step> = events
-        .iter()
-        .enumerate()
-        .map(|(k, e)| Step {
-            event: *e,
-            length_m: lengths[k],
-            heading_rad: raw_heading[k] + offset,
-            dheading_rad: if k == 0 { 0.0 } else { raw_heading[k] - raw_heading[k - 1] },
-        })
-        .collect();
+    let steps: Vec<Step> = raw_steps.iter().map(|s| Step { heading_rad: s.heading_rad + offset, ..*s }).collect();
 
     let start_heading = track.at(t0).unwrap_or(0.0) + offset;
     let mut filter = PositionFilter::new(&FilterInit::pose(t0, x0, y0, start_heading, floor), &cfg.filter)?;
@@ -225,21 +228,6 @@ pub fn run_dr_with_heading(
     }
     traj.notes = notes;
     Ok(DrOutput { trajectory: traj, steps, first_used_step, stats, heading_offset_rad: offset, model })
-}
-
-/// Start of the heading window of step `k`: back over its own period and those of the `n - 1` steps
-/// before it (within the same bout).
-fn window_start(events: &[StepEvent], k: usize, n: usize) -> f64 {
-    let mut from = events[k].t_s - events[k].period_s;
-    let mut j = k;
-    for _ in 1..n {
-        if events[j].first_of_bout || j == 0 {
-            break;
-        }
-        j -= 1;
-        from = events[j].t_s - events[j].period_s;
-    }
-    from
 }
 
 /// Share of a step's duration [t - period, t] that lies inside [a, b].
@@ -336,7 +324,7 @@ pub(crate) mod tests {
         let (rec, track, path) = synthetic_walk(&legs, 0.4, 0.7, 0.6, 0.0, 21);
         let cfg = Config::default();
         // Calibrate K to this synthetic gait so the test checks geometry, not the default constant.
-        let (events, _) = detect_steps(&rec.accel_mps2, &cfg.pdr);
+        let (events, _) = crate::pdr::detect_steps(&rec.accel_mps2, &cfg.pdr);
         let mean_qr = events.iter().map(|e| e.swing_mps2.powf(0.25)).sum::<f64>() / events.len() as f64;
         let law = crate::pdr::StepLaw::Weinberg { k: 0.7 / mean_qr };
         let model = StepModel { device: "synthetic".into(), law, fit: None };

@@ -100,42 +100,88 @@ impl HeadingTrack {
 
     /// Heading at `t_s`, linearly interpolated (held at the ends); `None` for an empty track.
     pub fn at(&self, t_s: f64) -> Option<f64> {
-        let n = self.t_s.len();
-        if n == 0 {
-            return None;
-        }
-        let i = self.t_s.partition_point(|t| *t <= t_s);
-        if i == 0 {
-            return Some(self.psi_rad[0]);
-        }
-        if i == n {
-            return Some(self.psi_rad[n - 1]);
-        }
-        let (t0, t1) = (self.t_s[i - 1], self.t_s[i]);
-        let u = if t1 > t0 { (t_s - t0) / (t1 - t0) } else { 1.0 };
-        Some(self.psi_rad[i - 1] + u * (self.psi_rad[i] - self.psi_rad[i - 1]))
+        interp_at(self, t_s)
     }
 
     /// Mean heading over `[t0_s, t1_s]` (the time average of the interpolated track), `None` for an empty
     /// track. A degenerate window gives the value at `t1_s`.
     pub fn mean_over(&self, t0_s: f64, t1_s: f64) -> Option<f64> {
-        if t1_s <= t0_s {
-            return self.at(t1_s);
-        }
-        let a = self.at(t0_s)?;
-        let b = self.at(t1_s)?;
-        // Trapezoids between the window ends and the epochs strictly inside it.
-        let lo = self.t_s.partition_point(|t| *t <= t0_s);
-        let hi = self.t_s.partition_point(|t| *t < t1_s);
-        let (mut area, mut t_prev, mut p_prev) = (0.0, t0_s, a);
-        for i in lo..hi {
-            area += 0.5 * (p_prev + self.psi_rad[i]) * (self.t_s[i] - t_prev);
-            t_prev = self.t_s[i];
-            p_prev = self.psi_rad[i];
-        }
-        area += 0.5 * (p_prev + b) * (t1_s - t_prev);
-        Some(area / (t1_s - t0_s))
+        mean_over(self, t0_s, t1_s)
     }
+}
+
+/// Time-ordered (t_s, psi_rad) samples, stored either way (batch vectors or the streaming ring).
+trait Samples {
+    fn count(&self) -> usize;
+    fn sample(&self, i: usize) -> (f64, f64);
+    /// First index whose time satisfies `!pred(t)` (times are sorted, `pred` true then false).
+    fn partition(&self, pred: impl Fn(f64) -> bool) -> usize {
+        let (mut lo, mut hi) = (0, self.count());
+        while lo < hi {
+            let mid = (lo + hi) / 2;
+            if pred(self.sample(mid).0) {
+                lo = mid + 1;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+}
+
+impl Samples for HeadingTrack {
+    fn count(&self) -> usize {
+        self.t_s.len().min(self.psi_rad.len())
+    }
+    fn sample(&self, i: usize) -> (f64, f64) {
+        (self.t_s[i], self.psi_rad[i])
+    }
+}
+
+impl Samples for VecDeque<(f64, f64)> {
+    fn count(&self) -> usize {
+        self.len()
+    }
+    fn sample(&self, i: usize) -> (f64, f64) {
+        self[i]
+    }
+}
+
+fn interp_at(s: &impl Samples, t_s: f64) -> Option<f64> {
+    let n = s.count();
+    if n == 0 {
+        return None;
+    }
+    let i = s.partition(|t| t <= t_s);
+    if i == 0 {
+        return Some(s.sample(0).1);
+    }
+    if i == n {
+        return Some(s.sample(n - 1).1);
+    }
+    let ((t0, p0), (t1, p1)) = (s.sample(i - 1), s.sample(i));
+    let u = if t1 > t0 { (t_s - t0) / (t1 - t0) } else { 1.0 };
+    Some(p0 + u * (p1 - p0))
+}
+
+fn mean_over(s: &impl Samples, t0_s: f64, t1_s: f64) -> Option<f64> {
+    if t1_s <= t0_s {
+        return interp_at(s, t1_s);
+    }
+    let a = interp_at(s, t0_s)?;
+    let b = interp_at(s, t1_s)?;
+    // Trapezoids between the window ends and the epochs strictly inside it.
+    let lo = s.partition(|t| t <= t0_s);
+    let hi = s.partition(|t| t < t1_s);
+    let (mut area, mut t_prev, mut p_prev) = (0.0, t0_s, a);
+    for i in lo..hi {
+        let (t, p) = s.sample(i);
+        area += 0.5 * (p_prev + p) * (t - t_prev);
+        t_prev = t;
+        p_prev = p;
+    }
+    area += 0.5 * (p_prev + b) * (t1_s - t_prev);
+    Some(area / (t1_s - t0_s))
 }
 
 /// Streaming form of the heading track for the real-time engine: push attitude epochs as they come, ask
@@ -173,16 +219,31 @@ impl WalkingHeading {
         }
     }
 
+    /// True before the first epoch.
+    pub fn is_empty(&self) -> bool {
+        self.window.is_empty()
+    }
+
     /// Current integrated heading, radians (unwrapped).
     pub fn current_rad(&self) -> f64 {
         self.psi_rad
     }
 
+    /// Pushes an already integrated heading (a [`HeadingTrack`] epoch) instead of an attitude.
+    pub fn push_heading(&mut self, t_s: f64, psi_rad: f64) {
+        if !t_s.is_finite() || !psi_rad.is_finite() || self.window.back().is_some_and(|(t, _)| t_s < *t) {
+            return;
+        }
+        self.psi_rad = psi_rad;
+        self.window.push_back((t_s, psi_rad));
+        while self.window.front().is_some_and(|(t, _)| *t < t_s - self.keep_s) {
+            self.window.pop_front();
+        }
+    }
+
     /// Mean heading over `[t0_s, t1_s]` from the kept epochs; `None` before the first epoch.
     pub fn mean_over(&self, t0_s: f64, t1_s: f64) -> Option<f64> {
-        // The window is small; copy into a track view and reuse the batch arithmetic.
-        let (t, p): (Vec<f64>, Vec<f64>) = self.window.iter().copied().unzip();
-        HeadingTrack { t_s: t, psi_rad: p }.mean_over(t0_s, t1_s)
+        mean_over(&self.window, t0_s, t1_s)
     }
 }
 

@@ -7,7 +7,8 @@
 //!   points, and the Weinberg model as the default.
 //! - [`heading`]: the walking heading per step from an attitude track (integrated rotation about the
 //!   vertical, plus a constant offset between phone and walking direction).
-//! - [`dr`]: the strategy `dr`, PDR alone from a known start pose.
+//! - [`stream`]: all three, one sensor event at a time, for the real-time engine.
+//! - [`dr`]: the strategy `dr`, PDR alone from a known start pose (a batch replay through [`stream`]).
 //!
 //! See `docs/algorithms/pdr.md`.
 
@@ -15,6 +16,7 @@ pub mod dr;
 pub mod heading;
 pub mod length;
 pub mod steps;
+pub mod stream;
 
 use serde::{Deserialize, Serialize};
 
@@ -27,6 +29,7 @@ pub use length::{
     fit_step_model, is_plausible_segment, truth_segments, FitLaw, FitSummary, StepLaw, StepModel, TruthSegment,
 };
 pub use steps::{detect_steps, StepDetector, StepEvent, StepStats};
+pub use stream::PdrStream;
 
 /// One step of the walker, as the position filter consumes it (`docs/architecture.md`, data contracts).
 #[derive(Clone, Copy, Debug, PartialEq)]
