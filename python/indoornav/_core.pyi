@@ -173,3 +173,69 @@ def predict_rss_dbm(
     ap: tuple[float, float, float, float], x_m: F64, y_m: F64, min_range_m: float = 1.0
 ) -> F64: ...
 def ap_importance_db(heard_rss_dbm: list[float], rp_count: int, missing_rss_dbm: float = -100.0) -> float: ...
+
+# --- pdr (pedestrian dead reckoning, strategy dr) ---
+
+class StepModel:
+    law: str
+    device: str
+    params: dict[str, float]
+    fit: Optional[dict[str, float]]
+    @staticmethod
+    def default(config: Optional[Config] = None) -> StepModel: ...
+    @staticmethod
+    def linear(a_m_per_hz: float, b_m_per_m2s4: float, c_m: float, device: str = "") -> StepModel: ...
+    @staticmethod
+    def weinberg(k: float, device: str = "") -> StepModel: ...
+    @staticmethod
+    def from_toml(text: str) -> StepModel: ...
+    def to_toml(self) -> str: ...
+    def lengths_m(
+        self, f_hz: Any, accel_var_m2s4: Any, swing_mps2: Any, config: Optional[Config] = None
+    ) -> F64: ...
+    def segment_distances_m(self, segments: dict[str, Any]) -> F64: ...
+
+def detect_steps(recording: Recording, config: Optional[Config] = None) -> dict[str, Any]: ...
+def step_segments(recordings: list[Recording], config: Optional[Config] = None) -> dict[str, F64]: ...
+def fit_step_model_segments(
+    segments: dict[str, Any], law: str = "linear", device: str = "", config: Optional[Config] = None
+) -> StepModel: ...
+def plausible_segments(segments: dict[str, Any], config: Optional[Config] = None) -> npt.NDArray[np.bool_]: ...
+def run_dr(
+    recording: Recording,
+    config: Optional[Config] = None,
+    step_model: Optional[StepModel] = None,
+    start_pose: Optional[tuple[float, float, float, float, int]] = None,
+) -> dict[str, Any]: ...
+
+class PositionFilter:
+    t_s: float
+    position_m: tuple[float, float]
+    heading_rad: float
+    step_scale: float
+    cov_xy_m2: list[list[float]]
+    covariance: list[list[float]]
+    steps: int
+    def __init__(
+        self,
+        t_s: float,
+        x_m: float,
+        y_m: float,
+        heading_rad: float,
+        floor: int = 0,
+        config: Optional[Config] = None,
+        position_sigma_m: Optional[float] = None,
+        heading_sigma_rad: Optional[float] = None,
+    ) -> None: ...
+    def predict_step(self, t_s: float, length_m: float, dheading_rad: float) -> None: ...
+    def update_position(
+        self,
+        t_s: float,
+        x_m: float,
+        y_m: float,
+        sigma_m: Optional[float] = None,
+        cov_m2: Optional[list[list[float]]] = None,
+        source: str = "known",
+        gate: str = "config",
+        adaptive: bool = False,
+    ) -> dict[str, Any]: ...
