@@ -28,6 +28,10 @@ pub struct Config {
     pub wifi: crate::wifi::WifiConfig,
     /// Access-point localization.
     pub aps: crate::wifi::ApsConfig,
+    /// Pedestrian dead reckoning: step detection, step length, walking heading.
+    pub pdr: crate::pdr::PdrConfig,
+    /// The position-tracking Kalman filter.
+    pub filter: crate::filter::FilterConfig,
     /// Walk-survey labelling and site-map building.
     pub survey: crate::survey::SurveyConfig,
 }
@@ -142,6 +146,8 @@ impl Config {
         self.magnetic.validate()?;
         self.wifi.validate()?;
         self.aps.validate()?;
+        self.pdr.validate()?;
+        self.filter.validate()?;
         self.survey.validate()?;
         Ok(())
     }
