@@ -182,6 +182,15 @@ impl PySurveyBuilder {
         PySurveyBuilder { builder: Some(SiteMapBuilder::new(&config)), config, reports: Vec::new() }
     }
 
+    /// Surveys a raw recording end to end (attitude, PDR steps, magnetic features, labelling, RPs) and adds
+    /// it. Returns the walk's report (labelling residual per link, RP counts, notes).
+    fn add_recording<'py>(&mut self, py: Python<'py>, recording: &PyRecording) -> PyResult<Py<PyDict>> {
+        let rec = recording.inner.clone();
+        let cfg = self.config.clone();
+        let w = py.detach(|| survey::survey_recording(&rec, &cfg, None)).map_err(core_err)?;
+        self.add(py, w)
+    }
+
     /// Adds a walk with its steps and magnetic features given explicitly: step times, walking headings
     /// (rad, any constant offset) and optional PDR lengths (m); magnetic feature times and an (n, 3) array
     /// of [B, B_D, B_H] in microtesla (None for a walk without magnetometer). Returns the walk's report.

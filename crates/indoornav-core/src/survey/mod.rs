@@ -24,6 +24,7 @@ use crate::config::{check_count, check_range};
 use crate::error::Result;
 
 pub use label::{label_walk, Labelling, LinkMode, LinkReport, SurveyStep};
+pub use prepare::survey_recording;
 pub use quality::{survey_quality, SurveyQuality};
 pub use walk::{survey_walk, MagFeatureSeries, WalkSurvey};
 pub use wifirps::{weighted_ap_count, SiteMapBuilder};

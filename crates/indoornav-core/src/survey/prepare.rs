@@ -4,11 +4,14 @@
 
 use crate::attitude::{run_attitude, AttitudeTrack};
 use crate::config::Config;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::magnetic::features::features_from_attitude;
 use crate::magnetic::MagneticConfig;
+use crate::pdr::{HeadingTrack, PdrStream, StepModel};
 use crate::recording::Recording;
+use crate::survey::label::SurveyStep;
 use crate::survey::magrps::MagFeatureSeries;
+use crate::survey::walk::{survey_walk, walk_name, WalkSurvey};
 
 /// What happened to the magnetometer samples on their way to features.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -86,6 +89,75 @@ pub fn survey_attitude(rec: &Recording, config: &Config) -> Result<AttitudeTrack
     let mut acfg = config.attitude.clone();
     acfg.output_rate_hz = config.survey.attitude_rate_hz;
     run_attitude(rec, &acfg)
+}
+
+/// The detected steps of a recording with their PDR length and walking heading (raw attitude heading, no
+/// offset: the labelling finds the offset itself), from the PDR module's streaming step detector fed with
+/// the attitude heading track, the way `dr` replays a recording. `model` is a fitted step model for the
+/// device, if any (the default Weinberg model otherwise).
+pub fn pdr_steps(
+    rec: &Recording,
+    track: &AttitudeTrack,
+    config: &Config,
+    model: Option<&StepModel>,
+) -> Vec<SurveyStep> {
+    let t: Vec<f64> = track.epochs.iter().map(|e| e.t_s).collect();
+    let q: Vec<[f64; 4]> = track.epochs.iter().map(|e| e.q_nav_device).collect();
+    let heading = HeadingTrack::from_quaternions(&t, &q);
+    let model = model.cloned().unwrap_or_else(|| StepModel::default_weinberg(&config.pdr));
+    let mut stream = PdrStream::new(&config.pdr, model);
+    let mut steps = Vec::new();
+    let mut j = 0;
+    for (t, a) in rec.accel_mps2.t_s.iter().zip(&rec.accel_mps2.xyz) {
+        while j < heading.len() && heading.t_s[j] <= *t {
+            stream.push_heading(heading.t_s[j], heading.psi_rad[j]);
+            j += 1;
+        }
+        steps.extend(stream.push_accel(*t, *a));
+    }
+    while j < heading.len() {
+        stream.push_heading(heading.t_s[j], heading.psi_rad[j]);
+        j += 1;
+    }
+    steps.extend(stream.finish());
+    steps.iter().map(|s| SurveyStep { t_s: s.event.t_s, heading_rad: s.heading_rad, length_m: s.length_m }).collect()
+}
+
+/// Surveys one raw recording end to end: attitude, PDR steps, magnetic features, then labelling and RPs
+/// ([`survey_walk`]). Errors: fewer than two truth points (checked first, naming the walk), no
+/// accelerometer or gyroscope, an attitude alignment that never completed.
+pub fn survey_recording(rec: &Recording, config: &Config, model: Option<&StepModel>) -> Result<WalkSurvey> {
+    let name = walk_name(rec);
+    if rec.truth.len() < 2 {
+        return Err(Error::insufficient(
+            format!("walk `{name}`"),
+            format!("has {} truth point(s); walk-survey labelling needs at least two", rec.truth.len()),
+        ));
+    }
+    if rec.accel_mps2.is_empty() || rec.gyro_rps.is_empty() {
+        return Err(Error::insufficient(
+            format!("walk `{name}`"),
+            "the survey needs the accelerometer (steps) and the gyroscope (heading); the recording lacks one",
+        ));
+    }
+    let track = survey_attitude(rec, config)?;
+    let steps = pdr_steps(rec, &track, config, model);
+    let (mag, mag_stats) = if rec.mag_ut.is_empty() {
+        (None, MagSeriesStats::default())
+    } else {
+        let (m, st) = mag_feature_series(rec, &track, &config.magnetic, config.survey.max_mag_gap_s);
+        (Some(m), st)
+    };
+    let mut w = survey_walk(rec, &steps, mag.as_ref(), config)?;
+    w.notes.extend(track.notes.iter().map(|n| format!("attitude: {n}")));
+    w.notes.push(format!("{} steps detected", steps.len()));
+    if mag_stats.no_attitude + mag_stats.out_of_range + mag_stats.invalid > 0 {
+        w.notes.push(format!(
+            "magnetometer: {} samples used, {} without attitude, {} out of range, {} invalid",
+            mag_stats.used, mag_stats.no_attitude, mag_stats.out_of_range, mag_stats.invalid
+        ));
+    }
+    Ok(w)
 }
 
 #[cfg(test)]
