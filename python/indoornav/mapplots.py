@@ -89,8 +89,27 @@ def _new_axes(ax: Any, title: str):
     ax.set_title(title)
     ax.set_xlabel("x (east / plan right), m")
     ax.set_ylabel("y (north / plan up), m")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     return fig, ax
+
+
+def _zoom_to(ax: Any, x: np.ndarray, y: np.ndarray, margin_ratio: float = 0.08, min_margin_m: float = 5.0) -> None:
+    """Limits the view to the data (plus a margin) so the floor plan around it does not shrink it."""
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if not ok.any():
+        return
+    x0, x1, y0, y1 = x[ok].min(), x[ok].max(), y[ok].min(), y[ok].max()
+    m = max(min_margin_m, margin_ratio * max(x1 - x0, y1 - y0))
+    ax.set_xlim(x0 - m, x1 + m)
+    ax.set_ylim(y0 - m, y1 + m)
+
+
+def _all_rp_xy(map: SiteMap, floor: Optional[int]) -> tuple[np.ndarray, np.ndarray]:
+    mag, wifi = map.mag, map.wifi
+    mk = _floor_mask(mag["path_floor"][mag["path"]] if len(mag["path"]) else np.array([], int), floor)
+    wk = _floor_mask(wifi["floor"], floor)
+    return np.r_[mag["x_m"][mk], wifi["x_m"][wk]], np.r_[mag["y_m"][mk], wifi["y_m"][wk]]
 
 
 def _floor_mask(values: np.ndarray, floor: Optional[int]) -> np.ndarray:
@@ -118,7 +137,9 @@ def plot_magnetic_intensity(
     if len(v):
         lo, hi = np.percentile(v, [1, 99])
         sc = ax.scatter(x, y, c=v, s=2, cmap="jet", vmin=lo, vmax=hi, zorder=2, linewidths=0)
-        fig.colorbar(sc, ax=ax, label=f"{feature.replace('_ut', '')} (uT; 1 G = 100 uT)", shrink=0.8)
+        label = {"b_ut": "B", "b_d_ut": "B_D", "b_h_ut": "B_H"}.get(feature, feature)
+        fig.colorbar(sc, ax=ax, label=f"{label}, uT (1 G = 100 uT; colours clipped to p1..p99)", shrink=0.8)
+        _zoom_to(ax, x, y)
     else:
         ax.text(0.5, 0.5, "no magnetic RPs", transform=ax.transAxes, ha="center")
     return fig
@@ -143,6 +164,7 @@ def plot_weighted_ap_count(map: SiteMap, ax: Any = None, floor: Optional[int] = 
     keep = _floor_mask(wifi["floor"], floor)
     if keep.any():
         sc = ax.scatter(wifi["x_m"][keep], wifi["y_m"][keep], c=wap[keep], s=12, cmap="viridis", zorder=2, linewidths=0)
+        _zoom_to(ax, wifi["x_m"][keep], wifi["y_m"][keep])
         fig.colorbar(
             sc, ax=ax, shrink=0.8, label="weighted AP count (>-60 dBm: 1, -70..-60: 0.75, -85..-70: 0.5, below: 0)"
         )
@@ -167,7 +189,7 @@ def plot_ap_estimates(
     floor: Optional[int] = None,
     search_dirs: Iterable[PathLike] = (),
     truth_xy_m: Optional[dict[str, Sequence[float]]] = None,
-    max_ellipse_m: float = 200.0,
+    max_ellipse_m: float = 60.0,
 ):
     """AP estimates with standard (1-sigma, 39.4 %) confidence ellipses (fig. 5-13). ``truth_xy_m`` maps
     BSSIDs to true (x, y) to draw next to the estimates. Ellipses wider than ``max_ellipse_m`` are left out
@@ -189,7 +211,7 @@ def plot_ap_estimates(
         if big:
             ax.plot([x], [y], "o", mfc="none", mec="tab:red", ms=4, zorder=3)
         else:
-            ax.plot(x + pts[:, 0], y + pts[:, 1], "-", color="tab:blue", lw=0.8, zorder=3)
+            ax.plot(x + pts[:, 0], y + pts[:, 1], "-", color="tab:blue", lw=0.5, alpha=0.6, zorder=3)
             ax.plot([x], [y], "o", color="tab:red", ms=3, zorder=4)
             n_drawn += 1
     if truth_xy_m:
@@ -199,13 +221,16 @@ def plot_ap_estimates(
                 i = aps["bssid"].index(bssid)
                 if np.isfinite(aps["x_m"][i]):
                     ax.plot([xy[0], aps["x_m"][i]], [xy[1], aps["y_m"][i]], "k:", lw=0.8, zorder=5)
+    xs, ys = _all_rp_xy(map, floor)
+    _zoom_to(ax, np.r_[xs, aps["x_m"][ok]], np.r_[ys, aps["y_m"][ok]])
     flags: dict[str, int] = {}
     for f in aps["flag"]:
         flags[f or "unflagged"] = flags.get(f or "unflagged", 0) + 1
     ax.text(
         0.01,
         0.01,
-        f"{int(ok.sum())} localised ({n_drawn} drawn with ellipse); " + ", ".join(f"{k}: {v}" for k, v in sorted(flags.items())),
+        f"{int(ok.sum())} localised ({n_drawn} with ellipses under {max_ellipse_m:g} m, the rest hollow)\n"
+        + ", ".join(f"{k}: {v}" for k, v in sorted(flags.items())),
         transform=ax.transAxes,
         fontsize=7,
         va="bottom",
@@ -240,16 +265,20 @@ def plot_survey_quality(
         if len(hx) >= 3:
             ax.plot(np.r_[hx, hx[:1]], np.r_[hy, hy[:1]], "k--", lw=0.8, zorder=2)
         tx, ty = np.asarray(f.get("thin_cells_x_m", [])), np.asarray(f.get("thin_cells_y_m", []))
-        for x, y in zip(tx, ty):
-            ax.add_patch(plt.Rectangle((x - cell / 2, y - cell / 2), cell, cell, color="tab:red", alpha=0.25, lw=0, zorder=1))
+        if len(tx):
+            from matplotlib.collections import PatchCollection
+
+            cells = [plt.Rectangle((x - cell / 2, y - cell / 2), cell, cell) for x, y in zip(tx, ty)]
+            ax.add_collection(PatchCollection(cells, facecolor="tab:red", alpha=0.25, lw=0, zorder=1))
     w = magnetic_windows(map, window_steps)
     mag = map.mag
     if len(w["x_m"]):
         wfloor = mag["path_floor"][w["path"].astype(int)]
         keep = _floor_mask(wfloor, floor)
         rng = w["range_ut"][keep, 0]
-        sc = ax.scatter(w["x_m"][keep], w["y_m"][keep], c=rng, s=4, cmap="plasma", zorder=3, linewidths=0)
-        fig.colorbar(sc, ax=ax, shrink=0.8, label=f"range of B over {window_steps} steps (uT)")
+        vmax = float(np.percentile(rng, 95)) if len(rng) else 1.0
+        sc = ax.scatter(w["x_m"][keep], w["y_m"][keep], c=rng, s=4, cmap="viridis", vmin=0.0, vmax=vmax, zorder=3, linewidths=0)
+        fig.colorbar(sc, ax=ax, shrink=0.8, label=f"range of B over {window_steps} steps, uT (red cells: thin)")
         thr = q["magnetic"]["min_range_ut"]
         for k, (name, color) in enumerate((("B", "tab:blue"), ("B_D", "tab:orange"), ("B_H", "tab:green"))):
             r = w["range_ut"][keep, k]
@@ -260,6 +289,8 @@ def plot_survey_quality(
         ax2.legend(fontsize=8)
     else:
         ax2.text(0.5, 0.5, "no magnetic windows", transform=ax2.transAxes, ha="center")
+    xs, ys = _all_rp_xy(map, floor)
+    _zoom_to(ax, xs, ys)
     ax2.set_xlabel("range over window (uT)")
     ax2.set_ylabel("windows")
     fig.tight_layout()

@@ -108,6 +108,15 @@ def run(args: argparse.Namespace) -> int:
         f"{args.out}: {len(site.walks)} walks, {site.mag_rp_count} magnetic RPs, {site.wifi_rp_count} WiFi RPs, "
         f"{site.ap_count} APs, {size / 1e6:.2f} MB, built in {elapsed:.1f} s"
     )
+    walk_rms = [r["labelling_residual_rms_m"] for r in reports]
+    links = [x for r in reports for x in r["labelling"]["links"]["residual_m"]]
+    if links:
+        import numpy as np
+
+        print(
+            f"labelling residual: per walk RMS median {np.nanmedian(walk_rms):.2f} m (max {np.nanmax(walk_rms):.2f} m); "
+            f"per link median {np.median(links):.2f} m, p90 {np.percentile(links, 90):.2f} m over {len(links)} links"
+        )
     if args.report:
         from ..survey import _jsonable
 
