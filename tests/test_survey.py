@@ -78,6 +78,26 @@ def test_a_synthetic_site_gives_the_field_back_at_every_rp(tmp_path):
     assert site.floors == [0] and len(site.walks) == 2
 
 
+def test_the_full_pipeline_gives_the_field_back_from_raw_sensors(tmp_path):
+    """Raw accelerometer, gyroscope and magnetometer of a synthetic walker through attitude, PDR, magnetic
+    features and labelling: the RPs carry the known field at their labelled positions."""
+    w = Walk([(0.0, 0.0), (0.0, 12.0), (9.0, 12.0), (9.0, 30.0), (20.0, 30.0)])
+    rec = read(w.write_canonical(tmp_path / "raw"))
+    b = SurveyBuilder()
+    report = b.add_recording(rec)
+    links = report["labelling"]["links"]
+    assert list(links["mode"]) == ["similarity"] * 4
+    # The step detector finds the 83 steps within one or two; the labelled step length is the true 0.6 m.
+    assert abs(int(links["steps"].sum()) - len(w.step_t)) <= 2
+    np.testing.assert_allclose(links["labelled_step_length_m"], 0.6, atol=0.03)
+    assert np.all(links["residual_m"] < 1.5)
+    site = b.finish()
+    mag = site.mag
+    err = np.abs(np.stack([mag["b_ut"], mag["b_d_ut"], mag["b_h_ut"]], 1) - field_ut(mag["x_m"], mag["y_m"]))
+    assert np.median(err) < 0.2 and err.max() < 1.0, (np.median(err), err.max())
+    assert site.mag_rp_count > 0.95 * 10 * (12 + 9 + 18 + 11)
+
+
 def test_weighted_ap_count_uses_the_thesis_bands(tmp_path):
     np.testing.assert_array_equal(
         wap_band_weights(np.array([-40.0, -60.0, -60.5, -70.0, -84.0, -85.0, -85.5, -99.0])),
@@ -94,3 +114,29 @@ def test_weighted_ap_count_uses_the_thesis_bands(tmp_path):
     np.testing.assert_allclose(wap, expect)
     q = survey_quality(site)
     assert q["weighted_aps_per_scan"]["count"] == site.wifi_rp_count
+
+
+def test_survey_command_builds_a_map_and_names_a_bad_walk(tmp_path, capsys):
+    from indoornav import cli
+    from indoornav.survey import load_site_map
+
+    good = Walk(L_PATH).write_canonical(tmp_path / "good")
+    bad = Walk([(0.0, 0.0), (5.0, 0.0)]).write_canonical(tmp_path / "bad")
+    lines = (bad / "truth.csv").read_text().splitlines()
+    (bad / "truth.csv").write_text("\n".join(lines[:2]) + "\n")
+    out = tmp_path / "site.db"
+    # Strict: the bad walk stops the run with its name, and nothing is written.
+    assert cli.main(["survey", str(good), str(bad), "--out", str(out), "--quiet"]) == 2
+    assert "bad" in capsys.readouterr().err and not out.exists()
+    # Lenient: the bad walk is left out and named; exit code 1 (partial).
+    report = tmp_path / "report.json"
+    code = cli.main(["survey", str(good), str(bad), "--out", str(out), "--skip-bad-walks", "--report", str(report)])
+    captured = capsys.readouterr()
+    assert code == 1 and "skipped" in captured.err and "at least two" in captured.err
+    assert "[" in captured.err  # the progress bar
+    site = load_site_map(out)
+    assert [w["name"] for w in site.walks] == ["good"]
+    import json
+
+    rep = json.loads(report.read_text())
+    assert rep[0]["name"] == "good" and len(rep[0]["labelling"]["links"]["residual_m"]) == 3

@@ -1,5 +1,11 @@
 """Synthetic survey walks shared by the survey and site-map tests (no tests here): a walker with a known path,
-known magnetic field and known APs, written as canonical recordings and read back through the real reader."""
+known magnetic field and known APs, written as canonical recordings and read back through the real reader.
+
+The walker holds the phone flat, screen up, its top pointing where it walks (device frame = x right, y
+forward, z up), stands still for a moment at the start, at every corner (turning on the spot) and at the end,
+and steps at a constant rate along straight legs. The accelerometer shows one bounce per step, the gyroscope
+the turns, and the magnetometer the known field at the true position, rotated into the device frame.
+"""
 
 from __future__ import annotations
 
@@ -10,12 +16,17 @@ import numpy as np
 
 from indoornav import io as inio
 
+G_MPS2 = 9.81
+RATE_HZ = 50.0
+
 
 def field_ut(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """A smooth known field over the floor: columns B, B_D, B_H in microtesla."""
-    b = 48.0 + 6.0 * np.sin(0.31 * x) * np.cos(0.17 * y)
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    bh = 26.0 + 5.0 * np.sin(0.31 * x) * np.cos(0.17 * y)
     bd = 36.0 + 4.0 * np.sin(0.23 * y)
-    return np.stack([b, bd, np.sqrt(b * b - bd * bd)], axis=1)
+    return np.stack([np.hypot(bh, bd), bd, bh], axis=1)
 
 
 APS = {
@@ -32,36 +43,93 @@ def rss_dbm(bssid: str, x: float, y: float, n: float = 2.5, a_db: float = 35.0) 
 
 
 class Walk:
-    """A walker along ``corners`` at 0.6 m per step, one step every 0.55 s, truth at every corner."""
+    """A walker along ``corners``: ``step_m`` per step, one step every ``period_s``, ``stop_s`` standing (and
+    turning) at every corner, truth at every corner (the moment it arrives)."""
 
-    def __init__(self, corners: list[tuple[float, float]], step_m: float = 0.6, period_s: float = 0.55, t0_s: float = 2.0):
+    def __init__(
+        self,
+        corners: list[tuple[float, float]],
+        step_m: float = 0.6,
+        period_s: float = 0.55,
+        t0_s: float = 3.0,
+        stop_s: float = 1.5,
+    ):
         self.corners = np.asarray(corners, dtype=float)
-        t = [t0_s]
-        p = [self.corners[0]]
-        truth_t = [t0_s]
+        legs = list(zip(self.corners[:-1], self.corners[1:]))
+        headings = [float(np.arctan2(b[0] - a[0], b[1] - a[1])) for a, b in legs]  # clockwise from north
+        t = t0_s
+        kt, kp, kh = [0.0, t], [self.corners[0], self.corners[0]], [headings[0], headings[0]]
+        truth_t = [t]
         step_t, step_h = [], []
-        for a, b in zip(self.corners[:-1], self.corners[1:]):
-            length = float(np.hypot(*(b - a)))
-            n = max(1, int(round(length / step_m)))
-            heading = float(np.arctan2(b[0] - a[0], b[1] - a[1]))  # clockwise from north
+        for i, ((a, b), h) in enumerate(zip(legs, headings)):
+            n = max(1, int(round(float(np.hypot(*(b - a))) / step_m)))
             for j in range(1, n + 1):
-                t.append(t[-1] + period_s)
-                p.append(a + (b - a) * j / n)
-                step_t.append(t[-1])
-                step_h.append(heading)
-            truth_t.append(t[-1])
-        self.knot_t = np.asarray(t)
-        self.knot_xy = np.asarray(p)
+                t += period_s
+                kt.append(t)
+                kp.append(a + (b - a) * j / n)
+                kh.append(h)
+                step_t.append(t)
+                step_h.append(h)
+            truth_t.append(t)
+            # Stand and turn to the next leg (unwrapped: the shorter way round).
+            nxt = headings[i + 1] if i + 1 < len(headings) else h
+            turn = (nxt - h + np.pi) % (2 * np.pi) - np.pi
+            t += stop_s
+            kt.append(t)
+            kp.append(b)
+            kh.append(kh[-1] + turn)
+        self.t_end = t + 2.0
+        kt.append(self.t_end)
+        kp.append(self.corners[-1])
+        kh.append(kh[-1])
+        self.knot_t = np.asarray(kt)
+        self.knot_xy = np.asarray(kp)
+        self.knot_heading = np.asarray(kh)
         self.truth_t = np.asarray(truth_t)
         self.step_t = np.asarray(step_t)
         self.step_heading = np.asarray(step_h)
-        self.t_end = t[-1] + 2.0
+        self.period_s = period_s
 
     def position(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         return np.stack([np.interp(t, self.knot_t, self.knot_xy[:, 0]), np.interp(t, self.knot_t, self.knot_xy[:, 1])], 1)
 
-    def write_canonical(self, d: Path, site: str = "synthetic", floors: Callable[[int], int] = lambda i: 0) -> Path:
+    def heading(self, t: np.ndarray) -> np.ndarray:
+        """Heading, clockwise from north; turns follow a smooth (cosine) profile during each stop."""
+        t = np.asarray(t, dtype=float)
+        k = np.clip(np.searchsorted(self.knot_t, t, side="right"), 1, len(self.knot_t) - 1)
+        t0, t1 = self.knot_t[k - 1], self.knot_t[k]
+        h0, h1 = self.knot_heading[k - 1], self.knot_heading[k]
+        u = np.clip((t - t0) / np.maximum(t1 - t0, 1e-9), 0.0, 1.0)
+        return h0 + (h1 - h0) * 0.5 * (1.0 - np.cos(np.pi * u))
+
+    def _imu(self):
+        t = np.arange(0.0, self.t_end, 1.0 / RATE_HZ)
+        psi = self.heading(t)
+        # One bounce per step: the specific force dips at the start of each step and peaks in its middle.
+        bounce = np.zeros_like(t)
+        for ts in self.step_t:
+            inside = (t > ts - self.period_s) & (t <= ts)
+            u = (t[inside] - (ts - self.period_s)) / self.period_s
+            bounce[inside] = -2.5 * np.cos(2.0 * np.pi * u)
+        # A small deterministic jitter, as real sensors never read a constant.
+        jitter = 0.02 * np.sin(37.0 * t) * np.cos(11.0 * t)
+        accel = np.stack([jitter, 0.5 * jitter, G_MPS2 + bounce + jitter], 1)
+        # Flat phone, rotation about the up axis only: the device z rate is minus the heading rate.
+        gyro = np.zeros((len(t), 3))
+        gyro[:, 2] = -np.gradient(psi, t)
+        # The field in the navigation frame (east, north, up), rotated into the device frame.
+        p = self.position(t)
+        f = field_ut(p[:, 0], p[:, 1])
+        m_nav = np.stack([np.zeros(len(t)), f[:, 2], -f[:, 1]], 1)
+        c, s = np.cos(psi), np.sin(psi)
+        # device x = (cos psi, -sin psi) in (east, north); device y = (sin psi, cos psi).
+        mag = np.stack([c * m_nav[:, 0] - s * m_nav[:, 1], s * m_nav[:, 0] + c * m_nav[:, 1], m_nav[:, 2]], 1)
+        return t, accel, gyro, mag
+
+    def write_canonical(
+        self, d: Path, site: str = "synthetic", floors: Callable[[int], int] = lambda i: 0, imu: bool = True
+    ) -> Path:
         d.mkdir(parents=True, exist_ok=True)
         (d / "meta.toml").write_text(
             f'format = "indoornav-canonical"\nversion = 1\ndevice = "synthetic phone"\nsite = "{site}"\n'
@@ -77,13 +145,18 @@ class Walk:
                 x, y = self.position([t])[0]
                 for bssid in APS:
                     f.write(f"{float(t)!r},{bssid},{float(rss_dbm(bssid, x, y))!r},{k},2437\n")
-        with open(d / "accel.csv", "w") as f:
-            f.write("t_s,x_mps2,y_mps2,z_mps2\n")
-            for t in np.arange(0.0, self.t_end, 0.02):
-                f.write(f"{float(t)!r},0.0,0.0,9.81\n")
+        t, accel, gyro, mag = self._imu()
+        streams = [("accel.csv", "x_mps2,y_mps2,z_mps2", accel)]
+        if imu:
+            streams += [("gyro.csv", "x_rps,y_rps,z_rps", gyro), ("mag.csv", "x_ut,y_ut,z_ut", mag)]
+        for name, cols, v in streams:
+            with open(d / name, "w") as f:
+                f.write(f"t_s,{cols}\n")
+                for ti, row in zip(t, v):
+                    f.write(f"{float(ti)!r},{float(row[0])!r},{float(row[1])!r},{float(row[2])!r}\n")
         return d
 
-    def mag_features(self, rate_hz: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
+    def mag_features(self, rate_hz: float = RATE_HZ) -> tuple[np.ndarray, np.ndarray]:
         t = np.arange(0.0, self.t_end, 1.0 / rate_hz)
         p = self.position(t)
         return t, field_ut(p[:, 0], p[:, 1])

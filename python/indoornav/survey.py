@@ -56,13 +56,17 @@ def build_site_map(
     progress: Optional[Progress] = None,
     localize_aps: bool = True,
     reports: Optional[list[dict[str, Any]]] = None,
+    skip_bad_walks: bool = False,
+    skipped: Optional[list[tuple[str, str]]] = None,
 ) -> SiteMap:
     """Builds a site map from survey walks (``Recording`` objects or log paths, read one at a time).
 
     ``progress(done, total, name)`` is called after each walk. When ``reports`` is a list, each walk's
     report (labelling residual per link, RP counts, notes) is appended to it. Raises
-    :class:`indoornav.InsufficientDataError` for a walk with fewer than two truth points (naming it) and
-    :class:`indoornav.InputError` for walks from different sites or frames.
+    :class:`indoornav.InsufficientDataError` for a walk with fewer than two truth points (naming it),
+    :class:`indoornav.ReadError` for a log that cannot be read and :class:`indoornav.InputError` for walks
+    from different sites or frames; with ``skip_bad_walks`` such a walk is left out instead and
+    ``(walk, reason)`` appended to ``skipped``.
     """
     try:
         total: Optional[int] = len(recordings)  # type: ignore[arg-type]
@@ -70,12 +74,23 @@ def build_site_map(
         total = None
     builder = SurveyBuilder(config)
     for done, item in enumerate(recordings, start=1):
-        rec = _as_recording(item, config)
-        report = builder.add_recording(rec)
+        label = item.path if isinstance(item, Recording) else os.fspath(item)
+        try:
+            report = builder.add_recording(_as_recording(item, config))
+        except _core.IndoornavError as e:
+            if not skip_bad_walks:
+                raise
+            if skipped is not None:
+                skipped.append((label, str(e)))
+            if progress is not None:
+                progress(done, total, f"skipped {Path(label).name}")
+            continue
         if reports is not None:
             reports.append(report)
         if progress is not None:
             progress(done, total, report["name"])
+    if builder.walk_count == 0:
+        raise _core.InsufficientDataError("insufficient data: survey: no walk could be surveyed")
     return builder.finish(localize_aps=localize_aps)
 
 

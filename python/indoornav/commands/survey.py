@@ -27,6 +27,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
     p.add_argument("--no-ap-localization", action="store_true", help="keep AP statistics only, do not localise APs")
     p.add_argument("--report", metavar="FILE.json", help="write the per-walk labelling report (residual per link) as JSON")
+    p.add_argument(
+        "--skip-bad-walks",
+        action="store_true",
+        help="leave out walks that cannot be read or labelled (listed on stderr; exit code 1) instead of stopping",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -89,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     bar = ProgressBar(len(logs), enabled=not args.quiet)
     reports: list[dict[str, Any]] = []
+    skipped: list[tuple[str, str]] = []
     t0 = time.monotonic()
     try:
         site = build_site_map(
@@ -97,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
             progress=lambda done, total, name: bar.update(done, name),
             localize_aps=not args.no_ap_localization,
             reports=reports,
+            skip_bad_walks=args.skip_bad_walks,
+            skipped=skipped,
         )
         bar.update(len(logs), "writing " + args.out)
         save_site_map(site, args.out)
@@ -122,4 +130,6 @@ def run(args: argparse.Namespace) -> int:
 
         with open(args.report, "w", encoding="utf-8") as f:
             json.dump(_jsonable(reports), f, indent=1)
-    return 0
+    for path, reason in skipped:
+        print(f"indoornav survey: skipped {path}: {reason}", file=sys.stderr)
+    return 1 if skipped else 0

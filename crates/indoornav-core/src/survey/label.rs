@@ -7,7 +7,8 @@
 //!
 //! 1. Dead-reckon the whole walk from the detected steps: each step moves the walker one unit (for the
 //!    labelled shape) or its PDR length (for the residual) along its walking heading, spread linearly over
-//!    the time the step took. This gives a continuous dead-reckoned track `DR(t)`.
+//!    the time the step took (since the previous step, at most the walk's median step period). This gives a
+//!    continuous dead-reckoned track `DR(t)`.
 //! 2. Per link from truth point `P_i` (time `T_i`) to `P_{i+1}`, take the dead-reckoned displacement
 //!    `D = DR(T_{i+1}) - DR(T_i)` and the true one `Delta = P_{i+1} - P_i`. When the link is reasonably
 //!    straight, the one rotation and scale that maps `D` onto `Delta` is applied to the whole dead-reckoned
@@ -240,15 +241,17 @@ impl DeadReckoning {
         if steps.is_empty() {
             return dr;
         }
-        // The first step has no predecessor: give it the walk's median step period (capped).
+        // A step lasts from the previous step, but never longer than the walk's typical (median) step period
+        // (itself capped): after a stop the walker starts moving one ordinary step before the next detection.
         let mut periods: Vec<f64> = steps.windows(2).map(|w| w[1].t_s - w[0].t_s).filter(|d| *d > 0.0).collect();
         periods.sort_by(f64::total_cmp);
-        let first_period = periods.get(periods.len() / 2).copied().unwrap_or(cfg.max_step_duration_s);
+        let typical = periods.get(periods.len() / 2).copied().unwrap_or(cfg.max_step_duration_s);
+        let cap = typical.min(cfg.max_step_duration_s);
         let mut state = DrState { unit: [0.0; 2], len: [0.0; 2], count: 0.0, path_m: 0.0 };
         let mut prev_t = f64::NEG_INFINITY;
         for (j, st) in steps.iter().enumerate() {
-            let period = if j == 0 { first_period } else { st.t_s - prev_t };
-            let start = st.t_s - period.min(cfg.max_step_duration_s).max(0.0);
+            let period = if j == 0 { cap } else { st.t_s - prev_t };
+            let start = st.t_s - period.min(cap).max(0.0);
             if j == 0 || start > prev_t {
                 dr.push(start, state);
             }

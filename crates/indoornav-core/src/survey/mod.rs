@@ -37,8 +37,8 @@ pub struct SurveyConfig {
     pub mag_rp_spacing_m: f64,
     /// Step length for the labelling residual when the step detector gives none, metres.
     pub default_step_length_m: f64,
-    /// Longest time one step is taken to last, seconds (after a stop the walker moves only this long
-    /// before the next detected step).
+    /// Longest time one step is taken to last, seconds: a cap on the walk's median step period, which is
+    /// how long a step after a stop is taken to last.
     pub max_step_duration_s: f64,
     /// Straightness (net displacement / path length) at or above which a link is fitted by rotation and
     /// scale; below it the link keeps the PDR step length and spreads its closing error.
