@@ -1,0 +1,332 @@
+"""Running strategies over the folds of a protocol.
+
+One task per (fold, test walk): read the walk, build (or reuse) the fold's site map from the fold's training
+walks only, run every selected strategy, score each trajectory at the walk's truth points. Tasks go to ``jobs``
+worker processes (stdlib :mod:`concurrent.futures`); results come back in a fixed order, so the outcome does not
+depend on ``jobs``. A progress bar goes to stderr.
+
+Failures are part of the result, never the end of the run: a walk that cannot be read, a map that cannot be
+built or a strategy that raises is recorded with its reason and the run goes on. A walk without truth points is
+not run (there is nothing to score) and is listed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Optional, Sequence, TextIO
+
+import numpy as np
+
+from .. import strategies as strat
+from .._core import Config, IndoornavError, InputError
+from ..datasets import Dataset, Walk
+from ..trajectory import Trajectory
+from .protocols import Fold, ProtocolError, make_folds
+from .scoring import FixCheck, WalkScore, check_fixes, score
+
+Reader = Callable[[Path], Any]
+
+# Recordings of training walks kept per worker process (a fold's map needs them; neighbouring folds share most).
+_RECORDING_CACHE_SIZE = 64
+_MAP_CACHE_SIZE = 2
+
+
+def default_reader(path: Path) -> Any:
+    """Reads a log with the readers, strict mode."""
+    try:
+        from .. import io as nav_io
+    except ImportError:
+        raise InputError(f"reading {path} needs indoornav.io (the log readers), not available in this build") from None
+    return nav_io.read(path, strict=True)
+
+
+def _failure_reason(e: BaseException) -> str:
+    """One line saying why; the exception class only for errors that are not indoornav's own."""
+    msg = str(e).strip().splitlines()[0] if str(e).strip() else ""
+    if isinstance(e, IndoornavError):
+        return msg or type(e).__name__
+    return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+
+
+class _Cache:
+    """A small insertion-ordered cache (oldest out first)."""
+
+    def __init__(self, size: int):
+        self.size = size
+        self.items: dict[Any, Any] = {}
+
+    def get(self, key: Any, make: Callable[[], Any]) -> Any:
+        if key in self.items:
+            return self.items[key]
+        value = make()
+        self.items[key] = value
+        while len(self.items) > self.size:
+            self.items.pop(next(iter(self.items)))
+        return value
+
+
+_RECORDINGS = _Cache(_RECORDING_CACHE_SIZE)
+_MAPS = _Cache(_MAP_CACHE_SIZE)
+_CONFIGS = _Cache(4)
+
+
+@dataclass
+class LoadedWalk:
+    """A training walk handed to the map builder: identity, device, and its recording read on first use."""
+
+    walk: Walk
+    reader: Reader
+
+    @property
+    def id(self) -> str:
+        return self.walk.id
+
+    @property
+    def device(self) -> str:
+        return self.walk.device
+
+    @property
+    def recording(self) -> Any:
+        return _RECORDINGS.get((self.reader, str(self.walk.path)), lambda: self.reader(self.walk.path))
+
+
+@dataclass(frozen=True)
+class StrategySpec:
+    name: str
+    runner: strat.Runner
+    needs_map: bool
+
+
+@dataclass
+class StrategyRun:
+    strategy: str
+    trajectory: Optional[Trajectory] = None
+    score: Optional[WalkScore] = None
+    fixes: Optional[FixCheck] = None
+    error: Optional[str] = None
+    elapsed_s: float = 0.0
+
+
+@dataclass
+class WalkRun:
+    fold: str
+    walk: Walk
+    truth_t_s: np.ndarray
+    truth_xy_m: np.ndarray
+    truth_floor: np.ndarray
+    runs: dict[str, StrategyRun] = field(default_factory=dict)
+    error: Optional[str] = None
+    map_error: Optional[str] = None
+
+    @property
+    def n_truth(self) -> int:
+        return int(len(self.truth_t_s))
+
+    @property
+    def no_truth(self) -> bool:
+        return self.error is None and self.n_truth == 0
+
+
+@dataclass(frozen=True)
+class _Task:
+    index: int
+    fold: Fold
+    walk: Walk
+    strategies: tuple[StrategySpec, ...]
+    init: str
+    config_toml: str
+    reader: Reader
+    map_builder: Optional[strat.MapBuilder]
+
+
+def _empty_truth(walk: Walk, fold: str) -> WalkRun:
+    return WalkRun(fold, walk, np.zeros(0), np.zeros((0, 2)), np.zeros(0, dtype=np.int32))
+
+
+def _run_task(task: _Task) -> tuple[int, WalkRun]:
+    """Runs every strategy of the task on its walk (in a worker process, or inline with one job)."""
+    fold, walk = task.fold, task.walk
+    try:
+        rec = task.reader(walk.path)
+    except Exception as e:  # a walk that cannot be read fails alone; the run goes on
+        run = _empty_truth(walk, fold.name)
+        run.error = f"reading {walk.path.name}: {_failure_reason(e)}"
+        run.runs = {s.name: StrategyRun(s.name, error=run.error) for s in task.strategies}
+        return task.index, run
+    run = WalkRun(
+        fold.name,
+        walk,
+        np.asarray(rec.truth_t_s, dtype=float),
+        np.asarray(rec.truth_xy_m, dtype=float).reshape(-1, 2),
+        np.asarray(rec.truth_floor).reshape(-1),
+    )
+    if run.n_truth == 0:
+        return task.index, run
+    config = _CONFIGS.get(task.config_toml, lambda: Config.from_toml(task.config_toml, "<evaluate>"))
+    try:
+        init = strat.Init.for_recording(task.init, rec)
+    except IndoornavError as e:
+        run.error = _failure_reason(e)
+        run.runs = {s.name: StrategyRun(s.name, error=run.error) for s in task.strategies}
+        return task.index, run
+
+    site_map = None
+    if any(s.needs_map for s in task.strategies):
+        if walk.id in fold.train_ids:  # protocols never produce this; refuse rather than score a leak
+            raise ProtocolError(f"fold {fold.name}: test walk {walk.id} is in its own training set")
+        try:
+            builder = task.map_builder
+            if builder is None:
+                raise strat.StrategyError("no site-map builder")
+            train = [LoadedWalk(w, task.reader) for w in fold.train]
+            key = (builder, fold.name, tuple(sorted(fold.train_ids)), task.config_toml)
+            site_map = _MAPS.get(key, lambda: builder(train, config))
+        except Exception as e:
+            run.map_error = f"building the site map of fold {fold.name}: {_failure_reason(e)}"
+
+    for s in task.strategies:
+        r = StrategyRun(s.name)
+        t0 = time.perf_counter()
+        try:
+            if s.needs_map and site_map is None:
+                raise strat.StrategyError(run.map_error or "no site map")
+            traj = strat.check_trajectory(s.name, s.runner(site_map if s.needs_map else None, rec, config, init))
+            r.trajectory = traj
+            r.score = score(traj, run.truth_t_s, run.truth_xy_m, run.truth_floor)
+            r.fixes = check_fixes(traj, run.truth_t_s, run.truth_xy_m)
+        except Exception as e:  # a failing strategy is reported with its reason, the run continues
+            r.error = _failure_reason(e)
+            r.trajectory = r.score = r.fixes = None
+        r.elapsed_s = time.perf_counter() - t0
+        run.runs[s.name] = r
+    return task.index, run
+
+
+class Progress:
+    """A progress bar on stderr (a redrawn line on a terminal, a line per 10 % otherwise)."""
+
+    def __init__(self, total: int, label: str, stream: Optional[TextIO] = None, enabled: bool = True):
+        self.total, self.label = total, label
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled and total > 0
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.start = time.monotonic()
+        self.last_decile = -1
+
+    def update(self, done: int, failed: int = 0) -> None:
+        if not self.enabled:
+            return
+        frac = done / self.total
+        elapsed = time.monotonic() - self.start
+        eta = elapsed / done * (self.total - done) if done else 0.0
+        width = 30
+        bar = "#" * int(round(frac * width))
+        fail = f", {failed} failed" if failed else ""
+        line = f"{self.label} [{bar:<{width}}] {done}/{self.total} walks{fail}, {elapsed:.0f} s, eta {eta:.0f} s"
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if done == self.total else ""))
+            self.stream.flush()
+        else:
+            decile = int(frac * 10)
+            if decile != self.last_decile or done == self.total:
+                self.last_decile = decile
+                self.stream.write(line + "\n")
+                self.stream.flush()
+
+
+@dataclass
+class Evaluation:
+    dataset: Dataset
+    protocol: str
+    init: str
+    strategies: list[str]
+    folds: list[Fold]
+    walks: list[WalkRun]
+    config_toml: str
+    jobs: int
+    elapsed_s: float
+
+    @property
+    def failures(self) -> list[dict[str, str]]:
+        out = []
+        for w in self.walks:
+            for name, r in w.runs.items():
+                if r.error:
+                    out.append({"strategy": name, "walk": w.walk.id, "fold": w.fold, "reason": r.error})
+        return out
+
+    @property
+    def walks_without_truth(self) -> list[str]:
+        return sorted({w.walk.id for w in self.walks if w.no_truth})
+
+
+def evaluate(
+    dataset: Dataset,
+    protocol: str,
+    strategy_names: Sequence[str],
+    *,
+    init: str = "truth",
+    config: Optional[Config] = None,
+    jobs: int = 1,
+    reader: Optional[Reader] = None,
+    map_builder: Optional[strat.MapBuilder] = None,
+    progress: bool = True,
+    progress_stream: Optional[TextIO] = None,
+) -> Evaluation:
+    """Runs ``strategy_names`` over every fold of ``protocol`` on ``dataset``.
+
+    ``reader`` (default: the log readers, strict) and ``map_builder`` (default: the registered survey builder,
+    needed only when a selected strategy uses a site map) are the two plug points besides the strategies.
+    """
+    if init not in strat.Init.KINDS:
+        raise strat.StrategyError(f"unknown initialisation {init!r}; known: {', '.join(strat.Init.KINDS)}")
+    specs = []
+    for name in strategy_names:
+        s = strat.info(name)
+        if s.runner is None:
+            raise strat.StrategyError(f"strategy {name!r} ({s.description}) is not available in this build yet")
+        specs.append(StrategySpec(name, s.runner, s.needs_map))
+    if any(s.needs_map for s in specs) and map_builder is None:
+        map_builder = strat.map_builder()
+    folds = make_folds(protocol, dataset.walks)
+    config = config if config is not None else Config.default()
+    config_toml = config.to_toml()
+    reader = reader or default_reader
+    tasks = [
+        _Task(i, f, w, tuple(specs), init, config_toml, reader, map_builder)
+        for i, (f, w) in enumerate((f, w) for f in folds for w in f.test)
+    ]
+    jobs = max(1, int(jobs) if jobs else (os.cpu_count() or 1))
+    bar = Progress(len(tasks), f"evaluate {dataset.name} {protocol}", progress_stream, progress)
+    results: dict[int, WalkRun] = {}
+    t0 = time.monotonic()
+    failed = 0
+
+    def collect(i: int, run: WalkRun) -> None:
+        nonlocal failed
+        results[i] = run
+        failed += int(any(r.error for r in run.runs.values()))
+        bar.update(len(results), failed)
+
+    if jobs == 1 or len(tasks) <= 1:
+        for t in tasks:
+            collect(*_run_task(t))
+    else:
+        with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
+            futures = [pool.submit(_run_task, t) for t in tasks]
+            try:
+                for fut in as_completed(futures):
+                    collect(*fut.result())
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+    walks = [results[i] for i in range(len(tasks))]
+    return Evaluation(
+        dataset, protocol, init, list(strategy_names), folds, walks, config_toml, jobs, time.monotonic() - t0
+    )

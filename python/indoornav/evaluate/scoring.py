@@ -1,0 +1,177 @@
+"""Scoring a trajectory against sparse ground truth.
+
+The estimate is interpolated to each truth time, never the truth to the estimate (between truth points the true
+path is unknown). Linear interpolation in time of east and north between the two estimate epochs around the
+truth time; a truth time before the first or after the last epoch has no estimate and is *not covered*. Where
+several epochs share one time the last one counts (the state after every update at that time). The floor of the
+estimate at a truth time is the floor of the nearest epoch (floors are not interpolated; ties go to the earlier
+epoch).
+
+The one place truth is interpolated is the check of position fixes: each fix is compared with the truth
+position linearly interpolated in time at the fix time (fixes outside the truth's time span are counted but not
+compared), giving the share of fixes more than :data:`FAR_FIX_M` from the truth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+from ..trajectory import Trajectory
+from .stats import stats
+
+#: A fix further than this from the truth-interpolated position counts in ``share_over_10m``.
+FAR_FIX_M = 10.0
+
+
+def _last_of_equal_times(t_s: np.ndarray) -> np.ndarray:
+    """Mask keeping the last sample of every run of equal times (t_s non-decreasing)."""
+    keep = np.ones(t_s.shape, dtype=bool)
+    if t_s.size > 1:
+        keep[:-1] = t_s[1:] != t_s[:-1]
+    return keep
+
+
+def interpolate_positions(
+    t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, query_t_s: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Positions linearly interpolated in time at ``query_t_s``: (x, y, inside), NaN where not inside
+    [t_s[0], t_s[-1]]. ``t_s`` must be non-decreasing."""
+    t = np.asarray(t_s, dtype=float)
+    q = np.asarray(query_t_s, dtype=float)
+    x_out = np.full(q.shape, np.nan)
+    y_out = np.full(q.shape, np.nan)
+    if t.size == 0 or q.size == 0:
+        return x_out, y_out, np.zeros(q.shape, dtype=bool)
+    keep = _last_of_equal_times(t)
+    t, x, y = t[keep], np.asarray(x_m, dtype=float)[keep], np.asarray(y_m, dtype=float)[keep]
+    inside = (q >= t[0]) & (q <= t[-1])
+    x_out[inside] = np.interp(q[inside], t, x)
+    y_out[inside] = np.interp(q[inside], t, y)
+    return x_out, y_out, inside
+
+
+def nearest_values(t_s: np.ndarray, values: np.ndarray, query_t_s: np.ndarray) -> np.ndarray:
+    """The value of the epoch nearest in time to each query (ties to the earlier); needs at least one epoch."""
+    t = np.asarray(t_s, dtype=float)
+    q = np.asarray(query_t_s, dtype=float)
+    v = np.asarray(values)
+    hi = np.clip(np.searchsorted(t, q, side="left"), 0, t.size - 1)
+    lo = np.clip(hi - 1, 0, t.size - 1)
+    pick_hi = np.abs(t[hi] - q) < np.abs(q - t[lo])
+    return np.where(pick_hi, v[hi], v[lo])
+
+
+@dataclass
+class WalkScore:
+    """Errors of one trajectory at the truth points of one walk (arrays aligned with the truth points)."""
+
+    truth_t_s: np.ndarray
+    truth_xy_m: np.ndarray
+    truth_floor: np.ndarray
+    est_xy_m: np.ndarray  # (n, 2), NaN where not covered
+    covered: np.ndarray  # (n,) bool
+    error_m: np.ndarray  # (n,), NaN where not covered
+    floor_hit: np.ndarray  # (n,) bool, False where not covered
+
+    @property
+    def n_truth(self) -> int:
+        return int(self.truth_t_s.size)
+
+    @property
+    def errors(self) -> np.ndarray:
+        """Errors at the covered truth points, in time order."""
+        return self.error_m[self.covered]
+
+    @property
+    def floor_hit_rate(self) -> Optional[float]:
+        n = int(np.count_nonzero(self.covered))
+        return float(np.count_nonzero(self.floor_hit[self.covered])) / n if n else None
+
+    def stats(self) -> dict[str, Any]:
+        out = stats(self.errors, self.n_truth)
+        out["floor_hit_rate"] = self.floor_hit_rate
+        return out
+
+
+def _sorted_truth(truth_t_s, truth_xy_m, truth_floor):
+    t = np.asarray(truth_t_s, dtype=float).reshape(-1)
+    xy = np.asarray(truth_xy_m, dtype=float).reshape(-1, 2)
+    fl = np.asarray(truth_floor).reshape(-1)
+    if fl.size != t.size:
+        fl = np.zeros(t.shape, dtype=np.int32)
+    if t.size > 1 and np.any(np.diff(t) < 0):
+        order = np.argsort(t, kind="stable")
+        t, xy, fl = t[order], xy[order], fl[order]
+    return t, xy, fl
+
+
+def score(traj: Trajectory, truth_t_s, truth_xy_m, truth_floor=None) -> WalkScore:
+    """Scores ``traj`` at every truth point (see the module doc for the rules)."""
+    t, xy, fl = _sorted_truth(truth_t_s, truth_xy_m, [] if truth_floor is None else truth_floor)
+    ex, ey, covered = interpolate_positions(traj.t_s, traj.x_m, traj.y_m, t)
+    err = np.hypot(ex - xy[:, 0], ey - xy[:, 1])
+    err[~covered] = np.nan
+    if len(traj.t_s) and t.size:
+        est_floor = nearest_values(traj.t_s, traj.floor, t)
+        floor_hit = covered & (est_floor == fl)
+    else:
+        floor_hit = np.zeros(t.shape, dtype=bool)
+    return WalkScore(t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit)
+
+
+def score_recording(traj: Trajectory, recording: Any) -> WalkScore:
+    return score(traj, recording.truth_t_s, recording.truth_xy_m, recording.truth_floor)
+
+
+@dataclass
+class FixCheck:
+    """Per fix: distance to the truth-interpolated position at the fix time (NaN outside the truth span)."""
+
+    source: list[str]
+    used: np.ndarray
+    reason: list[str]
+    truth_distance_m: np.ndarray
+
+
+def check_fixes(traj: Trajectory, truth_t_s, truth_xy_m) -> FixCheck:
+    t, xy, _ = _sorted_truth(truth_t_s, truth_xy_m, [])
+    tx, ty, inside = interpolate_positions(t, xy[:, 0], xy[:, 1], traj.fix_t_s)
+    d = np.hypot(np.asarray(traj.fix_x_m, dtype=float) - tx, np.asarray(traj.fix_y_m, dtype=float) - ty)
+    d[~inside] = np.nan
+    return FixCheck(list(traj.fix_source), np.asarray(traj.fix_used, dtype=bool), list(traj.fix_reason), d)
+
+
+def fix_summary(checks: list[FixCheck]) -> dict[str, dict[str, Any]]:
+    """Per fix source: ``n`` offered, ``used``, ``rejected``, ``share_over_10m`` (of the fixes inside the truth
+    span; None when none is), plus ``compared`` (fixes inside the truth span) and ``rejected_by`` (reason
+    counts)."""
+    by: dict[str, dict[str, Any]] = {}
+    for c in checks:
+        for k, src in enumerate(c.source):
+            s = by.setdefault(src, {"n": 0, "used": 0, "rejected": 0, "compared": 0, "over": 0, "rejected_by": {}})
+            s["n"] += 1
+            if c.used[k]:
+                s["used"] += 1
+            else:
+                s["rejected"] += 1
+                reason = c.reason[k] if k < len(c.reason) else "unknown"
+                s["rejected_by"][reason] = s["rejected_by"].get(reason, 0) + 1
+            d = c.truth_distance_m[k]
+            if np.isfinite(d):
+                s["compared"] += 1
+                s["over"] += int(d > FAR_FIX_M)
+    out = {}
+    for src in sorted(by):
+        s = by[src]
+        out[src] = {
+            "n": s["n"],
+            "used": s["used"],
+            "rejected": s["rejected"],
+            "share_over_10m": s["over"] / s["compared"] if s["compared"] else None,
+            "compared": s["compared"],
+            "rejected_by": dict(sorted(s["rejected_by"].items())),
+        }
+    return out

@@ -1,0 +1,241 @@
+"""Positioning strategies by name, and the two operations the evaluation harness plugs together.
+
+- ``build_map(train_walks, config) -> SiteMapHandle``: builds a site map from survey walks (the survey builder;
+  the handle is opaque to the harness). ``train_walks`` is a sequence of :class:`TrainWalk` (walk identity plus
+  its recording, loaded on first use).
+- ``run_strategy(name, site_map, recording, config, init) -> Trajectory``: runs one strategy on one recording.
+
+The registry holds every strategy of DESIGN.md's table with its thesis label; a strategy whose engine part is
+not built in yet is *known* but not *available*. Other modules plug their runner in with :func:`register`
+(a runner is ``runner(site_map, recording, config, init) -> Trajectory``) and the survey builder with
+:func:`set_map_builder`; a runner declares whether it needs a site map, so the harness builds maps only when
+some selected strategy uses one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any, Callable, Optional, Protocol, Sequence
+
+import numpy as np
+
+from ._core import InsufficientDataError, StrategyError
+from .trajectory import Trajectory
+
+
+@dataclass(frozen=True)
+class Init:
+    """How a strategy is initialised: ``truth`` (the first truth point's time, position and floor, as the
+    competitions give it) or ``wifi`` (the strategy finds its own start from WiFi alone)."""
+
+    kind: str
+    t_s: Optional[float] = None
+    x_m: Optional[float] = None
+    y_m: Optional[float] = None
+    floor: Optional[int] = None
+
+    KINDS = ("truth", "wifi")
+
+    @classmethod
+    def from_truth(cls, recording: Any) -> "Init":
+        t = np.asarray(recording.truth_t_s, dtype=float)
+        if len(t) == 0:
+            raise InsufficientDataError(f"{recording.path}: --init truth needs a truth point, the log has none")
+        xy = np.asarray(recording.truth_xy_m, dtype=float)
+        floor = np.asarray(recording.truth_floor)
+        return cls("truth", float(t[0]), float(xy[0, 0]), float(xy[0, 1]), int(floor[0]) if len(floor) else None)
+
+    @classmethod
+    def for_recording(cls, kind: str, recording: Any) -> "Init":
+        if kind == "truth":
+            return cls.from_truth(recording)
+        if kind == "wifi":
+            return cls("wifi")
+        raise StrategyError(f"unknown initialisation {kind!r}; known: {', '.join(cls.KINDS)}")
+
+
+class SiteMapHandle(Protocol):
+    """Whatever the map builder returns; the harness only passes it on to the runners."""
+
+
+class TrainWalk(Protocol):
+    id: str
+    device: str
+
+    @property
+    def recording(self) -> Any: ...
+
+
+Runner = Callable[[Optional[SiteMapHandle], Any, Any, Init], Trajectory]
+MapBuilder = Callable[[Sequence[TrainWalk], Any], SiteMapHandle]
+MapOpener = Callable[[str], SiteMapHandle]
+
+
+@dataclass(frozen=True)
+class StrategyInfo:
+    name: str
+    label: str
+    description: str
+    needs_map: bool
+    runner: Optional[Runner] = None
+
+    @property
+    def available(self) -> bool:
+        return self.runner is not None
+
+    @property
+    def column(self) -> str:
+        """Table column header: the name with its thesis label."""
+        return f"{self.name} ({self.label})" if self.label else self.name
+
+
+# DESIGN.md's table, in the thesis's order. Runners are filled in as the engine parts land.
+_REGISTRY: dict[str, StrategyInfo] = {
+    s.name: s
+    for s in [
+        StrategyInfo("dr", "A", "PDR only", False),
+        StrategyInfo("wifi", "B", "WiFi fingerprinting, single scan", True),
+        StrategyInfo("wifi-profile", "B", "WiFi fingerprinting, profile-based (5.2.3)", True),
+        StrategyInfo("dr+wifi", "C", "PDR filter with WiFi fixes", True),
+        StrategyInfo("mm", "D", "magnetic matching over the whole map", True),
+        StrategyInfo("mm@wifi", "E", "magnetic matching inside the WiFi circle", True),
+        StrategyInfo("mm@dr+wifi", "F", "magnetic matching inside the DR/WiFi circle", True),
+        StrategyInfo("dr+wifi+mm@wifi", "G", "structure 1: PDR filter with WiFi and E fixes", True),
+        StrategyInfo("dr+wifi+mm@dr+wifi", "H", "structure 2: PDR filter with WiFi and F fixes, three QC levels", True),
+        StrategyInfo("dr+mm1", "ch. 4", "PDR + MM, plain KF", True),
+        StrategyInfo("dr+mm2", "ch. 4", "PDR + MM, threshold rule", True),
+        StrategyInfo("dr+mm3", "ch. 4", "PDR + MM, adaptive KF (4-12..4-18)", True),
+    ]
+}
+_MAP_BUILDER: Optional[MapBuilder] = None
+_MAP_OPENER: Optional[MapOpener] = None
+
+
+def register(
+    name: str,
+    runner: Optional[Runner],
+    *,
+    label: Optional[str] = None,
+    description: Optional[str] = None,
+    needs_map: Optional[bool] = None,
+) -> StrategyInfo:
+    """Plugs ``runner`` in under ``name`` (``None`` unplugs it). A name outside DESIGN.md's table needs a
+    ``description``; ``needs_map`` defaults to the table's value (True for new names)."""
+    old = _REGISTRY.get(name)
+    if old is None:
+        if not description:
+            raise StrategyError(f"registering new strategy {name!r} needs a description")
+        info = StrategyInfo(name, label or "", description, True if needs_map is None else needs_map, runner)
+    else:
+        info = replace(
+            old,
+            runner=runner,
+            label=old.label if label is None else label,
+            description=old.description if description is None else description,
+            needs_map=old.needs_map if needs_map is None else needs_map,
+        )
+    _REGISTRY[name] = info
+    return info
+
+
+def unregister(name: str) -> None:
+    """Removes a strategy that is not in DESIGN.md's table, or unplugs the runner of one that is."""
+    if name in _BUILTIN_NAMES:
+        _REGISTRY[name] = replace(_REGISTRY[name], runner=None)
+    else:
+        _REGISTRY.pop(name, None)
+
+
+_BUILTIN_NAMES = frozenset(_REGISTRY)
+
+
+def known() -> list[str]:
+    return list(_REGISTRY)
+
+
+def available() -> list[str]:
+    return [n for n, s in _REGISTRY.items() if s.available]
+
+
+def info(name: str) -> StrategyInfo:
+    """The registry entry; :class:`StrategyError` listing the known names when ``name`` is unknown."""
+    s = _REGISTRY.get(name)
+    if s is None:
+        raise StrategyError(f"unknown strategy {name!r}; known strategies: {', '.join(known())}")
+    return s
+
+
+def resolve(spec: str) -> list[str]:
+    """``all`` (every available strategy that can run: one needing a site map only with a map builder) or a
+    comma-separated list of names, checked."""
+    spec = spec.strip()
+    if spec == "all":
+        # Strategies that need a site map count only when a map builder is plugged in.
+        names = [n for n in available() if _MAP_BUILDER is not None or not _REGISTRY[n].needs_map]
+        if not names:
+            raise StrategyError(f"no strategy is available in this build; known strategies: {', '.join(known())}")
+        return names
+    names = [n.strip() for n in spec.split(",") if n.strip()]
+    if not names:
+        raise StrategyError(f"no strategy named; known strategies: {', '.join(known())}")
+    seen: list[str] = []
+    for n in names:
+        s = info(n)
+        if not s.available:
+            raise StrategyError(
+                f"strategy {n!r} ({s.description}) is not available in this build yet; "
+                f"available: {', '.join(available()) or 'none'}"
+            )
+        if n not in seen:
+            seen.append(n)
+    return seen
+
+
+def set_map_builder(builder: Optional[MapBuilder]) -> None:
+    """Plugs in the site-map builder used by :func:`build_map` (the survey builder)."""
+    global _MAP_BUILDER
+    _MAP_BUILDER = builder
+
+
+def map_builder() -> MapBuilder:
+    if _MAP_BUILDER is None:
+        raise StrategyError("building a site map needs the survey builder, which is not available in this build")
+    return _MAP_BUILDER
+
+
+def build_map(train_walks: Sequence[TrainWalk], config: Any) -> SiteMapHandle:
+    """A site map built from ``train_walks`` only."""
+    return map_builder()(train_walks, config)
+
+
+def set_site_map_opener(opener: Optional[MapOpener]) -> None:
+    """Plugs in the reader of site-map files (``SITE.db``) used by ``indoornav locate``."""
+    global _MAP_OPENER
+    _MAP_OPENER = opener
+
+
+def open_site_map(path: str) -> SiteMapHandle:
+    if _MAP_OPENER is None:
+        raise StrategyError(f"reading the site map {path} needs site-map file support, not available in this build")
+    return _MAP_OPENER(path)
+
+
+def check_trajectory(name: str, traj: Any) -> Trajectory:
+    """The runner's result as a validated :class:`Trajectory`; :class:`StrategyError` when it is not one."""
+    if not isinstance(traj, Trajectory):
+        raise StrategyError(f"strategy {name!r} returned {type(traj).__name__}, not a Trajectory")
+    try:
+        traj.validate()
+    except ValueError as e:
+        raise StrategyError(f"strategy {name!r} returned an invalid trajectory: {e}") from None
+    return traj
+
+
+def run_strategy(name: str, site_map: Optional[SiteMapHandle], recording: Any, config: Any, init: Init) -> Trajectory:
+    """Runs strategy ``name`` on ``recording`` and returns its validated trajectory."""
+    s = info(name)
+    if s.runner is None:
+        raise StrategyError(f"strategy {name!r} ({s.description}) is not available in this build yet")
+    if s.needs_map and site_map is None:
+        raise StrategyError(f"strategy {name!r} needs a site map and none was given")
+    return check_trajectory(name, s.runner(site_map, recording, config, init))
