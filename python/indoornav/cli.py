@@ -18,6 +18,8 @@ from ._core import IndoornavError
 # Subcommand modules, in the order `indoornav --help` lists them.
 COMMANDS = [
     "config",
+    "locate",
+    "evaluate",
 ]
 
 EXIT_OK = 0

@@ -1,0 +1,148 @@
+"""``indoornav locate SITE.db LOG --strategy NAME [--init truth|wifi] --out TRAJ.csv|.geojson``: runs one strategy
+on one log and writes its trajectory; when the log has truth points, prints the errors at them.
+
+``SITE.db`` is the site map; strategies that need none (``dr``) accept ``-`` in its place.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import strategies as strat
+from .._core import IndoornavError
+from ..config import load_config
+from ..evaluate.runner import default_reader
+from ..evaluate.scoring import score
+from ..trajectory import Trajectory
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("locate", help="run one strategy on one log and write the trajectory (CSV or GeoJSON)")
+    p.add_argument("site_map", metavar="SITE.db", help="site map file ('-' for strategies that need none)")
+    p.add_argument("log", metavar="LOG", help="the log to position")
+    p.add_argument("--strategy", required=True, metavar="NAME", help=f"one of: {', '.join(strat.known())}")
+    p.add_argument("--init", choices=list(strat.Init.KINDS), default="truth", help="initialisation (default truth)")
+    p.add_argument("--out", required=True, metavar="TRAJ.csv|.geojson", help="output file; format from the suffix")
+    p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
+    return p
+
+
+def _fmt(v: float) -> str:
+    return "" if not np.isfinite(v) else repr(float(v))
+
+
+def write_csv(traj: Trajectory, path: Path) -> None:
+    """One row per epoch: time, position, floor, heading and the covariance (m^2)."""
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(["t_s", "x_m", "y_m", "floor", "heading_rad", "cov_ee_m2", "cov_en_m2", "cov_nn_m2"])
+        for k in range(len(traj)):
+            c = traj.cov_xy_m2[k]
+            w.writerow(
+                [
+                    _fmt(traj.t_s[k]),
+                    _fmt(traj.x_m[k]),
+                    _fmt(traj.y_m[k]),
+                    int(traj.floor[k]),
+                    _fmt(traj.heading_rad[k]),
+                    _fmt(c[0, 0]),
+                    _fmt(c[0, 1]),
+                    _fmt(c[1, 1]),
+                ]
+            )
+
+
+def _num(v: Any) -> Any:
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def to_geojson(traj: Trajectory) -> dict[str, Any]:
+    """A FeatureCollection: the track as a LineString and every fix as a Point with its outcome. Coordinates
+    are site-frame metres (east, north), not WGS84: see the ``indoornav_frame`` member."""
+    feats: list[dict[str, Any]] = [
+        {
+            "type": "Feature",
+            "geometry": {
+                "type": "LineString",
+                "coordinates": [[_num(x), _num(y)] for x, y in zip(traj.x_m, traj.y_m)],
+            },
+            "properties": {
+                "kind": "track",
+                "strategy": traj.strategy,
+                "t_s": [_num(t) for t in traj.t_s],
+                "floor": [int(f) for f in traj.floor],
+                "heading_rad": [_num(h) for h in traj.heading_rad],
+                "notes": list(traj.notes),
+            },
+        }
+    ]
+    for k in range(len(traj.fix_t_s)):
+        feats.append(
+            {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [_num(traj.fix_x_m[k]), _num(traj.fix_y_m[k])]},
+                "properties": {
+                    "kind": "fix",
+                    "t_s": _num(traj.fix_t_s[k]),
+                    "source": traj.fix_source[k],
+                    "used": bool(traj.fix_used[k]),
+                    "reason": traj.fix_reason[k] if k < len(traj.fix_reason) else "",
+                    "sigma_m": _num(traj.fix_sigma_m[k]) if k < len(traj.fix_sigma_m) else None,
+                    "innovation_m": _num(traj.fix_innovation_m[k]) if k < len(traj.fix_innovation_m) else None,
+                },
+            }
+        )
+    return {
+        "type": "FeatureCollection",
+        "indoornav_frame": "site-local east-north metres (not WGS84)",
+        "features": feats,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    suffix = out.suffix.lower()
+    if suffix not in (".csv", ".geojson", ".json"):
+        raise strat.StrategyError(f"--out {out}: the suffix must be .csv or .geojson")
+    info = strat.info(args.strategy)
+    if not info.available:
+        strat.resolve(args.strategy)  # raises with the list of available strategies
+    config = load_config(args.config)
+    site_map = None
+    if info.needs_map:
+        if args.site_map == "-":
+            raise strat.StrategyError(f"strategy {args.strategy!r} needs a site map; '-' gives none")
+        site_map = strat.open_site_map(args.site_map)
+    rec = default_reader(Path(args.log))
+    init = strat.Init.for_recording(args.init, rec)
+    try:
+        traj = strat.run_strategy(args.strategy, site_map, rec, config, init)
+    except IndoornavError:
+        raise
+    except Exception as e:  # a strategy's own bug: one line with its class, as evaluate reports it
+        raise strat.StrategyError(f"strategy {args.strategy!r} failed: {type(e).__name__}: {e}") from None
+    if suffix == ".csv":
+        write_csv(traj, out)
+    else:
+        out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
+    n_truth = len(rec.truth_t_s)
+    msg = f"{args.strategy}: {len(traj)} epochs, {len(traj.fix_t_s)} fixes -> {out}"
+    if n_truth:
+        s = score(traj, rec.truth_t_s, rec.truth_xy_m, rec.truth_floor).stats()
+        if s["n"]:
+            msg += (
+                f"; at {s['n']} of {n_truth} truth points: mean {s['mean_m']:.2f} m, p75 {s['p75_m']:.2f} m, "
+                f"max {s['max_m']:.2f} m"
+            )
+        else:
+            msg += f"; no estimate at any of the {n_truth} truth points"
+    print(msg, file=sys.stderr)
+    return 0
