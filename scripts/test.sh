@@ -7,6 +7,15 @@ cd "$(dirname "$0")/.."
 
 python3 -m pip install --quiet --upgrade "maturin>=1.5,<2" pip
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
+# The report test opens the HTML report in a real headless browser; install Debian's chromium when missing
+# (the test skips with a message when no browser can be had).
+if command -v apt-get >/dev/null 2>&1 && ! command -v chromium >/dev/null 2>&1; then
+    SUDO=""; [ "$(id -u)" -ne 0 ] && command -v sudo >/dev/null 2>&1 && SUDO="sudo -n"
+    APT="$SUDO env DEBIAN_FRONTEND=noninteractive apt-get -y -qq"
+    { $APT install --no-install-recommends chromium >/dev/null 2>&1 \
+        || { $APT update >/dev/null 2>&1 && $APT install --no-install-recommends chromium >/dev/null 2>&1; }; } \
+        || echo "note: could not install chromium; the browser check of the report will be skipped"
+fi
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check

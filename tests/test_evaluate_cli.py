@@ -1,0 +1,246 @@
+"""`indoornav evaluate` and `indoornav locate` end to end: the real recordings with test-double strategies."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import eval_doubles as D
+from indoornav import strategies as S
+from indoornav.cli import main
+from indoornav.evaluate import runner, table_csv
+
+REPO = Path(__file__).resolve().parents[1]
+SCHEMA = REPO / "docs" / "schemas" / "evaluate.schema.json"
+
+
+@pytest.fixture
+def doubles(monkeypatch):
+    """Only the test doubles are plugged in (so ``all`` means them), and logs are read by the truth reader."""
+    saved = dict(S._REGISTRY)
+    for name in list(S._REGISTRY):
+        S._REGISTRY[name] = dataclasses.replace(S._REGISTRY[name], runner=None)
+    S.register("fake", D.truth_plus_noise, label="T", description="truth plus seeded noise", needs_map=False)
+    S.register("offset", D.truth_offset, label="O", description="truth shifted by (3, 4) m", needs_map=False)
+    S.register("flaky", D.fails_on_some, description="fails on some walks", needs_map=False)
+    S.register("buggy", D.raises_bug, description="raises a ZeroDivisionError", needs_map=False)
+    S.register("needs-map", D.map_user, description="uses a site map", needs_map=True)
+    monkeypatch.setattr(runner, "default_reader", D.truth_reader)
+    import indoornav.commands.locate as locate_cmd
+
+    monkeypatch.setattr(locate_cmd, "default_reader", D.truth_reader)
+    yield
+    S._REGISTRY.clear()
+    S._REGISTRY.update(saved)
+
+
+def validate(result: dict) -> None:
+    jsonschema = pytest.importorskip("jsonschema", reason="jsonschema (pip install .[test]) validates the JSON")
+    schema = json.loads(SCHEMA.read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    jsonschema.Draft202012Validator(schema).validate(result)
+
+
+@pytest.mark.shared_data
+def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
+    out_json, report = tmp_path / "out.json", tmp_path / "report"
+    rc = main(
+        [
+            "evaluate",
+            str(shared_data / "ipin2023-floor0"),
+            "--protocol",
+            "folds",
+            "--strategies",
+            "fake,flaky",
+            "--json",
+            str(out_json),
+            "--report",
+            str(report),
+            "--jobs",
+            "2",
+        ]
+    )
+    cap = capsys.readouterr()
+    assert rc == 1  # flaky fails on the five repetition-02 walks
+    result = json.loads(out_json.read_text())
+    validate(result)
+    assert (result["dataset"], result["protocol"], result["init"]) == ("ipin2023-floor0", "folds", "truth")
+    fake = result["strategies"]["fake"]
+    assert len(fake["per_walk"]) == 20 and fake["failed_walks"] == []
+    assert fake["overall"]["n"] == 280 and fake["overall"]["coverage"] == 1.0  # 280 POSI landmarks (PROVENANCE.md)
+    assert set(fake["per_device"]) == {"samsung SM-A520F", "samsung SM-G930F"}
+    assert 0.5 < fake["overall"]["mean_m"] < 3.0  # truth + N(0, 1.5^2) per axis
+    # One in four WiFi fixes of the double is 20 m off: share_over_10m = 0.25 exactly.
+    assert fake["fixes"]["wifi"]["share_over_10m"] == pytest.approx(0.25)
+    assert fake["fixes"]["wifi"]["rejected"] == fake["fixes"]["wifi"]["n"] // 4
+    flaky = result["strategies"]["flaky"]
+    assert flaky["failed_walks"] == [f"IPIN2023_T3_TrainingTrial0{t}_repetition02" for t in range(1, 6)]
+    assert {f["reason"] for f in result["failures"]} == {
+        f"IPIN2023_T3_TrainingTrial0{t}_repetition02.txt: deliberate failure of the test double" for t in range(1, 6)
+    }
+    # Failed walks' truth points count as not covered.
+    n_rep2 = sum(w["n_truth"] for w in flaky["per_walk"] if "repetition02" in w["walk"])
+    assert flaky["overall"]["coverage"] == pytest.approx((280 - n_rep2) / 280)
+    # The table on stdout and in the report folder; failures on stderr; no traceback.
+    assert "| group | statistic | fake (T) | flaky |" in cap.out
+    assert "failed: flaky on IPIN2023_T3_TrainingTrial01_repetition02" in cap.err
+    assert "Traceback" not in cap.err
+    assert (report / "table.md").read_text() == cap.out
+    assert (report / "index.html").is_file() and (report / "cdf.png").stat().st_size > 1000
+    assert json.loads((report / "evaluate.json").read_text())["strategies"].keys() == result["strategies"].keys()
+
+
+@pytest.mark.shared_data
+def test_table_layout_like_thesis_5_2(shared_data, doubles, tmp_path):
+    out = tmp_path / "t.json"
+    rc = main(
+        ["evaluate", str(shared_data / "ipin2023-floor0"), "--protocol", "cross-device", "--strategies", "all",
+         "--json", str(out), "--no-progress"]
+    )  # fmt: skip
+    assert rc == 1  # all = every plugged-in double that can run (no map builder: not needs-map), failing ones too
+    rows = list(csv.reader(io.StringIO(table_csv(json.loads(out.read_text())))))
+    assert rows[0] == ["group", "statistic", "fake (T)", "offset (O)", "flaky", "buggy"]
+    groups = [r[0] for r in rows[1:]]
+    assert groups == ["samsung SM-A520F"] * 4 + ["samsung SM-G930F"] * 4 + ["Overall"] * 5 + ["General"] * 4
+    assert [r[1] for r in rows[1:5]] == ["Mean", "RMS", "p75", "p80"]
+    # The offset double is exactly 5 m off at every truth point.
+    offset = [r[3] for r in rows[1:]]
+    assert offset[:4] == ["5.000"] * 4 and offset[12] == "1.0000"
+    buggy = [r[5] for r in rows[1:]]
+    assert buggy[12] == "0.0000" and buggy[0] == ""  # never covered, no statistic
+
+
+@pytest.mark.shared_data
+def test_cross_device_reports_each_direction_and_the_worse(shared_data, doubles, tmp_path):
+    out = tmp_path / "cd.json"
+    assert main(["evaluate", str(shared_data / "ipin2023-floor0"), "--protocol", "cross-device", "--strategies",
+                 "fake,offset", "--json", str(out), "--no-progress", "--init", "wifi"]) == 0  # fmt: skip
+    result = json.loads(out.read_text())
+    validate(result)
+    cd = result["strategies"]["fake"]["cross_device"]
+    assert [(d["train_device"], d["test_device"]) for d in cd["directions"]] == [
+        ("samsung SM-A520F", "samsung SM-G930F"),
+        ("samsung SM-G930F", "samsung SM-A520F"),
+    ]
+    assert cd["worse"]["rms_m"] == max(d["rms_m"] for d in cd["directions"])
+    assert sum(d["n"] for d in cd["directions"]) == result["strategies"]["fake"]["overall"]["n"]
+    assert all(w["notes"] == ["init wifi"] for w in result["strategies"]["fake"]["per_walk"])
+    off = result["strategies"]["offset"]
+    assert off["overall"]["mean_m"] == pytest.approx(5.0) and off["general"]["rms_m"] == pytest.approx(5.0)
+
+
+@pytest.mark.shared_data
+def test_jobs_do_not_change_the_result(shared_data, doubles, tmp_path):
+    outs = []
+    for jobs in ("1", "2"):
+        out = tmp_path / f"j{jobs}.json"
+        assert main(["evaluate", str(shared_data / "ilc2020-site2-F2"), "--protocol", "loo", "--strategies",
+                     "fake", "--json", str(out), "--jobs", jobs, "--no-progress"]) == 0  # fmt: skip
+        r = json.loads(out.read_text())
+        for k in ("jobs", "elapsed_s"):
+            r.pop(k)
+        for s in r["strategies"].values():
+            s.pop("runtime_s")
+            for w in s["per_walk"]:
+                w.pop("elapsed_s")
+        outs.append(r)
+    assert outs[0] == outs[1]
+    assert outs[0]["strategies"]["fake"]["overall"]["n"] == 308  # 308 waypoints (PROVENANCE.md)
+
+
+def test_walks_without_truth_are_listed_not_failed(tmp_path, doubles, capsys):
+    fp = tmp_path / "F1" / "path_data_files"
+    D.write_ilc_log(fp / "a.txt", waypoints=((0, 0, 0), (10, 10, 0), (20, 10, 10)))
+    D.write_ilc_log(fp / "b.txt", waypoints=((0, 5, 5), (8, 5, 13)))
+    D.write_ilc_log(fp / "empty.txt", waypoints=())
+    out = tmp_path / "o.json"
+    rc = main(["evaluate", str(tmp_path), "--protocol", "loo", "--strategies", "offset", "--json", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 0
+    result = json.loads(out.read_text())
+    validate(result)
+    assert result["walks_without_truth"] == ["empty"]
+    entry = next(w for w in result["strategies"]["offset"]["per_walk"] if w["walk"] == "empty")
+    assert entry["no_truth"] and entry["n"] == 0 and entry["coverage"] == 0.0 and entry["mean_m"] is None
+    assert result["strategies"]["offset"]["overall"]["n"] == 5
+    assert "not scored (no truth points): empty" in err
+
+
+def test_buggy_strategy_is_reported_and_the_run_goes_on(tmp_path, doubles, capsys):
+    fp = tmp_path / "F1" / "path_data_files"
+    for k in range(3):
+        D.write_ilc_log(fp / f"w{k}.txt", waypoints=((0, k, 0), (5, k + 5, 0)))
+    out = tmp_path / "o.json"
+    rc = main(["evaluate", str(tmp_path), "--protocol", "loo", "--strategies", "buggy,offset", "--json", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1
+    result = json.loads(out.read_text())
+    assert [f["reason"] for f in result["failures"]] == ["ZeroDivisionError: division by zero inside a buggy strategy"] * 3
+    assert result["strategies"]["offset"]["overall"]["n"] == 6
+    assert "Traceback" not in err and err.count("failed: buggy") == 3
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--strategies", "nope"], "unknown strategy 'nope'; known strategies: dr, wifi,"),
+        (["--strategies", "wifi"], "not available in this build"),
+        (["--strategies", "needs-map"], "survey builder"),
+        (["--strategies", "fake", "--jobs", "-1"], "--jobs"),
+    ],
+)
+def test_expected_errors_are_one_line(tmp_path, doubles, capsys, argv, message):
+    for k in range(2):
+        D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"w{k}.txt")
+    rc = main(["evaluate", str(tmp_path), "--protocol", "loo"] + argv)
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_no_logs_and_inapplicable_protocol_are_errors(tmp_path, doubles, capsys):
+    assert main(["evaluate", str(tmp_path), "--protocol", "loo", "--strategies", "fake"]) == 2
+    assert "no logs found" in capsys.readouterr().err
+    D.write_ilc_log(tmp_path / "F1" / "path_data_files" / "w.txt")
+    D.write_ilc_log(tmp_path / "F1" / "path_data_files" / "v.txt")
+    assert main(["evaluate", str(tmp_path), "--protocol", "folds", "--strategies", "fake"]) == 2
+    assert "use --protocol loo" in capsys.readouterr().err
+
+
+# --- locate ------------------------------------------------------------------------------------------------
+
+
+def test_locate_writes_csv_and_geojson(tmp_path, doubles, capsys):
+    log = D.write_ilc_log(tmp_path / "w.txt", waypoints=((0, 0, 0), (4, 4, 0), (8, 4, 4)))
+    assert main(["locate", "-", str(log), "--strategy", "offset", "--out", str(tmp_path / "t.csv")]) == 0
+    assert "at 3 of 3 truth points: mean 5.00 m" in capsys.readouterr().err
+    rows = list(csv.DictReader((tmp_path / "t.csv").open()))
+    assert list(rows[0]) == ["t_s", "x_m", "y_m", "floor", "heading_rad", "cov_ee_m2", "cov_en_m2", "cov_nn_m2"]
+    assert float(rows[0]["x_m"]) == pytest.approx(3.0) and float(rows[0]["y_m"]) == pytest.approx(4.0)
+    assert len(rows) == 9  # 1 Hz over 8 s with the truth times (all on the grid here)
+
+    assert main(["locate", "-", str(log), "--strategy", "fake", "--out", str(tmp_path / "t.geojson")]) == 0
+    g = json.loads((tmp_path / "t.geojson").read_text())
+    assert g["type"] == "FeatureCollection"
+    track = g["features"][0]
+    assert track["geometry"]["type"] == "LineString" and len(track["geometry"]["coordinates"]) == 9
+    fixes = [f for f in g["features"] if f["properties"]["kind"] == "fix"]
+    assert len(fixes) == 8 and {f["properties"]["source"] for f in fixes} == {"wifi"}
+    assert np.all(np.isfinite(np.array(track["geometry"]["coordinates"], dtype=float)))
+
+
+def test_locate_errors(tmp_path, doubles, capsys):
+    log = D.write_ilc_log(tmp_path / "w.txt")
+    assert main(["locate", "-", str(log), "--strategy", "needs-map", "--out", str(tmp_path / "t.csv")]) == 2
+    assert "needs a site map" in capsys.readouterr().err
+    assert main(["locate", "-", str(log), "--strategy", "fake", "--out", str(tmp_path / "t.kml")]) == 2
+    assert ".csv or .geojson" in capsys.readouterr().err
+    assert main(["locate", "-", str(log), "--strategy", "flaky", "--out", str(tmp_path / "t.csv")]) == 0
+    assert main(["locate", "-", str(log), "--strategy", "buggy", "--out", str(tmp_path / "t.csv")]) == 2
+    assert "ZeroDivisionError" in capsys.readouterr().err

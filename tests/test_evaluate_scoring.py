@@ -1,0 +1,211 @@
+"""Scoring and statistics against hand-computed cases and the thesis's published tables."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from indoornav.evaluate import (
+    cdf,
+    check_fixes,
+    error_stats,
+    fix_summary,
+    general_row,
+    interpolate_positions,
+    percentile,
+    rms_over_groups,
+    score,
+    stats,
+)
+from indoornav.trajectory import Trajectory
+
+
+def traj(t, x, y, floor=None, **fixes) -> Trajectory:
+    t = np.asarray(t, dtype=float)
+    n = t.size
+    return Trajectory(
+        strategy="hand",
+        t_s=t,
+        x_m=np.asarray(x, dtype=float),
+        y_m=np.asarray(y, dtype=float),
+        floor=np.asarray(floor if floor is not None else [0] * n, dtype=np.int32),
+        heading_rad=np.zeros(n),
+        cov_xy_m2=np.tile(np.eye(2), (n, 1, 1)),
+        **fixes,
+    )
+
+
+# --- interpolation -----------------------------------------------------------------------------------------
+
+
+def test_estimate_is_interpolated_linearly_to_the_truth_times():
+    # Estimate moves east 2 m/s from t=0 to t=10; truth at t=2.5 and 7.25 sits 3 m north of the track.
+    tr = traj([0, 5, 10], [0, 10, 20], [0, 0, 0])
+    s = score(tr, [2.5, 7.25], [[5.0, 3.0], [14.5, 3.0]], [0, 0])
+    np.testing.assert_allclose(s.est_xy_m, [[5.0, 0.0], [14.5, 0.0]])
+    np.testing.assert_allclose(s.errors, [3.0, 3.0])
+
+
+def test_interpolation_between_unequal_epochs_by_hand():
+    # Between (t=1, x=2, y=4) and (t=4, x=8, y=-2) at t=2: a third of the way: (4, 2). Truth (1, 6): error 5.
+    s = score(traj([1, 4], [2, 8], [4, -2]), [2.0], [[1.0, 6.0]], [0])
+    np.testing.assert_allclose(s.est_xy_m[0], [4.0, 2.0])
+    assert s.errors[0] == pytest.approx(5.0)
+
+
+def test_truth_outside_the_estimate_span_is_not_covered():
+    tr = traj([10, 20], [0, 10], [0, 0])
+    s = score(tr, [5, 10, 15, 20, 25], np.zeros((5, 2)), [0] * 5)
+    assert s.covered.tolist() == [False, True, True, True, False]
+    assert s.n_truth == 5 and s.errors.size == 3
+    st = s.stats()
+    assert st["n"] == 3 and st["coverage"] == pytest.approx(0.6)
+    np.testing.assert_allclose(s.errors, [0.0, 5.0, 10.0])
+    assert math.isnan(s.error_m[0]) and math.isnan(s.error_m[4])
+
+
+def test_equal_epoch_times_use_the_last_estimate():
+    # Two epochs at t=5 (before and after a fix): the later one (x=9) counts.
+    x, y, inside = interpolate_positions(np.array([0, 5, 5, 10.0]), np.array([0, 5, 9, 14.0]), np.zeros(4), [5, 7.5])
+    assert inside.all()
+    np.testing.assert_allclose(x, [9.0, 11.5])
+
+
+def test_empty_trajectory_covers_nothing_and_gives_no_statistic():
+    s = score(traj([], [], []), [1.0, 2.0], [[0, 0], [1, 1]], [0, 0])
+    st = s.stats()
+    assert st["n"] == 0 and st["coverage"] == 0.0
+    assert all(st[k] is None for k in ("mean_m", "rms_m", "p75_m", "max_m"))
+    assert st["floor_hit_rate"] is None
+
+
+def test_unsorted_truth_is_scored_in_time_order():
+    tr = traj([0, 10], [0, 10], [0, 0])
+    s = score(tr, [8.0, 2.0], [[8.0, 1.0], [2.0, 2.0]], [0, 0])
+    np.testing.assert_allclose(s.truth_t_s, [2.0, 8.0])
+    np.testing.assert_allclose(s.errors, [2.0, 1.0])
+
+
+def test_floor_hit_rate_uses_the_nearest_epoch():
+    # Floors 0 until t=4, then 1; truth at t=1 (floor 0), t=4.6 (nearest epoch t=5: floor 1), t=9 (floor 0: miss).
+    tr = traj([0, 4, 5, 10], [0, 0, 0, 0], [0, 0, 0, 0], floor=[0, 0, 1, 1])
+    s = score(tr, [1.0, 4.6, 9.0], np.zeros((3, 2)), [0, 1, 0])
+    assert s.floor_hit.tolist() == [True, True, False]
+    assert s.floor_hit_rate == pytest.approx(2 / 3)
+
+
+# --- statistics --------------------------------------------------------------------------------------------
+
+
+def test_percentiles_by_linear_interpolation_hand_cases():
+    # rank h = (n - 1) q / 100 between order statistics.
+    assert percentile([1, 2, 3, 4], 50) == pytest.approx(2.5)  # h = 1.5
+    assert percentile([0, 10], 75) == pytest.approx(7.5)  # h = 0.75
+    assert percentile([4, 1, 3, 2, 5], 80) == pytest.approx(4.2)  # sorted 1..5, h = 3.2
+    assert percentile([7.0], 95) == 7.0
+    # 0..100 in steps of 1: percentile q is q itself.
+    assert percentile(np.arange(101), 75) == pytest.approx(75.0)
+    with pytest.raises(ValueError):
+        percentile([], 50)
+
+
+def test_error_stats_hand_case():
+    e = np.array([3.0, 4.0, 0.0, 5.0, 8.0])
+    s = error_stats(e)
+    assert s["n"] == 5
+    assert s["mean_m"] == pytest.approx(4.0)
+    assert s["rms_m"] == pytest.approx(math.sqrt((9 + 16 + 0 + 25 + 64) / 5))
+    # sorted [0, 3, 4, 5, 8]: p50 h=2 -> 4; p75 h=3 -> 5; p80 h=3.2 -> 5.6; p95 h=3.8 -> 7.4
+    assert s["p50_m"] == pytest.approx(4.0)
+    assert s["p75_m"] == pytest.approx(5.0)
+    assert s["p80_m"] == pytest.approx(5.6)
+    assert s["p95_m"] == pytest.approx(7.4)
+    assert s["max_m"] == 8.0
+
+
+def test_stats_coverage_and_non_finite_errors():
+    assert stats(np.array([1.0, 2.0]), 4)["coverage"] == 0.5
+    assert stats(np.zeros(0), 0)["coverage"] == 0.0
+    with pytest.raises(ValueError):
+        error_stats(np.array([1.0, np.nan]))
+
+
+def test_cdf_is_the_empirical_step_function():
+    x, p = cdf(np.array([3.0, 1.0, 2.0, 2.0]))
+    np.testing.assert_allclose(x, [1, 2, 2, 3])
+    np.testing.assert_allclose(p, [0.25, 0.5, 0.75, 1.0])
+
+
+def test_general_row_reproduces_thesis_table_4_1():
+    # Table 4-1 (RMS at E, per motion mode): the "General" row is the RMS of the column.
+    columns = {
+        "DR": ([11.4, 12.2, 17.2, 24.4], 17.1),
+        "MM1": ([20.9, 25.4, 13.7, 18.2], 20.0),
+        "MM2": ([5.8, 7.5, 5.7, 7.7], 6.7),
+        "DR/MM1": ([8.1, 6.5, 7.4, 10.2], 8.2),
+        "DR/MM2": ([2.9, 4.4, 3.4, 5.8], 4.3),
+        "DR/MM3": ([3.4, 6.0, 3.6, 4.9], 4.6),
+    }
+    for name, (values, general) in columns.items():
+        assert round(rms_over_groups(values), 1) == pytest.approx(general), name
+
+
+def test_general_row_reproduces_thesis_table_5_2_column_a():
+    # Table 5-2, column A (DR): mean, RMS and 80 % per motion, general row 13.8 / 17.1 / 19.9.
+    groups = {
+        "handheld": {"n": 1, "mean_m": 10.1, "rms_m": 11.4, "p80_m": 14.8},
+        "phoning": {"n": 1, "mean_m": 10.6, "rms_m": 12.2, "p80_m": 16.3},
+        "dangling": {"n": 1, "mean_m": 15.0, "rms_m": 17.2, "p80_m": 22.9},
+        "pocket": {"n": 1, "mean_m": 18.0, "rms_m": 24.4, "p80_m": 24.1},
+    }
+    g = general_row(groups)
+    assert round(g["mean_m"], 1) == 13.8
+    assert round(g["rms_m"], 1) == 17.1
+    assert round(g["p80_m"], 1) == 19.9
+    assert g["p75_m"] is None  # no group has it
+    assert g["groups"] == ["handheld", "phoning", "dangling", "pocket"]
+
+
+def test_general_row_skips_groups_without_data():
+    g = general_row({"a": {"n": 2, "mean_m": 3.0}, "b": {"n": 0, "mean_m": None}, "c": {"n": 1, "mean_m": 4.0}})
+    assert g["mean_m"] == pytest.approx(math.sqrt((9 + 16) / 2))
+    assert g["groups"] == ["a", "c"]
+
+
+# --- fixes -------------------------------------------------------------------------------------------------
+
+
+def test_fix_share_compares_with_truth_interpolated_at_the_fix_time():
+    # Truth walks east 1 m/s from (0, 0) at t=0 to (20, 0) at t=20.
+    truth_t, truth_xy = [0.0, 20.0], [[0.0, 0.0], [20.0, 0.0]]
+    fixes = dict(
+        fix_t_s=np.array([5.0, 10.0, 15.0, 30.0]),
+        fix_source=["wifi", "wifi", "mm", "wifi"],
+        fix_x_m=np.array([5.0, 10.0, 15.0, 0.0]),
+        fix_y_m=np.array([9.0, 11.0, 0.0, 0.0]),  # 9 m off, 11 m off, exact, outside truth span
+        fix_sigma_m=np.full(4, 10.0),
+        fix_used=np.array([True, False, True, False]),
+        fix_reason=["used", "innovation_above_gate", "used", "innovation_above_gate"],
+        fix_innovation_m=np.zeros(4),
+        fix_cost=np.full(4, np.nan),
+    )
+    tr = traj([0, 30], [0, 0], [0, 0], **fixes)
+    c = check_fixes(tr, truth_t, truth_xy)
+    np.testing.assert_allclose(c.truth_distance_m[:3], [9.0, 11.0, 0.0])
+    assert math.isnan(c.truth_distance_m[3])
+    s = fix_summary([c, c])
+    assert s["wifi"] == {
+        "n": 6,
+        "used": 2,
+        "rejected": 4,
+        "share_over_10m": pytest.approx(0.5),  # of the 4 compared wifi fixes, 2 are 11 m off
+        "compared": 4,
+        "rejected_by": {"innovation_above_gate": 4},
+    }
+    assert s["mm"]["share_over_10m"] == 0.0 and s["mm"]["used"] == 2
+
+
+def test_fix_summary_without_fixes_is_empty():
+    assert fix_summary([]) == {}
