@@ -204,3 +204,24 @@ def test_map_strategy_without_builder_is_a_clear_error(tmp_path, map_strategy):
     S.set_map_builder(None)
     with pytest.raises(S.StrategyError, match="survey builder"):
         evaluate(discover(tmp_path), "loo", [map_strategy], reader=D.truth_reader, progress=False)
+
+
+def test_canonical_recording_directories_are_walks(tmp_path):
+    # The canonical format's meta.toml (docs/formats/canonical.md) carries the device and the floor plan.
+    for name, device in (("walk_Trial01_repetition01", "phone A"), ("walk_Trial01_repetition02", "phone B")):
+        d = tmp_path / "canon" / name
+        d.mkdir(parents=True)
+        (d / "plan.png").write_bytes(b"\x89PNG")
+        (d / "meta.toml").write_text(
+            f'format = "indoornav-canonical"\nversion = 1\ndevice = "{device}"\n'
+            '[floor_plan]\nimage_path = "plan.png"\nx_min_m = 0.0\ny_min_m = 0.0\nwidth_m = 10.0\nheight_m = 8.0\n'
+        )
+        (d / "accel.csv").write_text("t_s,x_mps2,y_mps2,z_mps2\n")
+    ds = discover(tmp_path)
+    assert ds.layout == "canonical"
+    assert [(w.id, w.device, w.trial, w.repetition) for w in ds.walks] == [
+        ("walk_Trial01_repetition01", "phone A", "01", 1),
+        ("walk_Trial01_repetition02", "phone B", "01", 2),
+    ]
+    assert ds.walks[0].floor_plan.extent_m == (0.0, 10.0, 0.0, 8.0)
+    assert [f.name for f in make_folds("cross-device", ds.walks)] == ["phone A -> phone B", "phone B -> phone A"]

@@ -10,8 +10,10 @@ lists every walk without reading the whole logs: only each file's header is peek
 - ``ipin``: IPIN / GetSensorData logfiles (``%`` header, ``ACCE;`` records); device from the ``% Manufacturer:`` and
   ``% Model:`` lines; trial and repetition from the competition's file names
   (``..._TrainingTrial03_repetition02.txt``).
-- ``canonical`` (or any other log the readers understand): the folder as listed by ``indoornav.io.list_logs``; the
-  device comes from reading each recording.
+- ``canonical``: indoornav's own format, a directory per recording with a ``meta.toml`` (device, floor plan);
+  trial and repetition from the directory name when it follows the IPIN pattern, else trial = directory name.
+- anything else the readers understand: the folder as listed by ``indoornav.io.list_logs``, the device from
+  reading each recording (only when none of the above is found).
 
 Compressed logs (``.gz``) are peeked at through :mod:`gzip`, as the readers read them transparently.
 """
@@ -22,11 +24,17 @@ import gzip
 import json
 import os
 import re
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, Union
 
 from ._core import InputError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python < 3.11
+    import tomli as tomllib
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -154,14 +162,54 @@ def _ilc_floor_plan(log: Path) -> Optional[FloorPlanImage]:
     return FloorPlanImage(image, 0.0, 0.0, width_m, height_m)
 
 
-def _candidate_files(root: Path) -> list[Path]:
-    out = []
+CANONICAL_META = "meta.toml"
+
+
+def _candidates(root: Path) -> tuple[list[Path], list[Path]]:
+    """Text files that may be ILC/IPIN logs, and canonical recording directories (with a ``meta.toml``; not
+    searched further). Hidden entries are skipped."""
+    files, dirs = [], []
     for dirpath, dirnames, filenames in os.walk(root):
-        dirnames.sort()
+        here = Path(dirpath)
+        if CANONICAL_META in filenames:
+            dirs.append(here)
+            dirnames[:] = []
+            continue
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
         for name in sorted(filenames):
-            if name.endswith((".txt", ".txt.gz")):
-                out.append(Path(dirpath) / name)
-    return out
+            if name.endswith((".txt", ".txt.gz")) and not name.startswith("."):
+                files.append(here / name)
+    return files, dirs
+
+
+def _canonical_walk(d: Path) -> Optional[Walk]:
+    """A canonical recording directory as a walk: device and floor plan from its ``meta.toml``."""
+    try:
+        meta = tomllib.loads((d / CANONICAL_META).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    plan = None
+    fp = meta.get("floor_plan")
+    if isinstance(fp, dict) and fp.get("image_path"):
+        try:
+            image = Path(fp["image_path"])
+            image = image if image.is_absolute() else d / image
+            if image.is_file() and float(fp["width_m"]) > 0 and float(fp["height_m"]) > 0:
+                plan = FloorPlanImage(
+                    image, float(fp["x_min_m"]), float(fp["y_min_m"]), float(fp["width_m"]), float(fp["height_m"])
+                )
+        except (KeyError, TypeError, ValueError):
+            plan = None
+    m = _IPIN_NAME.search(d.name)
+    return Walk(
+        d.name,
+        d,
+        "canonical",
+        str(meta.get("device") or "unknown"),
+        m.group("trial") if m else d.name,
+        int(m.group("rep")) if m else None,
+        plan,
+    )
 
 
 def _unique_ids(root: Path, walks: list[Walk]) -> list[Walk]:
@@ -213,7 +261,12 @@ def discover(
     if not root.is_dir():
         raise DatasetError(f"dataset folder {root} does not exist or is not a folder")
     walks: list[Walk] = []
-    for p in _candidate_files(root):
+    files, canonical_dirs = _candidates(root)
+    for d in canonical_dirs:
+        w = _canonical_walk(d)
+        if w is not None:
+            walks.append(w)
+    for p in files:
         fmt = sniff_format(p)
         if fmt is None:
             continue

@@ -184,7 +184,7 @@ def plot_walk(
     """Trajectories on the plan (left) and errors over time (right) for one walk."""
     fig = _figure(10.0, 4.2)
     fig.subplots_adjust(left=0.07, right=0.98, bottom=0.12, top=0.9, wspace=0.22)
-    left, right = fig.subplots(1, 2, width_ratios=[1, 1.3])
+    left, right = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.3]})
     _tracks_axes(left, truth_xy_m, tracks, floor_plan)
     _errors_axes(right, errors)
     if title:
