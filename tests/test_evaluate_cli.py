@@ -244,3 +244,27 @@ def test_locate_errors(tmp_path, doubles, capsys):
     assert main(["locate", "-", str(log), "--strategy", "flaky", "--out", str(tmp_path / "t.csv")]) == 0
     assert main(["locate", "-", str(log), "--strategy", "buggy", "--out", str(tmp_path / "t.csv")]) == 2
     assert "ZeroDivisionError" in capsys.readouterr().err
+
+
+def test_unwritable_outputs_are_one_line_errors(tmp_path, doubles, capsys):
+    log = D.write_ilc_log(tmp_path / "F1" / "path_data_files" / "w.txt")
+    D.write_ilc_log(tmp_path / "F1" / "path_data_files" / "v.txt")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["evaluate", str(tmp_path / "F1"), "--protocol", "loo", "--strategies", "fake", "--no-progress",
+                 "--json", str(blocker / "out.json")]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert "cannot write" in err and "Traceback" not in err
+    assert main(["locate", "-", str(log), "--strategy", "fake", "--out", str(blocker / "t.csv")]) == 2
+    assert "cannot write" in capsys.readouterr().err
+
+
+def test_a_lambda_runner_with_jobs_is_a_clear_error(tmp_path, doubles):
+    for k in range(2):
+        D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"w{k}.txt")
+    S.register("lambda", lambda m, r, c, i: D.truth_offset(m, r, c, i), description="not picklable", needs_map=False)
+    from indoornav.datasets import discover
+    from indoornav.evaluate import evaluate
+
+    with pytest.raises(S.StrategyError, match="module-level function"):
+        evaluate(discover(tmp_path), "loo", ["lambda"], reader=D.truth_reader, jobs=2, progress=False)

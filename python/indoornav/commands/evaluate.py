@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from .. import datasets
+from .._core import InputError
 from .. import strategies as strat
 from ..config import load_config
 from ..evaluate import PROTOCOLS, evaluate, table_markdown, to_json
@@ -56,14 +57,17 @@ def run(args: argparse.Namespace) -> int:
     )
     result = to_json(ev)
     print(table_markdown(result), end="")
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
-    if args.report:
-        from ..report import write_report
+    try:
+        if args.json:
+            Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+        if args.report:
+            from ..report import write_report
 
-        page = write_report(ev, result, args.report, jobs=ev.jobs)
-        print(f"report: {page}", file=sys.stderr)
+            page = write_report(ev, result, args.report, jobs=ev.jobs)
+            print(f"report: {page}", file=sys.stderr)
+    except OSError as e:
+        raise InputError(f"cannot write {e.filename or args.json or args.report}: {e.strerror or e}") from None
     if result["walks_without_truth"]:
         print(f"not scored (no truth points): {', '.join(result['walks_without_truth'])}", file=sys.stderr)
     failures = result["failures"]

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .. import strategies as strat
-from .._core import IndoornavError
+from .._core import IndoornavError, InputError
 from ..config import load_config
 from ..evaluate.runner import default_reader
 from ..evaluate.scoring import score
@@ -129,10 +129,13 @@ def run(args: argparse.Namespace) -> int:
         raise
     except Exception as e:  # a strategy's own bug: one line with its class, as evaluate reports it
         raise strat.StrategyError(f"strategy {args.strategy!r} failed: {type(e).__name__}: {e}") from None
-    if suffix == ".csv":
-        write_csv(traj, out)
-    else:
-        out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
+    try:
+        if suffix == ".csv":
+            write_csv(traj, out)
+        else:
+            out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
+    except OSError as e:
+        raise InputError(f"cannot write {out}: {e.strerror or e}") from None
     n_truth = len(rec.truth_t_s)
     msg = f"{args.strategy}: {len(traj)} epochs, {len(traj.fix_t_s)} fixes -> {out}"
     if n_truth:

@@ -13,9 +13,11 @@ not run (there is nothing to score) and is listed.
 from __future__ import annotations
 
 import os
+import pickle
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional, Sequence, TextIO
@@ -207,6 +209,13 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
     return task.index, run
 
 
+def _died(task: _Task) -> tuple[int, WalkRun]:
+    run = _empty_truth(task.walk, task.fold.name)
+    run.error = "the worker process running this walk died"
+    run.runs = {s.name: StrategyRun(s.name, error=run.error) for s in task.strategies}
+    return task.index, run
+
+
 class Progress:
     """A progress bar on stderr (a redrawn line on a terminal, a line per 10 % otherwise)."""
 
@@ -318,10 +327,21 @@ def evaluate(
             collect(*_run_task(t))
     else:
         with ProcessPoolExecutor(max_workers=min(jobs, len(tasks))) as pool:
-            futures = [pool.submit(_run_task, t) for t in tasks]
+            futures = {pool.submit(_run_task, t): t for t in tasks}
             try:
                 for fut in as_completed(futures):
-                    collect(*fut.result())
+                    try:
+                        collect(*fut.result())
+                    except BrokenProcessPool:
+                        # A worker died (e.g. killed for memory): its walks fail, with the reason, like any other.
+                        collect(*_died(futures[fut]))
+                    except (pickle.PicklingError, AttributeError, TypeError) as e:
+                        if "pickle" not in str(e).lower():
+                            raise
+                        raise strat.StrategyError(
+                            f"--jobs {jobs}: every runner, map builder and reader must be a module-level "
+                            f"function to run in worker processes ({e})"
+                        ) from None
             except BaseException:
                 for f in futures:
                     f.cancel()
