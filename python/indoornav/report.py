@@ -35,7 +35,7 @@ body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:1.5
  padding:0 1em;color:#222;line-height:1.4}
 h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ddd}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}
-th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right}th{background:#f3f3f3}
+th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right;white-space:nowrap}td.wrap{white-space:normal}th{background:#f3f3f3}
 td.l,th.l{text-align:left}tr.group td{border-top:2px solid #888}
 .fail{color:#b00}.muted{color:#777}img{max-width:100%}pre{background:#f7f7f7;padding:.6em;overflow:auto;
  font-size:.8em;max-height:30em}details{margin:.3em 0}summary{cursor:pointer}
@@ -152,7 +152,7 @@ def _fixes(result: dict[str, Any]) -> str:
             why = ", ".join(f"{_e(k)}: {v}" for k, v in f["rejected_by"].items()) or "-"
             rows.append(
                 f'<tr><td class="l">{_e(n)}</td><td class="l">{_e(src)}</td><td>{f["n"]}</td><td>{f["used"]}</td>'
-                f'<td>{f["rejected"]}</td><td>{_pct(f["share_over_10m"])}</td><td class="l">{why}</td></tr>'
+                f'<td>{f["rejected"]}</td><td>{_pct(f["share_over_10m"])}</td><td class="l wrap">{why}</td></tr>'
             )
     if not rows:
         return "<h2>Position fixes</h2><p>No strategy offered position fixes.</p>"
@@ -170,7 +170,7 @@ def _failures(result: dict[str, Any]) -> str:
     if fails:
         rows = "".join(
             f'<tr><td class="l">{_e(f["strategy"])}</td><td class="l">{_e(f["walk"])}</td>'
-            f'<td class="l">{_e(f["fold"])}</td><td class="l fail">{_e(f["reason"])}</td></tr>'
+            f'<td class="l">{_e(f["fold"])}</td><td class="l fail wrap">{_e(f["reason"])}</td></tr>'
             for f in fails
         )
         out.append(
