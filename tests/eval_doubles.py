@@ -1,7 +1,5 @@
-"""Test doubles for the evaluation harness (tests only, never shipped).
+"""Test doubles for the evaluation harness (tests only, never shipped). Logs are read by the real readers.
 
-- :func:`truth_reader`: reads only what the harness scores with (device, truth points) from real ILC 2.0 and
-  IPIN logs, independently of the Rust readers, so the harness can be tested end to end on the real folders.
 - :func:`truth_plus_noise`: a strategy that returns the truth (linearly interpolated, 1 Hz) plus seeded Gaussian
   noise, and WiFi fixes of which every fourth is 20 m off; its errors are known in distribution.
 - :func:`fails_on_some`: a strategy that raises on purpose on walks whose file name matches a marker.
@@ -13,106 +11,14 @@ All are module-level functions so they pickle into worker processes.
 
 from __future__ import annotations
 
-import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from indoornav import InsufficientDataError
-from indoornav.datasets import sniff_format
 from indoornav.trajectory import Trajectory
-
-WGS84_A_M = 6378137.0
-WGS84_E2 = 6.69437999014e-3
-
-
-@dataclass
-class FakeRecording:
-    path: str
-    format: str
-    device: str
-    truth_t_s: np.ndarray
-    truth_xy_m: np.ndarray
-    truth_floor: np.ndarray
-    notes: list[str] = field(default_factory=list)
-
-
-def _ipin_origin(path: Path, first: tuple[float, float]) -> tuple[float, float]:
-    """The .cal image centre of the dataset (searched a few levels up), else the first landmark."""
-    for parent in list(path.parents)[:3]:
-        for cal in sorted(parent.glob("**/*.cal")):
-            rows = [ln.split() for ln in cal.read_text(errors="replace").splitlines() if ln and not ln.startswith("%")]
-            return float(rows[3][0]), float(rows[4][0])
-    return first
-
-
-def _enu_m(lat_deg: np.ndarray, lon_deg: np.ndarray, lat0: float, lon0: float) -> np.ndarray:
-    # Small-area tangent plane with the WGS84 meridian and prime-vertical radii at the origin.
-    phi = math.radians(lat0)
-    s2 = math.sin(phi) ** 2
-    r_n = WGS84_A_M / math.sqrt(1 - WGS84_E2 * s2)
-    r_m = WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * s2) ** 1.5
-    east = np.radians(lon_deg - lon0) * r_n * math.cos(phi)
-    north = np.radians(lat_deg - lat0) * r_m
-    return np.column_stack([east, north])
-
-
-def truth_reader(path) -> FakeRecording:
-    path = Path(path)
-    fmt = sniff_format(path)
-    text = path.read_text(encoding="utf-8", errors="replace")
-    if fmt == "ilc2020":
-        start_ms = None
-        brand = model = ""
-        rows = []
-        for ln in text.splitlines():
-            f = ln.split("\t")
-            if ln.startswith("#"):
-                for part in f:
-                    if part.startswith("startTime:"):
-                        start_ms = float(part.split(":", 1)[1])
-                    elif part.startswith("Brand:"):
-                        brand = part.split(":", 1)[1].strip()
-                    elif part.startswith("Model:"):
-                        model = part.split(":", 1)[1].strip()
-            elif len(f) >= 4 and f[1] == "TYPE_WAYPOINT":
-                rows.append((float(f[0]), float(f[2]), float(f[3])))
-        rows.sort()
-        arr = np.array(rows, dtype=float).reshape(-1, 3)
-        t0 = start_ms if start_ms is not None else (arr[0, 0] if len(arr) else 0.0)
-        return FakeRecording(
-            str(path),
-            fmt,
-            f"{brand} {model}".strip(),
-            (arr[:, 0] - t0) / 1000.0,
-            arr[:, 1:3].copy(),
-            np.ones(len(arr), dtype=np.int32),
-        )
-    if fmt == "ipin":
-        manu = model = ""
-        rows = []
-        for ln in text.splitlines():
-            if ln.startswith("% Manufacturer:"):
-                manu = ln.split(":", 1)[1].strip()
-            elif ln.startswith("% Model:"):
-                model = ln.split(":", 1)[1].strip()
-            elif ln.startswith("POSI;"):
-                f = ln.split(";")
-                rows.append((float(f[1]), float(f[3]), float(f[4]), int(f[5])))
-        arr = np.array(rows, dtype=float).reshape(-1, 4)
-        lat0, lon0 = _ipin_origin(path, (arr[0, 1], arr[0, 2]) if len(arr) else (0.0, 0.0))
-        return FakeRecording(
-            str(path),
-            fmt,
-            f"{manu} {model}".strip(),
-            arr[:, 0].copy(),
-            _enu_m(arr[:, 1], arr[:, 2], lat0, lon0),
-            arr[:, 3].astype(np.int32),
-        )
-    raise ValueError(f"{path}: not an ILC or IPIN log")
-
 
 def _seed(recording) -> int:
     return zlib.crc32(Path(recording.path).name.encode())
@@ -202,11 +108,12 @@ def write_ilc_log(path, device=("OPPO", "PBCM10"), waypoints=((0.0, 10.0, 10.0),
         "#\tSiteID:test\tSiteName:test site\tFloorId:f\tFloorName:F2",
         f"#\tBrand:{device[0]}\tModel:{device[1]}\tAndroidName:8.1.0\tAPILevel:27\t",
     ]
+    duration_s = max([t for t, _, _ in waypoints] + [2.0])
+    for k in range(int(duration_s) + 1):
+        lines.append(f"{start_ms + 1000 * k}\tTYPE_ACCELEROMETER\t0.1\t0.2\t9.8\t3")
     for t, x, y in waypoints:
-        ms = start_ms + int(round(t * 1000))
-        lines.append(f"{ms}\tTYPE_ACCELEROMETER\t0.1\t0.2\t9.8\t3")
-        lines.append(f"{ms}\tTYPE_WAYPOINT\t{x}\t{y}")
-    end = start_ms + int(round((waypoints[-1][0] if waypoints else 1.0) * 1000)) + 500
+        lines.append(f"{start_ms + int(round(t * 1000))}\tTYPE_WAYPOINT\t{x}\t{y}")
+    end = start_ms + int(round(duration_s * 1000)) + 500
     lines.append(f"#\tendTime:{end}")
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path

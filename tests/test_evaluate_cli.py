@@ -14,7 +14,7 @@ import pytest
 import eval_doubles as D
 from indoornav import strategies as S
 from indoornav.cli import main
-from indoornav.evaluate import runner, table_csv
+from indoornav.evaluate import table_csv
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMA = REPO / "docs" / "schemas" / "evaluate.schema.json"
@@ -22,7 +22,7 @@ SCHEMA = REPO / "docs" / "schemas" / "evaluate.schema.json"
 
 @pytest.fixture
 def doubles(monkeypatch):
-    """Only the test doubles are plugged in (so ``all`` means them), and logs are read by the truth reader."""
+    """Only the test doubles are plugged in (so ``all`` means them); logs are read by the real readers."""
     saved = dict(S._REGISTRY)
     for name in list(S._REGISTRY):
         S._REGISTRY[name] = dataclasses.replace(S._REGISTRY[name], runner=None)
@@ -31,10 +31,6 @@ def doubles(monkeypatch):
     S.register("flaky", D.fails_on_some, description="fails on some walks", needs_map=False)
     S.register("buggy", D.raises_bug, description="raises a ZeroDivisionError", needs_map=False)
     S.register("needs-map", D.map_user, description="uses a site map", needs_map=True)
-    monkeypatch.setattr(runner, "default_reader", D.truth_reader)
-    import indoornav.commands.locate as locate_cmd
-
-    monkeypatch.setattr(locate_cmd, "default_reader", D.truth_reader)
     yield
     S._REGISTRY.clear()
     S._REGISTRY.update(saved)
@@ -49,7 +45,7 @@ def validate(result: dict) -> None:
 
 @pytest.mark.shared_data
 def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
-    out_json, report = tmp_path / "out.json", tmp_path / "report"
+    out_json = tmp_path / "out.json"
     rc = main(
         [
             "evaluate",
@@ -60,8 +56,6 @@ def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
             "fake,flaky",
             "--json",
             str(out_json),
-            "--report",
-            str(report),
             "--jobs",
             "2",
         ]
@@ -91,8 +85,29 @@ def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
     assert "| group | statistic | fake (T) | flaky |" in cap.out
     assert "failed: flaky on IPIN2023_T3_TrainingTrial01_repetition02" in cap.err
     assert "Traceback" not in cap.err
+
+
+def test_evaluate_the_shipped_sample_end_to_end(sample_data, doubles, tmp_path, capsys):
+    """The real sample in data/ (IPIN 2023 trial 01, four repetitions on two phones, gzip) with the doubles:
+    the table, the JSON and the report."""
+    out_json, report = tmp_path / "out.json", tmp_path / "report"
+    rc = main(["evaluate", str(sample_data / "ipin2023-floor0"), "--protocol", "folds", "--strategies",
+               "fake,flaky,offset", "--json", str(out_json), "--report", str(report), "--jobs", "2"])  # fmt: skip
+    cap = capsys.readouterr()
+    assert rc == 1
+    result = json.loads(out_json.read_text())
+    validate(result)
+    assert [f["name"] for f in result["folds"]] == ["rep01", "rep02", "rep03", "rep04"]
+    assert result["devices"] == ["samsung SM-A520F", "samsung SM-G930F"]
+    assert result["strategies"]["offset"]["overall"]["p75_m"] == pytest.approx(5.0)
+    assert result["strategies"]["flaky"]["failed_walks"] == ["IPIN2023_T3_TrainingTrial01_repetition02"]
+    assert "| group | statistic | fake (T) | flaky | offset (O) |" in cap.out
     assert (report / "table.md").read_text() == cap.out
-    assert (report / "index.html").is_file() and (report / "cdf.png").stat().st_size > 1000
+    assert (report / "table.csv").read_text().startswith("group,statistic,fake (T),flaky,offset (O)\n")
+    page = (report / "index.html").read_text()
+    assert '<table id="summary">' in page and "deliberate failure of the test double" in page
+    assert page.count("data:image/png;base64,") == 1 + 4  # the CDF and one figure per walk
+    assert (report / "cdf.png").stat().st_size > 1000
     assert json.loads((report / "evaluate.json").read_text())["strategies"].keys() == result["strategies"].keys()
 
 
@@ -267,4 +282,4 @@ def test_a_lambda_runner_with_jobs_is_a_clear_error(tmp_path, doubles):
     from indoornav.evaluate import evaluate
 
     with pytest.raises(S.StrategyError, match="module-level function"):
-        evaluate(discover(tmp_path), "loo", ["lambda"], reader=D.truth_reader, jobs=2, progress=False)
+        evaluate(discover(tmp_path), "loo", ["lambda"], jobs=2, progress=False)

@@ -181,7 +181,6 @@ def test_no_test_walk_enters_its_own_map(shared_data, map_strategy, protocol, jo
         ds,
         protocol,
         [map_strategy],
-        reader=D.truth_reader,
         map_builder=D.recording_map_builder,
         jobs=jobs,
         progress=False,
@@ -203,7 +202,7 @@ def test_map_strategy_without_builder_is_a_clear_error(tmp_path, map_strategy):
         D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"w{k}.txt")
     S.set_map_builder(None)
     with pytest.raises(S.StrategyError, match="survey builder"):
-        evaluate(discover(tmp_path), "loo", [map_strategy], reader=D.truth_reader, progress=False)
+        evaluate(discover(tmp_path), "loo", [map_strategy], progress=False)
 
 
 def test_canonical_recording_directories_are_walks(tmp_path):

@@ -48,7 +48,7 @@ def synthetic_dataset(root: Path) -> Path:
 @pytest.fixture
 def report_dir(tmp_path, plugged):
     ds = discover(synthetic_dataset(tmp_path / "ds"))
-    ev = evaluate(ds, "loo", plugged, reader=D.truth_reader, progress=False)
+    ev = evaluate(ds, "loo", plugged, progress=False)
     result = to_json(ev)
     page = write_report(ev, result, tmp_path / "report")
     return page, ev, result

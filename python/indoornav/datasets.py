@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Optional, Union
 
-from ._core import InputError
+from ._core import InputError, ReadError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -237,8 +237,12 @@ def _generic_walks(root: Path, list_logs: Optional[ListLogs], read: Optional[Rea
             return []
         list_logs = list_logs or nav_io.list_logs
         read = read or (lambda p: nav_io.read(p, strict=True))
+    try:
+        logs = list_logs(root)
+    except ReadError:  # "no logs": the caller says so with the layouts it looked for
+        return []
     walks = []
-    for p in list_logs(root):
+    for p in logs:
         p = Path(p)
         rec = read(p)
         fmt = str(getattr(rec, "format", "canonical"))
