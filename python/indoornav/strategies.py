@@ -239,3 +239,30 @@ def run_strategy(name: str, site_map: Optional[SiteMapHandle], recording: Any, c
     if s.needs_map and site_map is None:
         raise StrategyError(f"strategy {name!r} needs a site map and none was given")
     return check_trajectory(name, s.runner(site_map, recording, config, init))
+
+
+# --- runners of the engine's strategies, plugged in when their module is part of the build ----------------
+
+
+def run_dr(site_map: Optional[SiteMapHandle], recording: Any, config: Any, init: Init) -> Trajectory:
+    """Strategy ``dr`` (A): PDR alone from the known start pose (``indoornav.pdr``). It needs the first truth
+    point, so ``--init wifi`` fails until a WiFi start exists. A site map carrying a fitted ``step_model`` (the
+    survey builder's) is used when one is given; otherwise the default step-length model."""
+    from . import pdr as pdr_module
+
+    if init.kind != "truth":
+        raise StrategyError("dr starts from a known pose (the first truth point); it cannot start from WiFi alone")
+    step_model = getattr(site_map, "step_model", None) if site_map is not None else None
+    out = pdr_module.pdr(recording, config, step_model)
+    return Trajectory.from_dict(out["trajectory"])
+
+
+def _plug_builtin_runners() -> None:
+    try:
+        from . import pdr as pdr_module  # noqa: F401
+    except ImportError:  # the PDR module is not in this build
+        return
+    register("dr", run_dr)
+
+
+_plug_builtin_runners()
