@@ -154,3 +154,10 @@ def truth_offset(site_map, recording, config, init) -> Trajectory:
         heading_rad=np.zeros(n),
         cov_xy_m2=np.tile(np.eye(2), (n, 1, 1)),
     )
+
+
+def returns_nan(site_map, recording, config, init) -> Trajectory:
+    """A broken strategy: a trajectory with a NaN position (must be caught, never scored as a number)."""
+    traj = truth_offset(site_map, recording, config, init)
+    traj.x_m[len(traj.x_m) // 2] = np.nan
+    return traj

@@ -283,3 +283,16 @@ def test_a_lambda_runner_with_jobs_is_a_clear_error(tmp_path, doubles):
 
     with pytest.raises(S.StrategyError, match="module-level function"):
         evaluate(discover(tmp_path), "loo", ["lambda"], jobs=2, progress=False)
+
+
+def test_a_non_finite_trajectory_is_a_failure_not_a_number(tmp_path, doubles):
+    for k in range(2):
+        D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"w{k}.txt", waypoints=((0, 0, 0), (4, 4, 0)))
+    S.register("nan", D.returns_nan, description="returns NaN positions", needs_map=False)
+    out = tmp_path / "o.json"
+    assert main(["evaluate", str(tmp_path), "--protocol", "loo", "--strategies", "nan", "--json", str(out)]) == 1
+    result = json.loads(out.read_text())
+    assert {f["reason"] for f in result["failures"]} == {
+        "strategy 'nan' returned an invalid trajectory: trajectory offset: non-finite positions"
+    }
+    assert result["strategies"]["nan"]["overall"]["n"] == 0 and result["strategies"]["nan"]["overall"]["mean_m"] is None
