@@ -10,6 +10,7 @@ mod arrays;
 mod config;
 mod errors;
 mod io;
+mod magnetic;
 mod recording;
 mod trajectory;
 
@@ -21,5 +22,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     config::register(m)?;
     recording::register(m)?;
     io::register(m)?;
+    magnetic::register(m)?;
     Ok(())
 }
