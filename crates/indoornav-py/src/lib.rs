@@ -7,12 +7,14 @@
 use pyo3::prelude::*;
 
 mod arrays;
+mod attitude;
 mod config;
 mod errors;
 mod io;
 mod magnetic;
 mod recording;
 mod trajectory;
+mod wifi;
 
 /// The native module.
 #[pymodule]
@@ -22,6 +24,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     config::register(m)?;
     recording::register(m)?;
     io::register(m)?;
+    attitude::register(m)?;
     magnetic::register(m)?;
+    wifi::register(m)?;
     Ok(())
 }
