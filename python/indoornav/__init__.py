@@ -26,6 +26,8 @@ from ._core import (
 )
 from .config import load_config
 from .attitude import attitude  # the function; the module is still `from indoornav.attitude import ...`
+from . import pdr  # a callable module: indoornav.pdr(recording, ...) runs the strategy dr
+from .pdr import StepModel
 
 __version__: str = _core.__version__
 
@@ -38,9 +40,11 @@ __all__ = [
     "RadioMap",
     "ReadError",
     "Recording",
+    "StepModel",
     "StrategyError",
     "WifiLocator",
     "load_config",
     "attitude",
+    "pdr",
     "__version__",
 ]

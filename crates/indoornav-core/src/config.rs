@@ -28,6 +28,10 @@ pub struct Config {
     pub wifi: crate::wifi::WifiConfig,
     /// Access-point localization.
     pub aps: crate::wifi::ApsConfig,
+    /// Pedestrian dead reckoning: step detection, step length, walking heading.
+    pub pdr: crate::pdr::PdrConfig,
+    /// The position-tracking Kalman filter.
+    pub filter: crate::filter::FilterConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -140,6 +144,8 @@ impl Config {
         self.magnetic.validate()?;
         self.wifi.validate()?;
         self.aps.validate()?;
+        self.pdr.validate()?;
+        self.filter.validate()?;
         Ok(())
     }
 

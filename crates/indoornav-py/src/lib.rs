@@ -12,6 +12,7 @@ mod config;
 mod errors;
 mod io;
 mod magnetic;
+mod pdr;
 mod recording;
 mod trajectory;
 mod wifi;
@@ -27,5 +28,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     attitude::register(m)?;
     magnetic::register(m)?;
     wifi::register(m)?;
+    pdr::register(m)?;
     Ok(())
 }
