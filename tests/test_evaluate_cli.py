@@ -67,7 +67,8 @@ def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
     assert (result["dataset"], result["protocol"], result["init"]) == ("ipin2023-floor0", "folds", "truth")
     fake = result["strategies"]["fake"]
     assert len(fake["per_walk"]) == 20 and fake["failed_walks"] == []
-    assert fake["overall"]["n"] == 280 and fake["overall"]["coverage"] == 1.0  # 280 POSI landmarks (PROVENANCE.md)
+    # 280 POSI landmarks (PROVENANCE.md) less the 20 first ones, given as the start (--init truth)
+    assert fake["overall"]["n"] == 260 and fake["overall"]["coverage"] == 1.0
     assert set(fake["per_device"]) == {"samsung SM-A520F", "samsung SM-G930F"}
     assert 0.5 < fake["overall"]["mean_m"] < 3.0  # truth + N(0, 1.5^2) per axis
     # One in four WiFi fixes of the double is 20 m off: share_over_10m = 0.25 exactly.
@@ -80,7 +81,7 @@ def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
     }
     # Failed walks' truth points count as not covered.
     n_rep2 = sum(w["n_truth"] for w in flaky["per_walk"] if "repetition02" in w["walk"])
-    assert flaky["overall"]["coverage"] == pytest.approx((280 - n_rep2) / 280)
+    assert flaky["overall"]["coverage"] == pytest.approx((260 - n_rep2) / 260)
     # The table on stdout and in the report folder; failures on stderr; no traceback.
     assert "| group | statistic | fake (T) | flaky |" in cap.out
     assert "failed: flaky on IPIN2023_T3_TrainingTrial01_repetition02" in cap.err
@@ -146,6 +147,7 @@ def test_cross_device_reports_each_direction_and_the_worse(shared_data, doubles,
     assert cd["worse"]["rms_m"] == max(d["rms_m"] for d in cd["directions"])
     assert sum(d["n"] for d in cd["directions"]) == result["strategies"]["fake"]["overall"]["n"]
     assert all(w["notes"] == ["init wifi"] for w in result["strategies"]["fake"]["per_walk"])
+    assert result["strategies"]["fake"]["overall"]["n"] == 280  # --init wifi: every landmark is scored
     off = result["strategies"]["offset"]
     assert off["overall"]["mean_m"] == pytest.approx(5.0) and off["general"]["rms_m"] == pytest.approx(5.0)
 
@@ -166,7 +168,7 @@ def test_jobs_do_not_change_the_result(shared_data, doubles, tmp_path):
                 w.pop("elapsed_s")
         outs.append(r)
     assert outs[0] == outs[1]
-    assert outs[0]["strategies"]["fake"]["overall"]["n"] == 308  # 308 waypoints (PROVENANCE.md)
+    assert outs[0]["strategies"]["fake"]["overall"]["n"] == 308 - 43  # 308 waypoints (PROVENANCE.md), less the starts
 
 
 def test_walks_without_truth_are_listed_not_failed(tmp_path, doubles, capsys):
@@ -183,7 +185,7 @@ def test_walks_without_truth_are_listed_not_failed(tmp_path, doubles, capsys):
     assert result["walks_without_truth"] == ["empty"]
     entry = next(w for w in result["strategies"]["offset"]["per_walk"] if w["walk"] == "empty")
     assert entry["no_truth"] and entry["n"] == 0 and entry["coverage"] == 0.0 and entry["mean_m"] is None
-    assert result["strategies"]["offset"]["overall"]["n"] == 5
+    assert result["strategies"]["offset"]["overall"]["n"] == 2 + 1  # the first point of each walk is the start
     assert "not scored (no truth points): empty" in err
 
 
@@ -197,7 +199,7 @@ def test_buggy_strategy_is_reported_and_the_run_goes_on(tmp_path, doubles, capsy
     assert rc == 1
     result = json.loads(out.read_text())
     assert [f["reason"] for f in result["failures"]] == ["ZeroDivisionError: division by zero inside a buggy strategy"] * 3
-    assert result["strategies"]["offset"]["overall"]["n"] == 6
+    assert result["strategies"]["offset"]["overall"]["n"] == 3
     assert "Traceback" not in err and err.count("failed: buggy") == 3
 
 
@@ -234,7 +236,7 @@ def test_no_logs_and_inapplicable_protocol_are_errors(tmp_path, doubles, capsys)
 def test_locate_writes_csv_and_geojson(tmp_path, doubles, capsys):
     log = D.write_ilc_log(tmp_path / "w.txt", waypoints=((0, 0, 0), (4, 4, 0), (8, 4, 4)))
     assert main(["locate", "-", str(log), "--strategy", "offset", "--out", str(tmp_path / "t.csv")]) == 0
-    assert "at 3 of 3 truth points: mean 5.00 m" in capsys.readouterr().err
+    assert "at 2 of 2 truth points: mean 5.00 m" in capsys.readouterr().err  # the start is not scored
     rows = list(csv.DictReader((tmp_path / "t.csv").open()))
     assert list(rows[0]) == ["t_s", "x_m", "y_m", "floor", "heading_rad", "cov_ee_m2", "cov_en_m2", "cov_nn_m2"]
     assert float(rows[0]["x_m"]) == pytest.approx(3.0) and float(rows[0]["y_m"]) == pytest.approx(4.0)

@@ -55,15 +55,23 @@ def test_interpolation_between_unequal_epochs_by_hand():
     assert s.errors[0] == pytest.approx(5.0)
 
 
-def test_truth_outside_the_estimate_span_is_not_covered():
+def test_truth_before_the_first_epoch_is_not_covered_and_the_last_estimate_holds():
     tr = traj([10, 20], [0, 10], [0, 0])
     s = score(tr, [5, 10, 15, 20, 25], np.zeros((5, 2)), [0] * 5)
-    assert s.covered.tolist() == [False, True, True, True, False]
-    assert s.n_truth == 5 and s.errors.size == 3
+    assert s.covered.tolist() == [False, True, True, True, True]
+    assert s.n_truth == 5 and s.errors.size == 4
     st = s.stats()
-    assert st["n"] == 3 and st["coverage"] == pytest.approx(0.6)
-    np.testing.assert_allclose(s.errors, [0.0, 5.0, 10.0])
-    assert math.isnan(s.error_m[0]) and math.isnan(s.error_m[4])
+    assert st["n"] == 4 and st["coverage"] == pytest.approx(0.8)
+    # at t=25, after the last epoch, the estimate is still (10, 0)
+    np.testing.assert_allclose(s.errors, [0.0, 5.0, 10.0, 10.0])
+    np.testing.assert_allclose(s.est_xy_m[4], [10.0, 0.0])
+    assert math.isnan(s.error_m[0])
+
+
+def test_interpolation_without_hold_covers_only_the_span():
+    x, _, inside = interpolate_positions(np.array([10.0, 20.0]), np.array([0.0, 10.0]), np.zeros(2), [5, 15, 25])
+    assert inside.tolist() == [False, True, False]
+    assert math.isnan(x[0]) and x[1] == 5.0 and math.isnan(x[2])
 
 
 def test_equal_epoch_times_use_the_last_estimate():

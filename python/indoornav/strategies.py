@@ -69,15 +69,21 @@ class TrainWalk(Protocol):
 Runner = Callable[[Optional[SiteMapHandle], Any, Any, Init], Trajectory]
 MapBuilder = Callable[[Sequence[TrainWalk], Any], SiteMapHandle]
 MapOpener = Callable[[str], SiteMapHandle]
+Trainer = Callable[[Sequence[TrainWalk], Any], Any]
 
 
 @dataclass(frozen=True)
 class StrategyInfo:
+    """A strategy: ``runner`` runs it; ``needs_map`` says it takes the fold's site map; ``trainer``, when set,
+    learns the strategy's own model from the fold's training walks (e.g. ``dr``'s step-length fits) and the
+    runner gets that model in place of the site map."""
+
     name: str
     label: str
     description: str
     needs_map: bool
     runner: Optional[Runner] = None
+    trainer: Optional[Trainer] = None
 
     @property
     def available(self) -> bool:
@@ -118,14 +124,16 @@ def register(
     label: Optional[str] = None,
     description: Optional[str] = None,
     needs_map: Optional[bool] = None,
+    trainer: Optional[Trainer] = None,
 ) -> StrategyInfo:
-    """Plugs ``runner`` in under ``name`` (``None`` unplugs it). A name outside DESIGN.md's table needs a
-    ``description``; ``needs_map`` defaults to the table's value (True for new names)."""
+    """Plugs ``runner`` in under ``name`` (``None`` unplugs it), with an optional ``trainer``. A name outside
+    DESIGN.md's table needs a ``description``; ``needs_map`` defaults to the table's value (True for new
+    names)."""
     old = _REGISTRY.get(name)
     if old is None:
         if not description:
             raise StrategyError(f"registering new strategy {name!r} needs a description")
-        info = StrategyInfo(name, label or "", description, True if needs_map is None else needs_map, runner)
+        info = StrategyInfo(name, label or "", description, True if needs_map is None else needs_map, runner, trainer)
     else:
         info = replace(
             old,
@@ -133,6 +141,7 @@ def register(
             label=old.label if label is None else label,
             description=old.description if description is None else description,
             needs_map=old.needs_map if needs_map is None else needs_map,
+            trainer=trainer,
         )
     _REGISTRY[name] = info
     return info
@@ -141,7 +150,7 @@ def register(
 def unregister(name: str) -> None:
     """Removes a strategy that is not in DESIGN.md's table, or unplugs the runner of one that is."""
     if name in _BUILTIN_NAMES:
-        _REGISTRY[name] = replace(_REGISTRY[name], runner=None)
+        _REGISTRY[name] = replace(_REGISTRY[name], runner=None, trainer=None)
     else:
         _REGISTRY.pop(name, None)
 
@@ -244,17 +253,51 @@ def run_strategy(name: str, site_map: Optional[SiteMapHandle], recording: Any, c
 # --- runners of the engine's strategies, plugged in when their module is part of the build ----------------
 
 
+@dataclass(frozen=True)
+class StepModels:
+    """What ``dr`` learns from a fold's training walks: a linear step-length model (2-7) per device."""
+
+    models: dict
+    walks_per_device: dict
+
+    def for_device(self, device: str) -> tuple[Any, str]:
+        """The device's model and a note saying which model it is."""
+        m = self.models.get(device)
+        if m is not None:
+            return m, f"step model: linear fit (2-7) on {self.walks_per_device[device]} training walk(s) of {device}"
+        return None, f"step model: default (no fit on the training walks for {device or 'this device'})"
+
+
+def train_dr(train_walks: Sequence[TrainWalk], config: Any) -> StepModels:
+    """Fits one step-length model per device from the fold's training walks only (``indoornav.pdr``)."""
+    from . import pdr as pdr_module
+
+    recs = [w.recording for w in train_walks]
+    counts: dict = {}
+    for r in recs:
+        counts[r.device] = counts.get(r.device, 0) + 1
+    models = pdr_module.fit_step_models(recs, law="linear", config=config) if recs else {}
+    return StepModels(dict(models), counts)
+
+
 def run_dr(site_map: Optional[SiteMapHandle], recording: Any, config: Any, init: Init) -> Trajectory:
-    """Strategy ``dr`` (A): PDR alone from the known start pose (``indoornav.pdr``). It needs the first truth
-    point, so ``--init wifi`` fails until a WiFi start exists. A site map carrying a fitted ``step_model`` (the
-    survey builder's) is used when one is given; otherwise the default step-length model."""
+    """Strategy ``dr`` (A): PDR alone from the known start pose (``indoornav.pdr``: the first truth point,
+    heading of the first truth segment). It needs the truth start, so ``--init wifi`` fails with that reason.
+    ``site_map`` is the fold's :class:`StepModels` (from :func:`train_dr`); the test walk's device model is used
+    when the training walks had that device, else the default step-length model."""
     from . import pdr as pdr_module
 
     if init.kind != "truth":
         raise StrategyError("dr starts from a known pose (the first truth point); it cannot start from WiFi alone")
-    step_model = getattr(site_map, "step_model", None) if site_map is not None else None
+    step_model, note = (
+        site_map.for_device(recording.device)
+        if isinstance(site_map, StepModels)
+        else (None, "step model: default (no training walks)")
+    )
     out = pdr_module.pdr(recording, config, step_model)
-    return Trajectory.from_dict(out["trajectory"])
+    traj = Trajectory.from_dict(out["trajectory"])
+    traj.notes = [note] + list(traj.notes)
+    return traj
 
 
 def _plug_builtin_runners() -> None:
@@ -262,7 +305,7 @@ def _plug_builtin_runners() -> None:
         from . import pdr as pdr_module  # noqa: F401
     except ImportError:  # the PDR module is not in this build
         return
-    register("dr", run_dr)
+    register("dr", run_dr, trainer=train_dr)
 
 
 _plug_builtin_runners()

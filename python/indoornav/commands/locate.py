@@ -136,10 +136,11 @@ def run(args: argparse.Namespace) -> int:
             out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
     except OSError as e:
         raise InputError(f"cannot write {out}: {e.strerror or e}") from None
-    n_truth = len(rec.truth_t_s)
+    k = 1 if args.init == "truth" else 0  # the given start is not scored, as in indoornav evaluate
+    n_truth = max(0, len(rec.truth_t_s) - k)
     msg = f"{args.strategy}: {len(traj)} epochs, {len(traj.fix_t_s)} fixes -> {out}"
     if n_truth:
-        s = score(traj, rec.truth_t_s, rec.truth_xy_m, rec.truth_floor).stats()
+        s = score(traj, rec.truth_t_s[k:], rec.truth_xy_m[k:], rec.truth_floor[k:]).stats()
         if s["n"]:
             msg += (
                 f"; at {s['n']} of {n_truth} truth points: mean {s['mean_m']:.2f} m, p75 {s['p75_m']:.2f} m, "

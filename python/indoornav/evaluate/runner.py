@@ -35,7 +35,7 @@ Reader = Callable[[Path], Any]
 
 # Recordings of training walks kept per worker process (a fold's map needs them; neighbouring folds share most).
 _RECORDING_CACHE_SIZE = 64
-_MAP_CACHE_SIZE = 2
+_MAP_CACHE_SIZE = 4  # site maps and trained models of recent folds
 
 
 def default_reader(path: Path) -> Any:
@@ -102,6 +102,7 @@ class StrategySpec:
     name: str
     runner: strat.Runner
     needs_map: bool
+    trainer: Optional[strat.Trainer] = None
 
 
 @dataclass
@@ -124,13 +125,21 @@ class WalkRun:
     runs: dict[str, StrategyRun] = field(default_factory=dict)
     error: Optional[str] = None
     map_error: Optional[str] = None
+    scored_from: int = 0  # 1 with --init truth: the first truth point is the given start, not scored
 
     @property
     def n_truth(self) -> int:
-        return int(len(self.truth_t_s))
+        """Truth points to score (all of them, less the given start with ``--init truth``)."""
+        return max(0, int(len(self.truth_t_s)) - self.scored_from)
+
+    @property
+    def scored_truth(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        k = self.scored_from
+        return self.truth_t_s[k:], self.truth_xy_m[k:], self.truth_floor[k:]
 
     @property
     def no_truth(self) -> bool:
+        """No truth point to score (none at all, or only the given start)."""
         return self.error is None and self.n_truth == 0
 
 
@@ -166,6 +175,7 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
         np.asarray(rec.truth_t_s, dtype=float),
         np.asarray(rec.truth_xy_m, dtype=float).reshape(-1, 2),
         np.asarray(rec.truth_floor).reshape(-1),
+        scored_from=1 if task.init == "truth" else 0,
     )
     if run.n_truth == 0:
         return task.index, run
@@ -177,10 +187,10 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
         run.runs = {s.name: StrategyRun(s.name, error=run.error) for s in task.strategies}
         return task.index, run
 
+    if walk.id in fold.train_ids:  # protocols never produce this; refuse rather than score a leak
+        raise ProtocolError(f"fold {fold.name}: test walk {walk.id} is in its own training set")
     site_map = None
-    if any(s.needs_map for s in task.strategies):
-        if walk.id in fold.train_ids:  # protocols never produce this; refuse rather than score a leak
-            raise ProtocolError(f"fold {fold.name}: test walk {walk.id} is in its own training set")
+    if any(s.needs_map and s.trainer is None for s in task.strategies):
         try:
             builder = task.map_builder
             if builder is None:
@@ -195,12 +205,26 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
         r = StrategyRun(s.name)
         t0 = time.perf_counter()
         try:
-            if s.needs_map and site_map is None:
-                raise strat.StrategyError(run.map_error or "no site map")
-            traj = strat.check_trajectory(s.name, s.runner(site_map if s.needs_map else None, rec, config, init))
+            if s.trainer is not None:
+                # The strategy's own model, learnt from this fold's training walks only.
+                trainer = s.trainer
+                train = [LoadedWalk(w, task.reader) for w in fold.train]
+                key = (trainer, fold.name, tuple(sorted(fold.train_ids)), task.config_toml)
+                try:
+                    model = _MAPS.get(key, lambda: trainer(train, config))
+                except Exception as e:
+                    raise strat.StrategyError(f"training on fold {fold.name}: {_failure_reason(e)}") from None
+            elif s.needs_map:
+                if site_map is None:
+                    raise strat.StrategyError(run.map_error or "no site map")
+                model = site_map
+            else:
+                model = None
+            traj = strat.check_trajectory(s.name, s.runner(model, rec, config, init))
             r.trajectory = traj
-            r.score = score(traj, run.truth_t_s, run.truth_xy_m, run.truth_floor)
-            r.fixes = check_fixes(traj, run.truth_t_s, run.truth_xy_m)
+            st, sxy, sfl = run.scored_truth
+            r.score = score(traj, st, sxy, sfl)
+            r.fixes = check_fixes(traj, run.truth_t_s, run.truth_xy_m)  # every truth point brackets fix times
         except Exception as e:  # a failing strategy is reported with its reason, the run continues
             r.error = _failure_reason(e)
             r.trajectory = r.score = r.fixes = None
@@ -299,8 +323,8 @@ def evaluate(
         s = strat.info(name)
         if s.runner is None:
             raise strat.StrategyError(f"strategy {name!r} ({s.description}) is not available in this build yet")
-        specs.append(StrategySpec(name, s.runner, s.needs_map))
-    if any(s.needs_map for s in specs) and map_builder is None:
+        specs.append(StrategySpec(name, s.runner, s.needs_map, s.trainer))
+    if any(s.needs_map and s.trainer is None for s in specs) and map_builder is None:
         map_builder = strat.map_builder()
     folds = make_folds(protocol, dataset.walks)
     config = config if config is not None else Config.default()

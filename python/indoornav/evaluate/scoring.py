@@ -2,7 +2,9 @@
 
 The estimate is interpolated to each truth time, never the truth to the estimate (between truth points the true
 path is unknown). Linear interpolation in time of east and north between the two estimate epochs around the
-truth time; a truth time before the first or after the last epoch has no estimate and is *not covered*. Where
+truth time. After the last epoch the last estimate holds (it is the strategy's current estimate until the
+recording ends: PDR's last epoch is the last step, and walkers stop on the last waypoint, which on the ILC walks
+comes 0.01-1.8 s after it); a truth time before the first epoch has no estimate yet and is *not covered*. Where
 several epochs share one time the last one counts (the state after every update at that time). The floor of the
 estimate at a truth time is the floor of the nearest epoch (floors are not interpolated; ties go to the earlier
 epoch).
@@ -35,10 +37,11 @@ def _last_of_equal_times(t_s: np.ndarray) -> np.ndarray:
 
 
 def interpolate_positions(
-    t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, query_t_s: np.ndarray
+    t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray, query_t_s: np.ndarray, hold_after: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Positions linearly interpolated in time at ``query_t_s``: (x, y, inside), NaN where not inside
-    [t_s[0], t_s[-1]]. ``t_s`` must be non-decreasing."""
+    [t_s[0], t_s[-1]] (or, with ``hold_after``, before t_s[0]: later queries get the last position).
+    ``t_s`` must be non-decreasing."""
     t = np.asarray(t_s, dtype=float)
     q = np.asarray(query_t_s, dtype=float)
     x_out = np.full(q.shape, np.nan)
@@ -47,8 +50,8 @@ def interpolate_positions(
         return x_out, y_out, np.zeros(q.shape, dtype=bool)
     keep = _last_of_equal_times(t)
     t, x, y = t[keep], np.asarray(x_m, dtype=float)[keep], np.asarray(y_m, dtype=float)[keep]
-    inside = (q >= t[0]) & (q <= t[-1])
-    x_out[inside] = np.interp(q[inside], t, x)
+    inside = (q >= t[0]) & ((q <= t[-1]) | hold_after)
+    x_out[inside] = np.interp(q[inside], t, x)  # np.interp holds the end values beyond the last sample
     y_out[inside] = np.interp(q[inside], t, y)
     return x_out, y_out, inside
 
@@ -111,7 +114,7 @@ def _sorted_truth(truth_t_s, truth_xy_m, truth_floor):
 def score(traj: Trajectory, truth_t_s, truth_xy_m, truth_floor=None) -> WalkScore:
     """Scores ``traj`` at every truth point (see the module doc for the rules)."""
     t, xy, fl = _sorted_truth(truth_t_s, truth_xy_m, [] if truth_floor is None else truth_floor)
-    ex, ey, covered = interpolate_positions(traj.t_s, traj.x_m, traj.y_m, t)
+    ex, ey, covered = interpolate_positions(traj.t_s, traj.x_m, traj.y_m, t, hold_after=True)
     err = np.hypot(ex - xy[:, 0], ey - xy[:, 1])
     err[~covered] = np.nan
     if len(traj.t_s) and t.size:
