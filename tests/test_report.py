@@ -145,3 +145,16 @@ def test_report_loads_in_headless_chromium_without_errors(report_dir, tmp_path):
     assert table, "summary table missing from the rendered page"
     assert "test-fake (T)" in table.group(0) and "test-flaky" in table.group(0) and "General" in table.group(0)
     assert result["dataset"] in dom
+
+
+def test_the_report_in_docs_matches_the_schema_and_is_self_contained():
+    jsonschema = pytest.importorskip("jsonschema", reason="jsonschema (pip install .[test]) validates the JSON")
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    schema = json.loads((docs / "schemas" / "evaluate.schema.json").read_text())
+    reports = sorted((docs / "reports").glob("*/evaluate.json"))
+    assert reports, "docs/reports/ holds the example report of docs/evaluation.md"
+    for path in reports:
+        jsonschema.Draft202012Validator(schema).validate(json.loads(path.read_text()))
+        p = _Refs()
+        p.feed((path.parent / "index.html").read_text())
+        assert all(v.startswith(("data:image/png;base64,", "#")) for _, _, v in p.refs)
