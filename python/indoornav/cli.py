@@ -21,6 +21,8 @@ COMMANDS = [
     "config",
     "calibrate",
     "fingerprint-eval",
+    "locate",
+    "evaluate",
 ]
 
 EXIT_OK = 0
