@@ -140,3 +140,34 @@ def test_survey_command_builds_a_map_and_names_a_bad_walk(tmp_path, capsys):
 
     rep = json.loads(report.read_text())
     assert rep[0]["name"] == "good" and len(rep[0]["labelling"]["links"]["residual_m"]) == 3
+
+
+def test_the_evaluation_harness_builds_and_opens_maps_through_the_survey(tmp_path):
+    from dataclasses import dataclass
+
+    from indoornav import strategies
+    from indoornav.survey import plug_into_strategies, save_site_map
+
+    @dataclass
+    class TW:
+        id: str
+        device: str
+        path: object
+
+        @property
+        def recording(self):
+            return read(self.path)
+
+    corners = [L_PATH, [(9.0, 30.0), (20.0, 30.0), (20.0, 10.0)]]
+    walks = [TW(f"w{i}", "synthetic phone", Walk(c).write_canonical(tmp_path / f"w{i}")) for i, c in enumerate(corners)]
+    saved = (strategies._MAP_BUILDER, strategies._MAP_OPENER)
+    try:
+        plug_into_strategies()
+        site = strategies.build_map(walks, None)
+        assert [w["name"] for w in site.walks] == ["w0", "w1"] and site.mag_rp_count > 0
+        p = tmp_path / "site.db"
+        save_site_map(site, p)
+        assert strategies.open_site_map(str(p)) == site
+    finally:
+        strategies.set_map_builder(saved[0])
+        strategies.set_site_map_opener(saved[1])

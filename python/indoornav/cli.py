@@ -24,6 +24,8 @@ COMMANDS = [
     "survey",
     "map-info",
     "map-plot",
+    "locate",
+    "evaluate",
 ]
 
 EXIT_OK = 0
