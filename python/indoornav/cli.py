@@ -21,6 +21,9 @@ COMMANDS = [
     "config",
     "calibrate",
     "fingerprint-eval",
+    "survey",
+    "map-info",
+    "map-plot",
     "locate",
     "evaluate",
 ]

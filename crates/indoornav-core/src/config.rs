@@ -32,6 +32,8 @@ pub struct Config {
     pub pdr: crate::pdr::PdrConfig,
     /// The position-tracking Kalman filter.
     pub filter: crate::filter::FilterConfig,
+    /// Walk-survey labelling and site-map building.
+    pub survey: crate::survey::SurveyConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -146,6 +148,7 @@ impl Config {
         self.aps.validate()?;
         self.pdr.validate()?;
         self.filter.validate()?;
+        self.survey.validate()?;
         Ok(())
     }
 

@@ -14,6 +14,8 @@ mod io;
 mod magnetic;
 mod pdr;
 mod recording;
+mod sitemap;
+mod survey;
 mod trajectory;
 mod wifi;
 
@@ -24,6 +26,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
     config::register(m)?;
     recording::register(m)?;
+    sitemap::register(m)?;
+    survey::register(m)?;
     io::register(m)?;
     attitude::register(m)?;
     magnetic::register(m)?;
