@@ -29,6 +29,7 @@ from .attitude import attitude  # the function; the module is still `from indoor
 from . import pdr  # a callable module: indoornav.pdr(recording, ...) runs the strategy dr
 from .pdr import StepModel
 from . import survey  # site maps: build, save, load, describe (indoornav.survey)
+from . import locate  # a callable module: indoornav.locate(site_map, recording, strategy, ...) runs the engine
 from ._core import SiteMap
 
 __version__: str = _core.__version__
@@ -50,5 +51,6 @@ __all__ = [
     "attitude",
     "pdr",
     "survey",
+    "locate",
     "__version__",
 ]

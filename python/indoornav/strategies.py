@@ -14,7 +14,8 @@ some selected strategy uses one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+import functools
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Optional, Protocol, Sequence
 
 import numpy as np
@@ -101,7 +102,9 @@ _REGISTRY: dict[str, StrategyInfo] = {
     for s in [
         StrategyInfo("dr", "A", "PDR only", False),
         StrategyInfo("wifi", "B", "WiFi fingerprinting, single scan", True),
+        StrategyInfo("wifi-diff", "B", "WiFi fingerprinting, differential (5-13)", True),
         StrategyInfo("wifi-profile", "B", "WiFi fingerprinting, profile-based (5.2.3)", True),
+        StrategyInfo("wifi-trilat", "B", "WiFi trilateration from the AP models", True),
         StrategyInfo("dr+wifi", "C", "PDR filter with WiFi fixes", True),
         StrategyInfo("mm", "D", "magnetic matching over the whole map", True),
         StrategyInfo("mm@wifi", "E", "magnetic matching inside the WiFi circle", True),
@@ -300,12 +303,84 @@ def run_dr(site_map: Optional[SiteMapHandle], recording: Any, config: Any, init:
     return traj
 
 
+# --- the fusion engine's strategies (indoornav.locate), plugged in when the engine is part of the build -------
+
+
+@dataclass
+class FusionModel:
+    """What the engine's strategies learn from a fold's training walks: ``dr``'s step-length models per device
+    (:func:`train_dr`), and the fold's site map, built from the same walks only when a strategy first needs it
+    (``dr`` with the known start needs none) and prepared for positioning once per configuration."""
+
+    train_walks: Sequence[TrainWalk]
+    config: Any
+    step_models: StepModels
+    _site_map: Any = None
+    _prepared: dict = field(default_factory=dict)
+
+    def site_map(self) -> Any:
+        if self._site_map is None:
+            self._site_map = build_map(self.train_walks, self.config)
+        return self._site_map
+
+    def prepared(self, config: Any) -> Any:
+        from . import locate as locate_module
+
+        key = config.to_toml()
+        if key not in self._prepared:
+            self._prepared[key] = locate_module.prepare(self.site_map(), config)
+        return self._prepared[key]
+
+
+def train_fusion(train_walks: Sequence[TrainWalk], config: Any) -> FusionModel:
+    """The trainer of every engine strategy: step models now, the site map on first use (one per fold)."""
+    return FusionModel(list(train_walks), config, train_dr(train_walks, config))
+
+
+def run_engine(name: str, site_map: Any, recording: Any, config: Any, init: Init) -> Trajectory:
+    """Runs the engine's strategy ``name`` (``indoornav.locate``). ``site_map`` is the fold's
+    :class:`FusionModel` (step model of the test walk's device when the training walks had it), or a site map
+    (``indoornav locate SITE.db``), or ``None`` for ``dr`` from the known start."""
+    from . import locate as locate_module
+
+    needs_map = name != "dr" or init.kind != "truth"
+    step_model, note = None, "step model: default (no training walks)"
+    if isinstance(site_map, FusionModel):
+        step_model, note = site_map.step_models.for_device(recording.device)
+        prepared = site_map.prepared(config) if needs_map else None
+    elif site_map is None:
+        if needs_map:
+            raise StrategyError(f"strategy {name!r} with --init {init.kind} needs a site map and none was given")
+        prepared = None
+    else:
+        prepared = locate_module.prepare(site_map, config)
+    if name == "dr" and init.kind == "truth":
+        # The known start: the PDR module's own replay (docs/algorithms/pdr.md), same result as the engine's dr.
+        models = site_map.step_models if isinstance(site_map, FusionModel) else None
+        return run_dr(models, recording, config, init)
+    traj = locate_module.locate(prepared, recording, name, config, init.kind, step_model)
+    traj.notes = [note] + list(traj.notes)
+    return traj
+
+
+def _engine_runner(name: str) -> Runner:
+    return functools.partial(run_engine, name)
+
+
 def _plug_builtin_runners() -> None:
     try:
         from . import pdr as pdr_module  # noqa: F401
     except ImportError:  # the PDR module is not in this build
         return
     register("dr", run_dr, trainer=train_dr)
+    try:
+        from . import locate as _locate  # noqa: F401
+        from . import survey as survey_module
+    except ImportError:  # the fusion engine or the survey builder is not in this build
+        return
+    survey_module.plug_into_strategies()
+    for name, _label, _description in _locate.strategies():
+        register(name, _engine_runner(name), trainer=train_fusion)
 
 
 _plug_builtin_runners()

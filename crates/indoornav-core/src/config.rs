@@ -34,6 +34,8 @@ pub struct Config {
     pub filter: crate::filter::FilterConfig,
     /// Walk-survey labelling and site-map building.
     pub survey: crate::survey::SurveyConfig,
+    /// The fusion engine: gates, sigmas, what feeds what, the WiFi start.
+    pub fusion: crate::fusion::FusionConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -149,6 +151,7 @@ impl Config {
         self.pdr.validate()?;
         self.filter.validate()?;
         self.survey.validate()?;
+        self.fusion.validate()?;
         Ok(())
     }
 

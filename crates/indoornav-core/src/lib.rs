@@ -15,6 +15,7 @@ pub mod dtw;
 pub mod error;
 pub mod filter;
 pub mod frames;
+pub mod fusion;
 pub mod magnetic;
 pub mod pdr;
 pub mod recording;

@@ -10,6 +10,7 @@ mod arrays;
 mod attitude;
 mod config;
 mod errors;
+mod fusion;
 mod io;
 mod magnetic;
 mod pdr;
@@ -33,5 +34,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     magnetic::register(m)?;
     wifi::register(m)?;
     pdr::register(m)?;
+    fusion::register(m)?;
     Ok(())
 }

@@ -1,0 +1,131 @@
+//! A site map prepared for positioning: the radio map (WiFi RPs indexed by AP, the AP models) and the
+//! magnetic index (paths resampled in both directions with a grid), built once per site map and shared,
+//! read-only, by every walk positioned against it.
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::magnetic::{MagIndex, MagneticConfig, SearchArea};
+use crate::sitemap::SiteMap;
+use crate::wifi::{RadioMap, WifiConfig, UNKNOWN_AP};
+
+/// The radio map and the magnetic index of one site map.
+#[derive(Clone, Debug)]
+pub struct PreparedMap {
+    radio: RadioMap,
+    mag: MagIndex,
+    floors: Vec<i32>,
+    site: String,
+    wifi_cfg: WifiConfig,
+    mag_cfg: MagneticConfig,
+    notes: Vec<String>,
+}
+
+impl PreparedMap {
+    /// Prepares `site` with the `[wifi]` and `[magnetic]` settings of `cfg` (an engine run with other
+    /// settings refuses the map, as the radio map's threshold and the index's spacing depend on them).
+    pub fn new(site: &SiteMap, cfg: &Config) -> Result<PreparedMap> {
+        let radio = RadioMap::from_site_map(site, &cfg.wifi)?;
+        let mag = MagIndex::build(site, &cfg.magnetic)?;
+        let mut floors = site.floors.clone();
+        floors.extend(site.wifi_rps.iter().map(|r| r.floor));
+        floors.extend(site.mag_paths.iter().map(|p| p.floor));
+        floors.sort_unstable();
+        floors.dedup();
+        let mut notes = Vec::new();
+        if radio.rp_count() < 2 {
+            notes.push(format!("the site map has {} WiFi RP(s): WiFi fixes are not possible", radio.rp_count()));
+        }
+        if mag.point_count() == 0 {
+            notes.push("the site map has no magnetic RPs: magnetic matching is not possible".into());
+        }
+        Ok(PreparedMap {
+            radio,
+            mag,
+            floors,
+            site: site.site.clone(),
+            wifi_cfg: cfg.wifi.clone(),
+            mag_cfg: cfg.magnetic.clone(),
+            notes,
+        })
+    }
+
+    /// A map with nothing in it, for strategies that need none (`dr` with a known start).
+    pub fn empty(cfg: &Config) -> Result<PreparedMap> {
+        PreparedMap::new(&SiteMap::default(), cfg)
+    }
+
+    /// The radio map.
+    pub fn radio(&self) -> &RadioMap {
+        &self.radio
+    }
+
+    /// The magnetic index.
+    pub fn mag(&self) -> &MagIndex {
+        &self.mag
+    }
+
+    /// Site name of the map.
+    pub fn site(&self) -> &str {
+        &self.site
+    }
+
+    /// Floors present in the map.
+    pub fn floors(&self) -> &[i32] {
+        &self.floors
+    }
+
+    /// What the map cannot do (no WiFi RPs, no magnetic RPs), in plain words.
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    /// AP index of a BSSID in the radio map, [`UNKNOWN_AP`] when the map does not have it.
+    pub fn ap_index(&self, bssid: &str) -> u32 {
+        self.radio.ap_index(bssid).unwrap_or(UNKNOWN_AP)
+    }
+
+    /// AP indices of the BSSIDs of a recording (`Recording::bssids` order), [`UNKNOWN_AP`] where unknown.
+    pub fn index_names(&self, bssids: &[String]) -> Vec<u32> {
+        self.radio.index_names(bssids)
+    }
+
+    /// Refuses an engine configuration whose `[wifi]` or `[magnetic]` section differs from the one the map
+    /// was prepared with.
+    pub fn check_config(&self, cfg: &Config) -> Result<()> {
+        if cfg.wifi != self.wifi_cfg {
+            return Err(Error::invalid(
+                "prepared map",
+                "it was prepared with another [wifi] configuration than the engine's; prepare it again",
+            ));
+        }
+        if cfg.magnetic != self.mag_cfg {
+            return Err(Error::invalid(
+                "prepared map",
+                "it was prepared with another [magnetic] configuration than the engine's; prepare it again",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Whether some reference point (WiFi RP on `floor`, or magnetic point) lies within `radius_m` of
+    /// (x, y). A map without any RP has no mapped area: always false.
+    pub fn is_mapped_near(&self, x_m: f64, y_m: f64, floor: i32, radius_m: f64, scratch: &mut Vec<u32>) -> bool {
+        if !(x_m.is_finite() && y_m.is_finite()) {
+            return false;
+        }
+        if self.radio.nearest_rp(x_m, y_m, floor, radius_m).is_some() {
+            return true;
+        }
+        let mut area = SearchArea::circle(x_m, y_m, radius_m);
+        if self.floors.len() > 1 {
+            area = area.on_floor(floor);
+        }
+        self.mag.points_in(&area, scratch);
+        !scratch.is_empty()
+    }
+
+    /// True when the map has any reference point at all.
+    pub fn has_rps(&self) -> bool {
+        self.radio.rp_count() > 0 || self.mag.point_count() > 0
+    }
+}

@@ -1,0 +1,225 @@
+//! Batch replay: a [`Recording`]'s streams merged in time order and pushed through an [`Engine`], exactly
+//! the calls a phone would make; and the known start pose of `--init truth`.
+
+use std::sync::Arc;
+
+use super::engine::{Diagnostics, Engine};
+use super::frontend::Frontend;
+use super::init::StartPose;
+use super::prepared::PreparedMap;
+use super::Strategy;
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::pdr::{Step, StepEvent, StepModel};
+use crate::recording::Recording;
+use crate::trajectory::Trajectory;
+use crate::wifi::WifiMethod;
+
+/// How a batch run starts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Init {
+    /// The known start pose from the recording's truth ([`truth_start_pose`]; `--init truth`).
+    Truth,
+    /// From WiFi alone, no truth used (`--init wifi`).
+    Wifi,
+    /// An explicit pose.
+    Pose(StartPose),
+}
+
+/// One event of the merged streams.
+enum Item<'a> {
+    Gyro([f64; 3]),
+    Accel([f64; 3]),
+    Mag([f64; 3]),
+    Wifi(&'a crate::recording::WifiScan),
+}
+
+/// Calls `f(t, item)` for every sample of the recording in time order; on equal times gyro, accelerometer,
+/// magnetometer, WiFi (the engine's reorder order). `f` returns false to stop.
+fn merged<'a>(rec: &'a Recording, mut f: impl FnMut(f64, Item<'a>) -> bool) {
+    let (g, a, m) = (&rec.gyro_rps, &rec.accel_mps2, &rec.mag_ut);
+    let (mut i, mut j, mut k, mut w) = (0usize, 0usize, 0usize, 0usize);
+    loop {
+        let tg = g.t_s.get(i).copied().unwrap_or(f64::INFINITY);
+        let ta = a.t_s.get(j).copied().unwrap_or(f64::INFINITY);
+        let tm = m.t_s.get(k).copied().unwrap_or(f64::INFINITY);
+        let tw = rec.wifi.get(w).map_or(f64::INFINITY, |s| s.t_s);
+        let t = tg.min(ta).min(tm).min(tw);
+        if t == f64::INFINITY {
+            return;
+        }
+        let go = if tg == t {
+            i += 1;
+            f(tg, Item::Gyro(g.xyz[i - 1]))
+        } else if ta == t {
+            j += 1;
+            f(ta, Item::Accel(a.xyz[j - 1]))
+        } else if tm == t {
+            k += 1;
+            f(tm, Item::Mag(m.xyz[k - 1]))
+        } else {
+            w += 1;
+            f(tw, Item::Wifi(&rec.wifi[w - 1]))
+        };
+        if !go {
+            return;
+        }
+    }
+}
+
+/// Share of a step's duration that lies inside [a, b].
+fn time_share(e: &StepEvent, a: f64, b: f64) -> f64 {
+    if e.period_s <= 0.0 {
+        return if e.t_s > a && e.t_s <= b { 1.0 } else { 0.0 };
+    }
+    let overlap = e.t_s.min(b) - (e.t_s - e.period_s).max(a);
+    (overlap / e.period_s).clamp(0.0, 1.0)
+}
+
+/// The known start pose the competitions give (`--init truth`): the first truth point's time, position and
+/// floor, and the walking heading by the rule of `pdr::dead_reckon` (docs/algorithms/pdr.md): the heading
+/// that makes the dead-reckoned displacement from the first truth point to the first one at least
+/// `pdr.init_baseline_m` away point along their chord. The dead reckoning is the engine's own front end,
+/// run over the start of the recording, so the engine reproduces the same attitude heading at the start.
+///
+/// Errors: no truth point; an attitude that never aligns after the first truth point.
+pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>) -> Result<StartPose> {
+    let Some(p0) = rec.truth.first().copied() else {
+        return Err(Error::insufficient("start pose", "--init truth needs truth points; the recording has none"));
+    };
+    let baseline = cfg.pdr.init_baseline_m;
+    let p1 = rec.truth.iter().skip(1).find(|p| (p.x_m - p0.x_m).hypot(p.y_m - p0.y_m) >= baseline).copied();
+    let model = model.cloned().unwrap_or_else(|| StepModel::default_weinberg(&cfg.pdr));
+    let mut front = Frontend::new(cfg, model)?;
+    let mut raw0: Option<f64> = None;
+    let mut steps: Vec<Step> = Vec::new();
+    // Steps are confirmed a little after they end: replay a few seconds past the segment.
+    let stop_s = p1.map_or(p0.t_s, |p| p.t_s) + 3.0 * cfg.pdr.max_step_period_s;
+    merged(rec, |t, item| {
+        match item {
+            Item::Gyro(v) => {
+                front.gyro(t, v);
+                if raw0.is_none() && front.attitude().is_aligned() && front.aligned_at_s().is_some() && t >= p0.t_s {
+                    raw0 = Some(front.raw_heading_rad());
+                }
+            }
+            Item::Accel(v) => steps.extend(front.accel(t, v)),
+            Item::Mag(v) => {
+                front.mag(t, v);
+            }
+            Item::Wifi(_) => {}
+        }
+        !(t > stop_s && raw0.is_some())
+    });
+    let Some(raw0) = raw0 else {
+        return Err(Error::insufficient(
+            "start pose",
+            format!("the attitude never aligned after the first truth point ({:.1} s)", p0.t_s),
+        ));
+    };
+    let min_sigma = crate::units::deg_to_rad(cfg.filter.init_heading_sigma_deg);
+    let chord_sigma = |len: f64| cfg.fusion.start_chord_sigma_m.atan2(len.max(1e-3)).max(min_sigma);
+    let heading_sigma = chord_sigma(p1.map_or(baseline, |p| (p.x_m - p0.x_m).hypot(p.y_m - p0.y_m)));
+    let offset = match p1 {
+        None => 0.0,
+        Some(p1) => {
+            let chord = (p1.x_m - p0.x_m).atan2(p1.y_m - p0.y_m);
+            let (mut de, mut dn) = (0.0, 0.0);
+            for s in &steps {
+                let share = time_share(&s.event, p0.t_s, p1.t_s);
+                de += share * s.length_m * s.heading_rad.sin();
+                dn += share * s.length_m * s.heading_rad.cos();
+            }
+            if de.hypot(dn) > 0.5 {
+                chord - de.atan2(dn)
+            } else {
+                chord - raw0
+            }
+        }
+    };
+    let mut pose = StartPose::new(p0.t_s, p0.x_m, p0.y_m, raw0 + crate::units::wrap_pi(offset), p0.floor);
+    pose.heading_sigma_rad = Some(heading_sigma);
+    Ok(pose)
+}
+
+/// Runs `strategy` over `rec` (see [`run_with_output`]) and returns the trajectory.
+pub fn run(
+    map: &Arc<PreparedMap>,
+    rec: &Recording,
+    strategy: Strategy,
+    cfg: &Config,
+    init: &Init,
+    model: Option<&StepModel>,
+) -> Result<Trajectory> {
+    Ok(run_with_output(map, rec, strategy, cfg, init, model)?.0)
+}
+
+/// Runs `strategy` over `rec`: every sample pushed through an [`Engine`] in time order, then
+/// [`Engine::finish`]. Returns the trajectory and the engine's diagnostics.
+///
+/// Errors: a recording that breaks its invariants; no accelerometer or gyroscope for a strategy that
+/// needs steps; `Init::Truth` without truth points; an attitude that never aligns; the errors of
+/// [`Engine::new`].
+pub fn run_with_output(
+    map: &Arc<PreparedMap>,
+    rec: &Recording,
+    strategy: Strategy,
+    cfg: &Config,
+    init: &Init,
+    model: Option<&StepModel>,
+) -> Result<(Trajectory, Diagnostics)> {
+    rec.validate()?;
+    let single_scan = matches!(strategy, Strategy::Wifi(m) if m != WifiMethod::Profile);
+    let needs_steps = !single_scan;
+    if needs_steps && rec.accel_mps2.is_empty() {
+        return Err(Error::insufficient(
+            "accelerometer",
+            format!("{} needs the accelerometer for steps; the recording has none", strategy.name()),
+        ));
+    }
+    if needs_steps && rec.gyro_rps.is_empty() {
+        return Err(Error::insufficient(
+            "gyroscope",
+            format!("{} needs the gyroscope for the heading; the recording has none", strategy.name()),
+        ));
+    }
+    let pose = match init {
+        Init::Truth if needs_steps => Some(truth_start_pose(rec, cfg, model)?),
+        // A single-scan WiFi strategy needs only the start position (the heading is not used).
+        Init::Truth => Some(truth_start_pose(rec, cfg, model).or_else(|e| match rec.truth.first() {
+            Some(p) => Ok(StartPose::new(p.t_s, p.x_m, p.y_m, 0.0, p.floor)),
+            None => Err(e),
+        })?),
+        Init::Pose(p) => Some(*p),
+        Init::Wifi => None,
+    };
+    let mut engine = Engine::new(map.clone(), strategy, cfg, pose, model.cloned())?;
+    let ap_of = map.index_names(&rec.bssids);
+    let mut scan: Vec<(u32, f64)> = Vec::new();
+    merged(rec, |t, item| {
+        match item {
+            Item::Gyro(v) => engine.push_gyro(t, v),
+            Item::Accel(v) => engine.push_accel(t, v),
+            Item::Mag(v) => engine.push_mag(t, v),
+            Item::Wifi(s) => {
+                scan.clear();
+                scan.extend(s.obs.iter().map(|o| (ap_of.get(o.ap as usize).copied().unwrap_or(u32::MAX), o.rss_dbm)));
+                engine.push_wifi(t, &scan);
+            }
+        }
+        true
+    });
+    let aligned = engine.diagnostics().aligned_at_s.is_some();
+    let (traj, diag) = engine.finish();
+    if needs_steps && !aligned {
+        return Err(Error::insufficient(
+            "attitude alignment",
+            format!(
+                "the attitude never aligned (no gap-free stretch of attitude.alignment_window_s = {} s with \
+                 accelerometer samples)",
+                cfg.attitude.alignment_window_s
+            ),
+        ));
+    }
+    Ok((traj, diag))
+}
