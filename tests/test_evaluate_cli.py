@@ -113,15 +113,19 @@ def test_evaluate_the_shipped_sample_end_to_end(sample_data, doubles, tmp_path, 
 
 
 @pytest.mark.shared_data
-def test_table_layout_like_thesis_5_2(shared_data, doubles, tmp_path):
+def test_table_layout_like_thesis_5_2(shared_data, doubles, tmp_path, monkeypatch):
+    # The survey builder is plugged in (indoornav.survey.plug_into_strategies), so ``all`` includes the
+    # strategy that needs a map; the test's map builder stands in for the real survey to keep this fast.
+    assert S._MAP_BUILDER is not None
+    monkeypatch.setattr(S, "_MAP_BUILDER", D.recording_map_builder)
     out = tmp_path / "t.json"
     rc = main(
         ["evaluate", str(shared_data / "ipin2023-floor0"), "--protocol", "cross-device", "--strategies", "all",
          "--json", str(out), "--no-progress"]
     )  # fmt: skip
-    assert rc == 1  # all = every plugged-in double that can run (no map builder: not needs-map), failing ones too
+    assert rc == 1  # all = every plugged-in double that can run (with a map builder: needs-map too), failing ones too
     rows = list(csv.reader(io.StringIO(table_csv(json.loads(out.read_text())))))
-    assert rows[0] == ["group", "statistic", "fake (T)", "offset (O)", "flaky", "buggy"]
+    assert rows[0] == ["group", "statistic", "fake (T)", "offset (O)", "flaky", "buggy", "needs-map"]
     groups = [r[0] for r in rows[1:]]
     assert groups == ["samsung SM-A520F"] * 4 + ["samsung SM-G930F"] * 4 + ["Overall"] * 5 + ["General"] * 4
     assert [r[1] for r in rows[1:5]] == ["Mean", "RMS", "p75", "p80"]
@@ -208,7 +212,6 @@ def test_buggy_strategy_is_reported_and_the_run_goes_on(tmp_path, doubles, capsy
     [
         (["--strategies", "nope"], "unknown strategy 'nope'; known strategies: dr, wifi,"),
         (["--strategies", "wifi"], "not available in this build"),
-        (["--strategies", "needs-map"], "survey builder"),
         (["--strategies", "fake", "--jobs", "-1"], "--jobs"),
     ],
 )
@@ -219,6 +222,17 @@ def test_expected_errors_are_one_line(tmp_path, doubles, capsys, argv, message):
     err = capsys.readouterr().err
     assert rc == 2
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_map_strategy_without_the_survey_builder_is_a_one_line_error(tmp_path, doubles, capsys, monkeypatch):
+    # The survey builder is plugged in by default (indoornav.survey.plug_into_strategies); unplugged, a
+    # strategy that needs a site map says what is missing.
+    monkeypatch.setattr(S, "_MAP_BUILDER", None)
+    for k in range(2):
+        D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"w{k}.txt")
+    assert main(["evaluate", str(tmp_path), "--protocol", "loo", "--strategies", "needs-map"]) == 2
+    err = capsys.readouterr().err
+    assert "survey builder" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_no_logs_and_inapplicable_protocol_are_errors(tmp_path, doubles, capsys):
