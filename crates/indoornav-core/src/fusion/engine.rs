@@ -177,8 +177,8 @@ pub struct Diagnostics {
     pub dr_only_s: f64,
     /// Stretches that ended with a used fix.
     pub recoveries: u64,
-    /// Times the filter was moved onto the WiFi fixes after `fusion.reset_after_rejections_count` of them in
-    /// a row failed the level-2 gate.
+    /// Times the filter was restarted from a re-fit of the recent WiFi fixes against the PDR track after
+    /// `fusion.reset_after_rejections_count` of them in a row failed the level-2 gate.
     pub resets: u64,
     /// Steps at which the estimate was outside the mapped area.
     pub outside_map_steps: u64,
@@ -287,6 +287,8 @@ pub struct Engine {
     last_fix_used_s: f64,
     in_dr_only: bool,
     gate_rejections: usize,
+    /// The PDR track and the WiFi fixes that passed level 1, for the re-fit after a divergence.
+    recent: WifiStart,
     last_step_s: f64,
     outside: bool,
     latest: Option<Epoch>,
@@ -381,6 +383,7 @@ impl Engine {
             last_fix_used_s: f64::NEG_INFINITY,
             in_dr_only: false,
             gate_rejections: 0,
+            recent: WifiStart::default(),
             last_step_s: f64::NEG_INFINITY,
             outside: false,
             latest: None,
@@ -731,6 +734,9 @@ impl Engine {
             let dpsi = step.heading_rad - self.prev_heading_rad;
             self.prev_heading_rad = step.heading_rad;
             if t > f.t_s() && share > 0.0 && f.predict_step(t, share * step.length_m, dpsi).is_ok() {
+                if self.fc.reset_after_rejections_count > 0 {
+                    self.recent.step(t, share * step.length_m, step.heading_rad);
+                }
                 let s = share * step.length_m * (1.0 + f.step_scale());
                 let (sn, cs) = f.heading_rad().sin_cos();
                 self.odo_xy[0] += s * sn;
@@ -1198,38 +1204,54 @@ impl Engine {
         let mut rec = outcome.record(&used_fix, fix.cost);
         rec.t_s = t_s;
         let mut outcome = outcome;
+        let n = self.fc.reset_after_rejections_count;
+        let mut refitted = false;
+        if n > 0 {
+            self.recent.fix(p.x_m, p.y_m, &self.fc);
+        }
         if outcome.used {
             self.gate_rejections = 0;
         } else if outcome.reason == "innovation_above_gate" {
             self.gate_rejections += 1;
-            let n = self.fc.reset_after_rejections_count;
             if n > 0 && self.gate_rejections >= n {
-                // Fixes that agree with each other (level 1) keep disagreeing with the filter: it diverged.
-                // Move it onto the newest fix, keeping the heading and its uncertainty.
-                let p_hh = f.covariance()[crate::filter::state::HEADING][crate::filter::state::HEADING];
-                let init = FilterInit {
-                    t_s: f.t_s(),
-                    x_m: p.x_m,
-                    y_m: p.y_m,
-                    heading_rad: f.heading_rad(),
-                    floor: self.floor,
-                    position_sigma_m: Some(self.fc.wifi_sigma_m),
-                    heading_sigma_rad: Some(p_hh.max(0.0).sqrt().max(1e-3)),
-                };
-                if let Ok(nf) = PositionFilter::new(&init, &self.cfg.filter) {
-                    *f = nf;
-                    self.gate_rejections = 0;
-                    self.diag.resets += 1;
-                    outcome.used = true;
-                    outcome.reason = "reset_onto_fix";
-                    rec.used = true;
-                    rec.reason = "reset_onto_fix";
+                // Fixes that agree with each other (level 1) keep disagreeing with the filter: it diverged
+                // (most often its heading). Re-fit position and heading from the recent fixes against the PDR
+                // track, as the WiFi start does, and restart the filter there when the fit is good.
+                // The fit must explain the rejection: the newest fix lies on the fitted track. A burst of wrong
+                // fixes among good ones gives a fit that follows the good ones, and no restart.
+                let fit = self
+                    .recent
+                    .try_fit(&self.fc, self.cfg.wifi.min_sigma_m)
+                    .filter(|fit| (fit.x_m - p.x_m).hypot(fit.y_m - p.y_m) <= self.fc.wifi_gate_m);
+                if let Some(fit) = fit {
+                    if let Some((_, last_heading)) = self.recent.last_step() {
+                        let min_heading_sigma = crate::units::deg_to_rad(self.cfg.filter.init_heading_sigma_deg);
+                        let init = FilterInit {
+                            t_s: f.t_s(),
+                            x_m: fit.x_m,
+                            y_m: fit.y_m,
+                            heading_rad: last_heading + fit.offset_rad,
+                            floor: self.floor,
+                            position_sigma_m: Some(fit.position_sigma_m.max(self.cfg.wifi.min_sigma_m)),
+                            heading_sigma_rad: Some(fit.offset_sigma_rad.max(min_heading_sigma)),
+                        };
+                        if let Ok(nf) = PositionFilter::new(&init, &self.cfg.filter) {
+                            *f = nf;
+                            self.gate_rejections = 0;
+                            self.diag.resets += 1;
+                            // The fix itself failed the gate (kept as not used); the filter now follows the
+                            // fit of the recent ones.
+                            outcome.reason = "gate_refit_from_wifi";
+                            rec.reason = "gate_refit_from_wifi";
+                            refitted = true;
+                        }
+                    }
                 }
             }
         }
         self.diag.wifi.count(outcome.reason, true, outcome.used, t_s);
         self.record(rec);
-        if outcome.used {
+        if outcome.used || refitted {
             self.fix_used(t_s);
             if self.strategy.outputs_filter() {
                 if let Some(f) = &self.filter {

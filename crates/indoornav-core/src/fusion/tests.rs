@@ -385,3 +385,25 @@ fn a_walk_out_of_the_mapped_area_is_flagged_and_recovers() {
     let tail = &e[e.len() - 3..];
     assert!(max(tail) < 4.0, "no recovery: {tail:?}");
 }
+
+#[test]
+fn a_filter_started_with_a_wrong_heading_is_refitted_from_the_wifi_fixes() {
+    let (c, w, model) = standard();
+    let mut pose = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap();
+    // 50 deg off, and sure of it: the level-2 gate soon rejects every (good) WiFi fix.
+    pose.heading_rad += 50f64.to_radians();
+    pose.heading_sigma_rad = Some(2f64.to_radians());
+    let tail = |cfg: &Config| {
+        let (t, d) =
+            run_with_output(&c.map, &w.recording, Strategy::DrWifi, cfg, &Init::Pose(pose), Some(&model)).unwrap();
+        (mean(&errors_after(&t, &w, 120.0)), d.resets, t)
+    };
+    let mut thesis = c.cfg.clone();
+    thesis.fusion.reset_after_rejections_count = 0;
+    let (e_thesis, resets_thesis, _) = tail(&thesis);
+    let (e_refit, resets, t) = tail(&c.cfg);
+    assert_eq!(resets_thesis, 0);
+    assert!(resets >= 1, "no refit");
+    assert!(t.fixes.iter().any(|f| f.reason == "gate_refit_from_wifi" && !f.used));
+    assert!(e_refit < 3.0 && e_refit < 0.5 * e_thesis, "refit {e_refit:.2} m, thesis rules {e_thesis:.2} m");
+}
