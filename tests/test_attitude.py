@@ -148,11 +148,11 @@ def test_calibrate_command_json_and_plot(sample_data, tmp_path, capsys):
     assert main(["calibrate", str(tmp_path / "missing.txt")]) == 2
 
 
-def _recovered_injection_dps(rec, t_s: float = 60.0) -> np.ndarray:
+def _recovered_injection_dps(rec, t_s: float = 60.0, gyro: str = "calibrated") -> np.ndarray:
     """Estimate with the injection minus estimate without, minus the injection, at ``t_s`` (or at the end of a
-    shorter walk)."""
-    a = attitude(rec)
-    b = attitude(rec.with_gyro_bias(INJ_RPS))
+    shorter walk). Both runs take the raw gyro prior: a stream with an injected bias is a raw gyro."""
+    a = attitude(rec, gyro=gyro, bias_prior="raw")
+    b = attitude(rec.with_gyro_bias(INJ_RPS), gyro=gyro, bias_prior="raw")
     tq = min(t_s, float(a["t_s"][-1]))
     return np.degrees(bias_at(b, tq) - bias_at(a, tq)) - np.array(INJ_DPS)
 

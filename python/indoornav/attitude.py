@@ -7,12 +7,15 @@
 - ``heading_rad`` (n,): heading of the device's forward direction, clockwise from north (see
   ``docs/algorithms/attitude.md`` for "forward": the horizontal direction of up x device-x, which is the top of a
   flat phone and the back of an upright one),
+- ``vertical_heading_rad`` (n,): the bias-corrected gyro integrated about the vertical since the alignment
+  (clockwise, unwrapped): it starts at ``heading_rad`` and then follows the gyro only, never the updates'
+  heading corrections; PDR's walking heading comes from it,
 - ``gyro_bias_rps`` (n, 3) and ``gyro_bias_std_rps`` (n, 3): the gyro bias estimate and its standard deviation,
 - ``flags`` (n,) uint32: the updates active since the previous epoch (:data:`FLAG_BITS`),
 
 plus ``diagnostics`` (a dict of counts: stream gaps, repeated/backwards timestamps, saturated samples, whether
-the magnetometer was present and used, the alignment time, updates applied and gated), ``notes`` (readable
-remarks) and ``gyro_source``.
+the magnetometer was present and used, the alignment time, updates applied and gated, why QSMF periods ended),
+``notes`` (readable remarks), ``gyro_source`` and ``gyro_bias_prior`` (``raw`` or ``os_calibrated``).
 """
 
 from __future__ import annotations
@@ -32,6 +35,9 @@ FLAG_BITS: dict[str, int] = dict(_core.attitude_flag_bits())
 
 GYRO_SOURCES = ("calibrated", "uncalibrated")
 
+#: Gyro bias priors (``attitude.gyro_bias_initial_dps`` or ``attitude.gyro_bias_initial_os_calibrated_dps``).
+BIAS_PRIORS = ("raw", "os_calibrated")
+
 
 def _config(config: Union[Config, str, "os.PathLike[str]", None]) -> Optional[Config]:
     if config is None or isinstance(config, Config):
@@ -44,18 +50,24 @@ def attitude(
     config: Union[Config, str, "os.PathLike[str]", None] = None,
     *,
     gyro: str = "calibrated",
+    bias_prior: Optional[str] = None,
 ) -> dict[str, Any]:
     """Runs the attitude filter over ``recording``; see the module docs for the returned arrays.
 
     ``config`` is a :class:`indoornav.Config`, the path of a TOML file, or None (defaults). ``gyro`` picks the
     gyroscope stream: ``"calibrated"`` (the OS may have removed its own bias estimate) or ``"uncalibrated"``
-    (Android ``TYPE_GYROSCOPE_UNCALIBRATED``, to compare with the OS estimate). Raises
+    (Android ``TYPE_GYROSCOPE_UNCALIBRATED``, to compare with the OS estimate). ``bias_prior`` (``"raw"`` or
+    ``"os_calibrated"``) overrides ``attitude.gyro_bias_prior_mode``, whose ``auto`` default treats the
+    calibrated stream of a recording that also carries the uncalibrated one as calibrated by the OS; pass
+    ``"raw"`` for a recording with an injected bias (:meth:`Recording.with_gyro_bias`). Raises
     :class:`indoornav.InsufficientDataError` when the recording is shorter than the alignment window or has no
     gyroscope or accelerometer samples.
     """
     if gyro not in GYRO_SOURCES:
         raise ValueError(f"unknown gyro source {gyro!r}; known: {', '.join(GYRO_SOURCES)}")
-    return _core.run_attitude(recording, _config(config), gyro=gyro)
+    if bias_prior is not None and bias_prior not in BIAS_PRIORS:
+        raise ValueError(f"unknown gyro bias prior {bias_prior!r}; known: {', '.join(BIAS_PRIORS)}")
+    return _core.run_attitude(recording, _config(config), gyro=gyro, bias_prior=bias_prior)
 
 
 def flag_mask(result: dict[str, Any], name: str) -> np.ndarray:

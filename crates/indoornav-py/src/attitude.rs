@@ -10,7 +10,7 @@ use crate::arrays::rows_to_array;
 use crate::config::PyConfig;
 use crate::errors::{core_err, IndoornavError};
 use crate::recording::PyRecording;
-use indoornav_core::attitude::{self, AttitudeDiagnostics, GyroSource, StreamStats, UpdateCounts};
+use indoornav_core::attitude::{self, AttitudeDiagnostics, GyroBiasPrior, GyroSource, StreamStats, UpdateCounts};
 
 fn stream_dict<'py>(py: Python<'py>, s: &StreamStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -43,6 +43,7 @@ fn diagnostics_dict<'py>(py: Python<'py>, g: &AttitudeDiagnostics) -> PyResult<B
     d.set_item("mag", stream_dict(py, &g.mag)?)?;
     d.set_item("aligned_at_s", g.aligned_at_s)?;
     d.set_item("alignment_used_mag", g.alignment_used_mag)?;
+    d.set_item("gyro_bias_prior", g.gyro_bias_prior.name())?;
     d.set_item("magnetometer_present", g.magnetometer_present())?;
     d.set_item("magnetometer_used", g.magnetometer_used())?;
     d.set_item("epochs", g.epochs)?;
@@ -51,6 +52,13 @@ fn diagnostics_dict<'py>(py: Python<'py>, g: &AttitudeDiagnostics) -> PyResult<B
     d.set_item("accel_high_epochs", g.accel_high_epochs)?;
     d.set_item("qsmf_periods", g.qsmf_periods)?;
     d.set_item("qsmf_s", g.qsmf_s)?;
+    d.set_item("qsmf_still_s", g.qsmf_still_s)?;
+    let ends = PyDict::new(py);
+    ends.set_item("drift", g.qsmf_ends.drift)?;
+    ends.set_item("direction", g.qsmf_ends.direction)?;
+    ends.set_item("persistent", g.qsmf_ends.persistent)?;
+    ends.set_item("gated", g.qsmf_ends.gated)?;
+    d.set_item("qsmf_ends", ends)?;
     d.set_item("quasi_static_s", g.quasi_static_s)?;
     d.set_item("velocity_resets", g.velocity_resets)?;
     d.set_item("anchor_moves", g.anchor_moves)?;
@@ -59,19 +67,27 @@ fn diagnostics_dict<'py>(py: Python<'py>, g: &AttitudeDiagnostics) -> PyResult<B
 }
 
 /// Runs the attitude filter over a recording. Returns `t_s`, `q_nav_device` (n, 4), `heading_rad`,
-/// `gyro_bias_rps` (n, 3), `gyro_bias_std_rps` (n, 3), `flags` (uint32), plus `diagnostics` (dict), `notes`
-/// (list of str) and `gyro_source`.
+/// `vertical_heading_rad`, `gyro_bias_rps` (n, 3), `gyro_bias_std_rps` (n, 3), `flags` (uint32), plus
+/// `diagnostics` (dict), `notes` (list of str), `gyro_source` and `gyro_bias_prior`. `bias_prior` (`raw` or
+/// `os_calibrated`) overrides `attitude.gyro_bias_prior_mode`.
 #[pyfunction]
-#[pyo3(signature = (recording, config = None, gyro = "calibrated"))]
+#[pyo3(signature = (recording, config = None, gyro = "calibrated", bias_prior = None))]
 fn run_attitude<'py>(
     py: Python<'py>,
     recording: &Bound<'py, PyRecording>,
     config: Option<&Bound<'py, PyConfig>>,
     gyro: &str,
+    bias_prior: Option<&str>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let source = GyroSource::from_name(gyro).ok_or_else(|| {
         PyValueError::new_err(format!("unknown gyro source {gyro:?}; known: calibrated, uncalibrated"))
     })?;
+    let prior = match bias_prior {
+        None => None,
+        Some(name) => Some(GyroBiasPrior::from_name(name).ok_or_else(|| {
+            PyValueError::new_err(format!("unknown gyro bias prior {name:?}; known: raw, os_calibrated"))
+        })?),
+    };
     let cfg = match config {
         Some(c) => c.get().inner.attitude.clone(),
         None => indoornav_core::Config::default().attitude,
@@ -80,7 +96,10 @@ fn run_attitude<'py>(
     // The engine does not panic on data; should it ever, the panic becomes an exception here instead of
     // unwinding through Python.
     let result = py.detach(move || {
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| attitude::run_attitude_with(&rec, &cfg, source)))
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let prior = prior.unwrap_or_else(|| attitude::gyro_bias_prior_for(&rec, &cfg, source));
+            attitude::run_attitude_with_prior(&rec, &cfg, source, prior)
+        }))
     });
     let track = match result {
         Ok(r) => r.map_err(core_err)?,
@@ -97,9 +116,11 @@ fn run_attitude<'py>(
     let s: Vec<[f64; 3]> = e.iter().map(|x| x.gyro_bias_std_rps).collect();
     d.set_item("gyro_bias_std_rps", rows_to_array(py, &s)?)?;
     d.set_item("flags", PyArray1::from_iter(py, e.iter().map(|x| x.flags)))?;
+    d.set_item("vertical_heading_rad", PyArray1::from_iter(py, e.iter().map(|x| x.vertical_heading_rad)))?;
     d.set_item("diagnostics", diagnostics_dict(py, &track.diagnostics)?)?;
     d.set_item("notes", track.notes.clone())?;
     d.set_item("gyro_source", track.gyro_source.name())?;
+    d.set_item("gyro_bias_prior", track.diagnostics.gyro_bias_prior.name())?;
     Ok(d)
 }
 

@@ -5,7 +5,9 @@ Per walk it prints the final bias estimate with its standard deviation, the esti
 and when the estimate settled (the convergence time: the earliest time after which the estimate stays within
 ``--tolerance-dps`` of its final value on every axis, for at least 5 s before the end of the walk; null when it
 did not). ``--inject-gyro-bias-dps`` adds a constant bias to the raw gyro first (the test of 3.4.1: the
-estimate should then move by the injection). ``--json`` writes::
+estimate should then move by the injection; the stream is then a raw gyro, so the bias starts from the raw
+prior ``attitude.gyro_bias_initial_dps`` even on a recording whose calibrated stream the OS calibrated,
+unless ``--bias-prior`` says otherwise). ``--json`` writes::
 
     {"walks": [{"walk", "device", "injected_dps": [x, y, z], "gyro_bias_dps": [x, y, z] (final),
                 "gyro_bias_std_dps": [x, y, z], "gyro_bias_at_60s_dps": [x, y, z] or null (walk shorter than
@@ -26,7 +28,7 @@ from typing import Any, Optional
 import numpy as np
 
 from .._core import IndoornavError, ReadError
-from ..attitude import GYRO_SOURCES, attitude, bias_at, convergence_time_s, flag_mask
+from ..attitude import BIAS_PRIORS, GYRO_SOURCES, attitude, bias_at, convergence_time_s, flag_mask
 from ..config import load_config
 from ..io import FORMATS, list_logs, read
 
@@ -60,6 +62,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
     p.add_argument("--format", choices=FORMATS, help="read every file as this format (default: detect)")
     p.add_argument("--gyro", choices=GYRO_SOURCES, default="calibrated", help="gyro stream to calibrate")
+    p.add_argument(
+        "--bias-prior",
+        choices=("auto",) + BIAS_PRIORS,
+        default="auto",
+        help="gyro bias prior: raw, os_calibrated, or auto (attitude.gyro_bias_prior_mode; raw with an injection)",
+    )
     p.add_argument(
         "--tolerance-dps", type=float, default=0.1, help="convergence tolerance around the final estimate (deg/s)"
     )
@@ -148,12 +156,16 @@ def run(args: argparse.Namespace) -> int:
     for p in args.paths:
         logs.extend(list_logs(p))
     quiet = args.json == "-"
+    # An injected bias turns the stream into a raw gyro, whatever the OS did to it.
+    prior = None if args.bias_prior == "auto" and not any(inj_rps) else args.bias_prior
+    if prior == "auto":
+        prior = "raw"
     for log in logs:
         try:
             rec = read(log, format=args.format, config=config)
             if any(inj_rps):
                 rec = rec.with_gyro_bias(inj_rps)
-            res = attitude(rec, config, gyro=args.gyro)
+            res = attitude(rec, config, gyro=args.gyro, bias_prior=prior)
         except (ReadError, IndoornavError) as e:
             failed += 1
             print(f"{log}: {e}", file=sys.stderr)

@@ -20,6 +20,50 @@ pub enum AccelBandMode {
     Vector,
 }
 
+/// Which initial uncertainty the gyro bias gets (`attitude.gyro_bias_prior_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GyroBiasPriorMode {
+    /// Decided per recording: [`GyroBiasPrior::OsCalibrated`] for the calibrated stream of a recording that
+    /// also carries the OS's uncalibrated stream with its bias estimate, [`GyroBiasPrior::Raw`] otherwise
+    /// (and for a streaming filter, which cannot know).
+    Auto,
+    /// Always `gyro_bias_initial_dps`.
+    Raw,
+    /// Always `gyro_bias_initial_os_calibrated_dps`.
+    OsCalibrated,
+}
+
+/// The prior a run uses for the gyro bias, resolved from [`GyroBiasPriorMode`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum GyroBiasPrior {
+    /// A gyro whose bias nobody removed: `gyro_bias_initial_dps` (table 3-1).
+    #[default]
+    Raw,
+    /// A gyro the OS already calibrated (Android `TYPE_GYROSCOPE`): only a residual is left,
+    /// `gyro_bias_initial_os_calibrated_dps`.
+    OsCalibrated,
+}
+
+impl GyroBiasPrior {
+    /// Stable lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            GyroBiasPrior::Raw => "raw",
+            GyroBiasPrior::OsCalibrated => "os_calibrated",
+        }
+    }
+
+    /// Inverse of [`GyroBiasPrior::name`].
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "raw" => Some(GyroBiasPrior::Raw),
+            "os_calibrated" => Some(GyroBiasPrior::OsCalibrated),
+            _ => None,
+        }
+    }
+}
+
 /// `[attitude]`: attitude determination and autonomous gyro calibration (thesis chapter 3).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -45,8 +89,12 @@ pub struct AttitudeConfig {
     pub sensor_timing_s: f64,
     /// Gyro white-noise density, deg/s per sqrt(Hz).
     pub gyro_noise_density_dps: f64,
-    /// Initial gyro bias standard deviation, deg/s.
+    /// Initial gyro bias standard deviation of a raw gyro, deg/s.
     pub gyro_bias_initial_dps: f64,
+    /// Initial gyro bias standard deviation of a gyro the OS already calibrated, deg/s.
+    pub gyro_bias_initial_os_calibrated_dps: f64,
+    /// Which of the two applies: `auto`, `raw` or `os_calibrated`.
+    pub gyro_bias_prior_mode: GyroBiasPriorMode,
     /// Steady-state standard deviation of the gyro bias Gauss-Markov process (3-3), deg/s.
     pub gyro_bias_instability_dps: f64,
     /// Correlation time of the gyro bias (3-3), s.
@@ -116,6 +164,8 @@ pub struct AttitudeConfig {
     pub use_mag: bool,
     /// Magnetometer noise density, uT.
     pub mag_sigma_ut: f64,
+    /// Delay of the magnetometer samples behind the gyro, s.
+    pub mag_delay_s: f64,
     /// Largest change of the mean field magnitude between the halves of the QSMF window for a start, uT.
     pub qsmf_max_change_ut: f64,
     /// QSMF detection window, s.
@@ -128,6 +178,10 @@ pub struct AttitudeConfig {
     pub qsmf_max_direction_deg: f64,
     /// Random walk of the period's reference field, uT per sqrt(s).
     pub qsmf_reference_walk_ut: f64,
+    /// The same once the device has been quasi-static for `qsmf_static_after_s`, uT per sqrt(s).
+    pub qsmf_reference_walk_static_ut: f64,
+    /// Quasi-static time after which `qsmf_reference_walk_static_ut` applies, s.
+    pub qsmf_static_after_s: f64,
 
     /// Normal-vector update (3-12).
     pub use_normal_vector: bool,
@@ -178,8 +232,10 @@ impl AttitudeConfig {
         check_range(&k("accel_saturation_mps2"), self.accel_saturation_mps2, 10.0, 1.0e4)?;
         check_range(&k("gyro_motion_noise_ratio"), self.gyro_motion_noise_ratio, 0.0, 1.0)?;
         check_range(&k("sensor_timing_s"), self.sensor_timing_s, 0.0, 1.0)?;
+
         check_range(&k("gyro_noise_density_dps"), self.gyro_noise_density_dps, 1e-6, 10.0)?;
         check_range(&k("gyro_bias_initial_dps"), self.gyro_bias_initial_dps, 1e-6, 100.0)?;
+        check_range(&k("gyro_bias_initial_os_calibrated_dps"), self.gyro_bias_initial_os_calibrated_dps, 1e-6, 100.0)?;
         check_range(&k("gyro_bias_instability_dps"), self.gyro_bias_instability_dps, 0.0, 100.0)?;
         check_range(&k("gyro_bias_tau_s"), self.gyro_bias_tau_s, 1.0, 1.0e9)?;
         check_range(&k("accel_noise_density_mps2"), self.accel_noise_density_mps2, 1e-6, 10.0)?;
@@ -213,12 +269,15 @@ impl AttitudeConfig {
         }
         check_range(&k("accel_band2_scale_ratio"), self.accel_band2_scale_ratio, 0.0, 1.0e4)?;
         check_range(&k("mag_sigma_ut"), self.mag_sigma_ut, 1e-4, 100.0)?;
+        check_range(&k("mag_delay_s"), self.mag_delay_s, -0.1, 0.1)?;
         check_range(&k("qsmf_max_change_ut"), self.qsmf_max_change_ut, 0.0, 100.0)?;
         check_range(&k("qsmf_window_s"), self.qsmf_window_s, self.update_interval_s, 60.0)?;
         check_range(&k("qsmf_max_turn_deg"), self.qsmf_max_turn_deg, 0.0, 180.0)?;
         check_range(&k("qsmf_max_drift_ut"), self.qsmf_max_drift_ut, 0.0, 100.0)?;
         check_range(&k("qsmf_max_direction_deg"), self.qsmf_max_direction_deg, 0.0, 180.0)?;
         check_range(&k("qsmf_reference_walk_ut"), self.qsmf_reference_walk_ut, 0.0, 100.0)?;
+        check_range(&k("qsmf_reference_walk_static_ut"), self.qsmf_reference_walk_static_ut, 0.0, 100.0)?;
+        check_range(&k("qsmf_static_after_s"), self.qsmf_static_after_s, 0.0, 3600.0)?;
         check_range(&k("quasi_static_window_s"), self.quasi_static_window_s, self.update_interval_s, 60.0)?;
         check_range(&k("quasi_static_max_gyro_std_dps"), self.quasi_static_max_gyro_std_dps, 0.0, 1000.0)?;
         check_range(&k("quasi_static_max_accel_std_mps2"), self.quasi_static_max_accel_std_mps2, 0.0, 100.0)?;

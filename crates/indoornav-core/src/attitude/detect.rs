@@ -230,6 +230,11 @@ impl QuasiStatic {
         (stats, a_last, h_recent)
     }
 
+    /// Whether the latest epoch was quasi-static.
+    pub fn is_active(&self) -> bool {
+        self.active
+    }
+
     /// Adds one epoch and says whether the device is quasi-static now.
     pub fn push(&mut self, e: &EpochSums) -> bool {
         self.window.push(e);

@@ -4,7 +4,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::align::Alignment;
-use super::config::{AccelBandMode, AttitudeConfig, MAX_WINDOW_EPOCHS};
+use super::config::{AccelBandMode, AttitudeConfig, GyroBiasPrior, GyroBiasPriorMode, MAX_WINDOW_EPOCHS};
 use super::detect::{accel_band, AccelBand, EpochSums, QsmfStart, QuasiStatic};
 use super::kf::{Correction, Covariance, HBlock, Kf, Transition, UpdateResult};
 use super::{flags, state};
@@ -44,6 +44,19 @@ pub struct UpdateCounts {
     pub quasi_static: u64,
 }
 
+/// Why quasi-static magnetic-field periods ended (a gap ends one too, counted in the stream stats).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct QsmfEnds {
+    /// The magnitude left the reference magnitude by more than `qsmf_max_drift_ut`.
+    pub drift: u64,
+    /// The direction left the reference by more than `qsmf_max_direction_deg`.
+    pub direction: u64,
+    /// The average innovation over about one window failed the gate (a slowly turning field).
+    pub persistent: u64,
+    /// One epoch's innovation failed the gate.
+    pub gated: u64,
+}
+
 /// Everything the filter observed about its input and its own behaviour (data, not log lines).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct AttitudeDiagnostics {
@@ -55,6 +68,8 @@ pub struct AttitudeDiagnostics {
     /// Whether the alignment used the magnetometer (heading referenced to the local field) or not (heading 0 at
     /// the start).
     pub alignment_used_mag: bool,
+    /// The gyro bias prior of the run.
+    pub gyro_bias_prior: GyroBiasPrior,
     /// Update epochs run.
     pub epochs: u64,
     /// Updates applied, per kind.
@@ -67,6 +82,10 @@ pub struct AttitudeDiagnostics {
     pub qsmf_periods: u64,
     /// Time inside QSMF periods, s.
     pub qsmf_s: f64,
+    /// Why QSMF periods ended.
+    pub qsmf_ends: QsmfEnds,
+    /// Time inside QSMF periods while quasi-static, s.
+    pub qsmf_still_s: f64,
     /// Time detected quasi-static, s.
     pub quasi_static_s: f64,
     /// Times the mechanized velocity was reset (beyond `max_pseudo_velocity_mps`, or after a gap).
@@ -106,6 +125,11 @@ pub struct AttitudeState {
     pub gyro_bias_std_rps: [f64; 3],
     /// Bit set of [`flags`] for the latest update epoch.
     pub flags: u32,
+    /// The bias-corrected gyro integrated about the navigation up axis since the alignment, clockwise
+    /// positive, rad, unwrapped (continuous across +-pi). It starts at `heading_rad` and then follows the
+    /// gyro only: the updates correct the bias it uses but never rotate it, so a disturbed magnetometer
+    /// update cannot turn it. PDR takes the walking heading from it (`docs/algorithms/pdr.md`).
+    pub vertical_heading_rad: f64,
 }
 
 /// Parameters in SI units, derived once from the configuration.
@@ -157,6 +181,9 @@ struct Params {
     qsmf_dir_rad: f64,
     qsmf_window_s: f64,
     mref_walk_psd: f64,
+    mag_delay_s: f64,
+    mref_walk_static_psd: f64,
+    mref_static_after_s: f64,
     use_normal: bool,
     use_qs: bool,
     qs_psd: f64,
@@ -164,7 +191,11 @@ struct Params {
 }
 
 impl Params {
-    fn new(c: &AttitudeConfig) -> Self {
+    fn new(c: &AttitudeConfig, prior: GyroBiasPrior) -> Self {
+        let bias0_dps = match prior {
+            GyroBiasPrior::Raw => c.gyro_bias_initial_dps,
+            GyroBiasPrior::OsCalibrated => c.gyro_bias_initial_os_calibrated_dps,
+        };
         let d = deg_to_rad;
         let gm_q = |sigma: f64, tau: f64| 2.0 * sigma * sigma / tau;
         Params {
@@ -175,9 +206,10 @@ impl Params {
             accel_sat_mps2: c.accel_saturation_mps2,
             gyro_psd: d(c.gyro_noise_density_dps).powi(2),
             motion_ratio: c.gyro_motion_noise_ratio,
+
             timing_s: c.sensor_timing_s,
             accel_psd: c.accel_noise_density_mps2.powi(2),
-            bg_var0: d(c.gyro_bias_initial_dps).powi(2),
+            bg_var0: d(bias0_dps).powi(2),
             bg_q: gm_q(d(c.gyro_bias_instability_dps), c.gyro_bias_tau_s),
             bg_tau_s: c.gyro_bias_tau_s,
             ba_var0: c.accel_bias_initial_mps2.powi(2),
@@ -214,6 +246,9 @@ impl Params {
             qsmf_dir_rad: d(c.qsmf_max_direction_deg),
             qsmf_window_s: c.qsmf_window_s,
             mref_walk_psd: c.qsmf_reference_walk_ut.powi(2),
+            mag_delay_s: c.mag_delay_s,
+            mref_walk_static_psd: c.qsmf_reference_walk_static_ut.powi(2),
+            mref_static_after_s: c.qsmf_static_after_s,
             use_normal: c.use_normal_vector,
             use_qs: c.use_quasi_static,
             qs_psd: d(c.quasi_static_sigma_dps).powi(2),
@@ -317,6 +352,10 @@ struct Running {
     qs_queue: DelayQueue,
     qsmf_start: QsmfStart,
     flags: u32,
+    /// See [`AttitudeState::vertical_heading_rad`].
+    vertical_heading_rad: f64,
+    /// How long the device has been quasi-static without a break, s.
+    still_s: f64,
 }
 
 /// Quasi-static epochs waiting for their confirmation (a fixed ring: no allocation).
@@ -416,16 +455,28 @@ fn saturated(v: &Vector3<f64>, level: f64) -> bool {
 }
 
 impl AttitudeFilter {
-    /// A filter for `cfg` (validated first).
+    /// A filter for `cfg` (validated first). With `gyro_bias_prior_mode = "auto"` a streaming filter cannot
+    /// know where its gyro samples come from and takes the raw prior; use [`AttitudeFilter::with_bias_prior`]
+    /// for a gyro the OS already calibrated.
     pub fn new(cfg: &AttitudeConfig) -> Result<Self> {
+        let prior = match cfg.gyro_bias_prior_mode {
+            GyroBiasPriorMode::Auto | GyroBiasPriorMode::Raw => GyroBiasPrior::Raw,
+            GyroBiasPriorMode::OsCalibrated => GyroBiasPrior::OsCalibrated,
+        };
+        Self::with_bias_prior(cfg, prior)
+    }
+
+    /// A filter for `cfg` whose gyro bias starts with the given prior (overriding
+    /// `attitude.gyro_bias_prior_mode`).
+    pub fn with_bias_prior(cfg: &AttitudeConfig, prior: GyroBiasPrior) -> Result<Self> {
         cfg.validate()?;
         Ok(AttitudeFilter {
-            p: Params::new(cfg),
+            p: Params::new(cfg, prior),
             phase: Phase::Aligning(Box::new(Alignment::new(cfg.alignment_window_s))),
             last_gyro: None,
             last_accel_t: None,
             last_mag_t: None,
-            diag: AttitudeDiagnostics::default(),
+            diag: AttitudeDiagnostics { gyro_bias_prior: prior, ..Default::default() },
             cfg: cfg.clone(),
         })
     }
@@ -473,6 +524,7 @@ impl AttitudeFilter {
                 gyro_bias_rps: [0.0; 3],
                 gyro_bias_std_rps: [0.0; 3],
                 flags: 0,
+                vertical_heading_rad: 0.0,
             },
             Phase::Running(run) => {
                 let var = run.kf.diag3(state::GYRO_BIAS);
@@ -484,6 +536,7 @@ impl AttitudeFilter {
                     gyro_bias_rps: run.bg.into(),
                     gyro_bias_std_rps: [var[0].max(0.0).sqrt(), var[1].max(0.0).sqrt(), var[2].max(0.0).sqrt()],
                     flags: run.flags,
+                    vertical_heading_rad: run.vertical_heading_rad,
                 }
             }
         }
@@ -623,7 +676,7 @@ impl AttitudeFilter {
                     run.end_qsmf();
                     run.acc.sums.disturbed = true;
                 }
-                run.mag(t_s, t_gyro.unwrap_or(t_s), &m);
+                run.mag(t_s - self.p.mag_delay_s, t_gyro.unwrap_or(t_s), &m);
             }
         }
     }
@@ -669,6 +722,8 @@ impl Running {
             qs_queue: DelayQueue::new((cfg.quasi_static_confirm_s / cfg.update_interval_s).round() as usize),
             qsmf_start: QsmfStart::new(cfg),
             flags: 0,
+            vertical_heading_rad: frames::heading_rad(&q),
+            still_s: 0.0,
         }
     }
 
@@ -688,6 +743,8 @@ impl Running {
         }
         self.acc.tr.t_s += dt;
         let rate = self.corrected_rate(w_mid);
+        // The rotation about the navigation up axis: the up row of C times the body rate (clockwise positive).
+        self.vertical_heading_rad -= c.row(2).dot(&rate.transpose()) * dt;
         self.q *= quat_exp(&(rate * dt));
         self.q.renormalize_fast();
         self.acc.turned_rad += rate.norm() * dt;
@@ -843,7 +900,11 @@ impl Running {
             }
             q[state::VEL + k] = self.acc.q_vel;
             if self.qsmf.is_some() {
-                q[state::MAG_REF + k] = p.mref_walk_psd * t_ep;
+                // The field at the device changes as the device moves through it; a device that stays put
+                // (quasi-static at the previous epoch) sees the same field.
+                let settled = self.qs.is_active() && self.still_s >= p.mref_static_after_s;
+                let walk = if settled { p.mref_walk_static_psd } else { p.mref_walk_psd };
+                q[state::MAG_REF + k] = walk * t_ep;
             }
             if p.use_ba {
                 q[state::ACCEL_BIAS + k] = p.ba_q * t_ep;
@@ -867,6 +928,9 @@ impl Running {
         let still = self.qs.push(&sums);
         if still {
             diag.quasi_static_s += t_ep;
+            self.still_s += t_ep;
+        } else {
+            self.still_s = 0.0;
         }
         let qsmf_may_start = self.qsmf_start.push(&sums);
 
@@ -983,6 +1047,11 @@ impl Running {
                 let drift = (norm_mean - per.ref_norm_ut).abs();
                 let dir = m_mean.cross(&per.m_ref_ut).norm().atan2(m_mean.dot(&per.m_ref_ut));
                 let mut keep = drift <= p.qsmf_drift_ut && dir <= p.qsmf_dir_rad;
+                if drift > p.qsmf_drift_ut {
+                    diag.qsmf_ends.drift += 1;
+                } else if dir > p.qsmf_dir_rad {
+                    diag.qsmf_ends.direction += 1;
+                }
                 let z = m_mean - per.m_ref_ut;
                 let h = [
                     HBlock { col: state::ATT, h: skew(&per.m_lin_ut) },
@@ -1001,6 +1070,7 @@ impl Running {
                     }
                     if d2.is_nan() || d2 > p.gate2 {
                         diag.gated.mag += 1;
+                        diag.qsmf_ends.persistent += 1;
                         keep = false;
                     }
                 }
@@ -1012,6 +1082,7 @@ impl Running {
                         }
                         Some(false) => {
                             diag.gated.mag += 1;
+                            diag.qsmf_ends.gated += 1;
                             keep = false;
                         }
                         None => keep = false,
@@ -1071,6 +1142,9 @@ impl Running {
         if self.qsmf.is_some() {
             flags |= flags::QSMF;
             diag.qsmf_s += t_ep;
+            if still {
+                diag.qsmf_still_s += t_ep;
+            }
         }
 
         self.kf.finish_epoch();

@@ -23,10 +23,13 @@ mod filter;
 mod kf;
 mod replay;
 
-pub use config::{AccelBandMode, AttitudeConfig, MAX_WINDOW_EPOCHS};
+pub use config::{AccelBandMode, AttitudeConfig, GyroBiasPrior, GyroBiasPriorMode, MAX_WINDOW_EPOCHS};
 pub use detect::{accel_band, AccelBand};
-pub use filter::{AttitudeDiagnostics, AttitudeFilter, AttitudeState, StreamStats, UpdateCounts};
-pub use replay::{run_attitude, run_attitude_with, AttitudeEpoch, AttitudeTrack, GyroSource};
+pub use filter::{AttitudeDiagnostics, AttitudeFilter, AttitudeState, QsmfEnds, StreamStats, UpdateCounts};
+pub use replay::{
+    gyro_bias_prior_for, run_attitude, run_attitude_with, run_attitude_with_prior, AttitudeEpoch, AttitudeTrack,
+    GyroSource,
+};
 
 /// The error-state layout. Attitude errors are nav-frame angles (psi), the others are in the units of their
 /// states: rad/s, m/s, m, uT, m/s^2, fractions.

@@ -1,7 +1,7 @@
 //! Batch replay over a [`Recording`]: the streams merged in time order and pushed through exactly the same
 //! [`AttitudeFilter`] calls a phone would make, with output at a decimated rate.
 
-use super::config::AttitudeConfig;
+use super::config::{AttitudeConfig, GyroBiasPrior, GyroBiasPriorMode};
 use super::filter::{AttitudeDiagnostics, AttitudeFilter};
 use crate::error::{Error, Result};
 use crate::recording::Recording;
@@ -51,6 +51,9 @@ pub struct AttitudeEpoch {
     pub gyro_bias_std_rps: [f64; 3],
     /// [`super::flags`] of every update epoch since the previous output epoch, or-ed together.
     pub flags: u32,
+    /// The bias-corrected gyro integrated about the vertical, rad, unwrapped
+    /// ([`super::AttitudeState::vertical_heading_rad`]).
+    pub vertical_heading_rad: f64,
 }
 
 /// The output of [`run_attitude`].
@@ -71,13 +74,41 @@ pub fn run_attitude(rec: &Recording, cfg: &AttitudeConfig) -> Result<AttitudeTra
     run_attitude_with(rec, cfg, GyroSource::Calibrated)
 }
 
-/// Runs the filter over a recording with the chosen gyro stream.
+/// The gyro bias prior `attitude.gyro_bias_prior_mode` gives for `gyro` of `rec`: with `auto`, the
+/// calibrated stream of a recording that also carries the OS's uncalibrated stream is OS-calibrated (the OS
+/// published the bias it removed); every other stream is raw.
+pub fn gyro_bias_prior_for(rec: &Recording, cfg: &AttitudeConfig, gyro: GyroSource) -> GyroBiasPrior {
+    match cfg.gyro_bias_prior_mode {
+        GyroBiasPriorMode::Raw => GyroBiasPrior::Raw,
+        GyroBiasPriorMode::OsCalibrated => GyroBiasPrior::OsCalibrated,
+        GyroBiasPriorMode::Auto => {
+            if gyro == GyroSource::Calibrated && !rec.gyro_uncal_rps.is_empty() {
+                GyroBiasPrior::OsCalibrated
+            } else {
+                GyroBiasPrior::Raw
+            }
+        }
+    }
+}
+
+/// Runs the filter over a recording with the chosen gyro stream and the prior [`gyro_bias_prior_for`] gives.
+pub fn run_attitude_with(rec: &Recording, cfg: &AttitudeConfig, gyro: GyroSource) -> Result<AttitudeTrack> {
+    run_attitude_with_prior(rec, cfg, gyro, gyro_bias_prior_for(rec, cfg, gyro))
+}
+
+/// Runs the filter over a recording with the chosen gyro stream and gyro bias prior (the injection test runs
+/// the raw prior: a stream with an added bias is no longer the OS's calibrated one).
 ///
 /// Errors: `InsufficientData` when the gyro or accelerometer stream is empty, or when the filter never
 /// completed its alignment (a log shorter than `attitude.alignment_window_s`, or one with no stretch of that
 /// length free of gaps and saturation). Bad samples inside the streams are not errors: they are counted in
 /// the diagnostics.
-pub fn run_attitude_with(rec: &Recording, cfg: &AttitudeConfig, gyro: GyroSource) -> Result<AttitudeTrack> {
+pub fn run_attitude_with_prior(
+    rec: &Recording,
+    cfg: &AttitudeConfig,
+    gyro: GyroSource,
+    prior: GyroBiasPrior,
+) -> Result<AttitudeTrack> {
     let (g_t, g_v): (&[f64], &[[f64; 3]]) = match gyro {
         GyroSource::Calibrated => (&rec.gyro_rps.t_s, &rec.gyro_rps.xyz),
         GyroSource::Uncalibrated => (&rec.gyro_uncal_rps.t_s, &rec.gyro_uncal_rps.raw),
@@ -98,7 +129,7 @@ pub fn run_attitude_with(rec: &Recording, cfg: &AttitudeConfig, gyro: GyroSource
     {
         return Err(Error::invalid("recording", "a stream has different numbers of times and values"));
     }
-    let mut filter = AttitudeFilter::new(cfg)?;
+    let mut filter = AttitudeFilter::with_bias_prior(cfg, prior)?;
     let (a_t, a_v) = (&rec.accel_mps2.t_s, &rec.accel_mps2.xyz);
     let (m_t, m_v) = (&rec.mag_ut.t_s, &rec.mag_ut.xyz);
     let period_s = 1.0 / cfg.output_rate_hz;
@@ -135,6 +166,7 @@ pub fn run_attitude_with(rec: &Recording, cfg: &AttitudeConfig, gyro: GyroSource
                     gyro_bias_rps: s.gyro_bias_rps,
                     gyro_bias_std_rps: s.gyro_bias_std_rps,
                     flags: flags_acc,
+                    vertical_heading_rad: s.vertical_heading_rad,
                 });
                 flags_acc = 0;
                 next_out = if next_out.is_finite() { next_out + period_s } else { tg + period_s };
@@ -163,6 +195,18 @@ pub fn run_attitude_with(rec: &Recording, cfg: &AttitudeConfig, gyro: GyroSource
         ));
     }
     let mut notes = Vec::new();
+    if prior == GyroBiasPrior::OsCalibrated {
+        notes.push(format!(
+            "gyro treated as calibrated by the OS (attitude.gyro_bias_prior_mode = {}): bias prior {} deg/s \
+             instead of {} deg/s",
+            match cfg.gyro_bias_prior_mode {
+                GyroBiasPriorMode::Auto => "auto, and the recording carries the OS's uncalibrated gyro",
+                _ => "os_calibrated",
+            },
+            cfg.gyro_bias_initial_os_calibrated_dps,
+            cfg.gyro_bias_initial_dps
+        ));
+    }
     if !diagnostics.magnetometer_present() {
         notes.push("no magnetometer samples: ran without magnetic updates; heading is relative to the start".into());
     } else if !diagnostics.magnetometer_used() {
