@@ -77,6 +77,22 @@ def test_still_phone_bias_converges_and_arrays_are_consistent(tmp_path):
     assert d["magnetometer_used"] and d["alignment_used_mag"] and d["aligned_at_s"] == pytest.approx(1.0, abs=0.02)
     assert flag_mask(res, "accel")[5:].all() and flag_mask(res, "quasi_static").any()
     assert res["gyro_source"] == "calibrated" and res["notes"] == []
+    # The gyro heading: one per epoch, starting at the attitude's heading; a still phone does not turn it.
+    g = res["gyro_heading_rad"]
+    assert g.shape == (n,) and np.all(np.isfinite(g))
+    assert g[0] == pytest.approx(res["heading_rad"][0], abs=1e-9)
+    assert np.degrees(np.ptp(g[n // 2 :])) < 1.0
+    # The prior: raw here (no uncalibrated stream), either one on request, nothing else.
+    assert res["gyro_bias_prior"] == "raw" and d["gyro_bias_prior"] == "raw"
+    tight = attitude(rec, bias_prior="os_calibrated")
+    assert tight["gyro_bias_prior"] == "os_calibrated"
+    assert np.degrees(tight["gyro_bias_std_rps"][0]).max() < 0.31
+    assert any("calibrated by the OS" in n for n in tight["notes"])
+    with pytest.raises(ValueError, match="os_calibrated"):
+        attitude(rec, bias_prior="tight")
+    ends = d["qsmf_ends"]
+    assert set(ends) == {"drift", "direction", "persistent", "gated"}
+    assert 0.0 < d["qsmf_still_s"] <= d["qsmf_s"]
 
 
 def test_bad_input_is_reported(tmp_path):

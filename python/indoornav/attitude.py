@@ -7,9 +7,9 @@
 - ``heading_rad`` (n,): heading of the device's forward direction, clockwise from north (see
   ``docs/algorithms/attitude.md`` for "forward": the horizontal direction of up x device-x, which is the top of a
   flat phone and the back of an upright one),
-- ``vertical_heading_rad`` (n,): the bias-corrected gyro integrated about the vertical since the alignment
-  (clockwise, unwrapped): it starts at ``heading_rad`` and then follows the gyro only, never the updates'
-  heading corrections; PDR's walking heading comes from it,
+- ``gyro_heading_rad`` (n,): the forward direction's heading as the bias-corrected gyro alone turned it
+  (clockwise, unwrapped): ``heading_rad`` without the updates' corrections about the up axis; PDR's walking
+  heading comes from it,
 - ``gyro_bias_rps`` (n, 3) and ``gyro_bias_std_rps`` (n, 3): the gyro bias estimate and its standard deviation,
 - ``flags`` (n,) uint32: the updates active since the previous epoch (:data:`FLAG_BITS`),
 

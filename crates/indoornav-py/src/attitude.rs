@@ -67,7 +67,7 @@ fn diagnostics_dict<'py>(py: Python<'py>, g: &AttitudeDiagnostics) -> PyResult<B
 }
 
 /// Runs the attitude filter over a recording. Returns `t_s`, `q_nav_device` (n, 4), `heading_rad`,
-/// `vertical_heading_rad`, `gyro_bias_rps` (n, 3), `gyro_bias_std_rps` (n, 3), `flags` (uint32), plus
+/// `gyro_heading_rad`, `gyro_bias_rps` (n, 3), `gyro_bias_std_rps` (n, 3), `flags` (uint32), plus
 /// `diagnostics` (dict), `notes` (list of str), `gyro_source` and `gyro_bias_prior`. `bias_prior` (`raw` or
 /// `os_calibrated`) overrides `attitude.gyro_bias_prior_mode`.
 #[pyfunction]
@@ -116,7 +116,7 @@ fn run_attitude<'py>(
     let s: Vec<[f64; 3]> = e.iter().map(|x| x.gyro_bias_std_rps).collect();
     d.set_item("gyro_bias_std_rps", rows_to_array(py, &s)?)?;
     d.set_item("flags", PyArray1::from_iter(py, e.iter().map(|x| x.flags)))?;
-    d.set_item("vertical_heading_rad", PyArray1::from_iter(py, e.iter().map(|x| x.vertical_heading_rad)))?;
+    d.set_item("gyro_heading_rad", PyArray1::from_iter(py, e.iter().map(|x| x.gyro_heading_rad)))?;
     d.set_item("diagnostics", diagnostics_dict(py, &track.diagnostics)?)?;
     d.set_item("notes", track.notes.clone())?;
     d.set_item("gyro_source", track.gyro_source.name())?;

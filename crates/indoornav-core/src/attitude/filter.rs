@@ -10,7 +10,7 @@ use super::kf::{Correction, Covariance, HBlock, Kf, Transition, UpdateResult};
 use super::{flags, state};
 use crate::error::Result;
 use crate::frames::{self, quat_exp, skew, Quat, UP};
-use crate::units::deg_to_rad;
+use crate::units::{deg_to_rad, wrap_pi};
 
 /// Counts of what one input stream delivered and what the filter did with it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -125,11 +125,13 @@ pub struct AttitudeState {
     pub gyro_bias_std_rps: [f64; 3],
     /// Bit set of [`flags`] for the latest update epoch.
     pub flags: u32,
-    /// The bias-corrected gyro integrated about the navigation up axis since the alignment, clockwise
-    /// positive, rad, unwrapped (continuous across +-pi). It starts at `heading_rad` and then follows the
-    /// gyro only: the updates correct the bias it uses but never rotate it, so a disturbed magnetometer
-    /// update cannot turn it. PDR takes the walking heading from it (`docs/algorithms/pdr.md`).
-    pub vertical_heading_rad: f64,
+    /// The heading of the device's forward direction as the bias-corrected gyro alone turned it since the
+    /// alignment, rad, unwrapped (continuous across +-pi): `heading_rad` minus every correction the updates
+    /// made about the up axis. The updates still correct the tilt and the bias it uses, but a disturbed
+    /// magnetometer update cannot turn it. Being the heading of a direction fixed in the device (not an
+    /// integral of the vertical rate), hand sway at the step frequency (coning) does not make it drift. PDR
+    /// takes the walking heading from it (`docs/algorithms/pdr.md`).
+    pub gyro_heading_rad: f64,
 }
 
 /// Parameters in SI units, derived once from the configuration.
@@ -352,8 +354,11 @@ struct Running {
     qs_queue: DelayQueue,
     qsmf_start: QsmfStart,
     flags: u32,
-    /// See [`AttitudeState::vertical_heading_rad`].
-    vertical_heading_rad: f64,
+    /// `heading_rad` of the attitude at the end of the last epoch, unwrapped, and wrapped.
+    heading_unwrapped_rad: f64,
+    heading_last_rad: f64,
+    /// Sum of the heading changes the updates' corrections made about the up axis since the alignment, rad.
+    heading_corrections_rad: f64,
     /// How long the device has been quasi-static without a break, s.
     still_s: f64,
 }
@@ -524,7 +529,7 @@ impl AttitudeFilter {
                 gyro_bias_rps: [0.0; 3],
                 gyro_bias_std_rps: [0.0; 3],
                 flags: 0,
-                vertical_heading_rad: 0.0,
+                gyro_heading_rad: 0.0,
             },
             Phase::Running(run) => {
                 let var = run.kf.diag3(state::GYRO_BIAS);
@@ -536,7 +541,7 @@ impl AttitudeFilter {
                     gyro_bias_rps: run.bg.into(),
                     gyro_bias_std_rps: [var[0].max(0.0).sqrt(), var[1].max(0.0).sqrt(), var[2].max(0.0).sqrt()],
                     flags: run.flags,
-                    vertical_heading_rad: run.vertical_heading_rad,
+                    gyro_heading_rad: run.gyro_heading_rad(),
                 }
             }
         }
@@ -722,9 +727,19 @@ impl Running {
             qs_queue: DelayQueue::new((cfg.quasi_static_confirm_s / cfg.update_interval_s).round() as usize),
             qsmf_start: QsmfStart::new(cfg),
             flags: 0,
-            vertical_heading_rad: frames::heading_rad(&q),
+            heading_unwrapped_rad: frames::heading_rad(&q),
+            heading_last_rad: frames::heading_rad(&q),
+            heading_corrections_rad: 0.0,
             still_s: 0.0,
         }
+    }
+
+    /// The attitude's heading, unwrapped, without the corrections the updates made about the up axis: what
+    /// the bias-corrected gyro alone turned the device's forward direction by (see
+    /// [`AttitudeState::gyro_heading_rad`]).
+    fn gyro_heading_rad(&self) -> f64 {
+        let h = frames::heading_rad(&self.q);
+        self.heading_unwrapped_rad + wrap_pi(h - self.heading_last_rad) - self.heading_corrections_rad
     }
 
     /// The corrected angular rate: `(w - b) (1 - s)` to first order in the scale error (3-2).
@@ -743,8 +758,6 @@ impl Running {
         }
         self.acc.tr.t_s += dt;
         let rate = self.corrected_rate(w_mid);
-        // The rotation about the navigation up axis: the up row of C times the body rate (clockwise positive).
-        self.vertical_heading_rad -= c.row(2).dot(&rate.transpose()) * dt;
         self.q *= quat_exp(&(rate * dt));
         self.q.renormalize_fast();
         self.acc.turned_rad += rate.norm() * dt;
@@ -830,6 +843,8 @@ impl Running {
     /// the magnetic reference are estimate minus truth.
     fn inject(&mut self, dx: &Correction) {
         let psi = Vector3::new(dx[state::ATT], dx[state::ATT + 1], dx[state::ATT + 2]);
+        // A rotation about up by psi_up turns every horizontal direction by -psi_up (heading is clockwise).
+        self.heading_corrections_rad -= psi.z;
         let rot = quat_exp(&psi);
         self.q = rot * self.q;
         self.q.renormalize_fast();
@@ -1148,6 +1163,10 @@ impl Running {
         }
 
         self.kf.finish_epoch();
+        // Unwrap the heading once per epoch (the device cannot turn by half a turn in one epoch).
+        let h = frames::heading_rad(&self.q);
+        self.heading_unwrapped_rad += wrap_pi(h - self.heading_last_rad);
+        self.heading_last_rad = h;
         self.flags = flags;
         self.acc = EpochAcc::new(t_s);
     }

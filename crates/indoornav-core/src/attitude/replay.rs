@@ -51,9 +51,9 @@ pub struct AttitudeEpoch {
     pub gyro_bias_std_rps: [f64; 3],
     /// [`super::flags`] of every update epoch since the previous output epoch, or-ed together.
     pub flags: u32,
-    /// The bias-corrected gyro integrated about the vertical, rad, unwrapped
-    /// ([`super::AttitudeState::vertical_heading_rad`]).
-    pub vertical_heading_rad: f64,
+    /// The forward direction's heading as the bias-corrected gyro alone turned it, rad, unwrapped
+    /// ([`super::AttitudeState::gyro_heading_rad`]).
+    pub gyro_heading_rad: f64,
 }
 
 /// The output of [`run_attitude`].
@@ -166,7 +166,7 @@ pub fn run_attitude_with_prior(
                     gyro_bias_rps: s.gyro_bias_rps,
                     gyro_bias_std_rps: s.gyro_bias_std_rps,
                     flags: flags_acc,
-                    vertical_heading_rad: s.vertical_heading_rad,
+                    gyro_heading_rad: s.gyro_heading_rad,
                 });
                 flags_acc = 0;
                 next_out = if next_out.is_finite() { next_out + period_s } else { tg + period_s };

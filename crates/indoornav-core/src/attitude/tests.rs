@@ -51,6 +51,8 @@ struct Scenario {
     accel_noise_mps2: f64,
     mag_noise_ut: f64,
     with_mag: bool,
+    /// The magnetometer's samples are stamped this much after they were taken, s.
+    mag_delay_s: f64,
     seed: u64,
 }
 
@@ -76,6 +78,7 @@ impl Scenario {
             accel_noise_mps2: 0.03,
             mag_noise_ut: 0.3,
             with_mag: true,
+            mag_delay_s: 0.0,
             seed: 7,
         }
     }
@@ -102,7 +105,8 @@ impl Scenario {
             }
             if self.with_mag && i % 20 == 7 {
                 let m = q.inverse_transform_vector(&(self.field)(t)) + rng.vec3(self.mag_noise_ut);
-                rec.mag_ut.push(t, m.into());
+                // A magnetometer that lags: the sample of time t is stamped later.
+                rec.mag_ut.push(t + self.mag_delay_s, m.into());
             }
             // Midpoint integration of the true attitude at 1 kHz.
             let w_mid = (self.rate)(t + 0.5 * dt, &q);
@@ -287,6 +291,7 @@ fn walking_scenario(seed: u64, bias_dps: [f64; 3], field_moves: bool) -> Scenari
         accel_noise_mps2: 0.05,
         mag_noise_ut: 0.4,
         with_mag: true,
+        mag_delay_s: 0.0,
         seed,
     }
 }
@@ -536,4 +541,203 @@ fn bad_configuration_is_a_config_error_naming_the_key() {
     assert!(e.to_string().contains("attitude.quasi_static_window_s"), "{e}");
     let e = crate::Config::from_toml_str("[attitude]\nupdate_interval_s = 0\n", "user.toml").unwrap_err();
     assert!(e.to_string().contains("attitude.update_interval_s"), "{e}");
+}
+
+/// The largest error of a track's `gyro_heading_rad` change since `t0_s` against the true heading change, rad.
+fn gyro_heading_worst_rad(track: &AttitudeTrack, truth: &[Quat], t0_s: f64) -> f64 {
+    let e0 = track.epochs.iter().find(|e| e.t_s >= t0_s).unwrap();
+    let mut prev = frames::heading_rad(&truth_at(truth, e0.t_s));
+    let mut true_change = 0.0;
+    let mut worst = 0.0f64;
+    for e in track.epochs.iter().filter(|e| e.t_s >= t0_s) {
+        let h = frames::heading_rad(&truth_at(truth, e.t_s));
+        true_change += wrap_pi(h - prev);
+        prev = h;
+        worst = worst.max((e.gyro_heading_rad - e0.gyro_heading_rad - true_change).abs());
+    }
+    worst
+}
+
+#[test]
+fn gyro_heading_follows_the_gyro_not_the_moving_field() {
+    // Zero bias and no bias estimation: the gyro heading carries only gyro noise and tilt errors, whatever the
+    // field does and however the hand sways (the roll and pitch oscillations at the step frequency are out
+    // of phase, a coning motion under which an integral of the vertical rate drifts by 13 deg in 2 minutes).
+    // The attitude's own heading is pulled by the moving field.
+    for seed in [1u64, 2] {
+        let sc = walking_scenario(seed, [0.0; 3], true);
+        let (rec, truth) = sc.simulate();
+        let mut cfg = AttitudeConfig::default();
+        cfg.use_gyro_bias = false;
+        let (track, _) = run_checked(&rec, &cfg);
+        let gyro = rad_to_deg(gyro_heading_worst_rad(&track, &truth, 2.0));
+        let e0 = track.epochs.iter().find(|e| e.t_s >= 2.0).unwrap();
+        let off = wrap_pi(e0.heading_rad - frames::heading_rad(&truth_at(&truth, e0.t_s)));
+        let mut attitude = 0.0f64;
+        for e in track.epochs.iter().filter(|e| e.t_s >= 2.0) {
+            let d = wrap_pi(e.heading_rad - frames::heading_rad(&truth_at(&truth, e.t_s)) - off);
+            attitude = attitude.max(rad_to_deg(d.abs()));
+        }
+        assert!(gyro < 1.5, "seed {seed}: gyro heading error {gyro} deg");
+        assert!(gyro < attitude, "seed {seed}: gyro heading {gyro} deg, attitude heading {attitude} deg");
+    }
+}
+
+#[test]
+fn gyro_heading_carries_whole_turns_of_a_tilted_phone() {
+    // A phone pitched 35 deg turning clockwise at 12 deg/s for 50 s (600 deg): the unwrapped gyro heading
+    // carries the whole turn, with its bias estimated on the way.
+    let mut sc = Scenario::still(60.0, [0.5, -0.4, 0.3]);
+    sc.q0 = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), deg_to_rad(35.0));
+    sc.rate = Box::new(|t, q: &Quat| {
+        let w = if (5.0..55.0).contains(&t) { -deg_to_rad(12.0) } else { 0.0 };
+        q.inverse_transform_vector(&(UP * w))
+    });
+    let (rec, truth) = sc.simulate();
+    let (track, _) = run_checked(&rec, &AttitudeConfig::default());
+    let a = track.epochs.iter().find(|e| e.t_s >= 4.0).unwrap();
+    let b = track.epochs.last().unwrap();
+    let turned = rad_to_deg(b.gyro_heading_rad - a.gyro_heading_rad);
+    assert!((turned - 600.0).abs() < 2.0, "turned {turned} deg");
+    let worst = rad_to_deg(gyro_heading_worst_rad(&track, &truth, 4.0));
+    assert!(worst < 2.0, "worst gyro heading error {worst} deg");
+    // The streaming state carries the same value as the replay's epochs.
+    let mut f = AttitudeFilter::new(&AttitudeConfig::default()).unwrap();
+    assert_eq!(f.state().gyro_heading_rad, 0.0);
+    for (t, w) in rec.gyro_rps.t_s.iter().zip(&rec.gyro_rps.xyz).take(50) {
+        f.push_gyro(*t, *w);
+    }
+    assert!(f.state().gyro_heading_rad.is_finite());
+}
+
+/// A hand-held phone while its holder stands: tremor, small hand accelerations, and a slow turn of the body
+/// about the vertical that no variance test can tell from a gyro bias (the IPIN static periods turn by up to
+/// 15 deg in 20 s).
+fn standing_scenario(seed: u64, bias_dps: [f64; 3], body_turn_dps: f64) -> Scenario {
+    let turn = deg_to_rad(body_turn_dps);
+    Scenario {
+        duration_s: 45.0,
+        q0: UnitQuaternion::from_axis_angle(&Vector3::x_axis(), deg_to_rad(55.0)),
+        rate: Box::new(move |t, q: &Quat| {
+            let s = (t * 9.0).sin() * 0.02 + (t * 13.0).cos() * 0.015;
+            Vector3::new(s, -s, 0.5 * s) + q.inverse_transform_vector(&(UP * turn))
+        }),
+        lin_acc: Box::new(|t| Vector3::new(0.05 * (t * 7.0).sin(), 0.05 * (t * 5.0).cos(), 0.08 * (t * 11.0).sin())),
+        field: Box::new(|_| earth_field()),
+        gyro_bias_rps: Vector3::from(bias_dps).map(deg_to_rad),
+        gyro_noise_rps: deg_to_rad(0.15),
+        accel_noise_mps2: 0.05,
+        mag_noise_ut: 0.4,
+        with_mag: true,
+        mag_delay_s: 0.0,
+        seed,
+    }
+}
+
+#[test]
+fn standing_still_pins_the_vertical_bias_through_the_magnetometer() {
+    // The quasi-static update (3-15) takes the slow body turn for bias; the magnetometer knows better once
+    // the reference field stops walking while the device stays put. With the reference walking as while
+    // walking (1 uT/sqrt(s)) the turn is learnt as bias.
+    for seed in [21u64, 22, 23] {
+        let sc = standing_scenario(seed, [3.0, -3.0, 3.0], 0.3);
+        let (rec, truth) = sc.simulate();
+        let mut errs = [0.0; 2];
+        let mut headings = [0.0; 2];
+        for (k, walk) in [0.1, 1.0].into_iter().enumerate() {
+            let mut cfg = AttitudeConfig::default();
+            cfg.qsmf_reference_walk_static_ut = walk;
+            let (track, f) = run_checked(&rec, &cfg);
+            assert!(f.diagnostics().quasi_static_s > 30.0 && f.diagnostics().qsmf_still_s > 30.0);
+            let last = track.epochs.last().unwrap();
+            let up_device = frames::quat_from_wxyz(last.q_nav_device).inverse_transform_vector(&UP);
+            errs[k] = rad_to_deg(up_device.dot(&(Vector3::from(last.gyro_bias_rps) - sc.gyro_bias_rps))).abs();
+            headings[k] = rad_to_deg(gyro_heading_worst_rad(&track, &truth, 15.0));
+        }
+        assert!(errs[0] < 0.07, "seed {seed}: vertical bias error {} deg/s", errs[0]);
+        assert!(headings[0] < 3.0, "seed {seed}: gyro heading error {} deg over 30 s", headings[0]);
+        assert!(errs[1] > 0.15 && headings[1] > 5.0, "seed {seed}: walking reference {errs:?} {headings:?}");
+    }
+}
+
+#[test]
+fn a_lagging_magnetometer_is_compensated_by_its_delay() {
+    // Magnetometer samples stamped 40 ms late (the SM-A520F's lag measured against its gyro): during turns
+    // their directions lag; telling the filter the delay removes most of the heading error it causes.
+    for seed in [31u64, 32] {
+        let mut sc = walking_scenario(seed, [1.0, -1.0, 1.0], false);
+        sc.mag_delay_s = 0.04;
+        let (rec, truth) = sc.simulate();
+        let mut rms = [0.0; 2];
+        for (k, delay) in [0.0, 0.04].into_iter().enumerate() {
+            let mut cfg = AttitudeConfig::default();
+            cfg.mag_delay_s = delay;
+            let (track, _) = run_checked(&rec, &cfg);
+            let (mut sq, mut n) = (0.0, 0.0);
+            for e in track.epochs.iter().filter(|e| e.t_s > 5.0) {
+                let q = frames::quat_from_wxyz(e.q_nav_device);
+                let dh = wrap_pi(frames::heading_rad(&q) - frames::heading_rad(&truth_at(&truth, e.t_s)));
+                sq += dh * dh;
+                n += 1.0;
+            }
+            rms[k] = rad_to_deg((sq / n).sqrt());
+        }
+        assert!(rms[1] < 0.75 * rms[0], "seed {seed}: heading RMS without / with the delay {rms:?} deg");
+    }
+}
+
+#[test]
+fn the_gyro_bias_prior_follows_the_stream() {
+    let sc = Scenario::still(5.0, [0.1, 0.0, 0.0]);
+    let (mut rec, _) = sc.simulate();
+    let cfg = AttitudeConfig::default();
+    // Only a calibrated stream: nothing says the OS calibrated it.
+    assert_eq!(gyro_bias_prior_for(&rec, &cfg, GyroSource::Calibrated), GyroBiasPrior::Raw);
+    let raw = run_attitude(&rec, &cfg).unwrap();
+    assert_eq!(raw.diagnostics.gyro_bias_prior, GyroBiasPrior::Raw);
+    assert!((rad_to_deg(raw.epochs[0].gyro_bias_std_rps[0]) - cfg.gyro_bias_initial_dps).abs() < 0.05);
+    // With the OS's uncalibrated stream (and its bias estimate) beside it, the calibrated one is the OS's.
+    for (t, w) in rec.gyro_rps.t_s.clone().iter().zip(rec.gyro_rps.xyz.clone()) {
+        rec.gyro_uncal_rps.t_s.push(*t);
+        rec.gyro_uncal_rps.raw.push([w[0] + 0.01, w[1], w[2]]);
+        rec.gyro_uncal_rps.bias.push([0.01, 0.0, 0.0]);
+    }
+    assert_eq!(gyro_bias_prior_for(&rec, &cfg, GyroSource::Calibrated), GyroBiasPrior::OsCalibrated);
+    assert_eq!(gyro_bias_prior_for(&rec, &cfg, GyroSource::Uncalibrated), GyroBiasPrior::Raw);
+    let os = run_attitude(&rec, &cfg).unwrap();
+    assert_eq!(os.diagnostics.gyro_bias_prior, GyroBiasPrior::OsCalibrated);
+    let std0 = rad_to_deg(os.epochs[0].gyro_bias_std_rps[0]);
+    assert!((std0 - cfg.gyro_bias_initial_os_calibrated_dps).abs() < 0.01, "{std0}");
+    assert!(os.notes.iter().any(|n| n.contains("calibrated by the OS")), "{:?}", os.notes);
+    let un = run_attitude_with(&rec, &cfg, GyroSource::Uncalibrated).unwrap();
+    assert_eq!(un.diagnostics.gyro_bias_prior, GyroBiasPrior::Raw);
+    // Forced either way by the mode, or explicitly.
+    let mut forced = cfg.clone();
+    forced.gyro_bias_prior_mode = GyroBiasPriorMode::Raw;
+    assert_eq!(gyro_bias_prior_for(&rec, &forced, GyroSource::Calibrated), GyroBiasPrior::Raw);
+    forced.gyro_bias_prior_mode = GyroBiasPriorMode::OsCalibrated;
+    assert_eq!(gyro_bias_prior_for(&rec, &forced, GyroSource::Uncalibrated), GyroBiasPrior::OsCalibrated);
+    let f = AttitudeFilter::new(&forced).unwrap();
+    assert_eq!(f.diagnostics().gyro_bias_prior, GyroBiasPrior::OsCalibrated);
+    let r = run_attitude_with_prior(&rec, &cfg, GyroSource::Calibrated, GyroBiasPrior::Raw).unwrap();
+    assert_eq!(r.diagnostics.gyro_bias_prior, GyroBiasPrior::Raw);
+    assert_eq!(GyroBiasPrior::from_name("os_calibrated"), Some(GyroBiasPrior::OsCalibrated));
+    assert_eq!(GyroBiasPrior::from_name(GyroBiasPrior::Raw.name()), Some(GyroBiasPrior::Raw));
+    assert_eq!(GyroBiasPrior::from_name("none"), None);
+    let e = crate::Config::from_toml_str("[attitude]\ngyro_bias_prior_mode = \"os\"\n", "user.toml").unwrap_err();
+    assert!(matches!(e, Error::Config { .. }) && e.to_string().contains("os_calibrated"), "{e}");
+}
+
+#[test]
+fn every_ended_qsmf_period_says_why() {
+    let sc = walking_scenario(3, [1.0, -1.0, 1.0], true);
+    let (rec, _) = sc.simulate();
+    let (_, f) = run_checked(&rec, &AttitudeConfig::default());
+    let d = f.diagnostics();
+    let e = d.qsmf_ends;
+    let ended = e.drift + e.direction + e.persistent + e.gated;
+    // Every period but the last ends for one counted reason (no gaps here).
+    assert!(d.qsmf_periods > 3);
+    assert!(ended + 1 >= d.qsmf_periods && ended <= d.qsmf_periods, "{ended} ends of {} periods", d.qsmf_periods);
+    assert!(d.qsmf_still_s > 0.0 && d.qsmf_still_s <= d.qsmf_s && d.qsmf_still_s <= d.quasi_static_s + 1e-9);
 }
