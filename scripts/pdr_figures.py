@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The PDR figures of docs/algorithms/pdr.md on the shared walking datasets.
 
-    python scripts/pdr_figures.py [--data ../shared/data] [--json OUT.json] [--only steps|fit|dr]
+    python scripts/pdr_figures.py [--data ../shared/data] [--json OUT.json] [--only steps|fit|dr|ablation]
 
 1. Step counts: per walk, the truth path length against the detected steps; per device median and spread of
    the implied step length; implausible walks flagged.
@@ -10,6 +10,9 @@
 3. Strategy dr on every walk, started from the first truth point, with the per-device linear model fitted on
    the other walks of the same device (leave one walk out) and with the default Weinberg model: error at every
    truth point (mean, p75, max) and drift as a share of the distance travelled.
+4. (--only ablation) dr with the linear leave-one-walk-out models under the heading settings of
+   docs/algorithms/pdr.md: the settings before the heading work, each change added in turn, and the defaults
+   with each change taken back.
 """
 
 from __future__ import annotations
@@ -27,6 +30,40 @@ from indoornav import io
 from indoornav.pdr import fit_step_model, loo_distance_error, pdr, step_length_survey, step_segments
 
 DATASETS = ["ipin2023-floor0", "ilc2020-site2-F2"]
+
+# The heading settings before the heading work (issue 3/4 follow-up) and the changes since, as TOML overlays.
+BEFORE = """
+[attitude]
+qsmf_reference_walk_static_ut = 1.0
+gyro_bias_prior_mode = "raw"
+[pdr]
+heading_source_mode = "attitude"
+init_baseline_m = 2.0
+"""
+CHANGES = [
+    ("gyro heading", "[pdr]\nheading_source_mode = \"gyro\"\n", "[pdr]\nheading_source_mode = \"attitude\"\n"),
+    ("still-field reference", "[attitude]\nqsmf_reference_walk_static_ut = 0.1\n",
+     "[attitude]\nqsmf_reference_walk_static_ut = 1.0\n"),
+    ("OS-calibrated prior", "[attitude]\ngyro_bias_prior_mode = \"auto\"\n",
+     "[attitude]\ngyro_bias_prior_mode = \"raw\"\n"),
+    ("start chord 8 m", "[pdr]\ninit_baseline_m = 8.0\n", "[pdr]\ninit_baseline_m = 2.0\n"),
+]
+
+
+def merged(*overlays: str) -> str:
+    """TOML overlays merged key by key (later ones win), as one overlay."""
+    import tomllib
+
+    table: dict = {}
+    for text in overlays:
+        for sec, keys in tomllib.loads(text).items():
+            table.setdefault(sec, {}).update(keys)
+    lines = []
+    for sec, keys in table.items():
+        lines.append(f"[{sec}]")
+        lines += [f"{k} = {json.dumps(v)}" for k, v in keys.items()]
+    return "\n".join(lines) + "\n"
+
 
 
 def dr_errors(recs: list, config: indoornav.Config, model_for) -> dict:
@@ -87,7 +124,7 @@ def main() -> int:
                  here.parent / "shared" / "data")
     ap.add_argument("--data", default=os.environ.get("INDOORNAV_SHARED_DATA", str(found)))
     ap.add_argument("--json", help="write every figure as JSON here")
-    ap.add_argument("--only", choices=["steps", "fit", "dr"])
+    ap.add_argument("--only", choices=["steps", "fit", "dr", "ablation"])
     ap.add_argument("--config", help="TOML overriding the defaults")
     args = ap.parse_args()
     config = indoornav.load_config(args.config)
@@ -149,6 +186,27 @@ def main() -> int:
                         f"  max {v['max_m']:5.2f}  rms {v['rms_m']:5.2f} m  drift {v['drift_percent']:5.2f} %"
                         f"  end {v['end_percent_median']:5.2f} % (median)"
                     )
+        if args.only == "ablation":
+            segs = step_segments(recs, config)
+            devices = np.array([recs[int(w)].device for w in segs["walk"]])
+            models = [
+                fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
+                               law="linear", device=r.device, config=config)
+                for w, r in enumerate(recs)
+            ]
+            rows = [("before", BEFORE)]
+            for k in range(len(CHANGES)):
+                rows.append(("before + " + " + ".join(c[0] for c in CHANGES[: k + 1]),
+                             merged(BEFORE, *(c[1] for c in CHANGES[: k + 1]))))
+            rows += [(f"defaults without {c[0]}", c[2]) for c in CHANGES]
+            res["ablation"] = {}
+            print(f"\n== {name}: dr (linear LOO) under the heading settings")
+            for label, overlay in rows:
+                cfg = indoornav.Config.from_toml(overlay)
+                v = dr_errors(recs, cfg, lambda w, r: models[w])["overall"]
+                res["ablation"][label] = v
+                print(f"  {label:70s} mean {v['mean_m']:5.2f}  p75 {v['p75_m']:5.2f}  max {v['max_m']:5.2f} m"
+                      f"  drift {v['drift_percent']:5.2f} %")
         out[name] = res
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))

@@ -138,15 +138,18 @@ def test_bad_input_gives_clear_outcomes(tmp_path: Path) -> None:
 
 
 def test_dr_on_the_real_walks(shared_data: Path) -> None:
-    # Regression figures (docs/algorithms/pdr.md, with the attitude module's defaults): mean error at the
-    # truth points 3.17 m on IPIN and 5.57 m on ILC with the per-device linear model fitted on the other
-    # walks. The bounds leave room for the attitude module to change, not for PDR to get worse by much.
-    limits = {"ipin2023-floor0": 3.8, "ilc2020-site2-F2": 6.5}
-    for name, limit in limits.items():
+    # Regression figures (docs/algorithms/pdr.md, defaults, per-device linear model fitted on all walks of the
+    # dataset): mean error at the truth points 1.60 m and drift 3.4 % of the distance on IPIN, 2.46 m and
+    # 9.0 % on ILC (before the gyro heading, the still-field reference, the OS-calibrated prior and the 8 m
+    # start chord: 3.1 m / 6.5 % and 5.5 m / 20 %). The bounds leave room for small changes, not for the heading
+    # to fall back.
+    limits = {"ipin2023-floor0": (1.9, 4.0), "ilc2020-site2-F2": (2.9, 10.5)}
+    for name, (limit_m, limit_percent) in limits.items():
         recs = io.read_many(shared_data / name)
         models = fit_step_models(recs)
         assert set(models) == {r.device for r in recs}
         errs = []
+        dists = []
         for r in recs:
             out = pdr(r, step_model=models[r.device])
             tr = Trajectory.from_dict(out["trajectory"])
@@ -156,8 +159,12 @@ def test_dr_on_the_real_walks(shared_data: Path) -> None:
             ex = np.interp(r.truth_t_s, tr.t_s, tr.x_m)
             ey = np.interp(r.truth_t_s, tr.t_s, tr.y_m)
             errs.append(np.hypot(ex - xy[:, 0], ey - xy[:, 1])[1:])
-        mean = float(np.mean(np.concatenate(errs)))
-        assert mean < limit, (name, mean)
+            dists.append(np.cumsum(np.hypot(*np.diff(xy, axis=0).T)))
+            assert any("walking heading: the gyro" in n for n in tr.notes), tr.notes
+        e = np.concatenate(errs)
+        mean = float(np.mean(e))
+        drift = float(100 * e.sum() / np.concatenate(dists).sum())
+        assert mean < limit_m and drift < limit_percent, (name, mean, drift)
 
 
 def test_dr_on_the_shipped_sample(sample_data: Path) -> None:

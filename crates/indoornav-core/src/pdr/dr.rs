@@ -11,7 +11,7 @@ use super::heading::HeadingTrack;
 use super::length::StepModel;
 use super::steps::{StepEvent, StepStats};
 use super::stream::PdrStream;
-use super::Step;
+use super::{HeadingSource, Step};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::filter::{FilterInit, PositionFilter};
@@ -77,10 +77,20 @@ pub fn dead_reckon(rec: &Recording, cfg: &Config, init: &DrInit, model: Option<&
         ));
     }
     let att = crate::attitude::run_attitude(rec, &cfg.attitude)?;
-    let t: Vec<f64> = att.epochs.iter().map(|e| e.t_s).collect();
-    let q: Vec<[f64; 4]> = att.epochs.iter().map(|e| e.q_nav_device).collect();
-    let track = HeadingTrack::from_quaternions(&t, &q);
+    let track = HeadingTrack::from_attitude(&att, cfg.pdr.heading_source_mode);
     let mut out = run_dr_with_heading(rec, cfg, init, model, &track)?;
+    out.trajectory.notes.push(match cfg.pdr.heading_source_mode {
+        HeadingSource::Gyro => {
+            "walking heading: the gyro with the attitude filter's bias estimate, without its heading \
+             corrections (pdr.heading_source_mode = gyro)"
+                .into()
+        }
+        HeadingSource::Attitude => {
+            "walking heading: the attitude filter's rotation about the vertical, its corrections included \
+             (pdr.heading_source_mode = attitude)"
+                .into()
+        }
+    });
     out.trajectory.notes.extend(att.notes.iter().map(|n| format!("attitude: {n}")));
     Ok(out)
 }

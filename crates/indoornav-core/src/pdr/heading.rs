@@ -1,17 +1,22 @@
 //! Walking heading from an attitude track.
 //!
-//! The attitude module gives `q_nav_device` (ENU navigation frame) per epoch. A person turns about the
-//! vertical, so what PDR needs is the rotation of the phone about the vertical axis between epochs, whatever
-//! the phone's tilt: the up component of each incremental rotation `q_b * conj(q_a)` (expressed in the
-//! navigation frame), integrated. This heading track has no singularity (a phone upright in a pocket has no
-//! meaningful "yaw" of its y axis, but it still turns with the walker), ignores hand wobble about horizontal
-//! axes, and carries every correction the attitude filter makes (its magnetometer updates included).
+//! A person turns about the vertical, so what PDR needs is how the phone turned about the vertical axis,
+//! whatever its tilt. The attitude module gives it two ways. `gyro_heading_rad` (the default,
+//! `pdr.heading_source_mode = gyro`) is the heading of the device's forward direction as the bias-corrected
+//! gyro alone turned it: the filter's tilt and gyro bias, none of its heading corrections, so a disturbed
+//! magnetometer update cannot turn the walk, and no drift from hand sway (it is the heading of a direction,
+//! not an integrated rate). `q_nav_device` (`attitude`) has the incremental rotations `q_b * conj(q_a)`
+//! integrated about the up axis here, every correction of the filter included. Neither has a singularity (a
+//! phone upright in a pocket has no meaningful "yaw" of its y axis, but it still turns with the walker).
 //!
 //! The walking heading of a step is the track's mean over the step's time window plus a constant offset
 //! between the phone's reference direction and the walking direction (`dr` estimates it from the first
 //! truth segment). Heading is clockwise from north; a counter-clockwise rotation about up lowers it.
 
 use std::collections::VecDeque;
+
+use super::HeadingSource;
+use crate::attitude::AttitudeTrack;
 
 /// Rotation about the navigation up axis from attitude `a` to attitude `b` (both `q_nav_device`, w first),
 /// as a heading change (clockwise positive), radians.
@@ -86,6 +91,28 @@ impl HeadingTrack {
             out.psi_rad.push(psi);
         }
         out
+    }
+
+    /// The heading track of an attitude run: its `gyro_heading_rad` epochs (already unwrapped) or the
+    /// rotation about the vertical integrated from its quaternions, as `source` says.
+    pub fn from_attitude(track: &AttitudeTrack, source: HeadingSource) -> Self {
+        let t: Vec<f64> = track.epochs.iter().map(|e| e.t_s).collect();
+        match source {
+            HeadingSource::Gyro => {
+                let mut out = HeadingTrack { t_s: Vec::with_capacity(t.len()), psi_rad: Vec::with_capacity(t.len()) };
+                for e in &track.epochs {
+                    if e.t_s.is_finite() && e.gyro_heading_rad.is_finite() {
+                        out.t_s.push(e.t_s);
+                        out.psi_rad.push(e.gyro_heading_rad);
+                    }
+                }
+                out
+            }
+            HeadingSource::Attitude => {
+                let q: Vec<[f64; 4]> = track.epochs.iter().map(|e| e.q_nav_device).collect();
+                HeadingTrack::from_quaternions(&t, &q)
+            }
+        }
     }
 
     /// Number of epochs.
@@ -307,6 +334,33 @@ mod tests {
         let track = HeadingTrack::from_quaternions(&t, &q);
         assert!((track.psi_rad[199] - track.psi_rad[0] - 0.1 * t[199]).abs() < 1e-6);
         assert!(track.psi_rad.iter().all(|p| p.is_finite()));
+    }
+
+    #[test]
+    fn the_track_follows_the_configured_source() {
+        use crate::attitude::{AttitudeEpoch, AttitudeTrack};
+        // The attitude turns by 0.1 rad/s about up while its gyro heading (no corrections) turns by 0.08.
+        let epochs: Vec<AttitudeEpoch> = (0..50)
+            .map(|i| {
+                let t = i as f64 * 0.1;
+                AttitudeEpoch {
+                    t_s: t,
+                    q_nav_device: q_from_heading_pitch(0.1 * t, 0.3),
+                    heading_rad: 0.1 * t,
+                    gyro_bias_rps: [0.0; 3],
+                    gyro_bias_std_rps: [0.0; 3],
+                    flags: 0,
+                    gyro_heading_rad: if i == 7 { f64::NAN } else { 0.08 * t + 10.0 },
+                }
+            })
+            .collect();
+        let att = AttitudeTrack { epochs, ..Default::default() };
+        let gyro = HeadingTrack::from_attitude(&att, HeadingSource::Gyro);
+        assert_eq!(gyro.len(), 49, "the non-finite epoch is skipped");
+        assert!((gyro.at(4.0).unwrap() - 10.32).abs() < 1e-12);
+        let q = HeadingTrack::from_attitude(&att, HeadingSource::Attitude);
+        assert_eq!(q.len(), 50);
+        assert!((q.at(4.0).unwrap() - q.at(0.0).unwrap() - 0.4).abs() < 1e-9);
     }
 
     #[test]

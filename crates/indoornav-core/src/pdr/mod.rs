@@ -45,6 +45,17 @@ pub struct Step {
     pub dheading_rad: f64,
 }
 
+/// Where PDR takes the walking heading from (`pdr.heading_source_mode`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HeadingSource {
+    /// The heading the bias-corrected gyro alone gives (`AttitudeState::gyro_heading_rad`): the attitude
+    /// filter's tilt and bias, none of its heading corrections.
+    Gyro,
+    /// The rotation about the vertical of the filter's attitude `q_nav_device`, every correction included.
+    Attitude,
+}
+
 /// `[pdr]`: step detection, step length and walking heading.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -77,6 +88,8 @@ pub struct PdrConfig {
     pub min_fit_segments_count: usize,
     /// Steps over which the attitude heading is averaged for the walking heading.
     pub heading_window_steps: usize,
+    /// Where the walking heading comes from.
+    pub heading_source_mode: HeadingSource,
     /// Known start pose: the heading comes from the first truth point at least this far from the start, m.
     pub init_baseline_m: f64,
 }

@@ -7,7 +7,8 @@ use std::collections::VecDeque;
 use super::heading::WalkingHeading;
 use super::length::StepModel;
 use super::steps::{StepDetector, StepEvent, StepStats};
-use super::{PdrConfig, Step};
+use super::{HeadingSource, PdrConfig, Step};
+use crate::attitude::AttitudeState;
 
 /// Step detection, step length and walking heading, one sensor event at a time.
 #[derive(Clone, Debug)]
@@ -58,9 +59,24 @@ impl PdrStream {
         &self.model
     }
 
-    /// Pushes an attitude epoch (`q_nav_device`, w first).
+    /// Pushes an attitude epoch (`q_nav_device`, w first): the heading then follows the filter's attitude,
+    /// its heading corrections included (`pdr.heading_source_mode = attitude` behaviour, whatever the config
+    /// says). [`PdrStream::push_attitude_state`] follows the config.
     pub fn push_attitude(&mut self, t_s: f64, q_nav_device: [f64; 4]) {
         self.heading.push(t_s, q_nav_device);
+    }
+
+    /// Pushes the attitude filter's state after a gyro sample (or any decimation of them): the walking
+    /// heading comes from `gyro_heading_rad` or from `q_nav_device` as `pdr.heading_source_mode` says.
+    /// States before the alignment are ignored.
+    pub fn push_attitude_state(&mut self, state: &AttitudeState) {
+        if !state.aligned {
+            return;
+        }
+        match self.cfg.heading_source_mode {
+            HeadingSource::Gyro => self.heading.push_heading(state.t_s, state.gyro_heading_rad),
+            HeadingSource::Attitude => self.heading.push(state.t_s, state.q_nav_device),
+        }
     }
 
     /// Pushes an already integrated heading epoch (see [`super::HeadingTrack`]).
@@ -145,6 +161,33 @@ mod tests {
         assert_eq!(steps.len(), 20);
         assert!(steps.windows(2).all(|w| w[1].event.t_s > w[0].event.t_s));
         assert!(steps.iter().all(|x| (x.heading_rad - 1.2).abs() < 1e-12 && x.dheading_rad.abs() < 1e-12));
+    }
+
+    #[test]
+    fn attitude_states_feed_the_configured_heading() {
+        use crate::attitude::AttitudeState;
+        use crate::pdr::HeadingSource;
+        let state = |t: f64, aligned: bool| AttitudeState {
+            t_s: t,
+            aligned,
+            // The attitude faces 1.0 rad; the gyro alone says 0.5 rad.
+            q_nav_device: [(-0.5f64).cos(), 0.0, 0.0, (-0.5f64).sin()],
+            heading_rad: 1.0,
+            gyro_bias_rps: [0.0; 3],
+            gyro_bias_std_rps: [0.0; 3],
+            flags: 0,
+            gyro_heading_rad: 0.5,
+        };
+        let mut cfg = Config::default().pdr;
+        let mut s = PdrStream::new(&cfg, StepModel::default_weinberg(&cfg));
+        s.push_attitude_state(&state(0.0, false));
+        assert_eq!(s.current_heading_rad(), 0.0, "a state before the alignment is ignored");
+        s.push_attitude_state(&state(0.1, true));
+        assert_eq!(s.current_heading_rad(), 0.5);
+        cfg.heading_source_mode = HeadingSource::Attitude;
+        let mut s = PdrStream::new(&cfg, StepModel::default_weinberg(&cfg));
+        s.push_attitude_state(&state(0.1, true));
+        assert!((s.current_heading_rad() - 1.0).abs() < 1e-12);
     }
 
     #[test]
