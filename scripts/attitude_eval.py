@@ -4,9 +4,10 @@ docs/algorithms/attitude.md.
 
     python scripts/attitude_eval.py [--data ../shared/data] [--config FILE] [--no-compare] [--json OUT]
 
-1. Injected biases (+3, -3, +3 deg/s on the raw gyro of every walk of ipin2023-floor0 and ilc2020-site2-F2):
+1. Injected biases (+3, -3, +3 deg/s on the gyro of every walk of ipin2023-floor0 and ilc2020-site2-F2):
    recovered injection = estimate with injection - estimate without, 60 s after the start (at the end of
-   shorter walks); RMS per axis per phone.
+   shorter walks); RMS per axis per phone. Both runs take the raw gyro prior (a stream with an added bias is a
+   raw gyro); on the Microsoft walks also with the injection in the raw (uncalibrated) stream.
 2. References: the mean gyro over each IPIN log's static period (detected: the longest stretch, before the
    first landmark, whose 1 s windows have a gyro spread below 12 deg/s), compared with our estimate at the end
    of that period; Android's own bias (Microsoft TYPE_GYROSCOPE_UNCALIBRATED lines) compared with our estimate
@@ -14,7 +15,8 @@ docs/algorithms/attitude.md.
 3. Heading on the truth segments: the change of the mean heading between consecutive segments against the
    change of the truth direction ("local"), and the heading relative to the first segment against the truth
    direction relative to the first segment ("drift"), with and without calibration (use_gyro_bias = false),
-   with and without the injection.
+   with and without the injection; also for the gyro heading (gyro_heading_rad: the heading without the
+   updates' corrections about the vertical, what PDR uses).
 4. The same bias and heading figures for x-io Fusion (imufusion: Ahrs + Bias) and for ahrs' Madgwick filter
    (no bias state) on the same samples (the latest accelerometer and magnetometer sample at each gyro sample).
 """
@@ -200,15 +202,25 @@ def main(argv=None) -> int:
             rec = io.read(log)
             rec_inj = rec.with_gyro_bias(inj_rps)
             a = attitude(rec, cfg)
-            b = attitude(rec_inj, cfg)
+            # The injection test runs the raw prior on both sides: an injected stream is a raw gyro.
+            ar = attitude(rec, cfg, bias_prior="raw")
+            b = attitude(rec_inj, cfg, bias_prior="raw")
             tq = min(60.0, float(a["t_s"][-1]))
-            d = np.degrees(at_time(b["t_s"], b["gyro_bias_rps"], tq) - at_time(a["t_s"], a["gyro_bias_rps"], tq))
+            d = np.degrees(at_time(b["t_s"], b["gyro_bias_rps"], tq) - at_time(ar["t_s"], ar["gyro_bias_rps"], tq))
             inj.setdefault(("ours", rec.device), []).append(d - INJ_DPS)
+            if len(rec.gyro_uncal_t_s):
+                ua = attitude(rec, cfg, gyro="uncalibrated")
+                ub = attitude(rec_inj, cfg, gyro="uncalibrated")
+                d = np.degrees(at_time(ub["t_s"], ub["gyro_bias_rps"], tq) - at_time(ua["t_s"], ua["gyro_bias_rps"], tq))
+                inj.setdefault(("ours, uncalibrated stream", rec.device), []).append(d - INJ_DPS)
             add_heading(ds, "ours, calibrated", rec, a["t_s"], a["heading_rad"])
             add_heading(ds, "ours, calibrated, injected", rec, b["t_s"], b["heading_rad"])
+            add_heading(ds, "ours, gyro heading", rec, a["t_s"], a["gyro_heading_rad"])
+            add_heading(ds, "ours, gyro heading, injected", rec, b["t_s"], b["gyro_heading_rad"])
             for name, r in (("ours, no calibration", rec), ("ours, no calibration, injected", rec_inj)):
                 c = attitude(r, nocal)
                 add_heading(ds, name, rec, c["t_s"], c["heading_rad"])
+                add_heading(ds, name.replace("ours,", "ours, gyro heading,"), rec, c["t_s"], c["gyro_heading_rad"])
             if len(rec.orientation_t_s):
                 add_heading(ds, "phone's own orientation", rec, rec.orientation_t_s,
                             forward_heading(rec.orientation_q_nav_device))
