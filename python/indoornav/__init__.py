@@ -28,6 +28,8 @@ from .config import load_config
 from .attitude import attitude  # the function; the module is still `from indoornav.attitude import ...`
 from . import pdr  # a callable module: indoornav.pdr(recording, ...) runs the strategy dr
 from .pdr import StepModel
+from . import survey  # site maps: build, save, load, describe (indoornav.survey)
+from ._core import SiteMap
 
 __version__: str = _core.__version__
 
@@ -38,6 +40,7 @@ __all__ = [
     "InputError",
     "InsufficientDataError",
     "RadioMap",
+    "SiteMap",
     "ReadError",
     "Recording",
     "StepModel",
@@ -46,5 +49,6 @@ __all__ = [
     "load_config",
     "attitude",
     "pdr",
+    "survey",
     "__version__",
 ]

@@ -21,6 +21,11 @@ COMMANDS = [
     "config",
     "calibrate",
     "fingerprint-eval",
+    "survey",
+    "map-info",
+    "map-plot",
+    "locate",
+    "evaluate",
 ]
 
 EXIT_OK = 0

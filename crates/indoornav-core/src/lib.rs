@@ -19,6 +19,7 @@ pub mod magnetic;
 pub mod pdr;
 pub mod recording;
 pub mod sitemap;
+pub mod survey;
 pub mod trajectory;
 pub mod units;
 pub mod wifi;

@@ -15,6 +15,7 @@ pub mod error;
 pub mod geo;
 pub mod ilc;
 pub mod ipin;
+pub mod sitemap_file;
 mod source;
 pub mod uji;
 
@@ -26,6 +27,7 @@ pub use error::ReadError;
 pub use indoornav_core::config::ReaderConfig;
 pub use indoornav_core::recording::SourceFormat;
 use indoornav_core::Recording;
+pub use sitemap_file::{read_site_map, write_site_map, SiteMapError};
 
 /// How to read a log.
 #[derive(Clone, Debug, PartialEq)]
