@@ -173,6 +173,7 @@ mod tests {
             gyro_bias_rps: [0.0; 3],
             gyro_bias_std_rps: [0.0; 3],
             flags: 0,
+            gyro_heading_rad: 0.0,
         }
     }
 
