@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The PDR figures of docs/algorithms/pdr.md on the shared walking datasets.
 
-    python scripts/pdr_figures.py [--data ../shared/data] [--json OUT.json] [--only steps|fit|dr|ablation]
+    python scripts/pdr_figures.py [--data ../shared/data] [--json OUT.json]
+                                  [--only steps|fit|dr|ablation|error-sources] [--config FILE]
 
 1. Step counts: per walk, the truth path length against the detected steps; per device median and spread of
    the implied step length; implausible walks flagged.
@@ -13,6 +14,11 @@
 4. (--only ablation) dr with the linear leave-one-walk-out models under the heading settings of
    docs/algorithms/pdr.md: the settings before the heading work, each change added in turn, and the defaults
    with each change taken back.
+5. (--only error-sources) where the dr error (linear leave-one-walk-out models, --config applied) comes from:
+   each walk rebuilt from the dead-reckoned direction of every truth segment with the true segment lengths
+   (heading only) and from the true directions with the dead-reckoned lengths (length only); the best rotation
+   and scale per walk in hindsight; the direction error per truth segment, and what is left of it after an
+   offset and a constant rate fitted per walk (the rate is what a vertical gyro-bias error would cause).
 """
 
 from __future__ import annotations
@@ -116,6 +122,62 @@ def dr_errors(recs: list, config: indoornav.Config, model_for) -> dict:
     }
 
 
+def _positions_at_truth(rec, traj) -> tuple[np.ndarray, np.ndarray]:
+    """Dead-reckoned and true positions at the truth times, as complex numbers (east + i north)."""
+    tt = np.asarray(rec.truth_t_s)
+    xy = np.asarray(rec.truth_xy_m)
+    p = np.interp(tt, traj["t_s"], traj["x_m"]) + 1j * np.interp(tt, traj["t_s"], traj["y_m"])
+    return p, xy[:, 0] + 1j * xy[:, 1]
+
+
+def error_sources(recs: list, config: indoornav.Config, model_for) -> dict:
+    """Split the dr drift into heading and step-length parts (see the module docstring, item 5)."""
+    sums = {k: [0.0, 0.0] for k in ("full", "heading_only", "length_only", "best_rotation", "best_scale",
+                                     "best_rotation_and_scale")}
+    seg_err, resid, rates = [], [], []
+    for w, rec in enumerate(recs):
+        p, q = _positions_at_truth(rec, pdr(rec, config, model_for(w, rec))["trajectory"])
+        if p.size < 2:
+            continue
+        dp, dq = np.diff(p), np.diff(q)
+        dist = np.cumsum(np.abs(dq))
+        unit = lambda z: z / np.where(np.abs(z) > 0, np.abs(z), 1.0)
+        # A segment the dead reckoning did not move along keeps the true direction (no direction to take).
+        dir_dr = np.where(np.abs(dp) > 0.5, unit(dp), unit(dq))
+        rel_p, rel_q = p - p[0], q - q[0]
+        z = np.vdot(rel_p, rel_q) / max(np.vdot(rel_p, rel_p).real, 1e-12)
+        scale = np.real(np.vdot(rel_p, rel_q)) / max(np.vdot(rel_p, rel_p).real, 1e-12)
+        rebuilt = {
+            "full": p[1:],
+            "heading_only": q[0] + np.cumsum(np.abs(dq) * dir_dr),
+            "length_only": q[0] + np.cumsum(np.abs(dp) * unit(dq)),
+            "best_rotation": q[0] + (rel_p * (z / abs(z) if abs(z) > 0 else 1.0))[1:],
+            "best_scale": q[0] + (rel_p * scale)[1:],
+            "best_rotation_and_scale": q[0] + (rel_p * z)[1:],
+        }
+        for k, e in rebuilt.items():
+            sums[k][0] += float(np.abs(e - q[1:]).sum())
+            sums[k][1] += float(dist.sum())
+        ok = (np.abs(dp) > 1.0) & (np.abs(dq) > 1.0)
+        a = np.degrees(np.angle(dp[ok] / dq[ok]))
+        tm = (0.5 * (np.asarray(rec.truth_t_s)[1:] + np.asarray(rec.truth_t_s)[:-1]))[ok] - rec.truth_t_s[0]
+        seg_err += a.tolist()
+        if a.size >= 3:
+            design = np.c_[np.ones_like(tm), tm]
+            c, *_ = np.linalg.lstsq(design, a, rcond=None)
+            resid += (a - design @ c).tolist()
+            rates.append({"walk": Path(rec.path).name, "device": rec.device, "offset_deg": float(c[0]),
+                          "rate_dps": float(c[1])})
+    seg = np.asarray(seg_err)
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
+    return {
+        "drift_percent": {k: 100 * a / b for k, (a, b) in sums.items()},
+        "segment_direction_error_deg": {"rms": rms(seg), "median_abs": float(np.median(np.abs(seg)))},
+        "residual_after_offset_and_rate_deg_rms": rms(resid),
+        "per_walk_rate": rates,
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     here = Path(__file__).resolve().parents[1]
@@ -124,7 +186,7 @@ def main() -> int:
                  here.parent / "shared" / "data")
     ap.add_argument("--data", default=os.environ.get("INDOORNAV_SHARED_DATA", str(found)))
     ap.add_argument("--json", help="write every figure as JSON here")
-    ap.add_argument("--only", choices=["steps", "fit", "dr", "ablation"])
+    ap.add_argument("--only", choices=["steps", "fit", "dr", "ablation", "error-sources"])
     ap.add_argument("--config", help="TOML overriding the defaults")
     args = ap.parse_args()
     config = indoornav.load_config(args.config)
@@ -207,6 +269,25 @@ def main() -> int:
                 res["ablation"][label] = v
                 print(f"  {label:70s} mean {v['mean_m']:5.2f}  p75 {v['p75_m']:5.2f}  max {v['max_m']:5.2f} m"
                       f"  drift {v['drift_percent']:5.2f} %")
+        if args.only == "error-sources":
+            segs = step_segments(recs, config)
+            devices = np.array([recs[int(w)].device for w in segs["walk"]])
+            models = [
+                fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
+                               law="linear", device=r.device, config=config)
+                for w, r in enumerate(recs)
+            ]
+            v = error_sources(recs, config, lambda w, r: models[w])
+            res["error_sources"] = v
+            print(f"\n== {name}: where the dr drift comes from (linear LOO), % of distance")
+            for k, x in v["drift_percent"].items():
+                print(f"  {k:26s} {x:5.2f} %")
+            e = v["segment_direction_error_deg"]
+            print(f"  direction error per truth segment: RMS {e['rms']:.1f} deg, median |.| {e['median_abs']:.1f} deg;"
+                  f" after an offset and a rate per walk: RMS {v['residual_after_offset_and_rate_deg_rms']:.1f} deg")
+            for r in v["per_walk_rate"]:
+                print(f"    {r['walk'][:44]:44s} {r['device']:18s} offset {r['offset_deg']:6.1f} deg"
+                      f"  rate {r['rate_dps']:+.3f} deg/s")
         out[name] = res
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
