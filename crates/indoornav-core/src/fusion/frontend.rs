@@ -79,7 +79,8 @@ impl Frontend {
                 self.aligned_at_s = Some(t_s);
             }
             let s = self.att.state();
-            self.pdr.push_attitude(s.t_s, s.q_nav_device);
+            // The walking heading follows `pdr.heading_source_mode` (the gyro heading or the attitude).
+            self.pdr.push_attitude_state(&s);
             self.next_out_s =
                 if self.next_out_s.is_finite() { self.next_out_s + self.period_s } else { t_s + self.period_s };
             if self.next_out_s <= t_s {

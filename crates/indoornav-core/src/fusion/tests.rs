@@ -407,3 +407,16 @@ fn a_filter_started_with_a_wrong_heading_is_refitted_from_the_wifi_fixes() {
     assert!(t.fixes.iter().any(|f| f.reason == "gate_refit_from_wifi" && !f.used));
     assert!(e_refit < 3.0 && e_refit < 0.5 * e_thesis, "refit {e_refit:.2} m, thesis rules {e_thesis:.2} m");
 }
+
+#[test]
+fn the_engines_dr_matches_the_pdr_modules_dead_reckoning() {
+    let (c, w, model) = standard();
+    let (t, _) = run_ok(&c, &w, Strategy::Dr, Init::Truth, &model);
+    let pdr = crate::pdr::dead_reckon(&w.recording, &c.cfg, &crate::pdr::DrInit::FirstTruthPose, Some(&model)).unwrap();
+    let (a, b) = (errors(&t, &w), errors(&pdr.trajectory, &w));
+    assert_eq!(a.len(), b.len());
+    // Same heading source, same steps, same start rule: the same track up to the filter's arithmetic.
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() < 0.3, "engine {x:.2} m, pdr {y:.2} m");
+    }
+}
