@@ -94,7 +94,7 @@ def main(argv=None) -> int:
         ev.append((t, 3, [(rec.bssids[w["row_ap"][i]], float(w["row_rss_dbm"][i])) for i in rows]))
     ev.sort(key=lambda e: (e[0], e[1]))
     pose = indoornav._core.truth_start_pose(rec, config)
-    eng = Engine(prepared, "dr+wifi+mm@dr+wifi", config, start_pose=pose)
+    eng = Engine(prepared, "dr+wifi+mm@dr+wifi", config, start_pose=pose, gyro_os_calibrated=len(rec.gyro_uncal_t_s) > 0)
     push = [eng.push_gyro, eng.push_accel, eng.push_mag]
     cost = np.empty(len(ev))
     clock = time.perf_counter_ns

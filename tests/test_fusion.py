@@ -132,7 +132,7 @@ def test_streaming_equals_batch_on_a_real_walk(ilc):
     _, prepared, rec = ilc
     batch = indoornav.locate(prepared, rec, "dr+wifi+mm@dr+wifi")
     pose = indoornav._core.truth_start_pose(rec)
-    eng = Engine(prepared, "dr+wifi+mm@dr+wifi", start_pose=pose)
+    eng = Engine(prepared, "dr+wifi+mm@dr+wifi", start_pose=pose, gyro_os_calibrated=len(rec.gyro_uncal_t_s) > 0)
     xs, next_read, reads = [], 0.0, 0
     for e in _events(rec):
         _push(eng, e)
@@ -154,7 +154,7 @@ def test_streaming_equals_batch_on_a_real_walk(ilc):
 def test_bad_input_through_the_streaming_api(ilc):
     _, prepared, rec = ilc
     pose = indoornav._core.truth_start_pose(rec)
-    eng = Engine(prepared, "dr+wifi+mm@dr+wifi", start_pose=pose)
+    eng = Engine(prepared, "dr+wifi+mm@dr+wifi", start_pose=pose, gyro_os_calibrated=len(rec.gyro_uncal_t_s) > 0)
     with pytest.raises(indoornav.InputError, match="WiFi scan"):
         eng.push_wifi(1.0, [("aa:bb", "loud")])
     events = _events(rec)

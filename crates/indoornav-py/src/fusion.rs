@@ -13,6 +13,7 @@ use crate::pdr::PyStepModel;
 use crate::recording::PyRecording;
 use crate::sitemap::PySiteMap;
 use crate::trajectory::trajectory_to_dict;
+use indoornav_core::attitude::GyroBiasPrior;
 use indoornav_core::fusion::{
     self, condition, Diagnostics, Engine, Estimate, Init, PreparedMap, SourceCounts, StartPose, Strategy,
 };
@@ -333,21 +334,28 @@ impl PyEngine {
 #[pymethods]
 impl PyEngine {
     /// `start_pose`: a dict (`t_s`, `x_m`, `y_m`, `heading_rad`, `floor`), or None to start from WiFi alone.
+    /// `gyro_os_calibrated`: True when the gyro samples are already calibrated by the OS (Android
+    /// `TYPE_GYROSCOPE`), False for a raw gyro, None for `attitude.gyro_bias_prior_mode`.
     #[new]
-    #[pyo3(signature = (prepared, strategy, config = None, start_pose = None, step_model = None))]
+    #[pyo3(signature = (prepared, strategy, config = None, start_pose = None, step_model = None, gyro_os_calibrated = None))]
     fn new(
         prepared: &PyPreparedMap,
         strategy: &str,
         config: Option<&PyConfig>,
         start_pose: Option<&Bound<'_, PyDict>>,
         step_model: Option<&PyStepModel>,
+        gyro_os_calibrated: Option<bool>,
     ) -> PyResult<Self> {
         let s = strategy_of(strategy)?;
         let cfg = config_or_default(config);
         check_prepared(prepared, &cfg)?;
         let pose = start_pose.map(pose_of).transpose()?;
-        let engine = Engine::new(prepared.inner.clone(), s, &cfg, pose, step_model.map(|m| m.inner.clone()))
+        let mut engine = Engine::new(prepared.inner.clone(), s, &cfg, pose, step_model.map(|m| m.inner.clone()))
             .map_err(core_err)?;
+        if let Some(os) = gyro_os_calibrated {
+            let prior = if os { GyroBiasPrior::OsCalibrated } else { GyroBiasPrior::Raw };
+            engine.set_gyro_bias_prior(prior).map_err(core_err)?;
+        }
         Ok(PyEngine { inner: Some(engine), map: prepared.inner.clone() })
     }
 

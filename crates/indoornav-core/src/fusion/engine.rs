@@ -13,6 +13,7 @@ use super::init::{HeadingFit, StartPose, WifiStart};
 use super::prepared::PreparedMap;
 use super::reorder::{Event, Payload, Reorder};
 use super::{FusionConfig, MmArea, MmUse, Strategy};
+use crate::attitude::GyroBiasPrior;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::filter::{FilterInit, FixOutcome, Gate, PositionFilter, PositionFix};
@@ -266,6 +267,7 @@ pub struct Engine {
     fc: FusionConfig,
     reorder: Reorder,
     front: Frontend,
+    model: StepModel,
     start: Start,
     start_t_s: f64,
     needs_start: bool,
@@ -316,7 +318,7 @@ impl Engine {
         map.check_config(cfg)?;
         let fc = cfg.fusion.clone();
         let model = model.unwrap_or_else(|| StepModel::default_weinberg(&cfg.pdr));
-        let front = Frontend::new(cfg, model)?;
+        let front = Frontend::new(cfg, model.clone(), None)?;
         let wifi_method = strategy.wifi_method(&fc)?;
         // Which strategies need a start: every one that outputs the filter, and those that use it inside
         // (profile links of wifi-profile, the DR/WiFi circle of mm@dr+wifi).
@@ -362,6 +364,7 @@ impl Engine {
             cfg: cfg.clone(),
             fc,
             front,
+            model,
             start,
             start_t_s,
             needs_start,
@@ -393,6 +396,18 @@ impl Engine {
             diag: Diagnostics::default(),
             scratch: Vec::new(),
         })
+    }
+
+    /// Tells the engine where its gyro samples come from (an Android `TYPE_GYROSCOPE` stream is already
+    /// calibrated by the OS: `GyroBiasPrior::OsCalibrated`), overriding `attitude.gyro_bias_prior_mode`.
+    /// Only before the first event. Errors: events were pushed already.
+    pub fn set_gyro_bias_prior(&mut self, prior: GyroBiasPrior) -> Result<()> {
+        let d = &self.diag;
+        if d.accel_events + d.gyro_events + d.mag_events + d.wifi_events + d.invalid_time_events > 0 {
+            return Err(Error::invalid("gyro bias prior", "set it before the first event"));
+        }
+        self.front = Frontend::new(&self.cfg, self.model.clone(), Some(prior))?;
+        Ok(())
     }
 
     /// The strategy.

@@ -2,7 +2,7 @@
 //! driving the streaming PDR (steps, lengths, walking heading), and the magnetometer checked and turned
 //! into features (4-2..4-4) with the current attitude.
 
-use crate::attitude::AttitudeFilter;
+use crate::attitude::{AttitudeFilter, GyroBiasPrior};
 use crate::config::Config;
 use crate::error::Result;
 use crate::magnetic::{features_from_attitude, MagFeatures};
@@ -35,10 +35,16 @@ pub struct Frontend {
 }
 
 impl Frontend {
-    pub fn new(cfg: &Config, model: StepModel) -> Result<Frontend> {
+    /// `prior`: where the gyro samples come from (`None`: as `attitude.gyro_bias_prior_mode` says for a
+    /// stream of unknown origin, see `AttitudeFilter::new`).
+    pub fn new(cfg: &Config, model: StepModel, prior: Option<GyroBiasPrior>) -> Result<Frontend> {
         model.validate()?;
+        let att = match prior {
+            Some(p) => AttitudeFilter::with_bias_prior(&cfg.attitude, p)?,
+            None => AttitudeFilter::new(&cfg.attitude)?,
+        };
         Ok(Frontend {
-            att: AttitudeFilter::new(&cfg.attitude)?,
+            att,
             pdr: PdrStream::new(&cfg.pdr, model),
             period_s: 1.0 / cfg.attitude.output_rate_hz,
             next_out_s: f64::NEG_INFINITY,

@@ -8,6 +8,7 @@ use super::frontend::Frontend;
 use super::init::StartPose;
 use super::prepared::PreparedMap;
 use super::Strategy;
+use crate::attitude::{gyro_bias_prior_for, GyroBiasPrior, GyroSource};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::pdr::{Step, StepEvent, StepModel};
@@ -67,6 +68,12 @@ fn merged<'a>(rec: &'a Recording, mut f: impl FnMut(f64, Item<'a>) -> bool) {
     }
 }
 
+/// The gyro bias prior of the recording's gyro stream, as the attitude replay picks it
+/// (`attitude::gyro_bias_prior_for`: OS-calibrated when the log also carries the uncalibrated stream).
+fn gyro_prior(rec: &Recording, cfg: &Config) -> GyroBiasPrior {
+    gyro_bias_prior_for(rec, &cfg.attitude, GyroSource::Calibrated)
+}
+
 /// Share of a step's duration that lies inside [a, b].
 fn time_share(e: &StepEvent, a: f64, b: f64) -> f64 {
     if e.period_s <= 0.0 {
@@ -90,7 +97,7 @@ pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>
     let baseline = cfg.pdr.init_baseline_m;
     let p1 = rec.truth.iter().skip(1).find(|p| (p.x_m - p0.x_m).hypot(p.y_m - p0.y_m) >= baseline).copied();
     let model = model.cloned().unwrap_or_else(|| StepModel::default_weinberg(&cfg.pdr));
-    let mut front = Frontend::new(cfg, model)?;
+    let mut front = Frontend::new(cfg, model, Some(gyro_prior(rec, cfg)))?;
     let mut raw0: Option<f64> = None;
     let mut steps: Vec<Step> = Vec::new();
     // Steps are confirmed a little after they end: replay a few seconds past the segment.
@@ -194,6 +201,7 @@ pub fn run_with_output(
         Init::Wifi => None,
     };
     let mut engine = Engine::new(map.clone(), strategy, cfg, pose, model.cloned())?;
+    engine.set_gyro_bias_prior(gyro_prior(rec, cfg))?;
     let ap_of = map.index_names(&rec.bssids);
     let mut scan: Vec<(u32, f64)> = Vec::new();
     merged(rec, |t, item| {
