@@ -1234,9 +1234,11 @@ impl Engine {
                 // track, as the WiFi start does, and restart the filter there when the fit is good.
                 // The fit must explain the rejection: the newest fix lies on the fitted track. A burst of wrong
                 // fixes among good ones gives a fit that follows the good ones, and no restart.
+                let refit_cfg =
+                    FusionConfig { init_min_inlier_ratio: self.fc.refit_min_inlier_ratio, ..self.fc.clone() };
                 let fit = self
                     .recent
-                    .try_fit(&self.fc, self.cfg.wifi.min_sigma_m)
+                    .try_fit(&refit_cfg, self.cfg.wifi.min_sigma_m)
                     .filter(|fit| (fit.x_m - p.x_m).hypot(fit.y_m - p.y_m) <= self.fc.wifi_gate_m);
                 if let Some(fit) = fit {
                     if let Some((_, last_heading)) = self.recent.last_step() {

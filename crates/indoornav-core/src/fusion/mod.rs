@@ -276,6 +276,8 @@ pub struct FusionConfig {
     /// This many WiFi fixes in a row that passed level 1 but failed the level-2 gate move the filter onto the
     /// newest of them (the filter has diverged; 0: never).
     pub reset_after_rejections_count: usize,
+    /// Smallest share of inliers in the re-fit after a divergence.
+    pub refit_min_inlier_ratio: f64,
 }
 
 impl FusionConfig {
@@ -306,6 +308,7 @@ impl FusionConfig {
         check_range("fusion.mm_max_rms_ut", self.mm_max_rms_ut, 0.0, 1000.0)?;
         check_range("fusion.mm_max_spread_m", self.mm_max_spread_m, 0.0, 1000.0)?;
         check_count("fusion.reset_after_rejections_count", self.reset_after_rejections_count, 0, 1000)?;
+        check_range("fusion.refit_min_inlier_ratio", self.refit_min_inlier_ratio, 0.0, 1.0)?;
         Ok(())
     }
 

@@ -286,7 +286,17 @@ fn a_burst_of_wrong_wifi_fixes_is_rejected_by_the_level_2_gate() {
         let gated = far_fixes.iter().filter(|f| f.reason == "innovation_above_gate").count();
         assert!(gated * 2 >= far_fixes.len(), "{}: {far_fixes:?}", s.name());
         let e = errors_after(&t, &w, t0);
-        assert!(max(&e) < 5.0, "{}: max error {:.2} after the burst", s.name(), max(&e));
+        let times: Vec<_> = w.recording.truth.iter().skip(1).filter(|p| p.t_s >= t0).map(|p| p.t_s).collect();
+        let resets = t.fixes.iter().filter(|f| f.reason == "gate_refit_from_wifi").map(|f| f.t_s).collect::<Vec<_>>();
+        assert!(
+            max(&e) < 5.0,
+            "{}: max error {:.2} after the burst: {:?} at {:?}, refits {:?}",
+            s.name(),
+            max(&e),
+            e,
+            times,
+            resets
+        );
     }
 }
 
