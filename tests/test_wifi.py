@@ -45,6 +45,9 @@ def qc_off() -> Config:
         use_history_check = false
         average_scans_count = 1
         min_aps_count = 1
+        min_rss_dbm = -85.0
+        missing_rss_dbm = -100.0
+        use_device_offset = false
         """
     )
 

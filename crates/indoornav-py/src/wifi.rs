@@ -11,6 +11,7 @@ use pyo3::types::PyDict;
 
 use crate::config::PyConfig;
 use crate::errors::{core_err, read_err, StrategyError};
+use crate::sitemap::PySiteMap;
 use indoornav_core::config::Config;
 use indoornav_core::wifi::{
     self, localize_ap, localize_radio_map_aps, ApFit, ApObservation, ProfileLink, RadioMap, RadioPoint, WifiFix,
@@ -144,6 +145,17 @@ impl PyRadioMap {
             Err(Err(e)) => Err(read_err(e)),
             Err(Ok(e)) => Err(core_err(e)),
         }
+    }
+
+    /// The radio map of a site map (as the engine's strategies take it): its WiFi RPs, its APs by BSSID and
+    /// the AP models of the APs the survey localised (flag `ok`).
+    #[staticmethod]
+    #[pyo3(signature = (site_map, config = None))]
+    fn from_site_map(py: Python<'_>, site_map: &PySiteMap, config: Option<&PyConfig>) -> PyResult<Self> {
+        let cfg = config_of(config);
+        let site = site_map.inner.clone();
+        let map = py.detach(move || RadioMap::from_site_map(&site, &cfg.wifi)).map_err(core_err)?;
+        Ok(PyRadioMap { inner: Arc::new(map) })
     }
 
     #[getter]
@@ -319,6 +331,9 @@ fn fixes_to_dict<'py>(py: Python<'py>, fixes: &[WifiFix]) -> PyResult<Bound<'py,
     d.set_item("history_distance_m", PyArray1::from_iter(py, fixes.iter().map(|f| f.history_distance_m)))?;
     d.set_item("dropped_rps", PyArray1::from_iter(py, fixes.iter().map(|f| f.dropped_rps as i64)))?;
     d.set_item("profile_scans", PyArray1::from_iter(py, fixes.iter().map(|f| f.profile_scans as i64)))?;
+    d.set_item("device_offset_db", PyArray1::from_iter(py, fixes.iter().map(|f| f.device_offset_db)))?;
+    d.set_item("averaged_scans", PyArray1::from_iter(py, fixes.iter().map(|f| f.averaged_scans as i64)))?;
+    d.set_item("dr_aligned", PyArray1::from_iter(py, fixes.iter().map(|f| f.dr_aligned)))?;
     Ok(d)
 }
 
@@ -351,6 +366,9 @@ fn fix_to_dict<'py>(py: Python<'py>, f: &WifiFix) -> PyResult<Bound<'py, PyDict>
     d.set_item("neighbours", f.neighbours.iter().map(|n| (n.rp, n.distance)).collect::<Vec<_>>())?;
     d.set_item("dropped_rps", f.dropped_rps)?;
     d.set_item("profile_scans", f.profile_scans)?;
+    d.set_item("device_offset_db", f.device_offset_db)?;
+    d.set_item("averaged_scans", f.averaged_scans)?;
+    d.set_item("dr_aligned", f.dr_aligned)?;
     Ok(d)
 }
 

@@ -54,6 +54,14 @@ pub struct WifiConfig {
     pub max_best_diff_rms_db: f64,
     /// Profile matching (5.2.3): single-scan candidates whose histories are tested.
     pub profile_candidates_count: usize,
+    /// Profile matching: `place` (place consistency with a spatial tolerance) or `dtw` (MD-DTW, 5-16).
+    pub profile_match_mode: String,
+    /// Profile matching, `place`: the misplacement penalty at one sigma, as an RMS RSS difference per AP.
+    pub profile_place_penalty_db: f64,
+    /// Profile matching, `place`: the spatial tolerance of the current scan's place (sigma_0).
+    pub profile_place_sigma_m: f64,
+    /// Profile matching, `place`: the tolerance grows by this share of the dead-reckoned distance.
+    pub profile_dr_error_ratio: f64,
     /// Profile matching: number of earlier scans kept for the profile.
     pub profile_max_scans_count: usize,
     /// Profile matching: spacing of the candidate's fingerprint samples along the implied track.
@@ -64,6 +72,8 @@ pub struct WifiConfig {
     pub use_predicted_rss: bool,
     /// Trilateration: minimum number of scan APs with a usable model.
     pub trilat_min_aps_count: usize,
+    /// Trilateration: only the scan's strongest N modelled APs; 0: all.
+    pub trilat_max_aps_count: usize,
     /// Trilateration: level-1 criterion 6, the HDOP must not exceed this.
     pub max_trilat_hdop: f64,
     /// Trilateration and AP models: distances are clamped to at least this.
@@ -72,6 +82,18 @@ pub struct WifiConfig {
     pub trilat_max_iterations_count: usize,
     /// Trilateration: a solution farther than this outside the map's bounding box is rejected.
     pub trilat_max_outside_map_m: f64,
+    /// Estimate the phone's RSS offset against the map online and subtract it from every scan.
+    pub use_device_offset: bool,
+    /// Device offset: best RPs (differential distance) whose shared APs give one scan's estimate.
+    pub device_offset_rps_count: usize,
+    /// Device offset: the applied offset is the median of this many latest per-scan estimates.
+    pub device_offset_window_count: usize,
+    /// Device offset: shrinkage towards zero, `n / (n + prior)` after `n` per-scan estimates.
+    pub device_offset_prior_count: usize,
+    /// Device offset: the applied offset is held within plus or minus this.
+    pub max_device_offset_db: f64,
+    /// With dead-reckoned links, average only linked scans and move the estimate to the current place.
+    pub use_dr_alignment: bool,
 }
 
 impl WifiConfig {
@@ -109,14 +131,34 @@ impl WifiConfig {
             return Err(Error::config("wifi.diff_max_aps_count", "1 gives no AP pair; use 0 (all) or at least 2"));
         }
         check_count("wifi.profile_candidates_count", self.profile_candidates_count, 1, 1000)?;
+        if self.profile_match_mode != "place" && self.profile_match_mode != "dtw" {
+            return Err(Error::config(
+                "wifi.profile_match_mode",
+                format!("`{}` is not one of `place`, `dtw`", self.profile_match_mode),
+            ));
+        }
+        check_range("wifi.profile_place_penalty_db", self.profile_place_penalty_db, 0.01, 100.0)?;
+        check_range("wifi.profile_place_sigma_m", self.profile_place_sigma_m, 0.01, 100.0)?;
+        check_range("wifi.profile_dr_error_ratio", self.profile_dr_error_ratio, 0.0, 10.0)?;
         check_count("wifi.profile_max_scans_count", self.profile_max_scans_count, 1, 100)?;
         check_range("wifi.profile_sample_spacing_m", self.profile_sample_spacing_m, 0.1, 100.0)?;
         check_range("wifi.profile_max_rp_distance_m", self.profile_max_rp_distance_m, 0.1, 100.0)?;
         check_count("wifi.trilat_min_aps_count", self.trilat_min_aps_count, 3, 1000)?;
+        check_count("wifi.trilat_max_aps_count", self.trilat_max_aps_count, 0, 10_000)?;
+        if self.trilat_max_aps_count > 0 && self.trilat_max_aps_count < self.trilat_min_aps_count {
+            return Err(Error::config(
+                "wifi.trilat_max_aps_count",
+                format!("must be 0 (all) or at least wifi.trilat_min_aps_count ({})", self.trilat_min_aps_count),
+            ));
+        }
         check_range("wifi.max_trilat_hdop", self.max_trilat_hdop, 0.1, 1000.0)?;
         check_range("wifi.trilat_min_range_m", self.trilat_min_range_m, 0.01, 100.0)?;
         check_count("wifi.trilat_max_iterations_count", self.trilat_max_iterations_count, 1, 1000)?;
         check_range("wifi.trilat_max_outside_map_m", self.trilat_max_outside_map_m, 0.0, 10_000.0)?;
+        check_count("wifi.device_offset_rps_count", self.device_offset_rps_count, 1, 1000)?;
+        check_count("wifi.device_offset_window_count", self.device_offset_window_count, 1, 10_000)?;
+        check_count("wifi.device_offset_prior_count", self.device_offset_prior_count, 0, 10_000)?;
+        check_range("wifi.max_device_offset_db", self.max_device_offset_db, 0.0, 60.0)?;
         Ok(())
     }
 }

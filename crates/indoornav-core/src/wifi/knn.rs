@@ -194,6 +194,18 @@ pub struct KnnEstimate {
     pub spread_m: f64,
 }
 
+/// A selected place for [`combine_places`]: an RP's position, or (profile matching) a place implied by an
+/// RP and a dead-reckoned shift.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Place {
+    /// The RP it comes from (floor and building are the RP's).
+    pub neighbour: Neighbour,
+    /// East, metres.
+    pub x_m: f64,
+    /// North, metres.
+    pub y_m: f64,
+}
+
 /// Level-1 criteria 3 (the best RP's `rms_db` at most `max_best_rms_db`; 0 switches it off) and 4 on the
 /// selected RPs, then the weighted average (2-3).
 ///
@@ -207,41 +219,56 @@ pub fn combine(
     cfg: &WifiConfig,
     max_best_rms_db: f64,
 ) -> Result<KnnEstimate, &'static str> {
-    let Some(best) = neighbours.first() else {
+    let places: Vec<Place> = neighbours
+        .iter()
+        .map(|n| {
+            let [x, y] = map.rp_xy(n.rp as usize);
+            Place { neighbour: *n, x_m: x, y_m: y }
+        })
+        .collect();
+    combine_places(map, &places, cfg, max_best_rms_db)
+}
+
+/// [`combine`] over places that need not sit on their RP (profile matching moves them by dead reckoning).
+pub fn combine_places(
+    map: &RadioMap,
+    places: &[Place],
+    cfg: &WifiConfig,
+    max_best_rms_db: f64,
+) -> Result<KnnEstimate, &'static str> {
+    let Some(best) = places.first() else {
         return Err(reason::NO_MATCHING_RP);
     };
-    if max_best_rms_db > 0.0 && best.rms_db > max_best_rms_db {
+    if max_best_rms_db > 0.0 && best.neighbour.rms_db > max_best_rms_db {
         return Err(reason::MIN_DISTANCE_ABOVE_THRESHOLD);
     }
-    let close = |a: &Neighbour, b: &Neighbour| {
-        let (ra, rb) = (a.rp as usize, b.rp as usize);
-        let [xa, ya] = map.rp_xy(ra);
-        let [xb, yb] = map.rp_xy(rb);
+    let close = |a: &Place, b: &Place| {
+        let (ra, rb) = (a.neighbour.rp as usize, b.neighbour.rp as usize);
         map.rp_floor(ra) == map.rp_floor(rb)
             && map.rp_building(ra) == map.rp_building(rb)
-            && (xa - xb).hypot(ya - yb) <= cfg.max_rp_spread_m
+            && (a.x_m - b.x_m).hypot(a.y_m - b.y_m) <= cfg.max_rp_spread_m
     };
-    let mut kept: Vec<Neighbour> = Vec::with_capacity(neighbours.len());
-    if cfg.use_rp_spread_check && neighbours.len() > 1 {
+    let mut kept: Vec<Place> = Vec::with_capacity(places.len());
+    if cfg.use_rp_spread_check && places.len() > 1 {
         let mut anchor = 0;
         let mut anchor_count = 0;
-        for (i, a) in neighbours.iter().enumerate() {
-            let c = neighbours.iter().enumerate().filter(|(j, b)| *j != i && close(a, b)).count();
+        for (i, a) in places.iter().enumerate() {
+            let c = places.iter().enumerate().filter(|(j, b)| *j != i && close(a, b)).count();
             if c > anchor_count {
                 anchor = i;
                 anchor_count = c;
             }
         }
-        let a = neighbours[anchor];
-        kept.extend(neighbours.iter().enumerate().filter(|(j, b)| *j == anchor || close(&a, b)).map(|(_, b)| *b));
-        if kept.len() < cfg.min_consistent_rps_count.min(neighbours.len()) {
+        let a = places[anchor];
+        kept.extend(places.iter().enumerate().filter(|(j, b)| *j == anchor || close(&a, b)).map(|(_, b)| *b));
+        if kept.len() < cfg.min_consistent_rps_count.min(places.len()) {
             return Err(reason::RP_SPREAD);
         }
     } else {
-        kept.extend_from_slice(neighbours);
+        kept.extend_from_slice(places);
     }
     // (2-3): weights 1/d; an RP at distance zero is the estimate (several: their mean).
-    let any_zero = kept.iter().any(|n| n.distance == 0.0);
+    let any_zero = kept.iter().any(|p| p.neighbour.distance == 0.0);
     let weight = |n: &Neighbour| {
         if any_zero {
             if n.distance == 0.0 {
@@ -254,19 +281,17 @@ pub fn combine(
         }
     };
     let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
-    for n in &kept {
-        let w = weight(n);
-        let [x, y] = map.rp_xy(n.rp as usize);
+    for p in &kept {
+        let w = weight(&p.neighbour);
         sw += w;
-        sx += w * x;
-        sy += w * y;
+        sx += w * p.x_m;
+        sy += w * p.y_m;
     }
     let (x, y) = (sx / sw, sy / sw);
     let (mut cxx, mut cxy, mut cyy, mut spread) = (0.0, 0.0, 0.0, 0.0f64);
-    for n in &kept {
-        let w = weight(n) / sw;
-        let [px, py] = map.rp_xy(n.rp as usize);
-        let (dx, dy) = (px - x, py - y);
+    for p in &kept {
+        let w = weight(&p.neighbour) / sw;
+        let (dx, dy) = (p.x_m - x, p.y_m - y);
         cxx += w * dx * dx;
         cxy += w * dx * dy;
         cyy += w * dy * dy;
@@ -274,6 +299,7 @@ pub fn combine(
     }
     let s2 = cfg.min_sigma_m * cfg.min_sigma_m;
     let cov = [[cxx + s2, cxy], [cxy, cyy + s2]];
+    let kept: Vec<Neighbour> = kept.iter().map(|p| p.neighbour).collect();
     let building = vote(&kept, |n| map.rp_building(n.rp as usize), &weight, |_| true);
     let floor = vote(&kept, |n| map.rp_floor(n.rp as usize), &weight, |n| map.rp_building(n.rp as usize) == building);
     Ok(KnnEstimate {
@@ -283,7 +309,7 @@ pub fn combine(
         building,
         cov_xy_m2: cov,
         sigma_m: ((cov[0][0] + cov[1][1]) / 2.0).sqrt(),
-        dropped: neighbours.len() - kept.len(),
+        dropped: places.len() - kept.len(),
         kept,
         spread_m: spread,
     })
@@ -320,7 +346,11 @@ mod tests {
             .iter()
             .map(|(x, y, r)| RadioPoint { x_m: *x, y_m: *y, floor: 0, building: 0, rss: r.clone() })
             .collect();
-        RadioMap::new((0..n_aps).map(|i| format!("ap{i}")).collect(), &pts, &Config::default().wifi).unwrap()
+        // The thesis levels these cases were worked out with: -85 dBm threshold, -100 dBm floor.
+        let mut cfg = Config::default().wifi;
+        cfg.min_rss_dbm = -85.0;
+        cfg.missing_rss_dbm = -100.0;
+        RadioMap::new((0..n_aps).map(|i| format!("ap{i}")).collect(), &pts, &cfg).unwrap()
     }
 
     fn scan(list: &[(u32, f64)]) -> PreparedScan {

@@ -8,8 +8,9 @@ use crate::error::Result;
 use crate::trajectory::{FixRecord, FixSource};
 
 use super::config::WifiConfig;
-use super::knn::{combine, nearest_rps, KnnEstimate, KnnScratch, Metric, Neighbour};
-use super::profile::{rank_candidates, EarlierScan, ProfileScratch};
+use super::knn::{combine, combine_places, nearest_rps, KnnEstimate, KnnScratch, Metric, Neighbour, Place};
+use super::offset::OffsetEstimator;
+use super::profile::{rank_candidates, rank_places, EarlierScan, PlaceScratch, ProfileScratch};
 use super::radiomap::{PreparedScan, RadioMap};
 use super::reason;
 use super::trilat::{trilaterate, TrilatObs};
@@ -53,8 +54,9 @@ impl WifiMethod {
 }
 
 /// Dead-reckoned displacement from where an earlier scan was taken to the current place (site frame),
-/// given by the caller for profile matching. `t_s` is the time the earlier scan was passed to
-/// [`WifiLocator::locate`] with.
+/// given by the caller when dead reckoning runs: profile matching uses it for the history, the other
+/// methods to align the averaged scans (`wifi.use_dr_alignment`). `t_s` is the time the earlier scan was
+/// passed to [`WifiLocator::locate`] with.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProfileLink {
     /// Time of the earlier scan, seconds.
@@ -112,6 +114,13 @@ pub struct WifiFix {
     pub dropped_rps: usize,
     /// Earlier scans the profile used (0: the profile method fell back to the single scan).
     pub profile_scans: usize,
+    /// The device RSS offset subtracted from the scan, dB (0 with `wifi.use_device_offset` off).
+    pub device_offset_db: f64,
+    /// Scans averaged into the matched fingerprint (fig. 5-1; the current one included).
+    pub averaged_scans: usize,
+    /// True when the averaged scans were aligned by dead reckoning and the estimate moved to the current
+    /// place by their mean displacement.
+    pub dr_aligned: bool,
 }
 
 impl WifiFix {
@@ -130,6 +139,9 @@ impl WifiFix {
             neighbours: Vec::new(),
             dropped_rps: 0,
             profile_scans: 0,
+            device_offset_db: 0.0,
+            averaged_scans: 0,
+            dr_aligned: false,
         }
     }
 
@@ -174,12 +186,18 @@ pub struct WifiLocator {
     history: VecDeque<(f64, f64, f64)>,
     spare: Vec<StoredScan>,
     known: Vec<(u32, f64)>,
+    raw: PreparedScan,
+    offset: OffsetEstimator,
     current: PreparedScan,
     averaged: PreparedScan,
+    /// Mean dead-reckoned displacement from the averaged scans to the current place (DR alignment).
+    shift_m: [f64; 2],
     knn: KnnScratch,
     selected: Vec<Neighbour>,
     ranked: Vec<Neighbour>,
     profile: ProfileScratch,
+    places: PlaceScratch,
+    place_out: Vec<Place>,
     merge: Vec<(u32, f64, u32)>,
 }
 
@@ -196,12 +214,17 @@ impl WifiLocator {
             history: VecDeque::new(),
             spare: Vec::new(),
             known: Vec::new(),
+            raw: PreparedScan::default(),
+            offset: OffsetEstimator::default(),
             current: PreparedScan::default(),
             averaged: PreparedScan::default(),
+            shift_m: [0.0; 2],
             knn: KnnScratch::default(),
             selected: Vec::new(),
             ranked: Vec::new(),
             profile: ProfileScratch::default(),
+            places: PlaceScratch::default(),
+            place_out: Vec::new(),
             merge: Vec::new(),
         })
     }
@@ -226,6 +249,7 @@ impl WifiLocator {
             self.spare.push(s);
         }
         self.history.clear();
+        self.offset.reset();
     }
 
     /// Locates one scan taken at `t_s`. `scan` is (AP index into `map`, RSS dBm) in any order; indices the
@@ -256,9 +280,29 @@ impl WifiLocator {
             return fix.reject(reason::NO_KNOWN_AP);
         }
         self.last_t_s = Some(t_s);
-        // Preprocessing (fig. 5-1): threshold, then the average of the latest scans.
+        // The device offset, estimated from the scan as read (above the threshold) and the walk so far.
+        let delta = if c.use_device_offset {
+            self.raw.clear();
+            for &(ap, r) in &self.known {
+                if r >= c.min_rss_dbm {
+                    self.raw.aps.push(ap);
+                    self.raw.rss_dbm.push(r);
+                }
+            }
+            self.raw.finish(map.missing_rss_dbm());
+            if self.raw.len() >= c.min_aps_count {
+                self.offset.observe(map, &self.raw, c);
+            }
+            self.offset.offset_db(c)
+        } else {
+            0.0
+        };
+        fix.device_offset_db = delta;
+        // Preprocessing (fig. 5-1) at the map's level: offset, threshold, then the average of the latest
+        // scans.
         self.current.clear();
         for &(ap, r) in &self.known {
+            let r = r - delta;
             if r >= c.min_rss_dbm {
                 self.current.aps.push(ap);
                 self.current.rss_dbm.push(r);
@@ -266,7 +310,9 @@ impl WifiLocator {
         }
         self.current.finish(map.missing_rss_dbm());
         self.push_recent(t_s);
-        self.average(t_s, map.missing_rss_dbm());
+        let (count, aligned) = self.average(t_s, map.missing_rss_dbm(), links);
+        fix.averaged_scans = count;
+        fix.dr_aligned = aligned;
         let fix = self.match_scan(map, fix, links);
         self.push_earlier(t_s);
         fix
@@ -310,19 +356,48 @@ impl WifiLocator {
     }
 
     /// Per-AP mean over the recent scans no older than `average_max_age_s` (an AP missing from some of
-    /// them is averaged over the scans that heard it).
-    fn average(&mut self, t_s: f64, missing: f64) {
-        let in_window = self.recent.iter().filter(|s| t_s - s.t_s <= self.cfg.average_max_age_s).count();
-        if in_window <= 1 {
+    /// them is averaged over the scans that heard it). With DR alignment (links given), only the scans
+    /// with a finite link take part and `shift_m` becomes their mean displacement to the current place
+    /// (the current scan's is zero): the average describes the centroid of their places, not the current
+    /// one. Returns the number of scans averaged and whether they were aligned.
+    fn average(&mut self, t_s: f64, missing: f64, links: &[ProfileLink]) -> (usize, bool) {
+        let aligned = self.cfg.use_dr_alignment && !links.is_empty();
+        let link_of = |s: &StoredScan| -> Option<[f64; 2]> {
+            if s.t_s == t_s {
+                return Some([0.0, 0.0]);
+            }
+            links
+                .iter()
+                .find(|l| (l.t_s - s.t_s).abs() <= 1e-6 && l.dx_m.is_finite() && l.dy_m.is_finite())
+                .map(|l| [l.dx_m, l.dy_m])
+        };
+        let max_age = self.cfg.average_max_age_s;
+        let take = |s: &StoredScan| t_s - s.t_s <= max_age && (!aligned || link_of(s).is_some());
+        self.shift_m = [0.0, 0.0];
+        let mut count = 0usize;
+        for s in self.recent.iter().filter(|s| take(s)) {
+            count += 1;
+            if aligned {
+                let d = link_of(s).unwrap_or([0.0, 0.0]);
+                self.shift_m[0] += d[0];
+                self.shift_m[1] += d[1];
+            }
+        }
+        if count > 0 {
+            self.shift_m[0] /= count as f64;
+            self.shift_m[1] /= count as f64;
+        }
+        if count <= 1 {
             // Only the current scan: nothing to merge.
+            self.shift_m = [0.0, 0.0];
             self.averaged.clear();
             self.averaged.aps.extend_from_slice(&self.current.aps);
             self.averaged.rss_dbm.extend_from_slice(&self.current.rss_dbm);
             self.averaged.finish(missing);
-            return;
+            return (1, false);
         }
         self.merge.clear();
-        for s in self.recent.iter().filter(|s| t_s - s.t_s <= self.cfg.average_max_age_s) {
+        for s in self.recent.iter().filter(|s| take(s)) {
             for (ap, r) in s.aps.iter().zip(&s.rss_dbm) {
                 self.merge.push((*ap, *r, 1));
             }
@@ -342,16 +417,22 @@ impl WifiLocator {
             self.averaged.rss_dbm.push(sum / n as f64);
         }
         self.averaged.finish(missing);
+        (count, aligned)
     }
 
     fn match_scan(&mut self, map: &RadioMap, mut fix: WifiFix, links: &[ProfileLink]) -> WifiFix {
         let cfg = self.cfg.clone();
-        let scan = if self.method == WifiMethod::Profile { &self.current } else { &self.averaged };
+        // Criteria 1-3 judge the averaged scan for every method, so profile matching accepts the scans the
+        // single-scan method accepts and changes only where it puts them.
+        let scan = &self.averaged;
         fix.ap_count = scan.len();
         if scan.len() < cfg.min_aps_count {
             let why = if fix.known_ap_count >= cfg.min_aps_count { reason::WEAK_RSS } else { reason::TOO_FEW_APS };
             return fix.reject(why);
         }
+        // Estimates from the averaged scan describe the centroid of its scans' places (DR alignment moves
+        // them here); profile estimates are already at the current place.
+        let mut apply_shift = true;
         let estimate: std::result::Result<KnnEstimate, &'static str> = match self.method {
             WifiMethod::Knn | WifiMethod::Diff => {
                 let metric = if self.method == WifiMethod::Knn {
@@ -368,8 +449,8 @@ impl WifiLocator {
                 combine(map, &self.selected, &cfg, limit)
             }
             WifiMethod::Profile => {
-                let k = cfg.profile_candidates_count.max(cfg.k_nearest);
-                nearest_rps(map, scan, Metric::Euclidean, k, &mut self.knn, &mut self.selected);
+                apply_shift = false;
+                nearest_rps(map, scan, Metric::Euclidean, cfg.k_nearest, &mut self.knn, &mut self.selected);
                 let best_rms = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
                 fix.cost = best_rms;
                 if cfg.max_best_rms_db > 0.0 && best_rms > cfg.max_best_rms_db {
@@ -391,10 +472,28 @@ impl WifiLocator {
                     }
                     fix.profile_scans = earlier.len();
                     if earlier.is_empty() {
-                        self.selected.truncate(cfg.k_nearest);
+                        // No history: the single-scan method (`wifi`) on the averaged scan.
+                        apply_shift = true;
                         combine(map, &self.selected, &cfg, 0.0)
+                    } else if cfg.profile_match_mode == "place" {
+                        let avg = (fix.dr_aligned && fix.averaged_scans > 1).then_some((&self.averaged, self.shift_m));
+                        rank_places(map, &cfg, &self.current, avg, &earlier, &mut self.places, &mut self.place_out);
+                        self.place_out.truncate(cfg.k_nearest);
+                        fix.cost = self.place_out.first().map_or(f64::NAN, |p| p.neighbour.rms_db);
+                        combine_places(map, &self.place_out, &cfg, 0.0)
                     } else {
-                        rank_candidates(map, &cfg, scan, &earlier, &self.selected, &mut self.profile, &mut self.ranked);
+                        let k = cfg.profile_candidates_count.max(cfg.k_nearest);
+                        let current = &self.current;
+                        nearest_rps(map, current, Metric::Euclidean, k, &mut self.knn, &mut self.selected);
+                        rank_candidates(
+                            map,
+                            &cfg,
+                            current,
+                            &earlier,
+                            &self.selected,
+                            &mut self.profile,
+                            &mut self.ranked,
+                        );
                         self.ranked.truncate(cfg.k_nearest);
                         fix.cost = self.ranked.first().map_or(f64::NAN, |n| n.distance);
                         combine(map, &self.ranked, &cfg, 0.0)
@@ -403,10 +502,15 @@ impl WifiLocator {
             }
             WifiMethod::Trilat => self.trilat(map, &cfg, &mut fix),
         };
-        let est = match estimate {
+        let mut est = match estimate {
             Ok(e) => e,
             Err(why) => return fix.reject(why),
         };
+        if apply_shift {
+            // DR alignment: from the centroid of the averaged scans' places to the current place.
+            est.x_m += self.shift_m[0];
+            est.y_m += self.shift_m[1];
+        }
         fix.dropped_rps = est.dropped;
         fix.position = Some(FixPosition {
             x_m: est.x_m,
@@ -469,13 +573,18 @@ impl WifiLocator {
         let mut relaxed = cfg.clone();
         relaxed.use_rp_spread_check = false;
         let (floor, building) = combine(map, &self.selected, &relaxed, 0.0).map_or((0, 0), |e| (e.floor, e.building));
-        let obs: Vec<TrilatObs> = scan
+        let mut obs: Vec<TrilatObs> = scan
             .aps
             .iter()
             .zip(&scan.rss_dbm)
             .filter_map(|(ap, r)| map.ap_model(*ap as usize).map(|m| TrilatObs { model: *m, rss_dbm: *r }))
             .filter(|o| o.model.floor.map_or(true, |f| f == floor))
             .collect();
+        if cfg.trilat_max_aps_count > 0 && obs.len() > cfg.trilat_max_aps_count {
+            // The strongest APs: the nearest ones, where a dB of shadowing is the fewest metres of range.
+            obs.sort_by(|a, b| b.rss_dbm.total_cmp(&a.rss_dbm).then(a.model.x_m.total_cmp(&b.model.x_m)));
+            obs.truncate(cfg.trilat_max_aps_count);
+        }
         if obs.len() < cfg.trilat_min_aps_count {
             return Err(reason::TOO_FEW_MODELLED_APS);
         }

@@ -19,6 +19,7 @@ pub mod aploc;
 pub mod config;
 pub mod knn;
 pub mod locator;
+pub mod offset;
 pub mod profile;
 pub mod radiomap;
 pub mod reason;
@@ -101,6 +102,7 @@ mod tests {
         c.use_history_check = false;
         c.average_scans_count = 1;
         c.max_best_rms_db = 0.0;
+        c.use_device_offset = false;
         let mut plain = WifiLocator::new(&c, WifiMethod::Knn).unwrap();
         let mut diff = WifiLocator::new(&c, WifiMethod::Diff).unwrap();
         let (mut ep, mut ed) = (Vec::new(), Vec::new());
@@ -115,6 +117,45 @@ mod tests {
         }
         let (mp, md) = (mean(&errors(&ep)), mean(&errors(&ed)));
         assert!(md < mp, "diff {md} should beat plain {mp} with a 12 dB device offset");
+    }
+
+    #[test]
+    fn the_device_offset_is_estimated_over_a_walk_and_removed() {
+        let cfg = Config::default().wifi;
+        let mut s = site(14);
+        let map = map_of(&s, &cfg);
+        let mut c = cfg.clone();
+        c.use_history_check = false;
+        c.average_scans_count = 1;
+        c.max_best_rms_db = 0.0;
+        let off = WifiConfig { use_device_offset: false, ..c.clone() };
+        let mut with = WifiLocator::new(&c, WifiMethod::Knn).unwrap();
+        let mut without = WifiLocator::new(&off, WifiMethod::Knn).unwrap();
+        let (mut ew, mut eo, mut est) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..80 {
+            let (x, y, f) = s.random_place();
+            // One walk of a phone that reads 8 dB low (as the SM-G930F against the SM-A520F).
+            let scan = s.scan_with_offset(x, y, f, -8.0);
+            let t = i as f64 * 2.0;
+            let fw = with.locate(&map, t, &scan, &[]);
+            let fo = without.locate(&map, t, &scan, &[]);
+            assert_eq!(fo.device_offset_db, 0.0);
+            if i >= 20 {
+                est.push(fw.device_offset_db);
+                ew.push((x, y, fw.position));
+                eo.push((x, y, fo.position));
+            }
+        }
+        // Once the walk has a few scans, the applied offset sits near the true one; a little short of it
+        // (about 1.5 dB here), as the APs a low phone still hears are those that happen to read strong.
+        let m = mean(&est);
+        assert!((-9.5..=-5.5).contains(&m), "mean applied offset {m} dB, truth -8 dB");
+        assert!(est.iter().all(|o| o.is_finite() && o.abs() <= c.max_device_offset_db));
+        let (mw, mo) = (mean(&errors(&ew)), mean(&errors(&eo)));
+        assert!(mw < mo, "with the offset removed {mw} m should beat {mo} m");
+        // Against a phone without offset located the same way: about as good.
+        let e0 = run_points(&mut s, &map, &c, WifiMethod::Knn, 200);
+        assert!(mw < mean(&e0) * 1.3 + 0.5, "offset-corrected {mw} m vs unbiased {} m", mean(&e0));
     }
 
     #[test]
@@ -257,7 +298,7 @@ mod tests {
             }
             check(loc.locate(&map, f64::NAN, &good, &[]), reason::INVALID_TIME);
             check(loc.locate(&map, 0.0, &good[..2], &[]), reason::TOO_FEW_APS);
-            let weak: Vec<(u32, f64)> = good.iter().map(|e| (e.0, -90.0)).collect();
+            let weak: Vec<(u32, f64)> = good.iter().map(|e| (e.0, cfg.min_rss_dbm - 5.0)).collect();
             check(loc.locate(&map, 0.0, &weak, &[]), reason::WEAK_RSS);
             // A map with one RP, and an empty one.
             let one = RadioMap::new(s.ap_names.clone(), &s.rps[..1], &cfg).unwrap();

@@ -554,14 +554,33 @@ impl RadioMap {
 
     /// The nearest RP to (x, y) on `floor` within `max_distance_m`, if any.
     pub fn nearest_rp(&self, x_m: f64, y_m: f64, floor: i32, max_distance_m: f64) -> Option<usize> {
-        let g = &self.grid;
-        if g.nx == 0 || !x_m.is_finite() || !y_m.is_finite() {
-            return None;
-        }
-        let reach = (max_distance_m / g.cell_m).ceil() as i64;
-        let cx = ((x_m - g.x0_m) / g.cell_m).floor() as i64;
-        let cy = ((y_m - g.y0_m) / g.cell_m).floor() as i64;
         let mut best: Option<(f64, usize)> = None;
+        self.for_each_rp_within(x_m, y_m, floor, max_distance_m, |rp, d2| {
+            if best.map_or(true, |(b, _)| d2 < b) {
+                best = Some((d2, rp));
+            }
+        });
+        best.map(|(_, rp)| rp)
+    }
+
+    /// Calls `visit(rp, squared distance)` for every RP on `floor` within `max_distance_m` of (x, y), in
+    /// grid order (deterministic).
+    pub fn for_each_rp_within(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        floor: i32,
+        max_distance_m: f64,
+        mut visit: impl FnMut(usize, f64),
+    ) {
+        let g = &self.grid;
+        if g.nx == 0 || !x_m.is_finite() || !y_m.is_finite() || max_distance_m.is_nan() || max_distance_m < 0.0 {
+            return;
+        }
+        // Cells are clamped to the grid: a point far outside the map reaches no RP beyond the radius anyway.
+        let reach = (max_distance_m / g.cell_m).ceil().min(1e6) as i64;
+        let cx = ((x_m - g.x0_m) / g.cell_m).floor().clamp(-1e9, 1e9) as i64;
+        let cy = ((y_m - g.y0_m) / g.cell_m).floor().clamp(-1e9, 1e9) as i64;
         let max_d2 = max_distance_m * max_distance_m;
         for iy in (cy - reach).max(0)..=(cy + reach).min(g.ny as i64 - 1) {
             for ix in (cx - reach).max(0)..=(cx + reach).min(g.nx as i64 - 1) {
@@ -573,13 +592,28 @@ impl RadioMap {
                     }
                     let [px, py] = self.xy[rp];
                     let d2 = (px - x_m).powi(2) + (py - y_m).powi(2);
-                    if d2 <= max_d2 && best.map_or(true, |(b, _)| d2 < b) {
-                        best = Some((d2, rp));
+                    if d2 <= max_d2 {
+                        visit(rp, d2);
                     }
                 }
             }
         }
-        best.map(|(_, rp)| rp)
+    }
+
+    /// For every RP, the squared Euclidean distance (2-2, union rule) to `scan` divided by the number of
+    /// APs in the union: the mean squared RSS difference per AP, dB^2. One pass over the inverted index.
+    pub fn per_ap_distances(&self, scan: &PreparedScan, s: &mut MatchScratch, out: &mut Vec<f64>) {
+        self.accumulate(scan, s);
+        out.clear();
+        out.extend((0..self.rp_count()).map(|rp| {
+            let d2 = (self.rp_sq[rp] + scan.sq - 2.0 * s.dot[rp]).max(0.0);
+            let union = scan.len() + self.rp_count[rp] as usize - s.common[rp] as usize;
+            if union > 0 {
+                d2 / union as f64
+            } else {
+                0.0
+            }
+        }));
     }
 }
 
@@ -598,7 +632,9 @@ mod tests {
 
     #[test]
     fn the_split_distance_equals_the_dense_union_distance() {
-        let c = cfg();
+        let mut c = cfg();
+        c.min_rss_dbm = -85.0;
+        c.missing_rss_dbm = -100.0;
         let pts = vec![
             point(0.0, 0.0, &[(0, -50.0), (2, -70.0), (3, -90.0)]),
             point(5.0, 0.0, &[(1, -60.0), (2, -65.0)]),
