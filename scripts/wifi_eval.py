@@ -78,7 +78,12 @@ def default_data_root() -> Path:
     env = os.environ.get("INDOORNAV_SHARED_DATA")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent.parent / "shared" / "data"
+    repo = Path(__file__).resolve().parent.parent
+    # Beside the repository, or beside its parent folder (a worktree under wt/NAME).
+    for base in (repo.parent, repo.parent.parent):
+        if (base / "shared" / "data").is_dir():
+            return base / "shared" / "data"
+    return repo.parent / "shared" / "data"
 
 
 def _interp_track(t: np.ndarray, t_q: float, v: np.ndarray) -> float:
