@@ -93,6 +93,25 @@ def mag_level1_check(b_range_ut: float, b_std_ut: float, config: Optional[Config
 def mag_level2_threshold_rule(d_m: float, config: Optional[Config] = None) -> tuple[bool, float, str]: ...
 def mag_dr_search_radius_m(cov_xy_m2: list[list[float]], config: Optional[Config] = None) -> float: ...
 def mag_outcome_names() -> list[str]: ...
+def mag_feature_series(
+    recording: Recording, config: Optional[Config] = None, offset_ut: Optional[tuple[float, float, float]] = None
+) -> dict[str, Any]: ...
+def mag_hard_iron(
+    recordings: list[Recording],
+    config: Optional[Config] = None,
+    t_from_s: Optional[float] = None,
+    t_to_s: Optional[float] = None,
+    ridge_ratio: float = 0.01,
+) -> tuple[tuple[float, float, float], float, int]: ...
+def mag_survey_steps(recording: Recording, config: Optional[Config] = None) -> dict[str, F64]: ...
+def mag_walk_profiles(
+    mag_t_s: F64,
+    feat_ut: F64,
+    step_t_s: F64,
+    step_distance_m: F64,
+    step_heading_rad: Optional[F64] = None,
+    config: Optional[Config] = None,
+) -> list[MeasuredProfile]: ...
 
 class MeasuredProfile:
     @staticmethod
@@ -112,10 +131,23 @@ class MeasuredProfile:
     b_std_ut: float
     max_gap_m: float
     fault: Optional[str]
+    turn_rad: Optional[float]
+    end_heading_rad: Optional[float]
+    end_distance_m: float
     def __len__(self) -> int: ...
+
+class MagConsistency:
+    def __init__(self, config: Optional[Config] = None) -> None: ...
+    enabled: bool
+    def check(
+        self, dr_distance_m: float, dr_x_m: float, dr_y_m: float, fix_x_m: float, fix_y_m: float
+    ) -> tuple[bool, int, float, str]: ...
+    def reset(self) -> None: ...
 
 class MagneticMap:
     def __init__(self, paths: list[F64], floors: Optional[list[int]] = None, config: Optional[Config] = None) -> None: ...
+    @staticmethod
+    def from_site_map(site_map: SiteMap, config: Optional[Config] = None) -> MagneticMap: ...
     point_count: int
     segment_count: int
     def set_pruning(self, lower_bounds: bool = True, early_abandoning: bool = True) -> None: ...

@@ -7,10 +7,15 @@
   (4-2..4-4).
 - :class:`MeasuredProfile`: the measured profile of the last N steps, resampled along the dead-reckoned
   distance and differenced from its first point (4-5), with its level-1 features and data faults.
-- :class:`MagneticMap`: survey paths prepared for matching; :meth:`MagneticMap.match` returns a
-  :class:`MagMatch` (KNN position of 4-9, the candidates, the work done and why it did or did not match).
+- :class:`MagneticMap`: survey paths (or a site map's, :meth:`MagneticMap.from_site_map`) prepared for
+  matching; :meth:`MagneticMap.match` returns a :class:`MagMatch` (KNN position of 4-9, the candidates, the
+  work done and why it did or did not match).
+- :func:`feature_series`: B, B_D, B_H of every magnetometer sample of a recording, levelled exactly as the
+  survey levels its walks; :func:`walk_profiles`: the measured profile after every step of a walk, through
+  the engine's streaming profile buffer.
 - :func:`level1_check`, :func:`level2_threshold_rule`, :func:`dr_search_radius_m`: quality control
-  (4.3.3, 5.4) as pure functions.
+  (4.3.3, 5.4) as pure functions; :class:`MagConsistency`: ours, a fix confirmed by an earlier one carried
+  forward by the dead-reckoned displacement.
 
 Units: microtesla, metres, radians.
 """
@@ -25,11 +30,12 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
-from ._core import Config, MeasuredProfile
+from ._core import Config, MagConsistency, MeasuredProfile
 
 __all__ = [
     "OUTCOMES",
     "Level2Outcome",
+    "MagConsistency",
     "MagCandidate",
     "MagMatch",
     "MagneticMap",
@@ -37,10 +43,15 @@ __all__ = [
     "dr_search_radius_m",
     "dtw_cost",
     "dtw_cost_many",
+    "HardIron",
+    "feature_series",
+    "hard_iron",
     "level1_check",
     "level2_threshold_rule",
     "mag_features",
     "mag_features_from_attitude",
+    "survey_steps",
+    "walk_profiles",
 ]
 
 F64 = npt.NDArray[np.float64]
@@ -110,6 +121,12 @@ class MagMatch:
     profile_points: int
     profile_length_m: float
     stats: dict = field(default_factory=dict)
+    #: The KNN position also when a check after the search refused the match (cost, ambiguity).
+    knn_position_m: Optional[Tuple[float, float]] = None
+    #: Cost of the best candidate at another place (``magnetic.ambiguity_separation_m``); inf when unknown.
+    runner_up_cost_ut2: float = math.inf
+    #: best cost / runner-up cost, when the ambiguity check ran.
+    ambiguity_ratio: Optional[float] = None
 
     @property
     def matched(self) -> bool:
@@ -132,6 +149,9 @@ class MagMatch:
             profile_points=d["profile_points"],
             profile_length_m=d["profile_length_m"],
             stats=dict(d["stats"]),
+            knn_position_m=None if d["knn_position_m"] is None else tuple(d["knn_position_m"]),
+            runner_up_cost_ut2=d["runner_up_cost_ut2"],
+            ambiguity_ratio=d["ambiguity_ratio"],
         )
 
 
@@ -144,6 +164,13 @@ class MagneticMap:
 
     def __init__(self, paths: Sequence[Any], floors: Optional[Sequence[int]] = None, config: Optional[Config] = None):
         self._inner = _core.MagneticMap([_f64(p) for p in paths], None if floors is None else list(floors), config)
+
+    @classmethod
+    def from_site_map(cls, site_map: Any, config: Optional[Config] = None) -> "MagneticMap":
+        """The magnetic paths of a :class:`indoornav.SiteMap`, prepared as the engine prepares them."""
+        m = cls.__new__(cls)
+        m._inner = _core.MagneticMap.from_site_map(site_map, config)
+        return m
 
     @property
     def point_count(self) -> int:
@@ -167,6 +194,66 @@ class MagneticMap:
         whole map, on ``floor`` when given."""
         c = None if circle is None else (float(circle[0]), float(circle[1]), float(circle[2]))
         return MagMatch._from_dict(self._inner.match_profile(profile, c, floor))
+
+
+def feature_series(recording: Any, config: Optional[Config] = None, offset_ut: Any = None) -> dict:
+    """B, B_D, B_H of every magnetometer sample of ``recording``, levelled with the attitude filter exactly as
+    the survey levels its walks: ``t_s``, ``feat_ut`` (n, 3) and the counts ``used``, ``no_attitude``,
+    ``out_of_range``, ``invalid``. ``offset_ut`` (device frame, e.g. from :func:`hard_iron`) is removed from
+    every reading first."""
+    off = None if offset_ut is None else tuple(float(v) for v in offset_ut)
+    return _core.mag_feature_series(recording, config, off)
+
+
+class HardIron(NamedTuple):
+    """A residual magnetometer offset (device frame): subtract ``offset_ut`` from every reading."""
+
+    offset_ut: Tuple[float, float, float]
+    observability: float
+    samples: int
+
+
+def hard_iron(
+    recording: Any,
+    config: Optional[Config] = None,
+    t_from_s: Optional[float] = None,
+    t_to_s: Optional[float] = None,
+    ridge_ratio: float = 0.01,
+) -> HardIron:
+    """The residual device-frame offset of the magnetometer over ``[t_from_s, t_to_s]``: the part of the readings
+    that turns with the phone, which differencing (4-5) cannot cancel. ``recording`` is one recording or a list
+    of recordings of one phone (pooled: one offset for all). ``observability`` (0-1) says how much it turned."""
+    recs = list(recording) if isinstance(recording, (list, tuple)) else [recording]
+    o, obs, n = _core.mag_hard_iron(recs, config, t_from_s, t_to_s, ridge_ratio)
+    return HardIron(tuple(o), float(obs), int(n))
+
+
+def survey_steps(recording: Any, config: Optional[Config] = None) -> dict:
+    """The steps the survey labels ``recording`` with (time, raw walking heading, PDR length), to give
+    ``SurveyBuilder.add_walk_with_inputs`` features of one's own (e.g. after :func:`hard_iron`)."""
+    return _core.mag_survey_steps(recording, config)
+
+
+def walk_profiles(
+    mag_t_s: Any,
+    feat_ut: Any,
+    step_t_s: Any,
+    step_distance_m: Any,
+    step_heading_rad: Any = None,
+    config: Optional[Config] = None,
+) -> list:
+    """The measured profile after every step of a walk (one :class:`MeasuredProfile` per step, faults
+    included), replayed through the engine's streaming buffer: magnetometer features at their times, steps
+    at their times with the cumulative dead-reckoned distance and, optionally, their walking heading (which
+    gives each profile its dead-reckoned shape for the shape check)."""
+    return _core.mag_walk_profiles(
+        _f64(mag_t_s),
+        _f64(feat_ut),
+        _f64(step_t_s),
+        _f64(step_distance_m),
+        None if step_heading_rad is None else _f64(step_heading_rad),
+        config,
+    )
 
 
 def level1_check(b_range_ut: float, b_std_ut: float, config: Optional[Config] = None) -> Optional[str]:

@@ -9,6 +9,8 @@ use pyo3::types::{PyDict, PyList};
 use crate::arrays::rows_to_array;
 use crate::config::PyConfig;
 use crate::errors::core_err;
+use crate::recording::PyRecording;
+use crate::sitemap::PySiteMap;
 use indoornav_core::dtw::{dtw_cost_with, DtwOptions, DtwScratch};
 use indoornav_core::error::Error;
 use indoornav_core::magnetic::{
@@ -16,6 +18,7 @@ use indoornav_core::magnetic::{
     MagIndex, MagMatch, MagMatcher, MagneticConfig, MeasuredProfile, ProfileBuffer, SearchArea,
 };
 use indoornav_core::sitemap::{MagPath, MagRp};
+use indoornav_core::survey;
 
 fn magnetic_config(config: Option<&PyConfig>) -> MagneticConfig {
     config.map(|c| c.inner.magnetic.clone()).unwrap_or_default()
@@ -269,6 +272,23 @@ impl PyMeasuredProfile {
     fn fault(&self) -> Option<&'static str> {
         self.inner.fault.map(|f| f.name())
     }
+    /// Dead-reckoned turn over the profile (chord of the first half to chord of the second half, rad), when
+    /// the steps came with headings.
+    #[getter]
+    fn turn_rad(&self) -> Option<f64> {
+        self.inner.turn_rad
+    }
+    /// Dead-reckoned walking direction at the end (chord of the last third, rad), when the steps came with
+    /// headings.
+    #[getter]
+    fn end_heading_rad(&self) -> Option<f64> {
+        self.inner.end_heading_rad
+    }
+    /// Dead-reckoned distance at the last point (the step the profile ends at), metres.
+    #[getter]
+    fn end_distance_m(&self) -> f64 {
+        self.inner.end_distance_m
+    }
     fn __len__(&self) -> usize {
         self.inner.len()
     }
@@ -327,8 +347,17 @@ impl PyMagneticMap {
                 .collect();
             mag_paths.push(MagPath { walk: p as u32, floor: floors.as_ref().map_or(0, |f| f[p]), rps });
         }
-        let index = MagIndex::from_paths(&mag_paths, cfg.profile_spacing_m, cfg.max_sample_gap_m, cfg.index_cell_m)
-            .map_err(core_err)?;
+        let index = MagIndex::from_paths_with(&mag_paths, &cfg).map_err(core_err)?;
+        let matcher = MagMatcher::new(&cfg).map_err(core_err)?;
+        Ok(PyMagneticMap { index, matcher })
+    }
+
+    /// The magnetic paths of a site map, prepared the way the engine prepares them (`MagIndex::build`).
+    #[staticmethod]
+    #[pyo3(signature = (site_map, config = None))]
+    fn from_site_map(site_map: &PySiteMap, config: Option<&PyConfig>) -> PyResult<Self> {
+        let cfg = magnetic_config(config);
+        let index = MagIndex::build(&site_map.inner, &cfg).map_err(core_err)?;
         let matcher = MagMatcher::new(&cfg).map_err(core_err)?;
         Ok(PyMagneticMap { index, matcher })
     }
@@ -412,7 +441,11 @@ fn match_to_dict<'py>(py: Python<'py>, r: &MagMatch) -> PyResult<Bound<'py, PyDi
     s.set_item("pruned_keogh", r.stats.pruned_keogh)?;
     s.set_item("abandoned", r.stats.abandoned)?;
     s.set_item("dtw_completed", r.stats.dtw_completed)?;
+    s.set_item("rejected_shape", r.stats.rejected_shape)?;
     d.set_item("stats", s)?;
+    d.set_item("knn_position_m", r.knn_position_m.map(|p| (p[0], p[1])))?;
+    d.set_item("runner_up_cost_ut2", r.runner_up_cost_ut2)?;
+    d.set_item("ambiguity_ratio", r.ambiguity_ratio)?;
     Ok(d)
 }
 
@@ -440,6 +473,214 @@ fn mag_dr_search_radius_m(cov_xy_m2: [[f64; 2]; 2], config: Option<&PyConfig>) -
     magnetic::dr_search_radius_m(cov_xy_m2, &magnetic_config(config))
 }
 
+/// The recording with `offset_ut` removed from every magnetometer reading (device frame).
+fn with_mag_offset(
+    rec: &indoornav_core::recording::Recording,
+    offset_ut: Option<[f64; 3]>,
+) -> indoornav_core::recording::Recording {
+    let mut r = rec.clone();
+    if let Some(o) = offset_ut {
+        for m in r.mag_ut.xyz.iter_mut() {
+            *m = [m[0] - o[0], m[1] - o[1], m[2] - o[2]];
+        }
+    }
+    r
+}
+
+/// Magnetic features (B, B_D, B_H) of every magnetometer sample of a recording, levelled with the attitude
+/// filter exactly as the survey levels its walks (`survey::prepare`): the same attitude output rate
+/// (`survey.attitude_rate_hz`), interpolation and range checks, so measured profiles and map RPs agree.
+/// `offset_ut` (device frame) is subtracted from every reading first (a hard-iron correction).
+/// Returns a dict: `t_s`, `feat_ut` (n, 3), and the counts `used`, `no_attitude`, `out_of_range`, `invalid`.
+#[pyfunction]
+#[pyo3(signature = (recording, config = None, offset_ut = None))]
+fn mag_feature_series<'py>(
+    py: Python<'py>,
+    recording: &PyRecording,
+    config: Option<&PyConfig>,
+    offset_ut: Option<[f64; 3]>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
+    let rec = recording.inner.clone();
+    let (series, stats) = py
+        .detach(|| -> Result<_, Error> {
+            let rec = with_mag_offset(&rec, offset_ut);
+            let track = survey::prepare::survey_attitude(&rec, &cfg)?;
+            Ok(survey::prepare::mag_feature_series(&rec, &track, &cfg.magnetic, cfg.survey.max_mag_gap_s))
+        })
+        .map_err(core_err)?;
+    let d = PyDict::new(py);
+    d.set_item("t_s", PyArray1::from_slice(py, &series.t_s))?;
+    d.set_item("feat_ut", rows_to_array(py, &series.feat_ut)?)?;
+    d.set_item("used", stats.used)?;
+    d.set_item("no_attitude", stats.no_attitude)?;
+    d.set_item("out_of_range", stats.out_of_range)?;
+    d.set_item("invalid", stats.invalid)?;
+    Ok(d)
+}
+
+/// The residual device-frame offset of the magnetometer of one or more recordings of one phone, pooled
+/// (`magnetic::calibration`), over `[t_from_s, t_to_s]` of each (default: all of it), levelled with the
+/// survey's attitude track. Returns (offset_ut, observability, samples).
+#[pyfunction]
+#[pyo3(signature = (recordings, config = None, t_from_s = None, t_to_s = None, ridge_ratio = 0.01))]
+fn mag_hard_iron(
+    py: Python<'_>,
+    recordings: Vec<PyRef<'_, PyRecording>>,
+    config: Option<&PyConfig>,
+    t_from_s: Option<f64>,
+    t_to_s: Option<f64>,
+    ridge_ratio: f64,
+) -> PyResult<([f64; 3], f64, usize)> {
+    let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
+    let recs: Vec<_> = recordings.iter().map(|r| r.inner.clone()).collect();
+    let h = py
+        .detach(|| -> Result<_, Error> {
+            let mut e = magnetic::HardIronEstimator::new();
+            for rec in &recs {
+                let track = survey::prepare::survey_attitude(rec, &cfg)?;
+                e.push_recording(
+                    rec,
+                    &track,
+                    t_from_s.unwrap_or(f64::NEG_INFINITY),
+                    t_to_s.unwrap_or(f64::INFINITY),
+                    cfg.magnetic.min_field_ut,
+                    cfg.magnetic.max_field_ut,
+                    cfg.survey.max_mag_gap_s,
+                )?;
+            }
+            e.estimate(ridge_ratio)
+                .ok_or_else(|| Error::insufficient("hard-iron estimate", "no usable magnetometer reading"))
+        })
+        .map_err(core_err)?;
+    Ok((h.offset_ut, h.observability, h.samples))
+}
+
+/// The steps the survey labels a walk with (`survey::prepare::pdr_steps`: its attitude track, the default
+/// step model): dict of `t_s`, `heading_rad` (raw attitude heading), `length_m`. For
+/// `SurveyBuilder.add_walk_with_inputs` with features of one's own.
+#[pyfunction]
+#[pyo3(signature = (recording, config = None))]
+fn mag_survey_steps<'py>(
+    py: Python<'py>,
+    recording: &PyRecording,
+    config: Option<&PyConfig>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
+    let rec = recording.inner.clone();
+    let steps = py
+        .detach(|| -> Result<_, Error> {
+            let track = survey::prepare::survey_attitude(&rec, &cfg)?;
+            Ok(survey::prepare::pdr_steps(&rec, &track, &cfg, None))
+        })
+        .map_err(core_err)?;
+    let d = PyDict::new(py);
+    d.set_item("t_s", PyArray1::from_iter(py, steps.iter().map(|s| s.t_s)))?;
+    d.set_item("heading_rad", PyArray1::from_iter(py, steps.iter().map(|s| s.heading_rad)))?;
+    d.set_item("length_m", PyArray1::from_iter(py, steps.iter().map(|s| s.length_m)))?;
+    Ok(d)
+}
+
+/// Replays a walk through the streaming profile buffer the way the engine does (`push_timed` for every
+/// magnetometer sample, `step_timed` or `step_timed_heading` at every step, in time order) and returns the
+/// profile after each step: one `MeasuredProfile` per step, faults included.
+#[pyfunction]
+#[pyo3(signature = (mag_t_s, feat_ut, step_t_s, step_distance_m, step_heading_rad = None, config = None))]
+fn mag_walk_profiles(
+    py: Python<'_>,
+    mag_t_s: PyReadonlyArrayDyn<'_, f64>,
+    feat_ut: PyReadonlyArrayDyn<'_, f64>,
+    step_t_s: PyReadonlyArrayDyn<'_, f64>,
+    step_distance_m: PyReadonlyArrayDyn<'_, f64>,
+    step_heading_rad: Option<PyReadonlyArrayDyn<'_, f64>>,
+    config: Option<&PyConfig>,
+) -> PyResult<Vec<PyMeasuredProfile>> {
+    let cfg = magnetic_config(config);
+    let t = vector("mag_walk_profiles: mag_t_s", &mag_t_s).map_err(core_err)?;
+    let f = rows::<3>("mag_walk_profiles: feat_ut", &feat_ut).map_err(core_err)?;
+    let st = vector("mag_walk_profiles: step_t_s", &step_t_s).map_err(core_err)?;
+    let sd = vector("mag_walk_profiles: step_distance_m", &step_distance_m).map_err(core_err)?;
+    let sh = match &step_heading_rad {
+        Some(h) => Some(vector("mag_walk_profiles: step_heading_rad", h).map_err(core_err)?),
+        None => None,
+    };
+    if t.len() != f.len() || st.len() != sd.len() || sh.as_ref().is_some_and(|h| h.len() != st.len()) {
+        return Err(core_err(Error::invalid(
+            "mag_walk_profiles",
+            format!(
+                "{} sample times for {} features; {} step times, {} distances, {} headings",
+                t.len(),
+                f.len(),
+                st.len(),
+                sd.len(),
+                sh.as_ref().map_or(st.len(), |h| h.len())
+            ),
+        )));
+    }
+    let out = py
+        .detach(|| -> Result<Vec<MeasuredProfile>, Error> {
+            let mut buf = ProfileBuffer::new(&cfg)?;
+            let mut out = Vec::with_capacity(st.len());
+            let mut i = 0;
+            for (k, (&ts, &d)) in st.iter().zip(&sd).enumerate() {
+                while i < t.len() && t[i] <= ts {
+                    buf.push_timed(t[i], MagFeatures::from_array(f[i]))?;
+                    i += 1;
+                }
+                match &sh {
+                    Some(h) => buf.step_timed_heading(ts, d, h[k])?,
+                    None => buf.step_timed(ts, d)?,
+                }
+                let mut p = MeasuredProfile::default();
+                buf.profile(&mut p);
+                out.push(p);
+            }
+            Ok(out)
+        })
+        .map_err(core_err)?;
+    Ok(out.into_iter().map(|inner| PyMeasuredProfile { inner }).collect())
+}
+
+/// The temporal consistency check of magnetic fixes along one walk (`magnetic::ConsistencyCheck`).
+#[pyclass(name = "MagConsistency", module = "indoornav._core")]
+pub struct PyMagConsistency {
+    inner: magnetic::ConsistencyCheck,
+}
+
+#[pymethods]
+impl PyMagConsistency {
+    #[new]
+    #[pyo3(signature = (config = None))]
+    fn new(config: Option<&PyConfig>) -> Self {
+        PyMagConsistency { inner: magnetic::ConsistencyCheck::new(&magnetic_config(config)) }
+    }
+
+    /// True when `magnetic.consistency_radius_m` is positive.
+    #[getter]
+    fn enabled(&self) -> bool {
+        self.inner.enabled()
+    }
+
+    /// Judges a fix at dead-reckoned distance `dr_distance_m` and dead-reckoned position (dr_x_m, dr_y_m),
+    /// then remembers it: (confirmed, compared, closest_m, reason).
+    fn check(
+        &mut self,
+        dr_distance_m: f64,
+        dr_x_m: f64,
+        dr_y_m: f64,
+        fix_x_m: f64,
+        fix_y_m: f64,
+    ) -> (bool, usize, f64, &'static str) {
+        let o = self.inner.check(dr_distance_m, [dr_x_m, dr_y_m], [fix_x_m, fix_y_m]);
+        (o.confirmed, o.compared, o.closest_m, o.reason)
+    }
+
+    /// Forgets every earlier fix.
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+}
+
 /// Every magnetic outcome code.
 #[pyfunction]
 fn mag_outcome_names() -> Vec<&'static str> {
@@ -455,7 +696,12 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(mag_level2_threshold_rule, m)?)?;
     m.add_function(wrap_pyfunction!(mag_dr_search_radius_m, m)?)?;
     m.add_function(wrap_pyfunction!(mag_outcome_names, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_feature_series, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_walk_profiles, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_hard_iron, m)?)?;
+    m.add_function(wrap_pyfunction!(mag_survey_steps, m)?)?;
     m.add_class::<PyMeasuredProfile>()?;
     m.add_class::<PyMagneticMap>()?;
+    m.add_class::<PyMagConsistency>()?;
     Ok(())
 }

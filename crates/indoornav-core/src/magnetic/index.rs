@@ -9,6 +9,10 @@
 //!
 //! A uniform grid over the points answers "which points lie in this circle" touching only the cells the
 //! circle overlaps.
+//!
+//! The arrays matched against are the features times the square roots of the `magnetic.feature_weight_*`
+//! weights, so DTW's plain sum of squares is the weighted local cost; prefix sums over them give any
+//! candidate's mean in constant time (`mean` profiles).
 
 use super::MagneticConfig;
 use crate::error::{Error, Result};
@@ -87,21 +91,48 @@ impl SearchArea {
 }
 
 /// Magnetic paths of a site map, resampled, in both directions, with a grid over their points.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct MagIndex {
     spacing_m: f64,
     segments: Vec<Segment>,
     /// Per point: east, north.
     xy: Vec<[f64; 2]>,
-    /// Per point: `[B, B_D, B_H]`, segments in walking order.
+    /// Per point: `[B, B_D, B_H]` as surveyed, segments in walking order.
+    raw: Vec<f64>,
+    /// Per point: `[B, B_D, B_H]` times `scale`, segments in walking order (what is matched).
     fwd: Vec<f64>,
-    /// Per point: `[B, B_D, B_H]`, each segment's range reversed (reversed position `i` of a segment
+    /// Per point: the weighted features, each segment's range reversed (reversed position `i` of a segment
     /// holds its forward point `len - 1 - i`).
     rev: Vec<f64>,
+    /// Prefix sums of `fwd` and `rev`: `cum[i * 3 + k]` is the sum of feature `k` over points `0 .. i`.
+    cum_fwd: Vec<f64>,
+    cum_rev: Vec<f64>,
+    /// Square roots of the feature weights.
+    scale: [f64; 3],
     /// Per point: its segment.
     segment_of: Vec<u32>,
     grid: Grid,
     source_rp_count: usize,
+}
+
+impl Default for MagIndex {
+    /// An empty index (no points), unit feature weights.
+    fn default() -> Self {
+        MagIndex {
+            spacing_m: 0.1,
+            segments: Vec::new(),
+            xy: Vec::new(),
+            raw: Vec::new(),
+            fwd: Vec::new(),
+            rev: Vec::new(),
+            cum_fwd: Vec::new(),
+            cum_rev: Vec::new(),
+            scale: [1.0; 3],
+            segment_of: Vec::new(),
+            grid: Grid::default(),
+            source_rp_count: 0,
+        }
+    }
 }
 
 #[derive(Clone, Debug, Default)]
@@ -118,9 +149,70 @@ struct Grid {
 }
 
 impl MagIndex {
-    /// Prepares the magnetic paths of `map` with the `[magnetic]` spacing, gap and grid settings.
+    /// Prepares the magnetic paths of `map` with the `[magnetic]` spacing, gap, grid and feature weights.
     pub fn build(map: &SiteMap, cfg: &MagneticConfig) -> Result<MagIndex> {
-        Self::from_paths(&map.mag_paths, cfg.profile_spacing_m, cfg.max_sample_gap_m, cfg.index_cell_m)
+        Self::from_paths_with(&map.mag_paths, cfg)
+    }
+
+    /// [`MagIndex::build`] from paths.
+    pub fn from_paths_with(paths: &[MagPath], cfg: &MagneticConfig) -> Result<MagIndex> {
+        let mut ix = Self::from_paths(paths, cfg.profile_spacing_m, cfg.max_sample_gap_m, cfg.index_cell_m)?;
+        ix.set_feature_weights(cfg.feature_weights())?;
+        Ok(ix)
+    }
+
+    /// Weights of B, B_D, B_H in the matching cost (each finite and non-negative, at least one positive).
+    pub fn set_feature_weights(&mut self, weights: [f64; 3]) -> Result<()> {
+        if weights.iter().any(|w| !(w.is_finite() && *w >= 0.0)) || weights.iter().all(|&w| w == 0.0) {
+            return Err(Error::invalid(
+                "magnetic feature weights",
+                format!("{weights:?}: each must be finite and non-negative, one positive"),
+            ));
+        }
+        self.scale = weights.map(f64::sqrt);
+        self.fill_matching_arrays();
+        Ok(())
+    }
+
+    /// Square roots of the feature weights: the factor the matched values carry.
+    pub fn feature_scale(&self) -> [f64; 3] {
+        self.scale
+    }
+
+    fn fill_matching_arrays(&mut self) {
+        let n = self.xy.len();
+        self.fwd.clear();
+        self.fwd.extend(self.raw.chunks_exact(3).flat_map(|v| [0, 1, 2].map(|k| v[k] * self.scale[k])));
+        self.rev = vec![0.0; self.fwd.len()];
+        for seg in &self.segments {
+            for i in 0..seg.len {
+                let (f, r) = ((seg.start + i) * 3, (seg.start + seg.len - 1 - i) * 3);
+                self.rev[r..r + 3].copy_from_slice(&self.fwd[f..f + 3]);
+            }
+        }
+        for (arr, cum) in [(&self.fwd, &mut self.cum_fwd), (&self.rev, &mut self.cum_rev)] {
+            cum.clear();
+            cum.resize((n + 1) * 3, 0.0);
+            for i in 0..n {
+                for k in 0..3 {
+                    cum[(i + 1) * 3 + k] = cum[i * 3 + k] + arr[i * 3 + k];
+                }
+            }
+        }
+    }
+
+    /// Mean of the matched (weighted) features over points `from .. to` of the forward or reversed array.
+    #[inline]
+    pub(crate) fn slice_mean(&self, reversed: bool, from: usize, to: usize) -> [f64; 3] {
+        let cum = if reversed { &self.cum_rev } else { &self.cum_fwd };
+        let inv = 1.0 / (to - from).max(1) as f64;
+        [0, 1, 2].map(|k| (cum[to * 3 + k] - cum[from * 3 + k]) * inv)
+    }
+
+    /// Position of the point at `pos` along `seg` walked forward or reversed.
+    #[inline]
+    pub(crate) fn xy_along(&self, seg: &Segment, pos: usize, reversed: bool) -> [f64; 2] {
+        self.xy[if reversed { seg.start + seg.len - 1 - pos } else { seg.start + pos }]
     }
 
     /// Prepares `paths` (see the module documentation). A path is refused when a value is not finite or its
@@ -156,13 +248,7 @@ impl MagIndex {
                 }
             }
         }
-        ix.rev = vec![0.0; ix.fwd.len()];
-        for seg in &ix.segments {
-            for i in 0..seg.len {
-                let (f, r) = ((seg.start + i) * 3, (seg.start + seg.len - 1 - i) * 3);
-                ix.rev[r..r + 3].copy_from_slice(&ix.fwd[f..f + 3]);
-            }
-        }
+        ix.fill_matching_arrays();
         ix.grid = Grid::build(&ix.xy, cell_m);
         Ok(ix)
     }
@@ -189,7 +275,7 @@ impl MagIndex {
             let w = if b.s_m > a.s_m { ((s - a.s_m) / (b.s_m - a.s_m)).clamp(0.0, 1.0) } else { 1.0 };
             let lerp = |u: f64, v: f64| u + w * (v - u);
             self.xy.push([lerp(a.x_m, b.x_m), lerp(a.y_m, b.y_m)]);
-            self.fwd.extend_from_slice(&[lerp(a.b_ut, b.b_ut), lerp(a.b_d_ut, b.b_d_ut), lerp(a.b_h_ut, b.b_h_ut)]);
+            self.raw.extend_from_slice(&[lerp(a.b_ut, b.b_ut), lerp(a.b_d_ut, b.b_d_ut), lerp(a.b_h_ut, b.b_h_ut)]);
             self.segment_of.push(seg_id);
         }
         self.segments.push(Segment {
@@ -237,12 +323,12 @@ impl MagIndex {
         &self.segments[self.segment_of[i] as usize]
     }
 
-    /// Features `[B, B_D, B_H]` of point `i` (forward order).
+    /// Features `[B, B_D, B_H]` of point `i` as surveyed (forward order, unweighted).
     pub fn features(&self, i: usize) -> [f64; 3] {
-        [self.fwd[i * 3], self.fwd[i * 3 + 1], self.fwd[i * 3 + 2]]
+        [self.raw[i * 3], self.raw[i * 3 + 1], self.raw[i * 3 + 2]]
     }
 
-    /// The flat forward and reversed feature arrays (3 values per point).
+    /// The flat forward and reversed arrays that are matched (3 weighted features per point).
     pub(crate) fn arrays(&self) -> (&[f64], &[f64]) {
         (&self.fwd, &self.rev)
     }

@@ -8,20 +8,29 @@
 //! ends of the warping path anchored a candidate covering a different stretch than the walker did pays for
 //! it at the start. The cost of each length is rescaled by `2n / (n + m)` (n measured points, m candidate
 //! points) so lengths compete on the same footing, and the end point keeps its best length. In `difference`
-//! mode every candidate is taken minus its own first point (4-5), passed to DTW as an offset so it is read in
-//! place.
+//! mode every candidate is taken minus its own first point (4-5), in `mean` mode minus its own mean, passed
+//! to DTW as an offset so it is read in place. The local cost weighs the features by
+//! `magnetic.feature_weight_*` (the index stores them scaled, the query is scaled alike).
+//!
+//! Checks beyond the thesis, each off by default and measured in `docs/algorithms/magnetic-matching.md`:
+//! - shape: a candidate whose turn (or, with an absolute heading, walking direction) differs from the
+//!   profile's dead-reckoned one is skipped before any DTW;
+//! - cost: a best match costing more than `max_match_rms_ut` per point is refused (the place is not mapped);
+//! - ambiguity: the best other place (farther than `ambiguity_separation_m`) is tracked alongside the k best,
+//!   and a match whose cost ratio to it exceeds `max_ambiguity_ratio` is refused.
 //!
 //! Speed, all exact (the result equals plain DTW over every candidate): a Sakoe-Chiba band; per candidate
 //! LB_Kim, then LB_Keogh against the current k-th best cost; DTW abandoned once every cell of a row plus
 //! the bound of the columns still ahead exceeds it; and the grid index so a circle touches only its points.
 //! `docs/algorithms/magnetic-matching.md` has the measured effect of each.
 
-use super::index::{MagIndex, SearchArea};
-use super::profile::{Level1Features, MeasuredProfile, ProfileMode};
+use super::index::{MagIndex, SearchArea, Segment};
+use super::profile::{Level1Features, MeasuredProfile, PathShape, ProfileMode};
 use super::qc::level1_check;
 use super::{MagOutcome, MagneticConfig};
 use crate::dtw::{DtwQuery, Evaluation, Pruning};
 use crate::error::{Error, Result};
+use crate::units::{deg_to_rad, wrap_pi};
 
 /// One selected candidate profile.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,6 +74,8 @@ pub struct MatchStats {
     pub abandoned: usize,
     /// DTW run to the end.
     pub dtw_completed: usize,
+    /// (End point, direction) pairs skipped by the shape or direction check, before any DTW.
+    pub rejected_shape: usize,
 }
 
 /// The result of one match, whatever happened.
@@ -92,6 +103,14 @@ pub struct MagMatch {
     pub profile_length_m: f64,
     /// Work done.
     pub stats: MatchStats,
+    /// The KNN position whenever candidates were found, also when a check after the search (cost,
+    /// ambiguity) refused the match: what the refused fix would have been, for diagnostics.
+    pub knn_position_m: Option<[f64; 2]>,
+    /// Cost of the best candidate farther than `ambiguity_separation_m` from the best one, uT^2 (`+inf`
+    /// when the check is off or no other place fits).
+    pub runner_up_cost_ut2: f64,
+    /// Best cost over the runner-up's (in [0, 1]; near 1 = another place fits as well), when known.
+    pub ambiguity_ratio: Option<f64>,
 }
 
 impl MagMatch {
@@ -113,7 +132,23 @@ impl MagMatch {
             profile_points: profile.len(),
             profile_length_m: profile.length_m(),
             stats: MatchStats::default(),
+            knn_position_m: None,
+            runner_up_cost_ut2: f64::INFINITY,
+            ambiguity_ratio: None,
         }
+    }
+}
+
+/// The shape the candidates must have, from the profile and the config (angles in radians).
+#[derive(Clone, Copy, Debug, Default)]
+struct ShapeGate {
+    turn: Option<(f64, f64)>,
+    heading: Option<(f64, f64)>,
+}
+
+impl ShapeGate {
+    fn active(&self) -> bool {
+        self.turn.is_some() || self.heading.is_some()
     }
 }
 
@@ -128,10 +163,17 @@ pub struct MagMatcher {
     scales: Vec<f64>,
     points: Vec<u32>,
     top: Vec<MagCandidate>,
+    /// The best candidates at mutually distinct places (`ambiguity_separation_m` apart), best first.
+    places: Vec<MagCandidate>,
     seeds: Vec<(f64, u32, bool)>,
     /// One bit per (point, direction): already evaluated as a seed.
     seen: Vec<u64>,
+    weighted: Vec<f64>,
+    gate: ShapeGate,
 }
+
+/// Distinct places tracked for the ambiguity check: the best and its runner-up.
+const PLACES: usize = 2;
 
 impl MagMatcher {
     /// A matcher configured by `[magnetic]` (checked).
@@ -150,8 +192,11 @@ impl MagMatcher {
             scales: Vec::new(),
             points: Vec::new(),
             top: Vec::with_capacity(cfg.k_nearest + 1),
+            places: Vec::with_capacity(PLACES + 1),
             seeds: Vec::new(),
             seen: Vec::new(),
+            weighted: Vec::new(),
+            gate: ShapeGate::default(),
         })
     }
 
@@ -199,7 +244,7 @@ impl MagMatcher {
                 format!("spacing {} m differs from the map index spacing {} m", profile.spacing_m, index.spacing_m()),
             ));
         }
-        if !self.prepare(profile) {
+        if !self.prepare(profile, index.feature_scale()) {
             return Err(Error::invalid("magnetic profile", "values are not finite"));
         }
         let shortest = self.lens.iter().copied().min().unwrap_or(n);
@@ -213,17 +258,23 @@ impl MagMatcher {
             out.outcome = MagOutcome::NoRpsInSearchArea;
             return Ok(out);
         }
-        self.search(index, profile.mode, &mut out.stats);
+        self.search(index, profile.mode, n, &mut out.stats);
         if self.top.is_empty() {
-            out.outcome = MagOutcome::NoCandidateFits;
+            let fitting = out.stats.profiles_considered > 0;
+            out.outcome = if out.stats.rejected_shape > 0 && !fitting {
+                MagOutcome::ShapeMismatch
+            } else {
+                MagOutcome::NoCandidateFits
+            };
             return Ok(out);
         }
         self.knn(n, &mut out);
+        self.post_checks(&mut out);
         Ok(out)
     }
 
-    /// Candidate lengths, their cost scales and one prepared DTW query per length.
-    fn prepare(&mut self, profile: &MeasuredProfile) -> bool {
+    /// Candidate lengths, their cost scales, the shape gate and one prepared DTW query per length.
+    fn prepare(&mut self, profile: &MeasuredProfile, feature_scale: [f64; 3]) -> bool {
         let n = profile.len();
         let count = self.cfg.candidate_length_count;
         let tol = self.cfg.candidate_length_tolerance_ratio;
@@ -245,16 +296,44 @@ impl MagMatcher {
         if self.queries.len() < self.lens.len() {
             self.queries.resize_with(self.lens.len(), DtwQuery::new);
         }
-        self.lens.iter().zip(&mut self.queries).all(|(&m, q)| q.prepare(&profile.values, 3, m, Some(band)))
+        // The index holds the features times the square roots of their weights; scale the query alike.
+        self.weighted.clear();
+        self.weighted.extend(profile.values.chunks_exact(3).flat_map(|v| [0, 1, 2].map(|k| v[k] * feature_scale[k])));
+        let max_turn = deg_to_rad(self.cfg.max_turn_difference_deg);
+        let max_heading = deg_to_rad(self.cfg.max_heading_difference_deg);
+        let limit = std::f64::consts::PI - 1e-9;
+        self.gate = ShapeGate {
+            turn: profile.turn_rad.filter(|_| max_turn < limit).map(|t| (t, max_turn)),
+            heading: profile.end_heading_rad.filter(|_| max_heading < limit).map(|h| (h, max_heading)),
+        };
+        let weighted = std::mem::take(&mut self.weighted);
+        let ok = self.lens.iter().zip(&mut self.queries).all(|(&m, q)| q.prepare(&weighted, 3, m, Some(band)));
+        self.weighted = weighted;
+        ok
     }
 
-    fn search(&mut self, index: &MagIndex, mode: ProfileMode, stats: &mut MatchStats) {
+    /// The pruning threshold: no candidate above it can enter the k best (or, with the ambiguity check,
+    /// become the runner-up place).
+    #[inline]
+    fn threshold(&self) -> f64 {
+        let k = self.cfg.k_nearest;
+        let kth = if self.top.len() == k { self.top[k - 1].cost_ut2 } else { f64::INFINITY };
+        if self.cfg.ambiguity_separation_m > 0.0 {
+            let place = if self.places.len() == PLACES { self.places[PLACES - 1].cost_ut2 } else { f64::INFINITY };
+            kth.max(place)
+        } else {
+            kth
+        }
+    }
+
+    fn search(&mut self, index: &MagIndex, mode: ProfileMode, n: usize, stats: &mut MatchStats) {
         self.top.clear();
+        self.places.clear();
         // Seeds: the candidates whose ends fit best (smallest LB_Kim) go first, so the k-th best cost that
         // every other candidate is pruned against is tight from the start instead of after a scan of
         // whatever happens to come first. Exact either way; only the order changes.
         let points = std::mem::take(&mut self.points);
-        self.pick_seeds(index, mode, &points);
+        self.pick_seeds(index, mode, n, &points);
         let words = (2 * index.point_count()).div_ceil(64);
         self.seen.clear();
         self.seen.resize(words, 0);
@@ -267,17 +346,43 @@ impl MagMatcher {
         for &g in &points {
             for reversed in [false, true] {
                 let bit = 2 * g as usize + reversed as usize;
-                if self.seen[bit / 64] & (1 << (bit % 64)) == 0 {
-                    self.evaluate_end(index, mode, g as usize, reversed, stats);
+                if self.seen[bit / 64] & (1 << (bit % 64)) != 0 {
+                    continue;
                 }
+                if self.gate.active() && !self.shape_fits(index, g as usize, reversed, n) {
+                    stats.rejected_shape += 1;
+                    continue;
+                }
+                self.evaluate_end(index, mode, g as usize, reversed, stats);
             }
         }
         self.seeds = seeds;
         self.points = points;
     }
 
+    /// Shape and direction checks of the candidate of the measured length (or the longest that fits)
+    /// ending at point `g`: the same chords as [`PathShape::of_points`] on the profile.
+    fn shape_fits(&self, index: &MagIndex, g: usize, reversed: bool, n: usize) -> bool {
+        let seg = index.segment_of(g);
+        let local = g - seg.start;
+        let pos = if reversed { seg.len - 1 - local } else { local };
+        let m = n.min(pos + 1);
+        if m < 3 {
+            return true;
+        }
+        let start = pos + 1 - m;
+        let span = (m - 1) as f64;
+        let at = |frac: f64| index.xy_along(seg, start + (span * frac).round() as usize, reversed);
+        let Some(shape) = PathShape::of_points(at(0.0), at(PathShape::END_FRACTION), at(0.5), at(1.0)) else {
+            return true;
+        };
+        let ok =
+            |gate: Option<(f64, f64)>, value: f64| gate.map_or(true, |(want, tol)| wrap_pi(value - want).abs() <= tol);
+        ok(self.gate.turn, shape.turn_rad) && ok(self.gate.heading, shape.end_heading_rad)
+    }
+
     /// The `4 k` (end point, direction) pairs with the smallest LB_Kim over their candidate lengths.
-    fn pick_seeds(&mut self, index: &MagIndex, mode: ProfileMode, points: &[u32]) {
+    fn pick_seeds(&mut self, index: &MagIndex, mode: ProfileMode, n: usize, points: &[u32]) {
         let want = 4 * self.cfg.k_nearest;
         self.seeds.clear();
         let (fwd, rev) = index.arrays();
@@ -292,10 +397,13 @@ impl MagMatcher {
                 for (q, &m) in self.queries.iter().zip(&self.lens) {
                     if pos + 1 >= m {
                         let cand = &arr[(end - m) * 3..end * 3];
-                        lb = lb.min(q.lb_kim(cand, &candidate_offset(mode, cand)));
+                        lb = lb.min(q.lb_kim(cand, &candidate_offset(index, mode, reversed, end - m, end, cand)));
                     }
                 }
                 if lb.is_finite() && (self.seeds.len() < want || lb < self.seeds[want - 1].0) {
+                    if self.gate.active() && !self.shape_fits(index, g as usize, reversed, n) {
+                        continue;
+                    }
                     let at = self.seeds.partition_point(|s| s.0 <= lb);
                     self.seeds.insert(at, (lb, g, reversed));
                     self.seeds.truncate(want);
@@ -308,13 +416,14 @@ impl MagMatcher {
     fn evaluate_end(&mut self, index: &MagIndex, mode: ProfileMode, g: usize, reversed: bool, stats: &mut MatchStats) {
         let (fwd, rev) = index.arrays();
         let k = self.cfg.k_nearest;
-        let seg = *index.segment_of(g);
+        let seg: Segment = *index.segment_of(g);
         let local = g - seg.start;
         let pos = if reversed { seg.len - 1 - local } else { local };
         let arr = if reversed { rev } else { fwd };
         let end = seg.start + pos + 1;
         let mut best = f64::INFINITY;
         let mut best_len = 0;
+        let threshold = self.threshold();
         for ((q, &m), &scale) in self.queries.iter_mut().zip(&self.lens).zip(&self.scales) {
             if pos + 1 < m {
                 stats.profiles_not_fitting += 1;
@@ -322,9 +431,9 @@ impl MagMatcher {
             }
             stats.profiles_considered += 1;
             let cand = &arr[(end - m) * 3..end * 3];
-            let kth = if self.top.len() == k { self.top[k - 1].cost_ut2 } else { f64::INFINITY };
-            let limit = kth.min(best) / scale;
-            match q.evaluate(cand, &candidate_offset(mode, cand), limit, self.pruning) {
+            let limit = threshold.min(best) / scale;
+            let offset = candidate_offset(index, mode, reversed, end - m, end, cand);
+            match q.evaluate(cand, &offset, limit, self.pruning) {
                 Evaluation::Cost(c) => {
                     stats.dtw_completed += 1;
                     if c * scale < best {
@@ -337,8 +446,12 @@ impl MagMatcher {
                 Evaluation::Abandoned => stats.abandoned += 1,
             }
         }
+        if !best.is_finite() {
+            return;
+        }
         let kth = if self.top.len() == k { self.top[k - 1].cost_ut2 } else { f64::INFINITY };
-        if best.is_finite() && (best < kth || self.cfg.knn_min_separation_m > 0.0) {
+        let sep = self.cfg.ambiguity_separation_m;
+        if best < kth || self.cfg.knn_min_separation_m > 0.0 || sep > 0.0 {
             let [x_m, y_m] = index.xy(g);
             let cand = MagCandidate {
                 x_m,
@@ -352,7 +465,12 @@ impl MagMatcher {
                 length_points: best_len,
                 heading_rad: index.heading_rad(g, reversed),
             };
-            offer(&mut self.top, cand, k, self.cfg.knn_min_separation_m);
+            if best < kth || self.cfg.knn_min_separation_m > 0.0 {
+                offer(&mut self.top, cand, k, self.cfg.knn_min_separation_m);
+            }
+            if sep > 0.0 {
+                offer(&mut self.places, cand, PLACES, sep);
+            }
         }
     }
 
@@ -369,6 +487,7 @@ impl MagMatcher {
         }
         let (x, y) = (sx / sw, sy / sw);
         out.position_m = Some([x, y]);
+        out.knn_position_m = Some([x, y]);
         out.floor = Some(best.floor);
         out.best_cost_ut2 = best.cost_ut2;
         out.best_rms_ut = (best.cost_ut2 / n as f64).sqrt();
@@ -380,14 +499,53 @@ impl MagMatcher {
             .fold(0.0, f64::max);
         out.candidates = self.top.clone();
         out.outcome = MagOutcome::Matched;
+        let sep = self.cfg.ambiguity_separation_m;
+        if sep > 0.0 {
+            let far = |c: &&MagCandidate| {
+                c.floor != best.floor || (c.x_m - best.x_m).powi(2) + (c.y_m - best.y_m).powi(2) >= sep * sep
+            };
+            out.runner_up_cost_ut2 = self.places.iter().find(far).map_or(f64::INFINITY, |c| c.cost_ut2);
+            // No other place fitting at all (within the pruning) is as distinct as it gets: ratio 0.
+            out.ambiguity_ratio = Some(if out.runner_up_cost_ut2.is_finite() && out.runner_up_cost_ut2 > 0.0 {
+                (best.cost_ut2 / out.runner_up_cost_ut2).min(1.0)
+            } else {
+                0.0
+            });
+        }
+    }
+
+    /// The checks after the search (cost per point, ambiguity): a refused match keeps its diagnostics and
+    /// `knn_position_m` but loses `position_m` and `floor`.
+    fn post_checks(&self, out: &mut MagMatch) {
+        let refuse = if out.best_rms_ut > self.cfg.max_match_rms_ut {
+            Some(MagOutcome::CostTooHigh)
+        } else if out.ambiguity_ratio.is_some_and(|r| r > self.cfg.max_ambiguity_ratio) {
+            Some(MagOutcome::Ambiguous)
+        } else {
+            None
+        };
+        if let Some(o) = refuse {
+            out.outcome = o;
+            out.position_m = None;
+            out.floor = None;
+        }
     }
 }
 
-/// The offset a candidate is compared after: its own first point in `difference` mode (4-5), none in `raw`.
+/// The offset a candidate is compared after: its own first point in `difference` mode (4-5), its mean over
+/// points `from .. to` of its directional array in `mean` mode, none in `raw`.
 #[inline]
-fn candidate_offset(mode: ProfileMode, cand: &[f64]) -> [f64; 3] {
+fn candidate_offset(
+    index: &MagIndex,
+    mode: ProfileMode,
+    reversed: bool,
+    from: usize,
+    to: usize,
+    cand: &[f64],
+) -> [f64; 3] {
     match mode {
         ProfileMode::Difference => [cand[0], cand[1], cand[2]],
+        ProfileMode::Mean => index.slice_mean(reversed, from, to),
         ProfileMode::Raw => [0.0; 3],
     }
 }

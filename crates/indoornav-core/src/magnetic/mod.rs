@@ -2,6 +2,8 @@
 //! profiles, DTW matching with KNN, and the quality control that keeps mismatches out of the filter.
 //!
 //! The pieces, in the order data flows through them:
+//! - [`calibration`]: the residual device-frame offset of the magnetometer from a walk, which differencing
+//!   cannot cancel because it turns with the phone.
 //! - [`features`]: B, B_D, B_H from one magnetometer sample and the device attitude (4-2..4-4). The survey
 //!   builder uses it to make [`crate::sitemap::MagRp`]s, positioning to make measured profiles.
 //! - [`profile`]: the streaming [`ProfileBuffer`] that turns magnetometer samples and step boundaries into the
@@ -19,6 +21,7 @@
 //! Every refusal is a [`MagOutcome`] with a stable snake_case reason; nothing here panics on data or
 //! returns NaN.
 
+pub mod calibration;
 pub mod features;
 pub mod index;
 pub mod matcher;
@@ -26,11 +29,14 @@ pub mod profile;
 pub mod qc;
 pub mod synthetic;
 
+pub use calibration::{estimate_hard_iron, HardIron, HardIronEstimator};
 pub use features::{features_from_attitude, features_from_up, MagFeatures};
 pub use index::{MagIndex, SearchArea, SearchRegion, Segment};
 pub use matcher::{MagCandidate, MagMatch, MagMatcher, MatchStats};
-pub use profile::{Level1Features, MeasuredProfile, ProfileBuffer, ProfileMode};
-pub use qc::{dr_search_radius_m, level1_check, level2_threshold_rule, Level2Outcome};
+pub use profile::{Level1Features, MeasuredProfile, PathShape, ProfileBuffer, ProfileMode};
+pub use qc::{
+    dr_search_radius_m, level1_check, level2_threshold_rule, ConsistencyCheck, ConsistencyOutcome, Level2Outcome,
+};
 
 use serde::{Deserialize, Serialize};
 
@@ -65,6 +71,16 @@ pub enum MagOutcome {
     /// RPs lie in the search area, but no survey path through them is long enough behind them (in either
     /// walking direction) to hold a candidate of the profile's length.
     NoCandidateFits,
+    /// Candidates fit, but none has the dead-reckoned shape of the profile (its turn, or its walking
+    /// direction when a heading is known): `magnetic.max_turn_difference_deg`,
+    /// `magnetic.max_heading_difference_deg`.
+    ShapeMismatch,
+    /// The best candidate fits the profile worse than `magnetic.max_match_rms_ut` per point: most likely
+    /// the walker is where the map has no path (the place is not in the map).
+    CostTooHigh,
+    /// Another place (farther than `magnetic.ambiguity_separation_m`) fits almost as well as the best:
+    /// the ratio of their costs is above `magnetic.max_ambiguity_ratio`.
+    Ambiguous,
 }
 
 impl MagOutcome {
@@ -82,11 +98,14 @@ impl MagOutcome {
             MagOutcome::NoRpsInSearchArea => "no_rps_in_search_area",
             MagOutcome::ProfileLongerThanPaths => "profile_longer_than_paths",
             MagOutcome::NoCandidateFits => "no_candidate_fits",
+            MagOutcome::ShapeMismatch => "shape_mismatch",
+            MagOutcome::CostTooHigh => "match_cost_too_high",
+            MagOutcome::Ambiguous => "ambiguous_match",
         }
     }
 
     /// Every outcome, for documentation and bindings.
-    pub const ALL: [MagOutcome; 11] = [
+    pub const ALL: [MagOutcome; 14] = [
         MagOutcome::Matched,
         MagOutcome::NotEnoughSteps,
         MagOutcome::MagnetometerGap,
@@ -98,6 +117,9 @@ impl MagOutcome {
         MagOutcome::NoRpsInSearchArea,
         MagOutcome::ProfileLongerThanPaths,
         MagOutcome::NoCandidateFits,
+        MagOutcome::ShapeMismatch,
+        MagOutcome::CostTooHigh,
+        MagOutcome::Ambiguous,
     ];
 }
 
@@ -119,7 +141,8 @@ pub struct MagneticConfig {
     pub profile_length_steps: usize,
     /// Spacing of the measured profile and of the map paths as matched (4.4: RPs interpolated every 0.1 m).
     pub profile_spacing_m: f64,
-    /// `difference` (4-5, each feature minus its first sample) or `raw` intensities.
+    /// `difference` (4-5, each feature minus its first sample), `mean` (minus its mean over the profile) or
+    /// `raw` intensities.
     pub profile_mode: String,
     /// A profile shorter than this (dead-reckoned) is not matched.
     pub min_profile_length_m: f64,
@@ -165,6 +188,33 @@ pub struct MagneticConfig {
     pub min_search_radius_m: f64,
     /// Covariance mode: largest radius.
     pub max_search_radius_m: f64,
+    /// Weight of B in the local cost of DTW (4-8 summed over the features, as in 5-16).
+    pub feature_weight_b_ratio: f64,
+    /// Weight of B_D in the local cost.
+    pub feature_weight_b_d_ratio: f64,
+    /// Weight of B_H in the local cost.
+    pub feature_weight_b_h_ratio: f64,
+    /// Shape check: largest difference between the profile's dead-reckoned turn and a candidate's
+    /// (180 = no check). Needs step headings ([`ProfileBuffer::step_timed_heading`]).
+    pub max_turn_difference_deg: f64,
+    /// Direction check: largest difference between the profile's end heading and a candidate's walking
+    /// direction (180 = no check). Needs step headings in the frame of the map.
+    pub max_heading_difference_deg: f64,
+    /// A match whose best cost per point, sqrt(D / n), is above this is refused (`match_cost_too_high`).
+    pub max_match_rms_ut: f64,
+    /// Candidates ending farther than this from the best count as another place for the ambiguity check
+    /// (0 = no check).
+    pub ambiguity_separation_m: f64,
+    /// A match whose best cost is more than this share of the best other place's cost is refused
+    /// (`ambiguous_match`); 1 = no check.
+    pub max_ambiguity_ratio: f64,
+    /// Consistency check ([`ConsistencyCheck`]): an earlier fix carried forward by the dead-reckoned
+    /// displacement must land within this distance of a new one (0 = no check).
+    pub consistency_radius_m: f64,
+    /// Consistency check: earlier fixes at least this far back (dead-reckoned distance) are compared.
+    pub consistency_min_gap_m: f64,
+    /// Consistency check: earlier fixes at most this far back are compared.
+    pub consistency_max_gap_m: f64,
     /// Level 2 threshold rule: sigma_mm, the fix's standard deviation when it is close (4.4: 5 m).
     pub level2_sigma_m: f64,
     /// Level 2: th_mm1, up to which distance the fix gets sigma_mm (4.4: 10 m).
@@ -199,6 +249,23 @@ impl MagneticConfig {
         check_range("magnetic.dr_search_scale_sigma", self.dr_search_scale_sigma, 0.5, 10.0)?;
         check_range("magnetic.min_search_radius_m", self.min_search_radius_m, 0.5, 10_000.0)?;
         check_range("magnetic.max_search_radius_m", self.max_search_radius_m, self.min_search_radius_m, 10_000.0)?;
+        check_range("magnetic.feature_weight_b_ratio", self.feature_weight_b_ratio, 0.0, 100.0)?;
+        check_range("magnetic.feature_weight_b_d_ratio", self.feature_weight_b_d_ratio, 0.0, 100.0)?;
+        check_range("magnetic.feature_weight_b_h_ratio", self.feature_weight_b_h_ratio, 0.0, 100.0)?;
+        if self.feature_weights().iter().all(|&w| w == 0.0) {
+            return Err(Error::config(
+                "magnetic.feature_weight_b_ratio",
+                "at least one feature weight must be positive",
+            ));
+        }
+        check_range("magnetic.max_turn_difference_deg", self.max_turn_difference_deg, 0.0, 180.0)?;
+        check_range("magnetic.max_heading_difference_deg", self.max_heading_difference_deg, 0.0, 180.0)?;
+        check_range("magnetic.max_match_rms_ut", self.max_match_rms_ut, 0.0, 1.0e6)?;
+        check_range("magnetic.ambiguity_separation_m", self.ambiguity_separation_m, 0.0, 1000.0)?;
+        check_range("magnetic.max_ambiguity_ratio", self.max_ambiguity_ratio, 0.0, 1.0)?;
+        check_range("magnetic.consistency_radius_m", self.consistency_radius_m, 0.0, 1000.0)?;
+        check_range("magnetic.consistency_min_gap_m", self.consistency_min_gap_m, 0.0, 1000.0)?;
+        check_range("magnetic.consistency_max_gap_m", self.consistency_max_gap_m, self.consistency_min_gap_m, 1000.0)?;
         check_range("magnetic.level2_sigma_m", self.level2_sigma_m, 0.01, 1000.0)?;
         check_range("magnetic.level2_threshold1_m", self.level2_threshold1_m, 0.0, 10_000.0)?;
         check_range("magnetic.level2_threshold2_m", self.level2_threshold2_m, self.level2_threshold1_m, 10_000.0)?;
@@ -210,8 +277,16 @@ impl MagneticConfig {
         match self.profile_mode.as_str() {
             "difference" => Ok(ProfileMode::Difference),
             "raw" => Ok(ProfileMode::Raw),
-            other => Err(Error::config("magnetic.profile_mode", format!("`{other}` is not one of: difference, raw"))),
+            "mean" => Ok(ProfileMode::Mean),
+            other => {
+                Err(Error::config("magnetic.profile_mode", format!("`{other}` is not one of: difference, mean, raw")))
+            }
         }
+    }
+
+    /// `[B, B_D, B_H]` weights of the DTW local cost.
+    pub fn feature_weights(&self) -> [f64; 3] {
+        [self.feature_weight_b_ratio, self.feature_weight_b_d_ratio, self.feature_weight_b_h_ratio]
     }
 
     /// The DR search-radius mode as a type.

@@ -19,6 +19,9 @@ pub enum ProfileMode {
     Difference,
     /// The intensities as measured.
     Raw,
+    /// Every feature minus its mean over the profile: a constant offset cancels as with 4-5, but the
+    /// reference is the average of all points instead of one noisy first sample.
+    Mean,
 }
 
 impl ProfileMode {
@@ -27,6 +30,7 @@ impl ProfileMode {
         match self {
             ProfileMode::Difference => "difference",
             ProfileMode::Raw => "raw",
+            ProfileMode::Mean => "mean",
         }
     }
 }
@@ -83,6 +87,13 @@ pub struct MeasuredProfile {
     /// Why this profile must not be matched, when it must not: a data fault (not enough steps, gap,
     /// saturation, stuck sensor, too short). Level 1 is judged separately by [`super::level1_check`].
     pub fault: Option<MagOutcome>,
+    /// Dead-reckoned shape of the profile, when every step in it came with a walking heading: the turn
+    /// from the chord of its first half to the chord of its second half (clockwise positive, radians).
+    /// Rotation-invariant, so only the gyro's short-term heading changes enter, not the absolute heading.
+    pub turn_rad: Option<f64>,
+    /// Walking direction at the end of the profile (the chord of its last third, clockwise from north,
+    /// radians), when every step came with a heading. Only as good as the absolute heading it came from.
+    pub end_heading_rad: Option<f64>,
 }
 
 impl Default for MeasuredProfile {
@@ -97,6 +108,8 @@ impl Default for MeasuredProfile {
             max_gap_m: f64::INFINITY,
             saturated_count: 0,
             fault: Some(MagOutcome::NotEnoughSteps),
+            turn_rad: None,
+            end_heading_rad: None,
         }
     }
 }
@@ -141,6 +154,8 @@ impl MeasuredProfile {
             max_gap_m: spacing_m,
             saturated_count: raw.iter().filter(|f| f.b_ut > cfg.max_field_ut).count(),
             fault: None,
+            turn_rad: None,
+            end_heading_rad: None,
         };
         if p.saturated_count > 0 {
             p.fault = Some(MagOutcome::SaturatedMagnetometer);
@@ -173,6 +188,8 @@ pub struct ProfileBuffer {
     samples: VecDeque<Sample>,
     /// Distances of the last `steps_wanted + 1` step boundaries.
     steps: VecDeque<f64>,
+    /// Walking heading of the step ending at each of those boundaries, when it was given.
+    headings: VecDeque<Option<f64>>,
     step_total: usize,
     dropped_missing: usize,
     /// Timed front end: samples waiting for the step that gives them a distance, and the last step.
@@ -195,6 +212,7 @@ impl ProfileBuffer {
             stuck_std_ut: cfg.max_stuck_std_ut,
             samples: VecDeque::new(),
             steps: VecDeque::new(),
+            headings: VecDeque::new(),
             step_total: 0,
             dropped_missing: 0,
             pending: VecDeque::new(),
@@ -207,6 +225,7 @@ impl ProfileBuffer {
     pub fn reset(&mut self) {
         self.samples.clear();
         self.steps.clear();
+        self.headings.clear();
         self.step_total = 0;
         self.dropped_missing = 0;
         self.pending.clear();
@@ -254,6 +273,19 @@ impl ProfileBuffer {
 
     /// Marks a step boundary at the dead-reckoned distance `distance_m` (non-decreasing).
     pub fn mark_step(&mut self, distance_m: f64) -> Result<()> {
+        self.mark_step_inner(distance_m, None)
+    }
+
+    /// [`ProfileBuffer::mark_step`] with the walking heading of the step that ends here (clockwise from
+    /// north, radians), which gives the profile its dead-reckoned shape ([`MeasuredProfile::turn_rad`]).
+    pub fn mark_step_heading(&mut self, distance_m: f64, heading_rad: f64) -> Result<()> {
+        if !heading_rad.is_finite() {
+            return Err(Error::invalid("step boundary", format!("heading is not finite: {heading_rad}")));
+        }
+        self.mark_step_inner(distance_m, Some(heading_rad))
+    }
+
+    fn mark_step_inner(&mut self, distance_m: f64, heading_rad: Option<f64>) -> Result<()> {
         if !distance_m.is_finite() {
             return Err(Error::invalid("step boundary", format!("distance is not finite: {distance_m}")));
         }
@@ -266,9 +298,11 @@ impl ProfileBuffer {
             }
         }
         self.steps.push_back(distance_m);
+        self.headings.push_back(heading_rad);
         self.step_total += 1;
         while self.steps.len() > self.steps_wanted + 1 {
             self.steps.pop_front();
+            self.headings.pop_front();
         }
         // Keep one sample at or before the window start so the first point can be interpolated.
         let start = self.steps[0];
@@ -301,6 +335,19 @@ impl ProfileBuffer {
     /// Marks a step at time `t_s` with cumulative dead-reckoned distance `distance_m`, and places the samples
     /// measured since the previous step along the distance at constant speed.
     pub fn step_timed(&mut self, t_s: f64, distance_m: f64) -> Result<()> {
+        self.step_timed_inner(t_s, distance_m, None)
+    }
+
+    /// [`ProfileBuffer::step_timed`] with the walking heading of the step (clockwise from north, radians),
+    /// for the profile's dead-reckoned shape.
+    pub fn step_timed_heading(&mut self, t_s: f64, distance_m: f64, heading_rad: f64) -> Result<()> {
+        if !heading_rad.is_finite() {
+            return Err(Error::invalid("step", format!("heading is not finite: {heading_rad}")));
+        }
+        self.step_timed_inner(t_s, distance_m, Some(heading_rad))
+    }
+
+    fn step_timed_inner(&mut self, t_s: f64, distance_m: f64, heading_rad: Option<f64>) -> Result<()> {
         if !t_s.is_finite() || !distance_m.is_finite() {
             return Err(Error::invalid("step", format!("time {t_s} s or distance {distance_m} m is not finite")));
         }
@@ -318,7 +365,7 @@ impl ProfileBuffer {
             }
         }
         self.last_step = Some((t_s, distance_m));
-        self.mark_step(distance_m)
+        self.mark_step_inner(distance_m, heading_rad)
     }
 
     /// The profile of the last `profile_length_steps` steps, written into `out` (its buffers are reused).
@@ -333,6 +380,8 @@ impl ProfileBuffer {
         out.max_gap_m = f64::INFINITY;
         out.saturated_count = 0;
         out.fault = None;
+        out.turn_rad = None;
+        out.end_heading_rad = None;
         if self.steps.len() < self.steps_wanted + 1 {
             out.fault = Some(MagOutcome::NotEnoughSteps);
             return;
@@ -409,7 +458,69 @@ impl ProfileBuffer {
             };
             out.values.extend_from_slice(&f);
         }
+        if let Some(shape) = self.dr_shape() {
+            out.turn_rad = Some(shape.turn_rad);
+            out.end_heading_rad = Some(shape.end_heading_rad);
+        }
         finish(out, self.stuck_std_ut);
+    }
+
+    /// The dead-reckoned shape of the window: the steps chained with their headings and lengths, cut at the
+    /// same fractions of the length as a candidate is ([`PathShape::of_points`]). `None` unless every step
+    /// of the window has a heading.
+    fn dr_shape(&self) -> Option<PathShape> {
+        let n = self.steps.len();
+        if n < 2 || self.headings.iter().skip(1).any(|h| h.is_none()) {
+            return None;
+        }
+        let s0 = self.steps[0];
+        let total = self.steps[n - 1] - s0;
+        if total <= 0.0 {
+            return None;
+        }
+        // Position along the chained steps at distance `s` from the window start.
+        let at = |s: f64| -> [f64; 2] {
+            let mut p = [0.0, 0.0];
+            for k in 1..n {
+                let (a, b) = (self.steps[k - 1] - s0, self.steps[k] - s0);
+                let h = self.headings[k].unwrap_or(0.0);
+                let len = (s.min(b) - a).max(0.0);
+                p[0] += len * h.sin();
+                p[1] += len * h.cos();
+                if s <= b {
+                    break;
+                }
+            }
+            p
+        };
+        PathShape::of_points(at(0.0), at(total * PathShape::END_FRACTION), at(total * 0.5), at(total))
+    }
+}
+
+/// The shape of a walked stretch, compared between the dead-reckoned profile and a candidate path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PathShape {
+    /// Turn from the chord of the first half to the chord of the second half, clockwise, (-pi, pi].
+    pub turn_rad: f64,
+    /// Direction of the chord of the last third, clockwise from north.
+    pub end_heading_rad: f64,
+}
+
+impl PathShape {
+    /// Where the end chord starts, as a share of the length from the start.
+    pub const END_FRACTION: f64 = 2.0 / 3.0;
+
+    /// The shape from the points at the start, at [`PathShape::END_FRACTION`], at half and at the end of
+    /// the stretch. `None` when a chord has no length (the direction is undefined).
+    pub fn of_points(start: [f64; 2], two_thirds: [f64; 2], mid: [f64; 2], end: [f64; 2]) -> Option<PathShape> {
+        let dir = |a: [f64; 2], b: [f64; 2]| {
+            let (de, dn) = (b[0] - a[0], b[1] - a[1]);
+            (de * de + dn * dn > 1e-12).then(|| de.atan2(dn))
+        };
+        let first = dir(start, mid)?;
+        let second = dir(mid, end)?;
+        let last = dir(two_thirds, end)?;
+        Some(PathShape { turn_rad: crate::units::wrap_pi(second - first), end_heading_rad: last })
     }
 }
 
@@ -419,12 +530,25 @@ fn finish(p: &mut MeasuredProfile, stuck_std_ut: f64) {
     if p.fault.is_none() && p.level1.b_std_ut <= stuck_std_ut {
         p.fault = Some(MagOutcome::StuckMagnetometer);
     }
-    if p.mode == ProfileMode::Difference && p.values.len() >= 3 {
-        let first = [p.values[0], p.values[1], p.values[2]];
-        for v in p.values.chunks_exact_mut(3) {
-            for (x, f) in v.iter_mut().zip(first) {
-                *x -= f;
+    if p.values.len() < 3 {
+        return;
+    }
+    let reference = match p.mode {
+        ProfileMode::Raw => return,
+        ProfileMode::Difference => [p.values[0], p.values[1], p.values[2]],
+        ProfileMode::Mean => {
+            let mut sum = [0.0; 3];
+            for v in p.values.chunks_exact(3) {
+                for (s, x) in sum.iter_mut().zip(v) {
+                    *s += x;
+                }
             }
+            sum.map(|s| s / p.len() as f64)
+        }
+    };
+    for v in p.values.chunks_exact_mut(3) {
+        for (x, r) in v.iter_mut().zip(reference) {
+            *x -= r;
         }
     }
 }
