@@ -72,7 +72,12 @@ def default_data_root() -> Path:
     env = os.environ.get("INDOORNAV_SHARED_DATA")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
+    # <workspace root>/../shared/data, also from a worktree one level deeper (/work/wt/NAME).
+    here = Path(__file__).resolve().parents[1]
+    for cand in (here.parent / "shared" / "data", here.parent.parent / "shared" / "data"):
+        if cand.is_dir():
+            return cand
+    return here.parent / "shared" / "data"
 
 
 def config_with(overrides: dict[str, str]) -> Config:

@@ -822,6 +822,125 @@ mod tests {
     }
 
     #[test]
+    fn a_cost_threshold_refuses_profiles_from_elsewhere() {
+        let site = small_site(12);
+        let other = small_site(13);
+        let cfg = match_cfg();
+        let index = MagIndex::build(&site.map, &cfg).unwrap();
+        let mut m = MagMatcher::new(&cfg).unwrap();
+        let good: Vec<MagMatch> = walks(&site, 8, &WalkSettings::default(), 14)
+            .iter()
+            .map(|w| m.match_profile(&index, &profile_of(w, &cfg), &SearchArea::whole()).unwrap())
+            .collect();
+        let worst_good = good.iter().map(|r| r.best_rms_ut).fold(0.0, f64::max);
+        // The threshold just above the worst true match: every true match stays, most alien ones go.
+        let strict = MagneticConfig { max_match_rms_ut: worst_good * 1.01, ..cfg.clone() };
+        let mut gated = MagMatcher::new(&strict).unwrap();
+        for w in walks(&site, 8, &WalkSettings::default(), 14) {
+            let r = gated.match_profile(&index, &profile_of(&w, &strict), &SearchArea::whole()).unwrap();
+            assert_eq!(r.outcome, MagOutcome::Matched);
+        }
+        let mut refused = 0;
+        for w in walks(&other, 8, &WalkSettings::default(), 15) {
+            let r = gated.match_profile(&index, &profile_of(&w, &strict), &SearchArea::whole()).unwrap();
+            if r.outcome == MagOutcome::CostTooHigh {
+                refused += 1;
+                assert!(r.position_m.is_none() && r.knn_position_m.is_some());
+                assert!(r.best_rms_ut > strict.max_match_rms_ut);
+                assert_eq!(r.reason(), "match_cost_too_high");
+            }
+        }
+        assert!(refused >= 5, "{refused}/8 alien profiles refused by the cost threshold");
+    }
+
+    #[test]
+    fn a_place_that_repeats_is_refused_as_ambiguous() {
+        let site = small_site(16);
+        // The same survey twice, the copy 300 m east: every profile fits two distinct places equally well.
+        let mut twice = site.map.clone();
+        for p in &site.map.mag_paths {
+            let mut q = p.clone();
+            q.rps.iter_mut().for_each(|rp| rp.x_m += 300.0);
+            twice.mag_paths.push(q);
+        }
+        let cfg = MagneticConfig { ambiguity_separation_m: 10.0, max_ambiguity_ratio: 0.9, ..match_cfg() };
+        let unique = MagIndex::build(&site.map, &cfg).unwrap();
+        let doubled = MagIndex::build(&twice, &cfg).unwrap();
+        let mut m = MagMatcher::new(&cfg).unwrap();
+        let mut kept = 0;
+        for w in walks(&site, 8, &WalkSettings::default(), 17) {
+            let p = profile_of(&w, &cfg);
+            let a = m.match_profile(&doubled, &p, &SearchArea::whole()).unwrap();
+            assert_eq!(a.outcome, MagOutcome::Ambiguous, "{:?}", a.ambiguity_ratio);
+            assert!(a.ambiguity_ratio.unwrap() > 0.99 && a.position_m.is_none());
+            // A circle around one copy leaves one place: the ambiguity is gone.
+            let c = SearchArea::circle(w.end_xy[0], w.end_xy[1], cfg.wifi_search_radius_m);
+            let near = m.match_profile(&doubled, &p, &c).unwrap();
+            assert!(near.ambiguity_ratio.unwrap() < 0.99);
+            let u = m.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
+            assert!(u.ambiguity_ratio.is_some_and(|r| (0.0..=1.0).contains(&r)));
+            if u.outcome == MagOutcome::Matched {
+                kept += 1;
+                assert!(dist(u.position_m.unwrap(), w.end_xy) < 2.0);
+            }
+        }
+        assert!(kept >= 6, "{kept}/8 unique places kept");
+    }
+
+    #[test]
+    fn mean_removal_and_feature_weights_keep_true_places() {
+        let site = small_site(18);
+        for cfg in [
+            MagneticConfig { profile_mode: "mean".into(), ..match_cfg() },
+            MagneticConfig { feature_weight_b_d_ratio: 0.0, feature_weight_b_h_ratio: 0.0, ..match_cfg() },
+        ] {
+            let index = MagIndex::build(&site.map, &cfg).unwrap();
+            let mut m = MagMatcher::new(&cfg).unwrap();
+            let mut within = 0;
+            for w in walks(&site, 10, &WalkSettings::default(), 19) {
+                let r = m.match_profile(&index, &profile_of(&w, &cfg), &SearchArea::whole()).unwrap();
+                if r.position_m.is_some_and(|p| dist(p, w.end_xy) < 2.0) {
+                    within += 1;
+                }
+            }
+            assert!(within >= 8, "{}: {within}/10 within 2 m", cfg.profile_mode);
+        }
+        // A zero weight removes the feature from the cost: B alone costs no more than all three.
+        let all = match_cfg();
+        let b_only = MagneticConfig { feature_weight_b_d_ratio: 0.0, feature_weight_b_h_ratio: 0.0, ..match_cfg() };
+        let w = &walks(&site, 1, &WalkSettings::default(), 20)[0];
+        let ia = MagIndex::build(&site.map, &all).unwrap();
+        let ib = MagIndex::build(&site.map, &b_only).unwrap();
+        let ra = MagMatcher::new(&all).unwrap().match_profile(&ia, &profile_of(w, &all), &SearchArea::whole()).unwrap();
+        let rb = MagMatcher::new(&b_only)
+            .unwrap()
+            .match_profile(&ib, &profile_of(w, &b_only), &SearchArea::whole())
+            .unwrap();
+        assert!(rb.best_cost_ut2 <= ra.best_cost_ut2 + 1e-9, "{} vs {}", rb.best_cost_ut2, ra.best_cost_ut2);
+    }
+
+    #[test]
+    fn the_shape_check_keeps_candidates_that_turn_like_the_walker() {
+        let site = small_site(21);
+        let cfg = MagneticConfig { max_turn_difference_deg: 20.0, ..match_cfg() };
+        let index = MagIndex::build(&site.map, &cfg).unwrap();
+        let mut m = MagMatcher::new(&cfg).unwrap();
+        for w in walks(&site, 5, &WalkSettings::default(), 22) {
+            // The test walks are 10 m straight along one corridor: no turn.
+            let mut p = profile_of(&w, &cfg);
+            p.turn_rad = Some(0.0);
+            let r = m.match_profile(&index, &p, &SearchArea::whole()).unwrap();
+            assert_eq!(r.outcome, MagOutcome::Matched);
+            assert!(dist(r.position_m.unwrap(), w.end_xy) < 2.0);
+            // A walker who turned back on himself fits no straight corridor of the map.
+            p.turn_rad = Some(std::f64::consts::PI);
+            let u = m.match_profile(&index, &p, &SearchArea::circle(w.end_xy[0], w.end_xy[1], 5.0)).unwrap();
+            assert_eq!(u.outcome, MagOutcome::ShapeMismatch, "{:?}", u.stats);
+            assert!(u.stats.rejected_shape > 0 && u.position_m.is_none());
+        }
+    }
+
+    #[test]
     fn bad_input_has_defined_outcomes() {
         let site = small_site(9);
         let cfg = match_cfg();
