@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from indoornav import Config, InputError
 from indoornav.magnetic import (
     OUTCOMES,
+    MagConsistency,
     MagneticMap,
     MeasuredProfile,
     dr_search_radius_m,
@@ -22,6 +23,7 @@ from indoornav.magnetic import (
     level2_threshold_rule,
     mag_features,
     mag_features_from_attitude,
+    walk_profiles,
 )
 
 EARTH_NED_UT = np.array([20.0, 0.0, 45.0])
@@ -290,3 +292,56 @@ def test_feature_input_errors():
         mag_features(np.array([[1.0, 2.0, 3.0], [0.0, 0.0, 1.0]]), np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]))
     with pytest.raises(InputError, match=r"\(n, 4\)"):
         mag_features_from_attitude(np.zeros((2, 3)), np.zeros((2, 3)))
+
+
+def test_the_consistency_check_confirms_a_walk_and_refuses_a_jump():
+    cfg = Config.from_toml("[magnetic]\nconsistency_radius_m = 3.0\nconsistency_min_gap_m = 4.0\n"
+                           "consistency_max_gap_m = 15.0\n")
+    c = MagConsistency(cfg)
+    assert c.enabled
+    # A walker going east at 0.7 m per step; dead reckoning starts at an arbitrary origin, fixes in the site
+    # frame 100 m away: only displacements matter.
+    outcomes = []
+    for k in range(20):
+        d = 0.7 * k
+        outcomes.append(c.check(d, d, 0.0, 100.0 + d + 0.5 * (-1) ** k, 50.0))
+    assert outcomes[0][0] is False and outcomes[0][3] == "no_earlier_fix"
+    # From 4 m of walking on, every fix is confirmed by one carried forward from 4-15 m back.
+    assert all(o[0] and o[3] == "consistent" and o[2] <= 3.0 for o in outcomes[6:])
+    # A fix 30 m off the walk is not confirmed.
+    jump = c.check(0.7 * 20, 0.7 * 20, 0.0, 100.0 + 14.0, 80.0)
+    assert jump[0] is False and jump[3] == "inconsistent" and jump[2] > 20.0
+    c.reset()
+    assert c.check(20.0, 20.0, 0.0, 120.0, 50.0)[3] == "no_earlier_fix"
+    assert MagConsistency().check(0.0, 0.0, 0.0, 1.0, 1.0)[3] == "consistency_off"
+
+
+def test_walk_profiles_replays_the_streaming_buffer():
+    field = Field(7)
+    cfg = no_level1()
+    rng = np.random.default_rng(3)
+    xy_all, s_all = polyline(ROUTES[0], 0.01)
+    t = np.arange(0.0, 30.0, 0.02)  # 1 m/s along the route
+    xy = np.stack([np.interp(t, s_all, xy_all[:, 0]), np.interp(t, s_all, xy_all[:, 1])], axis=1)
+    f = field.features(xy) + 0.3 * rng.normal(size=(len(xy), 3))
+    step_t = np.arange(0.0, 30.0, 0.7)
+    dist = step_t * 1.0
+    heading = np.full(len(step_t), math.pi / 2)  # east, the first 60 m of the route
+    profiles = walk_profiles(t, f, step_t, dist, heading, cfg)
+    assert len(profiles) == len(step_t)
+    # Ten steps are needed before the first profile.
+    assert all(p.fault == "not_enough_steps" for p in profiles[:10])
+    ok = [p for p in profiles[10:] if p.fault is None]
+    assert len(ok) == len(profiles) - 10
+    for p in ok:
+        assert abs(p.length_m - 7.0) < 0.15
+        assert p.turn_rad is not None and abs(p.turn_rad) < 1e-9
+        assert abs(p.end_heading_rad - math.pi / 2) < 1e-9
+    # The last profile, matched against the survey, ends where the walker was.
+    m = MagneticMap(survey(field, rng), config=cfg)
+    r = m.match(ok[-1])
+    assert r.matched
+    end = np.array([np.interp(step_t[-1], s_all, xy_all[:, 0]), np.interp(step_t[-1], s_all, xy_all[:, 1])])
+    assert np.hypot(*(np.asarray(r.position_m) - end)) < 2.0
+    with pytest.raises(InputError):
+        walk_profiles(t, f[:-1], step_t, dist, None, cfg)
