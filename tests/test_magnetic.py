@@ -105,9 +105,13 @@ def walk(field: Field, route: list, s_from: float, s_to: float, rng: np.random.G
     return profile, end
 
 
+# The refusing checks (cost, ambiguity, shape) are off in the location tests: the matching itself is measured.
+NO_CHECKS = "max_match_rms_ut = 1000.0\nmax_ambiguity_ratio = 1.0\nmax_turn_difference_deg = 180.0\n"
+
+
 def no_level1() -> Config:
     """Level 1 is tested on its own; the location tests match every profile."""
-    return Config.from_toml("[magnetic]\nuse_level1 = false\n")
+    return Config.from_toml("[magnetic]\nuse_level1 = false\n" + NO_CHECKS)
 
 
 def random_walks(field: Field, count: int, seed: int, config: Config | None = None, **kw):
@@ -189,7 +193,7 @@ def test_a_profile_from_elsewhere_is_rejected_by_level2():
 def test_a_constant_device_offset_cancels_with_differencing():
     field = Field(14)
     diff = no_level1()
-    raw = Config.from_toml("[magnetic]\nuse_level1 = false\nprofile_mode = \"raw\"\n")
+    raw = Config.from_toml("[magnetic]\nuse_level1 = false\nprofile_mode = \"raw\"\n" + NO_CHECKS)
     paths = survey(field, np.random.default_rng(15))
     m_diff, m_raw = MagneticMap(paths, config=diff), MagneticMap(paths, config=raw)
     for seed in (16, 17, 18):
@@ -313,7 +317,8 @@ def test_the_consistency_check_confirms_a_walk_and_refuses_a_jump():
     assert jump[0] is False and jump[3] == "inconsistent" and jump[2] > 20.0
     c.reset()
     assert c.check(20.0, 20.0, 0.0, 120.0, 50.0)[3] == "no_earlier_fix"
-    assert MagConsistency().check(0.0, 0.0, 0.0, 1.0, 1.0)[3] == "consistency_off"
+    off = Config.from_toml("[magnetic]\nconsistency_radius_m = 0.0\n")
+    assert MagConsistency(off).check(0.0, 0.0, 0.0, 1.0, 1.0)[3] == "consistency_off"
 
 
 def test_walk_profiles_replays_the_streaming_buffer():

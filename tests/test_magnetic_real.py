@@ -72,15 +72,20 @@ def walks(shared_data: Path) -> list[dict]:
 
 
 def test_leave_one_walk_out_matching_on_site2(walks):
-    cfg = Config.default()
+    # The matcher's own refusing checks (cost, ambiguity) off: the matching as the thesis has it. The defaults,
+    # with them, are measured on the same circles below.
+    cfg = Config.from_toml("[magnetic]\nmax_match_rms_ut = 1000.0\nmax_ambiguity_ratio = 1.0\n")
+    default = Config.default()
     paths = [survey_path(w) for w in walks]
     rng = np.random.default_rng(2020)
     rows = []  # (walk, whole-map error, circle error, how far the profile's stretch is from other walks)
     flat = 0
     profiles = 0
+    e_checked = []  # circle errors with the default checks
     for i, w in enumerate(walks):
         others = np.concatenate([p[:, :2] for j, p in enumerate(paths) if j != i])
         m = MagneticMap(paths[:i] + paths[i + 1:], config=cfg)
+        m_default = MagneticMap(paths[:i] + paths[i + 1:], config=default)
         steps = np.arange(0.0, w["s"][-1], STEP_M)
         # A profile every third step once ten steps are walked.
         for k in range(10, len(steps), 3):
@@ -96,6 +101,9 @@ def test_leave_one_walk_out_matching_on_site2(walks):
             a = rng.uniform(0, 2 * np.pi)
             centre = truth + 5.0 * np.array([np.cos(a), np.sin(a)])
             near = m.match(p, circle=(centre[0], centre[1], 15.0))
+            checked = m_default.match(p, circle=(centre[0], centre[1], 15.0))
+            if checked.matched:
+                e_checked.append(float(np.hypot(*(np.asarray(checked.position_m) - truth))))
             e_whole = float(np.hypot(*(np.asarray(whole.position_m) - truth))) if whole.matched else np.nan
             e_near = float(np.hypot(*(np.asarray(near.position_m) - truth))) if near.matched else np.nan
             # Coverage: the farthest point of the profile's 7 m from any RP of the other walks. Where no other
@@ -126,7 +134,15 @@ def test_leave_one_walk_out_matching_on_site2(walks):
         f"median {np.median(cov_near):.1f} m, mismatch {mis_cov:.1%}; mm whole map: median {np.median(cov_whole):.1f} m, "
         f"mismatch {np.mean(cov_whole > 10.0):.1%}"
     )
+    e_checked = np.array(e_checked)
+    mis_checked = float(np.mean(e_checked > 10.0))
+    print(
+        f"  same circles with the default cost and ambiguity checks: {len(e_checked)} fixes, median "
+        f"{np.median(e_checked):.1f} m, mismatch {mis_checked:.1%}"
+    )
     assert profiles > 300
+    # The checks keep fewer, better fixes.
+    assert 20 < len(e_checked) < len(near_ok) and mis_checked < mis_near and np.median(e_checked) < np.median(near_ok)
     # Regression bounds, with margin over the measured figures in the docs.
     assert 0.25 < pass_rate < 0.9
     assert mis_near < mis_whole

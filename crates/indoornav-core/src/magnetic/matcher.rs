@@ -595,7 +595,15 @@ mod tests {
     /// Matching settings for the location tests: level 1 is judged by its own test, here every profile is
     /// matched so the matching itself is what is measured.
     fn match_cfg() -> MagneticConfig {
-        MagneticConfig { use_level1: false, ..MagneticConfig::default() }
+        MagneticConfig {
+            use_level1: false,
+            // The refusing checks have their own tests; here the matching itself is measured.
+            max_match_rms_ut: 1000.0,
+            max_ambiguity_ratio: 1.0,
+            ambiguity_separation_m: 0.0,
+            max_turn_difference_deg: 180.0,
+            ..MagneticConfig::default()
+        }
     }
 
     fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {

@@ -258,7 +258,7 @@ mod tests {
         // The mismatch does not spoil what follows: correct fixes still confirm each other.
         assert!(outcomes[21..].iter().all(|o| o.confirmed));
         // Off: everything passes; bad input is never confirmed; going back resets.
-        let mut off = ConsistencyCheck::new(&MagneticConfig::default());
+        let mut off = ConsistencyCheck::new(&MagneticConfig { consistency_radius_m: 0.0, ..MagneticConfig::default() });
         assert!(!off.enabled() && off.check(0.0, [0.0; 2], [1.0; 2]).confirmed);
         assert!(!c.check(f64::NAN, [0.0; 2], [0.0; 2]).confirmed);
         let back = c.check(1.0, [0.0; 2], [0.0; 2]);
