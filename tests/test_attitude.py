@@ -77,6 +77,22 @@ def test_still_phone_bias_converges_and_arrays_are_consistent(tmp_path):
     assert d["magnetometer_used"] and d["alignment_used_mag"] and d["aligned_at_s"] == pytest.approx(1.0, abs=0.02)
     assert flag_mask(res, "accel")[5:].all() and flag_mask(res, "quasi_static").any()
     assert res["gyro_source"] == "calibrated" and res["notes"] == []
+    # The gyro heading: one per epoch, starting at the attitude's heading; a still phone does not turn it.
+    g = res["gyro_heading_rad"]
+    assert g.shape == (n,) and np.all(np.isfinite(g))
+    assert g[0] == pytest.approx(res["heading_rad"][0], abs=1e-9)
+    assert np.degrees(np.ptp(g[n // 2 :])) < 1.0
+    # The prior: raw here (no uncalibrated stream), either one on request, nothing else.
+    assert res["gyro_bias_prior"] == "raw" and d["gyro_bias_prior"] == "raw"
+    tight = attitude(rec, bias_prior="os_calibrated")
+    assert tight["gyro_bias_prior"] == "os_calibrated"
+    assert np.degrees(tight["gyro_bias_std_rps"][0]).max() < 0.31
+    assert any("calibrated by the OS" in n for n in tight["notes"])
+    with pytest.raises(ValueError, match="os_calibrated"):
+        attitude(rec, bias_prior="tight")
+    ends = d["qsmf_ends"]
+    assert set(ends) == {"drift", "direction", "persistent", "gated"}
+    assert 0.0 < d["qsmf_still_s"] <= d["qsmf_s"]
 
 
 def test_bad_input_is_reported(tmp_path):
@@ -148,11 +164,11 @@ def test_calibrate_command_json_and_plot(sample_data, tmp_path, capsys):
     assert main(["calibrate", str(tmp_path / "missing.txt")]) == 2
 
 
-def _recovered_injection_dps(rec, t_s: float = 60.0) -> np.ndarray:
+def _recovered_injection_dps(rec, t_s: float = 60.0, gyro: str = "calibrated") -> np.ndarray:
     """Estimate with the injection minus estimate without, minus the injection, at ``t_s`` (or at the end of a
-    shorter walk)."""
-    a = attitude(rec)
-    b = attitude(rec.with_gyro_bias(INJ_RPS))
+    shorter walk). Both runs take the raw gyro prior: a stream with an injected bias is a raw gyro."""
+    a = attitude(rec, gyro=gyro, bias_prior="raw")
+    b = attitude(rec.with_gyro_bias(INJ_RPS), gyro=gyro, bias_prior="raw")
     tq = min(t_s, float(a["t_s"][-1]))
     return np.degrees(bias_at(b, tq) - bias_at(a, tq)) - np.array(INJ_DPS)
 
