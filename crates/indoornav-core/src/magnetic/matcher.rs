@@ -109,7 +109,9 @@ pub struct MagMatch {
     /// Cost of the best candidate farther than `ambiguity_separation_m` from the best one, uT^2 (`+inf`
     /// when the check is off or no other place fits).
     pub runner_up_cost_ut2: f64,
-    /// Best cost over the runner-up's (in [0, 1]; near 1 = another place fits as well), when known.
+    /// Best cost over the runner-up's (in [0, 1]; near 1 = another place fits as well), when known. Exact
+    /// when `max_ambiguity_ratio` is 1 (diagnostic only); below 1, places dearer than best / ratio are
+    /// pruned, so a value under the ratio may be an underestimate (the refusal itself is exact).
     pub ambiguity_ratio: Option<f64>,
 }
 
@@ -319,7 +321,15 @@ impl MagMatcher {
         let k = self.cfg.k_nearest;
         let kth = if self.top.len() == k { self.top[k - 1].cost_ut2 } else { f64::INFINITY };
         if self.cfg.ambiguity_separation_m > 0.0 {
-            let place = if self.places.len() == PLACES { self.places[PLACES - 1].cost_ut2 } else { f64::INFINITY };
+            let mut place = if self.places.len() == PLACES { self.places[PLACES - 1].cost_ut2 } else { f64::INFINITY };
+            // With a refusing ratio r < 1, another place matters only if it costs less than best / r: a
+            // dearer one cannot push the ratio above r. Pruning the rest keeps the decision exact and the
+            // circle as fast as without the check (the best so far only falls, so the bound only tightens).
+            if self.cfg.max_ambiguity_ratio < 1.0 {
+                if let Some(best) = self.places.first() {
+                    place = place.min(best.cost_ut2 / self.cfg.max_ambiguity_ratio.max(1e-9));
+                }
+            }
             kth.max(place)
         } else {
             kth
@@ -893,6 +903,22 @@ mod tests {
             }
         }
         assert!(kept >= 6, "{kept}/8 unique places kept");
+        // The pruning that a refusing ratio allows leaves the decision as the exact ratio would make it.
+        let exact_cfg = MagneticConfig { max_ambiguity_ratio: 1.0, ..cfg.clone() };
+        let mut exact = MagMatcher::new(&exact_cfg).unwrap();
+        let tight = MagneticConfig { max_ambiguity_ratio: 0.5, ..cfg.clone() };
+        let mut bounded = MagMatcher::new(&tight).unwrap();
+        let mut refused = 0;
+        for w in walks(&site, 12, &WalkSettings { noise_ut: 2.0, ..WalkSettings::default() }, 23) {
+            let p = profile_of(&w, &cfg);
+            let e = exact.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
+            let b = bounded.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
+            let want = e.ambiguity_ratio.unwrap() > tight.max_ambiguity_ratio;
+            assert_eq!(b.outcome == MagOutcome::Ambiguous, want, "{:?} vs {:?}", e.ambiguity_ratio, b.ambiguity_ratio);
+            assert_eq!(b.knn_position_m, e.knn_position_m);
+            refused += usize::from(want);
+        }
+        assert!(refused > 0, "no noisy walk was ambiguous at 0.5");
     }
 
     #[test]
