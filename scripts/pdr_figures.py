@@ -2,7 +2,7 @@
 """The PDR figures of docs/algorithms/pdr.md on the shared walking datasets.
 
     python scripts/pdr_figures.py [--data ../shared/data] [--json OUT.json]
-                                  [--only steps|fit|dr|ablation|error-sources] [--config FILE]
+                                  [--only steps|fit|dr|ablation|error-sources|step-length] [--config FILE]
 
 1. Step counts: per walk, the truth path length against the detected steps; per device median and spread of
    the implied step length; implausible walks flagged.
@@ -19,6 +19,9 @@
    (heading only) and from the true directions with the dead-reckoned lengths (length only); the best rotation
    and scale per walk in hindsight; the direction error per truth segment, and what is left of it after an
    offset and a constant rate fitted per walk (the rate is what a vertical gyro-bias error would cause).
+6. (--only step-length) the step-length work: for each step-length setting of STEP_LENGTH_ROWS (the turn term
+   off and on, its cap), the leave-one-walk-out walk-length error per phone, dr with those models (mean, p75,
+   max, drift) and the length-only part of the drift (true directions, dead-reckoned segment lengths).
 """
 
 from __future__ import annotations
@@ -53,6 +56,15 @@ CHANGES = [
     ("OS-calibrated prior", "[attitude]\ngyro_bias_prior_mode = \"auto\"\n",
      "[attitude]\ngyro_bias_prior_mode = \"raw\"\n"),
     ("start chord 8 m", "[pdr]\ninit_baseline_m = 8.0\n", "[pdr]\ninit_baseline_m = 2.0\n"),
+]
+
+
+# The step-length settings compared by --only step-length (overlays on --config).
+STEP_LENGTH_ROWS = [
+    ("plain (2-7), no turn term", "[pdr]\nturn_cap_rad = 0.0\n"),
+    ("turn term, cap 0.5 rad", "[pdr]\nturn_cap_rad = 0.5\n"),
+    ("turn term, cap 1 rad (default)", "[pdr]\nturn_cap_rad = 1.0\n"),
+    ("turn term, cap 3 rad", "[pdr]\nturn_cap_rad = 3.0\n"),
 ]
 
 
@@ -186,7 +198,7 @@ def main() -> int:
                  here.parent / "shared" / "data")
     ap.add_argument("--data", default=os.environ.get("INDOORNAV_SHARED_DATA", str(found)))
     ap.add_argument("--json", help="write every figure as JSON here")
-    ap.add_argument("--only", choices=["steps", "fit", "dr", "ablation", "error-sources"])
+    ap.add_argument("--only", choices=["steps", "fit", "dr", "ablation", "error-sources", "step-length"])
     ap.add_argument("--config", help="TOML overriding the defaults")
     args = ap.parse_args()
     config = indoornav.load_config(args.config)
@@ -228,7 +240,7 @@ def main() -> int:
                 res["models"][dev] = {"params": model.params, "fit": model.fit}
                 p = model.params
                 print(f"  model {dev}: SL = {p['a_m_per_hz']:.4f} f + {p['b_m_per_m2s4']:.4f} v + {p['c_m']:.4f}"
-                      f" (all walks; residual {model.fit['residual_percent']:.2f} %)")
+                      f" + {p['d_m_per_rad']:.4f} |dpsi| (all walks; residual {model.fit['residual_percent']:.2f} %)")
         if args.only in (None, "dr"):
             segs = step_segments(recs, config)
             devices = np.array([recs[int(w)].device for w in segs["walk"]])
@@ -288,6 +300,29 @@ def main() -> int:
             for r in v["per_walk_rate"]:
                 print(f"    {r['walk'][:44]:44s} {r['device']:18s} offset {r['offset_deg']:6.1f} deg"
                       f"  rate {r['rate_dps']:+.3f} deg/s")
+        if args.only == "step-length":
+            res["step_length"] = {}
+            print(f"\n== {name}: step-length settings (linear leave-one-walk-out models)")
+            base = Path(args.config).read_text() if args.config else ""
+            for label, overlay in STEP_LENGTH_ROWS:
+                cfg = indoornav.Config.from_toml(merged(base, overlay))
+                loo = loo_distance_error(recs, cfg, law="linear")
+                segs = step_segments(recs, cfg)
+                devices = np.array([recs[int(w)].device for w in segs["walk"]])
+                models = [
+                    fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
+                                   law="linear", device=r.device, config=cfg)
+                    for w, r in enumerate(recs)
+                ]
+                v = dr_errors(recs, cfg, lambda w, r: models[w])["overall"]
+                es = error_sources(recs, cfg, lambda w, r: models[w])["drift_percent"]
+                res["step_length"][label] = {"loo": loo["per_device"], "dr": v, "error_sources": es}
+                walk_len = "  ".join(f"{d} {x['total_abs_percent_median']:.1f}/{x['total_abs_percent_max']:.1f} %"
+                                     for d, x in loo["per_device"].items())
+                print(f"  {label:32s} walk-length |err| median/max: {walk_len}")
+                print(f"  {'':32s} dr mean {v['mean_m']:5.2f}  p75 {v['p75_m']:5.2f}  max {v['max_m']:5.2f} m"
+                      f"  drift {v['drift_percent']:5.2f} %  (length only {es['length_only']:5.2f} %,"
+                      f" heading only {es['heading_only']:5.2f} %)")
         out[name] = res
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))

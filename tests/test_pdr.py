@@ -128,6 +128,47 @@ def test_step_model_round_trip_and_lengths() -> None:
     assert d.law == "weinberg" and d.fit is None
 
 
+def test_turn_term_of_the_linear_model() -> None:
+    # SL = a f + b v + c + d |dpsi|, |dpsi| capped at pdr.turn_cap_rad (1 rad by default).
+    m = StepModel.linear(0.25, 0.05, 0.2, device="x", d_m_per_rad=-0.2)
+    assert m.params["d_m_per_rad"] == -0.2
+    assert StepModel.from_toml(m.to_toml()).params == m.params
+    f, v, sw = np.array([2.0, 2.0, 2.0, 2.0]), np.ones(4), np.ones(4)
+    straight = 0.25 * 2.0 + 0.05 + 0.2
+    got = m.lengths_m(f, v, sw, dheading_rad=np.array([0.0, 0.5, -0.5, 2.5]))
+    assert np.allclose(got, [straight, straight - 0.1, straight - 0.1, straight - 0.2])
+    # Without heading changes the lengths are those of (2-7); a plain linear model ignores turns.
+    assert np.allclose(m.lengths_m(f, v, sw), straight)
+    plain = StepModel.linear(0.25, 0.05, 0.2)
+    assert plain.params["d_m_per_rad"] == 0.0
+    assert np.allclose(plain.lengths_m(f, v, sw, dheading_rad=np.full(4, 0.7)), straight)
+    with pytest.raises(indoornav.InputError):
+        m.lengths_m(f, v, sw, dheading_rad=np.zeros(3))
+
+
+def test_segments_carry_turns_and_fit_without_them(tmp_path: Path) -> None:
+    # A walk around a square: the steps through the corners turn, the others do not.
+    rng = np.random.default_rng(3)
+    recs = []
+    for w in range(3):
+        periods = rng.uniform(0.5, 0.6, 80)
+        st = 2.0 + np.cumsum(periods)
+        heading = np.repeat(np.arange(4) * np.pi / 2, 20)
+        recs.append(io.read(synth_walk(tmp_path, f"sq{w}", st, np.full(80, 0.6), heading, st[-1] + 3.0, seed=w)))
+    segs = step_segments(recs)
+    assert "sum_turn_rad" in segs and np.all(segs["sum_turn_rad"] >= 0.0)
+    assert np.all(np.isfinite(segs["sum_turn_rad"]))
+    # The three right-angle corners of each walk show as turns.
+    assert segs["sum_turn_rad"].sum() > 0.5 * 3 * 3 * np.pi / 2, segs["sum_turn_rad"].sum()
+    # A segment dict without the turn sums (written before the turn term) still fits, as straight steps.
+    old = {k: v for k, v in segs.items() if k != "sum_turn_rad"}
+    m = fit_step_model(old, law="linear", device="x")
+    assert m.params["d_m_per_rad"] == 0.0
+    # The turn term off (pdr.turn_cap_rad = 0): no turn sums, plain (2-7).
+    off = indoornav.Config.from_toml("[pdr]\nturn_cap_rad = 0.0\n")
+    assert np.all(step_segments(recs, off)["sum_turn_rad"] == 0.0)
+
+
 def test_survey_flags_implausible_walks(tmp_path: Path) -> None:
     st = regular(2.0, 0.55, 40)
     good = io.read(synth_walk(tmp_path, "good", st, np.full(40, 0.7), np.zeros(40), 28.0, seed=2))

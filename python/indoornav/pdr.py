@@ -2,7 +2,8 @@
 
 - :func:`detect_steps`: the steps of a recording (time, frequency f_k and acceleration variance v_k of 2-8).
 - :func:`step_segments` and :func:`fit_step_model`: truth segments of walks and the least-squares fit of the
-  linear step-length model SL = a f + b v + c (2-7), or of the Weinberg constant, per device.
+  linear step-length model SL = a f + b v + c (2-7) plus a turn term d |dpsi| (``pdr.turn_cap_rad``), or of
+  the Weinberg constant, per device.
 - :func:`pdr`: the strategy ``dr`` (PDR alone from the known start pose) on one recording.
 - :func:`step_length_survey` and :func:`loo_distance_error`: the figures of ``docs/algorithms/pdr.md``.
 
@@ -58,7 +59,9 @@ def detect_steps(recording: Recording, config: Optional[Config] = None) -> dict[
 def step_segments(recordings: Sequence[Recording], config: Optional[Config] = None) -> Segments:
     """One row per pair of consecutive truth points of each recording (``walk`` is the list position):
     ``t0_s``, ``t1_s``, ``distance_m`` (straight distance), ``steps`` (fractional step count), and the sums
-    of f, v and swing^(1/4) over the steps the fit uses."""
+    of f, v, swing^(1/4) and the turn feature (``sum_turn_rad``: each step's heading change as ``dr`` sees
+    it, capped at ``pdr.turn_cap_rad``; zero for a walk without a gyroscope) over the steps the fit uses.
+    Runs the attitude module on each walk for the heading changes."""
     return {k: np.asarray(v) for k, v in _core.step_segments(list(recordings), config).items()}
 
 

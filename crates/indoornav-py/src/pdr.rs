@@ -34,11 +34,12 @@ impl PyStepModel {
         PyStepModel { inner: StepModel::default_weinberg(&config_or_default(config).pdr) }
     }
 
-    /// A linear model SL = a f + b v + c (2-7).
+    /// A linear model SL = a f + b v + c (2-7), plus d |dpsi| for the step's turn (0: plain 2-7).
     #[staticmethod]
-    #[pyo3(signature = (a_m_per_hz, b_m_per_m2s4, c_m, device = String::new()))]
-    fn linear(a_m_per_hz: f64, b_m_per_m2s4: f64, c_m: f64, device: String) -> PyResult<Self> {
-        let inner = StepModel { device, law: StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m }, fit: None };
+    #[pyo3(signature = (a_m_per_hz, b_m_per_m2s4, c_m, device = String::new(), d_m_per_rad = 0.0))]
+    fn linear(a_m_per_hz: f64, b_m_per_m2s4: f64, c_m: f64, device: String, d_m_per_rad: f64) -> PyResult<Self> {
+        let inner =
+            StepModel { device, law: StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad }, fit: None };
         inner.validate().map_err(core_err)?;
         Ok(PyStepModel { inner })
     }
@@ -77,15 +78,16 @@ impl PyStepModel {
         self.inner.device.clone()
     }
 
-    /// The parameters: `a_m_per_hz`, `b_m_per_m2s4`, `c_m` (linear) or `k` (Weinberg).
+    /// The parameters: `a_m_per_hz`, `b_m_per_m2s4`, `c_m`, `d_m_per_rad` (linear) or `k` (Weinberg).
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         match self.inner.law {
-            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m } => {
+            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } => {
                 d.set_item("a_m_per_hz", a_m_per_hz)?;
                 d.set_item("b_m_per_m2s4", b_m_per_m2s4)?;
                 d.set_item("c_m", c_m)?;
+                d.set_item("d_m_per_rad", d_m_per_rad)?;
             }
             StepLaw::Weinberg { k } => d.set_item("k", k)?,
         }
@@ -107,8 +109,9 @@ impl PyStepModel {
         Ok(Some(d))
     }
 
-    /// Model lengths for step arrays (frequency, variance, swing), clamped to the configured bounds.
-    #[pyo3(signature = (f_hz, accel_var_m2s4, swing_mps2, config = None))]
+    /// Model lengths for step arrays (frequency, variance, swing, and optionally each step's heading change
+    /// for the turn term), clamped to the configured bounds.
+    #[pyo3(signature = (f_hz, accel_var_m2s4, swing_mps2, config = None, dheading_rad = None))]
     fn lengths_m<'py>(
         &self,
         py: Python<'py>,
@@ -116,12 +119,17 @@ impl PyStepModel {
         accel_var_m2s4: Vec<f64>,
         swing_mps2: Vec<f64>,
         config: Option<&PyConfig>,
+        dheading_rad: Option<Vec<f64>>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         if f_hz.len() != accel_var_m2s4.len() || f_hz.len() != swing_mps2.len() {
             return Err(InputError::new_err("lengths_m: f_hz, accel_var_m2s4 and swing_mps2 differ in length"));
         }
+        if dheading_rad.as_ref().is_some_and(|d| d.len() != f_hz.len()) {
+            return Err(InputError::new_err("lengths_m: dheading_rad and f_hz differ in length"));
+        }
         let cfg = config_or_default(config).pdr;
-        let out = f_hz.iter().zip(&accel_var_m2s4).zip(&swing_mps2).map(|((f, v), s)| {
+        let dpsi = dheading_rad.unwrap_or_else(|| vec![0.0; f_hz.len()]);
+        let out = f_hz.iter().zip(&accel_var_m2s4).zip(&swing_mps2).zip(&dpsi).map(|(((f, v), s), dp)| {
             let ev = StepEvent {
                 t_s: 0.0,
                 period_s: 1.0 / f,
@@ -130,7 +138,7 @@ impl PyStepModel {
                 swing_mps2: *s,
                 first_of_bout: false,
             };
-            self.inner.length_m(&ev, &cfg)
+            self.inner.length_turning_m(&ev, *dp, &cfg)
         });
         Ok(PyArray1::from_iter(py, out))
     }
@@ -204,8 +212,12 @@ fn segments_dict<'py>(py: Python<'py>, segs: &[TruthSegment]) -> PyResult<Bound<
     d.set_item(SEGMENT_KEYS[5], PyArray1::from_iter(py, segs.iter().map(|s| s.sum_f_hz)))?;
     d.set_item(SEGMENT_KEYS[6], PyArray1::from_iter(py, segs.iter().map(|s| s.sum_var_m2s4)))?;
     d.set_item(SEGMENT_KEYS[7], PyArray1::from_iter(py, segs.iter().map(|s| s.sum_swing_qr)))?;
+    d.set_item(TURN_KEY, PyArray1::from_iter(py, segs.iter().map(|s| s.sum_turn_rad)))?;
     Ok(d)
 }
+
+/// The turn sums of the segments; optional when reading segments back (a dict without it: straight steps).
+const TURN_KEY: &str = "sum_turn_rad";
 
 fn segments_from_dict(d: &Bound<'_, PyDict>) -> PyResult<Vec<TruthSegment>> {
     let mut cols: Vec<Vec<f64>> = Vec::with_capacity(SEGMENT_KEYS.len());
@@ -213,8 +225,14 @@ fn segments_from_dict(d: &Bound<'_, PyDict>) -> PyResult<Vec<TruthSegment>> {
         let v = d.get_item(k)?.ok_or_else(|| InputError::new_err(format!("segments: missing key `{k}`")))?;
         cols.push(v.extract::<Vec<f64>>().map_err(|e| InputError::new_err(format!("segments: `{k}`: {e}")))?);
     }
+    let turn: Option<Vec<f64>> = match d.get_item(TURN_KEY)? {
+        Some(v) => {
+            Some(v.extract::<Vec<f64>>().map_err(|e| InputError::new_err(format!("segments: `{TURN_KEY}`: {e}")))?)
+        }
+        None => None,
+    };
     let n = cols[0].len();
-    if cols.iter().any(|c| c.len() != n) {
+    if cols.iter().any(|c| c.len() != n) || turn.as_ref().is_some_and(|c| c.len() != n) {
         return Err(InputError::new_err("segments: the arrays differ in length"));
     }
     Ok((0..n)
@@ -227,6 +245,7 @@ fn segments_from_dict(d: &Bound<'_, PyDict>) -> PyResult<Vec<TruthSegment>> {
             sum_f_hz: cols[5][i],
             sum_var_m2s4: cols[6][i],
             sum_swing_qr: cols[7][i],
+            sum_turn_rad: turn.as_ref().map_or(0.0, |c| c[i]),
         })
         .collect())
 }
@@ -245,8 +264,7 @@ fn step_segments<'py>(
     let segs = py.detach(move || {
         let mut out = Vec::new();
         for (w, rec) in recs.iter().enumerate() {
-            let (ev, _) = pdr::detect_steps(&rec.accel_mps2, &cfg.pdr);
-            out.extend(pdr::truth_segments(&ev, &rec.truth, w as u32));
+            out.extend(pdr::walk_truth_segments(rec, &cfg, w as u32));
         }
         out
     });

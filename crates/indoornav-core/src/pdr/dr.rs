@@ -8,7 +8,7 @@
 //! heading reference of the attitude track (magnetic north, or wherever it started).
 
 use super::heading::HeadingTrack;
-use super::length::StepModel;
+use super::length::{step_turn_rad, truth_segments_turning, StepModel, TruthSegment};
 use super::steps::{StepEvent, StepStats};
 use super::stream::PdrStream;
 use super::{HeadingSource, Step};
@@ -57,6 +57,24 @@ pub struct DrOutput {
     pub heading_offset_rad: f64,
     /// The step model used.
     pub model: StepModel,
+}
+
+/// Truth segments of one training walk for the step-length fit, each step with its turn feature: the steps
+/// and their heading changes are those `dr` sees (the attitude module and the streaming PDR, so the fit and
+/// the run agree on both). A walk `dr` cannot run (no gyroscope, no attitude alignment) still gives its
+/// segments, with straight steps (turn features zero).
+pub fn walk_truth_segments(rec: &Recording, cfg: &Config, walk: u32) -> Vec<TruthSegment> {
+    match dead_reckon(rec, cfg, &DrInit::FirstTruthPose, None) {
+        Ok(out) => {
+            let events: Vec<StepEvent> = out.steps.iter().map(|s| s.event).collect();
+            let turns: Vec<f64> = out.steps.iter().map(|s| step_turn_rad(s.dheading_rad, &cfg.pdr)).collect();
+            truth_segments_turning(&events, &turns, &rec.truth, walk)
+        }
+        Err(_) => {
+            let (events, _) = super::steps::detect_steps(&rec.accel_mps2, &cfg.pdr);
+            truth_segments_turning(&events, &[], &rec.truth, walk)
+        }
+    }
 }
 
 /// The strategy `dr` with the default step model (Weinberg): the trajectory alone.
@@ -253,8 +271,8 @@ fn describe(m: &StepModel) -> String {
     use super::length::StepLaw;
     let fitted = if m.fit.is_some() { format!("fitted for {:?}", m.device) } else { "default, no fit".into() };
     match m.law {
-        StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m } => {
-            format!("linear a={a_m_per_hz:.4} b={b_m_per_m2s4:.4} c={c_m:.4} ({fitted})")
+        StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } => {
+            format!("linear a={a_m_per_hz:.4} b={b_m_per_m2s4:.4} c={c_m:.4} d={d_m_per_rad:.4} ({fitted})")
         }
         StepLaw::Weinberg { k } => format!("weinberg K={k:.4} ({fitted})"),
     }

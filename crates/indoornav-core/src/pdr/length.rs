@@ -9,6 +9,11 @@
 //! segment one linear equation in (a, b, c); the fit stacks them and solves in the least-squares sense, with
 //! a small ridge term on a and b (relative to the data's own spread) because f and v vary little within one
 //! person's walking and would otherwise trade off against c.
+//!
+//! The linear law carries one term beyond (2-7): d times the step's turn |dpsi| (its heading change, capped
+//! at `pdr.turn_cap_rad`). People shorten their steps through turns, and on the shared walks this is what
+//! the leave-one-walk-out fits miss most (docs/algorithms/pdr.md, "The turn term"). With no headings (the
+//! turn is zero) it is the plain (2-7).
 
 use serde::{Deserialize, Serialize};
 
@@ -28,12 +33,29 @@ pub enum StepLaw {
         b_m_per_m2s4: f64,
         /// c, metres.
         c_m: f64,
+        /// d, metres per radian of the step's turn |dpsi| (capped at `pdr.turn_cap_rad`); zero is (2-7).
+        #[serde(default, skip_serializing_if = "is_zero")]
+        d_m_per_rad: f64,
     },
     /// SL = K (a_max - a_min)^(1/4) (Weinberg), with the swing of the filtered magnitude over the step.
     Weinberg {
         /// K, metres per (m/s^2)^(1/4).
         k: f64,
     },
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// The turn feature of one step: its heading change |dpsi| capped at `pdr.turn_cap_rad` (a heading jump
+/// across a gap or a turn on the spot is not a longer or shorter walking step).
+pub fn step_turn_rad(dheading_rad: f64, cfg: &PdrConfig) -> f64 {
+    if dheading_rad.is_finite() {
+        dheading_rad.abs().min(cfg.turn_cap_rad)
+    } else {
+        0.0
+    }
 }
 
 /// How well a fitted model matched its training segments.
@@ -75,20 +97,32 @@ impl StepModel {
         StepModel { device: String::new(), law: StepLaw::Weinberg { k: cfg.k_weinberg }, fit: None }
     }
 
-    /// The model's length for one step before clamping, metres.
+    /// The model's length for one step before clamping, metres, for a straight step (no turn term).
     pub fn raw_length_m(&self, ev: &StepEvent) -> f64 {
+        self.raw_length_turning_m(ev, 0.0)
+    }
+
+    /// The model's length for one step with turn feature `turn_rad` ([`step_turn_rad`]) before clamping,
+    /// metres.
+    pub fn raw_length_turning_m(&self, ev: &StepEvent, turn_rad: f64) -> f64 {
         match self.law {
-            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m } => {
-                a_m_per_hz * ev.f_hz + b_m_per_m2s4 * ev.accel_var_m2s4 + c_m
+            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } => {
+                a_m_per_hz * ev.f_hz + b_m_per_m2s4 * ev.accel_var_m2s4 + c_m + d_m_per_rad * turn_rad
             }
             StepLaw::Weinberg { k } => k * ev.swing_mps2.max(0.0).powf(0.25),
         }
     }
 
-    /// The length of one step, clamped to `[pdr.min_step_length_m, pdr.max_step_length_m]` (a linear model
-    /// extrapolated far outside its training data can otherwise go negative).
+    /// The length of one straight step, clamped to `[pdr.min_step_length_m, pdr.max_step_length_m]` (a
+    /// linear model extrapolated far outside its training data can otherwise go negative).
     pub fn length_m(&self, ev: &StepEvent, cfg: &PdrConfig) -> f64 {
-        let l = self.raw_length_m(ev);
+        self.length_turning_m(ev, 0.0, cfg)
+    }
+
+    /// The length of one step whose heading changed by `dheading_rad` since the previous step (the turn term
+    /// of the linear law sees it through [`step_turn_rad`]), clamped like [`StepModel::length_m`].
+    pub fn length_turning_m(&self, ev: &StepEvent, dheading_rad: f64, cfg: &PdrConfig) -> f64 {
+        let l = self.raw_length_turning_m(ev, step_turn_rad(dheading_rad, cfg));
         if l.is_finite() {
             l.clamp(cfg.min_step_length_m, cfg.max_step_length_m)
         } else {
@@ -99,8 +133,8 @@ impl StepModel {
     /// Checks that the parameters are finite (a model read from a file).
     pub fn validate(&self) -> Result<()> {
         let ok = match self.law {
-            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m } => {
-                a_m_per_hz.is_finite() && b_m_per_m2s4.is_finite() && c_m.is_finite()
+            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } => {
+                a_m_per_hz.is_finite() && b_m_per_m2s4.is_finite() && c_m.is_finite() && d_m_per_rad.is_finite()
             }
             StepLaw::Weinberg { k } => k.is_finite() && k > 0.0,
         };
@@ -144,6 +178,8 @@ pub struct TruthSegment {
     pub sum_var_m2s4: f64,
     /// Sum of w * (a_max - a_min)^(1/4).
     pub sum_swing_qr: f64,
+    /// Sum of w * the step's turn feature ([`step_turn_rad`]), radians (zero without headings).
+    pub sum_turn_rad: f64,
 }
 
 impl TruthSegment {
@@ -151,8 +187,11 @@ impl TruthSegment {
     /// clamping, since the sums are linear), metres.
     pub fn model_distance_m(&self, model: &StepModel) -> f64 {
         match model.law {
-            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m } => {
-                a_m_per_hz * self.sum_f_hz + b_m_per_m2s4 * self.sum_var_m2s4 + c_m * self.steps
+            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } => {
+                a_m_per_hz * self.sum_f_hz
+                    + b_m_per_m2s4 * self.sum_var_m2s4
+                    + c_m * self.steps
+                    + d_m_per_rad * self.sum_turn_rad
             }
             StepLaw::Weinberg { k } => k * self.sum_swing_qr,
         }
@@ -161,8 +200,19 @@ impl TruthSegment {
 
 /// Cuts a walk into segments between consecutive truth points (on the same floor) and sums the steps that
 /// fall into each. A step occupies [t_k - period_k, t_k]; its share in a segment is the part of that interval
-/// inside the segment.
+/// inside the segment. Without headings every turn feature is zero (see [`truth_segments_turning`]).
 pub fn truth_segments(events: &[StepEvent], truth: &[TruthPoint], walk: u32) -> Vec<TruthSegment> {
+    truth_segments_turning(events, &[], truth, walk)
+}
+
+/// [`truth_segments`] with each step's turn feature (`turns_rad[k]` for `events[k]`, from [`step_turn_rad`]);
+/// a missing entry counts as a straight step.
+pub fn truth_segments_turning(
+    events: &[StepEvent],
+    turns_rad: &[f64],
+    truth: &[TruthPoint],
+    walk: u32,
+) -> Vec<TruthSegment> {
     let mut out = Vec::with_capacity(truth.len().saturating_sub(1));
     let mut first = 0usize;
     for w in truth.windows(2) {
@@ -179,12 +229,13 @@ pub fn truth_segments(events: &[StepEvent], truth: &[TruthPoint], walk: u32) -> 
             sum_f_hz: 0.0,
             sum_var_m2s4: 0.0,
             sum_swing_qr: 0.0,
+            sum_turn_rad: 0.0,
         };
         // Steps are time-ordered: skip those that ended before this segment.
         while first < events.len() && events[first].t_s <= p0.t_s {
             first += 1;
         }
-        for ev in &events[first..] {
+        for (k, ev) in events.iter().enumerate().skip(first) {
             let start = ev.t_s - ev.period_s;
             if start >= p1.t_s {
                 break;
@@ -198,6 +249,7 @@ pub fn truth_segments(events: &[StepEvent], truth: &[TruthPoint], walk: u32) -> 
             seg.sum_f_hz += w * ev.f_hz;
             seg.sum_var_m2s4 += w * ev.accel_var_m2s4;
             seg.sum_swing_qr += w * ev.swing_mps2.max(0.0).powf(0.25);
+            seg.sum_turn_rad += w * turns_rad.get(k).copied().unwrap_or(0.0);
         }
         out.push(seg);
     }
@@ -285,29 +337,40 @@ pub fn fit_step_model(segments: &[TruthSegment], law: FitLaw, device: &str, cfg:
 }
 
 fn fit_linear(used: &[&TruthSegment], ridge_ratio: f64) -> Result<StepLaw> {
-    use nalgebra::{Matrix3, Vector3};
+    use nalgebra::{Matrix4, Vector4};
     let steps: f64 = used.iter().map(|s| s.steps).sum();
     let f_mean = used.iter().map(|s| s.sum_f_hz).sum::<f64>() / steps;
     let v_mean = used.iter().map(|s| s.sum_var_m2s4).sum::<f64>() / steps;
-    // Rows [sum w (f - f_mean), sum w (v - v_mean), sum w] . [a, b, c0] = d.
-    let mut ata = Matrix3::<f64>::zeros();
-    let mut aty = Vector3::<f64>::zeros();
+    let turn_mean = used.iter().map(|s| s.sum_turn_rad).sum::<f64>() / steps;
+    // Rows [sum w (f - f_mean), sum w (v - v_mean), sum w (turn - turn_mean), sum w] . [a, b, d, c0] = d_j.
+    let mut ata = Matrix4::<f64>::zeros();
+    let mut aty = Vector4::<f64>::zeros();
     for s in used {
-        let row = Vector3::new(s.sum_f_hz - f_mean * s.steps, s.sum_var_m2s4 - v_mean * s.steps, s.steps);
+        let row = Vector4::new(
+            s.sum_f_hz - f_mean * s.steps,
+            s.sum_var_m2s4 - v_mean * s.steps,
+            s.sum_turn_rad - turn_mean * s.steps,
+            s.steps,
+        );
         ata += row * row.transpose();
         aty += row * s.distance_m;
     }
-    // Ridge on the two centred columns, relative to their own energy (1e-12 keeps a constant column
-    // solvable: then a or b is simply zero).
-    for i in 0..2 {
+    // Ridge on the three centred columns, relative to their own energy (1e-12 keeps a constant column
+    // solvable: then a, b or d is simply zero, as d is without headings).
+    for i in 0..3 {
         ata[(i, i)] += ridge_ratio * ata[(i, i)] + 1e-12;
     }
     let theta = ata
         .cholesky()
         .map(|c| c.solve(&aty))
         .ok_or_else(|| Error::insufficient("step-length fit", "the segment equations are degenerate"))?;
-    let (a, b, c0) = (theta[0], theta[1], theta[2]);
-    Ok(StepLaw::Linear { a_m_per_hz: a, b_m_per_m2s4: b, c_m: c0 - a * f_mean - b * v_mean })
+    let (a, b, d, c0) = (theta[0], theta[1], theta[2], theta[3]);
+    Ok(StepLaw::Linear {
+        a_m_per_hz: a,
+        b_m_per_m2s4: b,
+        c_m: c0 - a * f_mean - b * v_mean - d * turn_mean,
+        d_m_per_rad: d,
+    })
 }
 
 #[cfg(test)]
@@ -365,16 +428,80 @@ mod tests {
         let mut c = cfg();
         c.fit_ridge_ratio = 0.0;
         let m = fit_step_model(&segs, FitLaw::Linear, "phone", &c).unwrap();
-        let StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m } = m.law else { panic!("{m:?}") };
+        let StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } = m.law else { panic!("{m:?}") };
         assert!((a_m_per_hz - law.0).abs() < 1e-6, "{m:?}");
         assert!((b_m_per_m2s4 - law.1).abs() < 1e-6, "{m:?}");
         assert!((c_m - law.2).abs() < 1e-6, "{m:?}");
+        // Without headings the turn column is zero and so is its coefficient.
+        assert_eq!(d_m_per_rad, 0.0, "{m:?}");
         let fit = m.fit.unwrap();
         assert_eq!(fit.walks_count, 4);
         assert!(fit.residual_rms_m < 1e-6);
         // With ridge the law is shrunk but the distance over the segments stays right.
         let m = fit_step_model(&segs, FitLaw::Linear, "phone", &cfg()).unwrap();
         assert!(m.fit.unwrap().residual_percent < 2.0);
+    }
+
+    #[test]
+    fn linear_fit_recovers_the_turn_term() {
+        // Steps shortened through turns: SL = a f + b v + c + d |dpsi| with |dpsi| up to 0.8 rad on every
+        // fourth step, walked along the truth distance (the fit sees distances only).
+        let mut rng = Rng(77);
+        let (a, b, c0, d) = (0.2, 0.02, 0.3, -0.15);
+        let c = cfg();
+        let mut segs = Vec::new();
+        for w in 0..4 {
+            let (mut events, mut turns, mut truth) = (Vec::new(), Vec::new(), vec![]);
+            truth.push(TruthPoint { t_s: 0.0, x_m: 0.0, y_m: 0.0, floor: 0 });
+            let (mut t, mut x) = (0.0, 0.0);
+            for k in 0..150 {
+                let period = 0.45 + 0.2 * rng.uniform();
+                let var = 1.0 + 6.0 * rng.uniform();
+                let dpsi = if k % 4 == 0 { 0.8 * (rng.uniform() - 0.5) * 2.0 } else { 0.0 };
+                t += period;
+                let ev = StepEvent {
+                    t_s: t,
+                    period_s: period,
+                    f_hz: 1.0 / period,
+                    accel_var_m2s4: var,
+                    swing_mps2: 2.0 + var,
+                    first_of_bout: k == 0,
+                };
+                let turn = step_turn_rad(dpsi, &c);
+                let model = StepModel {
+                    device: String::new(),
+                    law: StepLaw::Linear { a_m_per_hz: a, b_m_per_m2s4: b, c_m: c0, d_m_per_rad: d },
+                    fit: None,
+                };
+                x += model.raw_length_turning_m(&ev, turn);
+                assert!((model.length_turning_m(&ev, dpsi, &c) - model.raw_length_turning_m(&ev, turn)).abs() < 1e-12);
+                events.push(ev);
+                turns.push(turn);
+                if (k + 1) % 7 == 0 {
+                    truth.push(TruthPoint { t_s: t, x_m: x, y_m: 0.0, floor: 0 });
+                }
+            }
+            segs.extend(truth_segments_turning(&events, &turns, &truth, w));
+        }
+        let mut c0cfg = c.clone();
+        c0cfg.fit_ridge_ratio = 0.0;
+        let m = fit_step_model(&segs, FitLaw::Linear, "phone", &c0cfg).unwrap();
+        let StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } = m.law else { panic!("{m:?}") };
+        assert!((a_m_per_hz - a).abs() < 1e-6 && (b_m_per_m2s4 - b).abs() < 1e-6, "{m:?}");
+        assert!((c_m - c0).abs() < 1e-6 && (d_m_per_rad - d).abs() < 1e-6, "{m:?}");
+        // The same walks without their turns: the plain (2-7) fit cannot explain the short turning steps.
+        let plain: Vec<TruthSegment> = segs.iter().map(|s| TruthSegment { sum_turn_rad: 0.0, ..*s }).collect();
+        let p = fit_step_model(&plain, FitLaw::Linear, "phone", &c0cfg).unwrap();
+        assert!(p.fit.unwrap().residual_rms_m > 100.0 * m.fit.as_ref().unwrap().residual_rms_m.max(1e-9));
+        // A turn beyond the cap counts as the cap, and a non-finite one as straight.
+        assert_eq!(step_turn_rad(-3.0, &c), c.turn_cap_rad);
+        assert_eq!(step_turn_rad(f64::NAN, &c), 0.0);
+        // The turn term survives the TOML round trip; a model without it reads as d = 0.
+        assert_eq!(StepModel::from_toml(&m.to_toml()).unwrap(), m);
+        let old = "device = \"x\"\n[law]\nlaw = \"linear\"\na_m_per_hz = 0.1\nb_m_per_m2s4 = 0.0\nc_m = 0.4\n";
+        assert!(
+            matches!(StepModel::from_toml(old).unwrap().law, StepLaw::Linear { d_m_per_rad, .. } if d_m_per_rad == 0.0)
+        );
     }
 
     #[test]
@@ -430,7 +557,7 @@ mod tests {
         let c = cfg();
         let m = StepModel {
             device: String::new(),
-            law: StepLaw::Linear { a_m_per_hz: -5.0, b_m_per_m2s4: 0.0, c_m: 0.0 },
+            law: StepLaw::Linear { a_m_per_hz: -5.0, b_m_per_m2s4: 0.0, c_m: 0.0, d_m_per_rad: 0.0 },
             fit: None,
         };
         let ev = StepEvent {

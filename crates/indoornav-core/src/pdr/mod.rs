@@ -23,10 +23,11 @@ use serde::{Deserialize, Serialize};
 use crate::config::{check_count, check_range};
 use crate::error::Result;
 
-pub use dr::{dead_reckon, run_dr, run_dr_with_heading, DrInit, DrOutput};
+pub use dr::{dead_reckon, run_dr, run_dr_with_heading, walk_truth_segments, DrInit, DrOutput};
 pub use heading::{HeadingTrack, WalkingHeading};
 pub use length::{
-    fit_step_model, is_plausible_segment, truth_segments, FitLaw, FitSummary, StepLaw, StepModel, TruthSegment,
+    fit_step_model, is_plausible_segment, step_turn_rad, truth_segments, truth_segments_turning, FitLaw, FitSummary,
+    StepLaw, StepModel, TruthSegment,
 };
 pub use steps::{detect_steps, StepDetector, StepEvent, StepStats};
 pub use stream::PdrStream;
@@ -84,6 +85,8 @@ pub struct PdrConfig {
     pub k_weinberg: f64,
     /// Ridge weight of the linear fit, relative to the data spread.
     pub fit_ridge_ratio: f64,
+    /// Cap of the turn feature |dpsi| of the linear step-length law, rad (0 turns the term off).
+    pub turn_cap_rad: f64,
     /// Fewest truth segments a fit needs.
     pub min_fit_segments_count: usize,
     /// Steps over which the attitude heading is averaged for the walking heading.
@@ -120,6 +123,7 @@ impl PdrConfig {
         }
         check_range("pdr.k_weinberg", self.k_weinberg, 0.01, 5.0)?;
         check_range("pdr.fit_ridge_ratio", self.fit_ridge_ratio, 0.0, 1e3)?;
+        check_range("pdr.turn_cap_rad", self.turn_cap_rad, 0.0, std::f64::consts::PI)?;
         check_count("pdr.min_fit_segments_count", self.min_fit_segments_count, 3, 100_000)?;
         check_count("pdr.heading_window_steps", self.heading_window_steps, 1, 8)?;
         check_range("pdr.init_baseline_m", self.init_baseline_m, 0.5, 100.0)?;

@@ -130,7 +130,7 @@ impl PdrStream {
         self.prev_raw_rad = Some(raw);
         Step {
             event: ev,
-            length_m: self.model.length_m(&ev, &self.cfg),
+            length_m: self.model.length_turning_m(&ev, dheading_rad, &self.cfg),
             heading_rad: raw + self.offset_rad,
             dheading_rad,
         }
