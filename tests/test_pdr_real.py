@@ -59,3 +59,24 @@ def test_step_model_on_the_shipped_sample(sample_data: Path) -> None:
     # A sensible length at a typical gait (1.9 Hz, the sample's median variance).
     sl = model.lengths_m([1.9], [np.median([1.0])], [3.0])[0]
     assert 0.5 < sl < 0.9
+
+
+def test_turn_term_shortens_turning_steps_and_helps_the_loo_fit(shared_recs: dict[str, list]) -> None:
+    # The turn term d |dpsi| (pdr.turn_cap_rad = 1): fitted d is negative on every phone (measured -0.46,
+    # -0.39, -0.60 m/rad), and the leave-one-walk-out walk-length error on IPIN falls from 5.3 / 3.7 % (plain
+    # 2-7, turn_cap_rad = 0) to 1.9 / 2.9 % (median, SM-A520F / SM-G930F); OPPO 4.9 to 4.6 %.
+    from indoornav import Config
+    from indoornav.pdr import fit_step_models
+
+    plain = Config.from_toml("[pdr]\nturn_cap_rad = 0.0\n")
+    for name, recs in shared_recs.items():
+        for dev, m in fit_step_models(recs).items():
+            assert -1.0 < m.params["d_m_per_rad"] < -0.2, (dev, m.params)
+        for dev, m in fit_step_models(recs, config=plain).items():
+            assert m.params["d_m_per_rad"] == 0.0, (dev, m.params)
+    with_turn = loo_distance_error(shared_recs[IPIN], law="linear")["per_device"]
+    without = loo_distance_error(shared_recs[IPIN], plain, law="linear")["per_device"]
+    for dev in with_turn:
+        assert with_turn[dev]["total_abs_percent_median"] < 3.5, (dev, with_turn[dev])
+        assert with_turn[dev]["total_abs_percent_median"] < without[dev]["total_abs_percent_median"], dev
+        assert with_turn[dev]["abs_percent"] < without[dev]["abs_percent"], dev
