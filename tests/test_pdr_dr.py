@@ -139,10 +139,10 @@ def test_bad_input_gives_clear_outcomes(tmp_path: Path) -> None:
 
 def test_dr_on_the_real_walks(shared_data: Path) -> None:
     # Regression figures (docs/algorithms/pdr.md, defaults, per-device linear model fitted on all walks of the
-    # dataset): mean error at the truth points 1.60 m and drift 3.4 % of the distance on IPIN, 2.46 m and
-    # 9.0 % on ILC (before the gyro heading, the still-field reference, the OS-calibrated prior and the 8 m
-    # start chord: 3.1 m / 6.5 % and 5.5 m / 20 %). The bounds leave room for small changes, not for the heading
-    # to fall back.
+    # dataset): mean error at the truth points 1.56 m and drift 3.28 % of the distance on IPIN, 2.45 m and
+    # 8.90 % on ILC (without the step-length turn term 1.60 m / 3.36 % and 2.46 m / 8.95 %; before the gyro
+    # heading, the still-field reference, the OS-calibrated prior and the 8 m start chord: 3.1 m / 6.5 % and
+    # 5.5 m / 20 %). The bounds leave room for small changes, not for the heading to fall back.
     limits = {"ipin2023-floor0": (1.9, 4.0), "ilc2020-site2-F2": (2.9, 10.5)}
     for name, (limit_m, limit_percent) in limits.items():
         recs = io.read_many(shared_data / name)
