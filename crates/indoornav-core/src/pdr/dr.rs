@@ -64,7 +64,13 @@ pub struct DrOutput {
 /// the run agree on both). A walk `dr` cannot run (no gyroscope, no attitude alignment) still gives its
 /// segments, with straight steps (turn features zero).
 pub fn walk_truth_segments(rec: &Recording, cfg: &Config, walk: u32) -> Vec<TruthSegment> {
-    match dead_reckon(rec, cfg, &DrInit::FirstTruthPose, None) {
+    // With the turn term off (cap 0) every turn feature is zero: the detector alone is enough.
+    let run = if cfg.pdr.turn_cap_rad > 0.0 {
+        dead_reckon(rec, cfg, &DrInit::FirstTruthPose, None)
+    } else {
+        Err(Error::insufficient("turn term", "pdr.turn_cap_rad = 0"))
+    };
+    match run {
         Ok(out) => {
             let events: Vec<StepEvent> = out.steps.iter().map(|s| s.event).collect();
             let turns: Vec<f64> = out.steps.iter().map(|s| step_turn_rad(s.dheading_rad, &cfg.pdr)).collect();
@@ -344,6 +350,44 @@ pub(crate) mod tests {
             track.psi_rad.push(h - offset + drift_rps * ti + 0.002 * rng.normal());
         }
         (rec, track, path)
+    }
+
+    #[test]
+    fn the_turn_term_shortens_the_turning_steps_only() {
+        // Two right-angle corners: with d = -0.3 m/rad the steps through them are shorter by 0.3 times their
+        // capped heading change, every other step keeps the (2-7) length.
+        let legs = [(15, std::f64::consts::FRAC_PI_2), (15, -std::f64::consts::FRAC_PI_2), (15, 0.0)];
+        let (rec, track, _) = synthetic_walk(&legs, 0.0, 0.7, 0.0, 0.0, 5);
+        let cfg = Config::default();
+        let linear = |d| StepModel {
+            device: "synthetic".into(),
+            law: crate::pdr::StepLaw::Linear { a_m_per_hz: 0.1, b_m_per_m2s4: 0.0, c_m: 0.5, d_m_per_rad: d },
+            fit: None,
+        };
+        let plain = run_dr_with_heading(&rec, &cfg, &DrInit::FirstTruthPose, Some(&linear(0.0)), &track).unwrap();
+        let turn = run_dr_with_heading(&rec, &cfg, &DrInit::FirstTruthPose, Some(&linear(-0.3)), &track).unwrap();
+        assert_eq!(plain.steps.len(), turn.steps.len());
+        let mut turning = 0;
+        for (p, t) in plain.steps.iter().zip(&turn.steps) {
+            let expect = p.length_m - 0.3 * crate::pdr::step_turn_rad(p.dheading_rad, &cfg.pdr);
+            assert!((t.length_m - expect.max(cfg.pdr.min_step_length_m)).abs() < 1e-9, "{p:?} {t:?}");
+            if p.dheading_rad.abs() > 0.3 {
+                turning += 1;
+                assert!(t.length_m < p.length_m - 0.09, "{p:?} {t:?}");
+            } else if p.dheading_rad.abs() < 0.01 {
+                assert!((t.length_m - p.length_m).abs() < 0.003, "{p:?} {t:?}");
+            }
+        }
+        // Each corner turns over one or two steps.
+        assert!((2..=4).contains(&turning), "{turning} turning steps");
+        // This recording has no gyroscope (the heading track is given), so `dr` cannot run on it alone: its
+        // fit segments are still there, with straight steps; the same with the turn term off.
+        let segs = crate::pdr::walk_truth_segments(&rec, &cfg, 0);
+        assert_eq!(segs.len(), 3);
+        assert!(segs.iter().all(|s| s.sum_turn_rad == 0.0 && s.steps > 10.0), "{segs:?}");
+        let mut off = cfg.clone();
+        off.pdr.turn_cap_rad = 0.0;
+        assert_eq!(crate::pdr::walk_truth_segments(&rec, &off, 0), segs);
     }
 
     #[test]
