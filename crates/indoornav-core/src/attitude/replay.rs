@@ -69,6 +69,35 @@ pub struct AttitudeTrack {
     pub notes: Vec<String>,
 }
 
+impl AttitudeTrack {
+    /// `q_nav_device` at `t_s`: normalised linear interpolation between the epochs around it on the shorter
+    /// arc (the epochs are a few hundredths of a second apart, where it equals slerp to well below a
+    /// millidegree). `None` outside the track or across a gap longer than `max_gap_s`. The survey's levelling
+    /// and the hard-iron estimate both use it, so maps and positioning level the field the same way.
+    pub fn q_nav_device_at(&self, t_s: f64, max_gap_s: f64) -> Option<[f64; 4]> {
+        let e = &self.epochs;
+        let k = e.partition_point(|x| x.t_s <= t_s);
+        if k == 0 {
+            return None;
+        }
+        if k == e.len() {
+            return (e[k - 1].t_s == t_s).then_some(e[k - 1].q_nav_device);
+        }
+        let (a, b) = (&e[k - 1], &e[k]);
+        if b.t_s - a.t_s > max_gap_s {
+            return None;
+        }
+        let w = if b.t_s > a.t_s { (t_s - a.t_s) / (b.t_s - a.t_s) } else { 1.0 };
+        let (qa, mut qb) = (a.q_nav_device, b.q_nav_device);
+        if qa.iter().zip(&qb).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
+            qb = qb.map(|x| -x);
+        }
+        let q: [f64; 4] = [0, 1, 2, 3].map(|i| qa[i] + w * (qb[i] - qa[i]));
+        let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        (n > 1e-12).then(|| q.map(|x| x / n))
+    }
+}
+
 /// Runs the filter over a recording with the calibrated gyro.
 pub fn run_attitude(rec: &Recording, cfg: &AttitudeConfig) -> Result<AttitudeTrack> {
     run_attitude_with(rec, cfg, GyroSource::Calibrated)

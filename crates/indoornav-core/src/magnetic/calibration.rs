@@ -155,32 +155,6 @@ pub fn estimate_hard_iron(mag_ut: &[[f64; 3]], q_nav_device: &[[f64; 4]], ridge_
     e.estimate(ridge_ratio).ok_or_else(|| Error::insufficient("hard-iron estimate", "no usable reading"))
 }
 
-/// `q_nav_device` at `t_s` from an attitude track: normalised linear interpolation between the epochs
-/// around it on the shorter arc (what the survey's levelling does), `None` outside the track or across a
-/// gap longer than `max_gap_s`.
-pub fn attitude_at(track: &crate::attitude::AttitudeTrack, t_s: f64, max_gap_s: f64) -> Option<[f64; 4]> {
-    let e = &track.epochs;
-    let k = e.partition_point(|x| x.t_s <= t_s);
-    if k == 0 {
-        return None;
-    }
-    if k == e.len() {
-        return (e[k - 1].t_s == t_s).then_some(e[k - 1].q_nav_device);
-    }
-    let (a, b) = (&e[k - 1], &e[k]);
-    if b.t_s - a.t_s > max_gap_s {
-        return None;
-    }
-    let w = if b.t_s > a.t_s { (t_s - a.t_s) / (b.t_s - a.t_s) } else { 1.0 };
-    let (qa, mut qb) = (a.q_nav_device, b.q_nav_device);
-    if qa.iter().zip(&qb).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
-        qb = qb.map(|x| -x);
-    }
-    let q: [f64; 4] = [0, 1, 2, 3].map(|i| qa[i] + w * (qb[i] - qa[i]));
-    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    (n > 1e-12).then(|| q.map(|x| x / n))
-}
-
 impl HardIronEstimator {
     /// Adds the readings of a recording over `[t_from_s, t_to_s]`, levelled with `track`: readings outside
     /// the track, across attitude gaps longer than `max_gap_s`, or with |B| outside
@@ -206,7 +180,7 @@ impl HardIronEstimator {
             if !(b >= min_field_ut && b <= max_field_ut) {
                 continue;
             }
-            if let Some(q) = attitude_at(track, *t, max_gap_s) {
+            if let Some(q) = track.q_nav_device_at(*t, max_gap_s) {
                 self.push(*m, q)?;
             }
         }

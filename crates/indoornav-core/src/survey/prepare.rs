@@ -26,32 +26,6 @@ pub struct MagSeriesStats {
     pub invalid: usize,
 }
 
-/// `q_nav_device` at `t_s` between two attitude epochs: normalised linear interpolation on the shorter arc
-/// (the epochs are a few hundredths of a second apart, where it equals slerp to well below a millidegree).
-/// `None` outside the track or across a gap longer than `max_gap_s`.
-fn attitude_at(track: &AttitudeTrack, t_s: f64, max_gap_s: f64) -> Option<[f64; 4]> {
-    let e = &track.epochs;
-    let k = e.partition_point(|x| x.t_s <= t_s);
-    if k == 0 {
-        return None;
-    }
-    if k == e.len() {
-        return (e[k - 1].t_s == t_s).then_some(e[k - 1].q_nav_device);
-    }
-    let (a, b) = (&e[k - 1], &e[k]);
-    if b.t_s - a.t_s > max_gap_s {
-        return None;
-    }
-    let w = if b.t_s > a.t_s { (t_s - a.t_s) / (b.t_s - a.t_s) } else { 1.0 };
-    let (qa, mut qb) = (a.q_nav_device, b.q_nav_device);
-    if qa.iter().zip(&qb).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
-        qb = qb.map(|x| -x);
-    }
-    let q: [f64; 4] = [0, 1, 2, 3].map(|i| qa[i] + w * (qb[i] - qa[i]));
-    let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-    (n > 1e-12).then(|| q.map(|x| x / n))
-}
-
 /// Magnetic features B, B_D, B_H of every magnetometer sample, levelled with the attitude track.
 pub fn mag_feature_series(
     rec: &Recording,
@@ -62,7 +36,7 @@ pub fn mag_feature_series(
     let mut out = MagFeatureSeries::default();
     let mut stats = MagSeriesStats::default();
     for (t, m) in rec.mag_ut.t_s.iter().zip(&rec.mag_ut.xyz) {
-        let Some(q) = attitude_at(track, *t, max_gap_s) else {
+        let Some(q) = track.q_nav_device_at(*t, max_gap_s) else {
             stats.no_attitude += 1;
             continue;
         };
@@ -185,13 +159,13 @@ mod tests {
         let q1 = [-(h.cos()), 0.0, 0.0, -(h.sin())];
         let track =
             AttitudeTrack { epochs: vec![epoch(1.0, q0), epoch(1.1, q1), epoch(5.0, q0)], ..Default::default() };
-        let q = attitude_at(&track, 1.05, 0.5).unwrap();
+        let q = track.q_nav_device_at(1.05, 0.5).unwrap();
         // Half-way: 45 degrees about z, w > 0 (the short way).
         let half = std::f64::consts::FRAC_PI_8;
         assert!((q[0] - half.cos()).abs() < 1e-12 && (q[3] - half.sin()).abs() < 1e-12, "{q:?}");
-        assert!(attitude_at(&track, 0.5, 0.5).is_none());
-        assert!(attitude_at(&track, 3.0, 0.5).is_none(), "a 3.9 s gap is not bridged");
-        assert_eq!(attitude_at(&track, 5.0, 0.5), Some(q0));
+        assert!(track.q_nav_device_at(0.5, 0.5).is_none());
+        assert!(track.q_nav_device_at(3.0, 0.5).is_none(), "a 3.9 s gap is not bridged");
+        assert_eq!(track.q_nav_device_at(5.0, 0.5), Some(q0));
     }
 
     #[test]
