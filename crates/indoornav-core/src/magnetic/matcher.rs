@@ -8,20 +8,29 @@
 //! ends of the warping path anchored a candidate covering a different stretch than the walker did pays for
 //! it at the start. The cost of each length is rescaled by `2n / (n + m)` (n measured points, m candidate
 //! points) so lengths compete on the same footing, and the end point keeps its best length. In `difference`
-//! mode every candidate is taken minus its own first point (4-5), passed to DTW as an offset so it is read in
-//! place.
+//! mode every candidate is taken minus its own first point (4-5), in `mean` mode minus its own mean, passed
+//! to DTW as an offset so it is read in place. The local cost weighs the features by
+//! `magnetic.feature_weight_*` (the index stores them scaled, the query is scaled alike).
+//!
+//! Checks beyond the thesis, each off by default and measured in `docs/algorithms/magnetic-matching.md`:
+//! - shape: a candidate whose turn (or, with an absolute heading, walking direction) differs from the
+//!   profile's dead-reckoned one is skipped before any DTW;
+//! - cost: a best match costing more than `max_match_rms_ut` per point is refused (the place is not mapped);
+//! - ambiguity: the best other place (farther than `ambiguity_separation_m`) is tracked alongside the k best,
+//!   and a match whose cost ratio to it exceeds `max_ambiguity_ratio` is refused.
 //!
 //! Speed, all exact (the result equals plain DTW over every candidate): a Sakoe-Chiba band; per candidate
 //! LB_Kim, then LB_Keogh against the current k-th best cost; DTW abandoned once every cell of a row plus
 //! the bound of the columns still ahead exceeds it; and the grid index so a circle touches only its points.
 //! `docs/algorithms/magnetic-matching.md` has the measured effect of each.
 
-use super::index::{MagIndex, SearchArea};
-use super::profile::{Level1Features, MeasuredProfile, ProfileMode};
+use super::index::{MagIndex, SearchArea, Segment};
+use super::profile::{Level1Features, MeasuredProfile, PathShape, ProfileMode};
 use super::qc::level1_check;
 use super::{MagOutcome, MagneticConfig};
 use crate::dtw::{DtwQuery, Evaluation, Pruning};
 use crate::error::{Error, Result};
+use crate::units::{deg_to_rad, wrap_pi};
 
 /// One selected candidate profile.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,6 +74,8 @@ pub struct MatchStats {
     pub abandoned: usize,
     /// DTW run to the end.
     pub dtw_completed: usize,
+    /// (End point, direction) pairs skipped by the shape or direction check, before any DTW.
+    pub rejected_shape: usize,
 }
 
 /// The result of one match, whatever happened.
@@ -92,6 +103,16 @@ pub struct MagMatch {
     pub profile_length_m: f64,
     /// Work done.
     pub stats: MatchStats,
+    /// The KNN position whenever candidates were found, also when a check after the search (cost,
+    /// ambiguity) refused the match: what the refused fix would have been, for diagnostics.
+    pub knn_position_m: Option<[f64; 2]>,
+    /// Cost of the best candidate farther than `ambiguity_separation_m` from the best one, uT^2 (`+inf`
+    /// when the check is off or no other place fits).
+    pub runner_up_cost_ut2: f64,
+    /// Best cost over the runner-up's (in [0, 1]; near 1 = another place fits as well), when known. Exact
+    /// when `max_ambiguity_ratio` is 1 (diagnostic only); below 1, places dearer than best / ratio are
+    /// pruned, so a value under the ratio may be an underestimate (the refusal itself is exact).
+    pub ambiguity_ratio: Option<f64>,
 }
 
 impl MagMatch {
@@ -113,7 +134,23 @@ impl MagMatch {
             profile_points: profile.len(),
             profile_length_m: profile.length_m(),
             stats: MatchStats::default(),
+            knn_position_m: None,
+            runner_up_cost_ut2: f64::INFINITY,
+            ambiguity_ratio: None,
         }
+    }
+}
+
+/// The shape the candidates must have, from the profile and the config (angles in radians).
+#[derive(Clone, Copy, Debug, Default)]
+struct ShapeGate {
+    turn: Option<(f64, f64)>,
+    heading: Option<(f64, f64)>,
+}
+
+impl ShapeGate {
+    fn active(&self) -> bool {
+        self.turn.is_some() || self.heading.is_some()
     }
 }
 
@@ -128,10 +165,17 @@ pub struct MagMatcher {
     scales: Vec<f64>,
     points: Vec<u32>,
     top: Vec<MagCandidate>,
+    /// The best candidates at mutually distinct places (`ambiguity_separation_m` apart), best first.
+    places: Vec<MagCandidate>,
     seeds: Vec<(f64, u32, bool)>,
     /// One bit per (point, direction): already evaluated as a seed.
     seen: Vec<u64>,
+    weighted: Vec<f64>,
+    gate: ShapeGate,
 }
+
+/// Distinct places tracked for the ambiguity check: the best and its runner-up.
+const PLACES: usize = 2;
 
 impl MagMatcher {
     /// A matcher configured by `[magnetic]` (checked).
@@ -150,8 +194,11 @@ impl MagMatcher {
             scales: Vec::new(),
             points: Vec::new(),
             top: Vec::with_capacity(cfg.k_nearest + 1),
+            places: Vec::with_capacity(PLACES + 1),
             seeds: Vec::new(),
             seen: Vec::new(),
+            weighted: Vec::new(),
+            gate: ShapeGate::default(),
         })
     }
 
@@ -199,7 +246,7 @@ impl MagMatcher {
                 format!("spacing {} m differs from the map index spacing {} m", profile.spacing_m, index.spacing_m()),
             ));
         }
-        if !self.prepare(profile) {
+        if !self.prepare(profile, index.feature_scale()) {
             return Err(Error::invalid("magnetic profile", "values are not finite"));
         }
         let shortest = self.lens.iter().copied().min().unwrap_or(n);
@@ -213,17 +260,23 @@ impl MagMatcher {
             out.outcome = MagOutcome::NoRpsInSearchArea;
             return Ok(out);
         }
-        self.search(index, profile.mode, &mut out.stats);
+        self.search(index, profile.mode, n, &mut out.stats);
         if self.top.is_empty() {
-            out.outcome = MagOutcome::NoCandidateFits;
+            let fitting = out.stats.profiles_considered > 0;
+            out.outcome = if out.stats.rejected_shape > 0 && !fitting {
+                MagOutcome::ShapeMismatch
+            } else {
+                MagOutcome::NoCandidateFits
+            };
             return Ok(out);
         }
         self.knn(n, &mut out);
+        self.post_checks(&mut out);
         Ok(out)
     }
 
-    /// Candidate lengths, their cost scales and one prepared DTW query per length.
-    fn prepare(&mut self, profile: &MeasuredProfile) -> bool {
+    /// Candidate lengths, their cost scales, the shape gate and one prepared DTW query per length.
+    fn prepare(&mut self, profile: &MeasuredProfile, feature_scale: [f64; 3]) -> bool {
         let n = profile.len();
         let count = self.cfg.candidate_length_count;
         let tol = self.cfg.candidate_length_tolerance_ratio;
@@ -245,16 +298,52 @@ impl MagMatcher {
         if self.queries.len() < self.lens.len() {
             self.queries.resize_with(self.lens.len(), DtwQuery::new);
         }
-        self.lens.iter().zip(&mut self.queries).all(|(&m, q)| q.prepare(&profile.values, 3, m, Some(band)))
+        // The index holds the features times the square roots of their weights; scale the query alike.
+        self.weighted.clear();
+        self.weighted.extend(profile.values.chunks_exact(3).flat_map(|v| [0, 1, 2].map(|k| v[k] * feature_scale[k])));
+        let max_turn = deg_to_rad(self.cfg.max_turn_difference_deg);
+        let max_heading = deg_to_rad(self.cfg.max_heading_difference_deg);
+        let limit = std::f64::consts::PI - 1e-9;
+        self.gate = ShapeGate {
+            turn: profile.turn_rad.filter(|_| max_turn < limit).map(|t| (t, max_turn)),
+            heading: profile.end_heading_rad.filter(|_| max_heading < limit).map(|h| (h, max_heading)),
+        };
+        let weighted = std::mem::take(&mut self.weighted);
+        let ok = self.lens.iter().zip(&mut self.queries).all(|(&m, q)| q.prepare(&weighted, 3, m, Some(band)));
+        self.weighted = weighted;
+        ok
     }
 
-    fn search(&mut self, index: &MagIndex, mode: ProfileMode, stats: &mut MatchStats) {
+    /// The pruning threshold: no candidate above it can enter the k best (or, with the ambiguity check,
+    /// become the runner-up place).
+    #[inline]
+    fn threshold(&self) -> f64 {
+        let k = self.cfg.k_nearest;
+        let kth = if self.top.len() == k { self.top[k - 1].cost_ut2 } else { f64::INFINITY };
+        if self.cfg.ambiguity_separation_m > 0.0 {
+            let mut place = if self.places.len() == PLACES { self.places[PLACES - 1].cost_ut2 } else { f64::INFINITY };
+            // With a refusing ratio r < 1, another place matters only if it costs less than best / r: a
+            // dearer one cannot push the ratio above r. Pruning the rest keeps the decision exact and the
+            // circle as fast as without the check (the best so far only falls, so the bound only tightens).
+            if self.cfg.max_ambiguity_ratio < 1.0 {
+                if let Some(best) = self.places.first() {
+                    place = place.min(best.cost_ut2 / self.cfg.max_ambiguity_ratio.max(1e-9));
+                }
+            }
+            kth.max(place)
+        } else {
+            kth
+        }
+    }
+
+    fn search(&mut self, index: &MagIndex, mode: ProfileMode, n: usize, stats: &mut MatchStats) {
         self.top.clear();
+        self.places.clear();
         // Seeds: the candidates whose ends fit best (smallest LB_Kim) go first, so the k-th best cost that
         // every other candidate is pruned against is tight from the start instead of after a scan of
         // whatever happens to come first. Exact either way; only the order changes.
         let points = std::mem::take(&mut self.points);
-        self.pick_seeds(index, mode, &points);
+        self.pick_seeds(index, mode, n, &points);
         let words = (2 * index.point_count()).div_ceil(64);
         self.seen.clear();
         self.seen.resize(words, 0);
@@ -267,17 +356,43 @@ impl MagMatcher {
         for &g in &points {
             for reversed in [false, true] {
                 let bit = 2 * g as usize + reversed as usize;
-                if self.seen[bit / 64] & (1 << (bit % 64)) == 0 {
-                    self.evaluate_end(index, mode, g as usize, reversed, stats);
+                if self.seen[bit / 64] & (1 << (bit % 64)) != 0 {
+                    continue;
                 }
+                if self.gate.active() && !self.shape_fits(index, g as usize, reversed, n) {
+                    stats.rejected_shape += 1;
+                    continue;
+                }
+                self.evaluate_end(index, mode, g as usize, reversed, stats);
             }
         }
         self.seeds = seeds;
         self.points = points;
     }
 
+    /// Shape and direction checks of the candidate of the measured length (or the longest that fits)
+    /// ending at point `g`: the same chords as [`PathShape::of_points`] on the profile.
+    fn shape_fits(&self, index: &MagIndex, g: usize, reversed: bool, n: usize) -> bool {
+        let seg = index.segment_of(g);
+        let local = g - seg.start;
+        let pos = if reversed { seg.len - 1 - local } else { local };
+        let m = n.min(pos + 1);
+        if m < 3 {
+            return true;
+        }
+        let start = pos + 1 - m;
+        let span = (m - 1) as f64;
+        let at = |frac: f64| index.xy_along(seg, start + (span * frac).round() as usize, reversed);
+        let Some(shape) = PathShape::of_points(at(0.0), at(PathShape::END_FRACTION), at(0.5), at(1.0)) else {
+            return true;
+        };
+        let ok =
+            |gate: Option<(f64, f64)>, value: f64| gate.map_or(true, |(want, tol)| wrap_pi(value - want).abs() <= tol);
+        ok(self.gate.turn, shape.turn_rad) && ok(self.gate.heading, shape.end_heading_rad)
+    }
+
     /// The `4 k` (end point, direction) pairs with the smallest LB_Kim over their candidate lengths.
-    fn pick_seeds(&mut self, index: &MagIndex, mode: ProfileMode, points: &[u32]) {
+    fn pick_seeds(&mut self, index: &MagIndex, mode: ProfileMode, n: usize, points: &[u32]) {
         let want = 4 * self.cfg.k_nearest;
         self.seeds.clear();
         let (fwd, rev) = index.arrays();
@@ -292,10 +407,13 @@ impl MagMatcher {
                 for (q, &m) in self.queries.iter().zip(&self.lens) {
                     if pos + 1 >= m {
                         let cand = &arr[(end - m) * 3..end * 3];
-                        lb = lb.min(q.lb_kim(cand, &candidate_offset(mode, cand)));
+                        lb = lb.min(q.lb_kim(cand, &candidate_offset(index, mode, reversed, end - m, end, cand)));
                     }
                 }
                 if lb.is_finite() && (self.seeds.len() < want || lb < self.seeds[want - 1].0) {
+                    if self.gate.active() && !self.shape_fits(index, g as usize, reversed, n) {
+                        continue;
+                    }
                     let at = self.seeds.partition_point(|s| s.0 <= lb);
                     self.seeds.insert(at, (lb, g, reversed));
                     self.seeds.truncate(want);
@@ -308,13 +426,14 @@ impl MagMatcher {
     fn evaluate_end(&mut self, index: &MagIndex, mode: ProfileMode, g: usize, reversed: bool, stats: &mut MatchStats) {
         let (fwd, rev) = index.arrays();
         let k = self.cfg.k_nearest;
-        let seg = *index.segment_of(g);
+        let seg: Segment = *index.segment_of(g);
         let local = g - seg.start;
         let pos = if reversed { seg.len - 1 - local } else { local };
         let arr = if reversed { rev } else { fwd };
         let end = seg.start + pos + 1;
         let mut best = f64::INFINITY;
         let mut best_len = 0;
+        let threshold = self.threshold();
         for ((q, &m), &scale) in self.queries.iter_mut().zip(&self.lens).zip(&self.scales) {
             if pos + 1 < m {
                 stats.profiles_not_fitting += 1;
@@ -322,9 +441,9 @@ impl MagMatcher {
             }
             stats.profiles_considered += 1;
             let cand = &arr[(end - m) * 3..end * 3];
-            let kth = if self.top.len() == k { self.top[k - 1].cost_ut2 } else { f64::INFINITY };
-            let limit = kth.min(best) / scale;
-            match q.evaluate(cand, &candidate_offset(mode, cand), limit, self.pruning) {
+            let limit = threshold.min(best) / scale;
+            let offset = candidate_offset(index, mode, reversed, end - m, end, cand);
+            match q.evaluate(cand, &offset, limit, self.pruning) {
                 Evaluation::Cost(c) => {
                     stats.dtw_completed += 1;
                     if c * scale < best {
@@ -337,8 +456,12 @@ impl MagMatcher {
                 Evaluation::Abandoned => stats.abandoned += 1,
             }
         }
+        if !best.is_finite() {
+            return;
+        }
         let kth = if self.top.len() == k { self.top[k - 1].cost_ut2 } else { f64::INFINITY };
-        if best.is_finite() && (best < kth || self.cfg.knn_min_separation_m > 0.0) {
+        let sep = self.cfg.ambiguity_separation_m;
+        if best < kth || self.cfg.knn_min_separation_m > 0.0 || sep > 0.0 {
             let [x_m, y_m] = index.xy(g);
             let cand = MagCandidate {
                 x_m,
@@ -352,7 +475,12 @@ impl MagMatcher {
                 length_points: best_len,
                 heading_rad: index.heading_rad(g, reversed),
             };
-            offer(&mut self.top, cand, k, self.cfg.knn_min_separation_m);
+            if best < kth || self.cfg.knn_min_separation_m > 0.0 {
+                offer(&mut self.top, cand, k, self.cfg.knn_min_separation_m);
+            }
+            if sep > 0.0 {
+                offer(&mut self.places, cand, PLACES, sep);
+            }
         }
     }
 
@@ -369,6 +497,7 @@ impl MagMatcher {
         }
         let (x, y) = (sx / sw, sy / sw);
         out.position_m = Some([x, y]);
+        out.knn_position_m = Some([x, y]);
         out.floor = Some(best.floor);
         out.best_cost_ut2 = best.cost_ut2;
         out.best_rms_ut = (best.cost_ut2 / n as f64).sqrt();
@@ -380,14 +509,53 @@ impl MagMatcher {
             .fold(0.0, f64::max);
         out.candidates = self.top.clone();
         out.outcome = MagOutcome::Matched;
+        let sep = self.cfg.ambiguity_separation_m;
+        if sep > 0.0 {
+            let far = |c: &&MagCandidate| {
+                c.floor != best.floor || (c.x_m - best.x_m).powi(2) + (c.y_m - best.y_m).powi(2) >= sep * sep
+            };
+            out.runner_up_cost_ut2 = self.places.iter().find(far).map_or(f64::INFINITY, |c| c.cost_ut2);
+            // No other place fitting at all (within the pruning) is as distinct as it gets: ratio 0.
+            out.ambiguity_ratio = Some(if out.runner_up_cost_ut2.is_finite() && out.runner_up_cost_ut2 > 0.0 {
+                (best.cost_ut2 / out.runner_up_cost_ut2).min(1.0)
+            } else {
+                0.0
+            });
+        }
+    }
+
+    /// The checks after the search (cost per point, ambiguity): a refused match keeps its diagnostics and
+    /// `knn_position_m` but loses `position_m` and `floor`.
+    fn post_checks(&self, out: &mut MagMatch) {
+        let refuse = if out.best_rms_ut > self.cfg.max_match_rms_ut {
+            Some(MagOutcome::CostTooHigh)
+        } else if out.ambiguity_ratio.is_some_and(|r| r > self.cfg.max_ambiguity_ratio) {
+            Some(MagOutcome::Ambiguous)
+        } else {
+            None
+        };
+        if let Some(o) = refuse {
+            out.outcome = o;
+            out.position_m = None;
+            out.floor = None;
+        }
     }
 }
 
-/// The offset a candidate is compared after: its own first point in `difference` mode (4-5), none in `raw`.
+/// The offset a candidate is compared after: its own first point in `difference` mode (4-5), its mean over
+/// points `from .. to` of its directional array in `mean` mode, none in `raw`.
 #[inline]
-fn candidate_offset(mode: ProfileMode, cand: &[f64]) -> [f64; 3] {
+fn candidate_offset(
+    index: &MagIndex,
+    mode: ProfileMode,
+    reversed: bool,
+    from: usize,
+    to: usize,
+    cand: &[f64],
+) -> [f64; 3] {
     match mode {
         ProfileMode::Difference => [cand[0], cand[1], cand[2]],
+        ProfileMode::Mean => index.slice_mean(reversed, from, to),
         ProfileMode::Raw => [0.0; 3],
     }
 }
@@ -437,7 +605,15 @@ mod tests {
     /// Matching settings for the location tests: level 1 is judged by its own test, here every profile is
     /// matched so the matching itself is what is measured.
     fn match_cfg() -> MagneticConfig {
-        MagneticConfig { use_level1: false, ..MagneticConfig::default() }
+        MagneticConfig {
+            use_level1: false,
+            // The refusing checks have their own tests; here the matching itself is measured.
+            max_match_rms_ut: 1000.0,
+            max_ambiguity_ratio: 1.0,
+            ambiguity_separation_m: 0.0,
+            max_turn_difference_deg: 180.0,
+            ..MagneticConfig::default()
+        }
     }
 
     fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -660,6 +836,141 @@ mod tests {
             for b in &s.candidates[i + 1..] {
                 assert!(dist([a.x_m, a.y_m], [b.x_m, b.y_m]) >= 3.0);
             }
+        }
+    }
+
+    #[test]
+    fn a_cost_threshold_refuses_profiles_from_elsewhere() {
+        let site = small_site(12);
+        let other = small_site(13);
+        let cfg = match_cfg();
+        let index = MagIndex::build(&site.map, &cfg).unwrap();
+        let mut m = MagMatcher::new(&cfg).unwrap();
+        let good: Vec<MagMatch> = walks(&site, 8, &WalkSettings::default(), 14)
+            .iter()
+            .map(|w| m.match_profile(&index, &profile_of(w, &cfg), &SearchArea::whole()).unwrap())
+            .collect();
+        let worst_good = good.iter().map(|r| r.best_rms_ut).fold(0.0, f64::max);
+        // The threshold just above the worst true match: every true match stays, most alien ones go.
+        let strict = MagneticConfig { max_match_rms_ut: worst_good * 1.01, ..cfg.clone() };
+        let mut gated = MagMatcher::new(&strict).unwrap();
+        for w in walks(&site, 8, &WalkSettings::default(), 14) {
+            let r = gated.match_profile(&index, &profile_of(&w, &strict), &SearchArea::whole()).unwrap();
+            assert_eq!(r.outcome, MagOutcome::Matched);
+        }
+        let mut refused = 0;
+        for w in walks(&other, 8, &WalkSettings::default(), 15) {
+            let r = gated.match_profile(&index, &profile_of(&w, &strict), &SearchArea::whole()).unwrap();
+            if r.outcome == MagOutcome::CostTooHigh {
+                refused += 1;
+                assert!(r.position_m.is_none() && r.knn_position_m.is_some());
+                assert!(r.best_rms_ut > strict.max_match_rms_ut);
+                assert_eq!(r.reason(), "match_cost_too_high");
+            }
+        }
+        assert!(refused >= 5, "{refused}/8 alien profiles refused by the cost threshold");
+    }
+
+    #[test]
+    fn a_place_that_repeats_is_refused_as_ambiguous() {
+        let site = small_site(16);
+        // The same survey twice, the copy 300 m east: every profile fits two distinct places equally well.
+        let mut twice = site.map.clone();
+        for p in &site.map.mag_paths {
+            let mut q = p.clone();
+            q.rps.iter_mut().for_each(|rp| rp.x_m += 300.0);
+            twice.mag_paths.push(q);
+        }
+        let cfg = MagneticConfig { ambiguity_separation_m: 10.0, max_ambiguity_ratio: 0.9, ..match_cfg() };
+        let unique = MagIndex::build(&site.map, &cfg).unwrap();
+        let doubled = MagIndex::build(&twice, &cfg).unwrap();
+        let mut m = MagMatcher::new(&cfg).unwrap();
+        let mut kept = 0;
+        for w in walks(&site, 8, &WalkSettings::default(), 17) {
+            let p = profile_of(&w, &cfg);
+            let a = m.match_profile(&doubled, &p, &SearchArea::whole()).unwrap();
+            assert_eq!(a.outcome, MagOutcome::Ambiguous, "{:?}", a.ambiguity_ratio);
+            assert!(a.ambiguity_ratio.unwrap() > 0.99 && a.position_m.is_none());
+            // A circle around one copy leaves one place: the ambiguity is gone.
+            let c = SearchArea::circle(w.end_xy[0], w.end_xy[1], cfg.wifi_search_radius_m);
+            let near = m.match_profile(&doubled, &p, &c).unwrap();
+            assert!(near.ambiguity_ratio.unwrap() < 0.99);
+            let u = m.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
+            assert!(u.ambiguity_ratio.is_some_and(|r| (0.0..=1.0).contains(&r)));
+            if u.outcome == MagOutcome::Matched {
+                kept += 1;
+                assert!(dist(u.position_m.unwrap(), w.end_xy) < 2.0);
+            }
+        }
+        assert!(kept >= 6, "{kept}/8 unique places kept");
+        // The pruning that a refusing ratio allows leaves the decision as the exact ratio would make it.
+        let exact_cfg = MagneticConfig { max_ambiguity_ratio: 1.0, ..cfg.clone() };
+        let mut exact = MagMatcher::new(&exact_cfg).unwrap();
+        let tight = MagneticConfig { max_ambiguity_ratio: 0.5, ..cfg.clone() };
+        let mut bounded = MagMatcher::new(&tight).unwrap();
+        let mut refused = 0;
+        for w in walks(&site, 12, &WalkSettings { noise_ut: 2.0, ..WalkSettings::default() }, 23) {
+            let p = profile_of(&w, &cfg);
+            let e = exact.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
+            let b = bounded.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
+            let want = e.ambiguity_ratio.unwrap() > tight.max_ambiguity_ratio;
+            assert_eq!(b.outcome == MagOutcome::Ambiguous, want, "{:?} vs {:?}", e.ambiguity_ratio, b.ambiguity_ratio);
+            assert_eq!(b.knn_position_m, e.knn_position_m);
+            refused += usize::from(want);
+        }
+        assert!(refused > 0, "no noisy walk was ambiguous at 0.5");
+    }
+
+    #[test]
+    fn mean_removal_and_feature_weights_keep_true_places() {
+        let site = small_site(18);
+        for cfg in [
+            MagneticConfig { profile_mode: "mean".into(), ..match_cfg() },
+            MagneticConfig { feature_weight_b_d_ratio: 0.0, feature_weight_b_h_ratio: 0.0, ..match_cfg() },
+        ] {
+            let index = MagIndex::build(&site.map, &cfg).unwrap();
+            let mut m = MagMatcher::new(&cfg).unwrap();
+            let mut within = 0;
+            for w in walks(&site, 10, &WalkSettings::default(), 19) {
+                let r = m.match_profile(&index, &profile_of(&w, &cfg), &SearchArea::whole()).unwrap();
+                if r.position_m.is_some_and(|p| dist(p, w.end_xy) < 2.0) {
+                    within += 1;
+                }
+            }
+            assert!(within >= 8, "{}: {within}/10 within 2 m", cfg.profile_mode);
+        }
+        // A zero weight removes the feature from the cost: B alone costs no more than all three.
+        let all = match_cfg();
+        let b_only = MagneticConfig { feature_weight_b_d_ratio: 0.0, feature_weight_b_h_ratio: 0.0, ..match_cfg() };
+        let w = &walks(&site, 1, &WalkSettings::default(), 20)[0];
+        let ia = MagIndex::build(&site.map, &all).unwrap();
+        let ib = MagIndex::build(&site.map, &b_only).unwrap();
+        let ra = MagMatcher::new(&all).unwrap().match_profile(&ia, &profile_of(w, &all), &SearchArea::whole()).unwrap();
+        let rb = MagMatcher::new(&b_only)
+            .unwrap()
+            .match_profile(&ib, &profile_of(w, &b_only), &SearchArea::whole())
+            .unwrap();
+        assert!(rb.best_cost_ut2 <= ra.best_cost_ut2 + 1e-9, "{} vs {}", rb.best_cost_ut2, ra.best_cost_ut2);
+    }
+
+    #[test]
+    fn the_shape_check_keeps_candidates_that_turn_like_the_walker() {
+        let site = small_site(21);
+        let cfg = MagneticConfig { max_turn_difference_deg: 20.0, ..match_cfg() };
+        let index = MagIndex::build(&site.map, &cfg).unwrap();
+        let mut m = MagMatcher::new(&cfg).unwrap();
+        for w in walks(&site, 5, &WalkSettings::default(), 22) {
+            // The test walks are 10 m straight along one corridor: no turn.
+            let mut p = profile_of(&w, &cfg);
+            p.turn_rad = Some(0.0);
+            let r = m.match_profile(&index, &p, &SearchArea::whole()).unwrap();
+            assert_eq!(r.outcome, MagOutcome::Matched);
+            assert!(dist(r.position_m.unwrap(), w.end_xy) < 2.0);
+            // A walker who turned back on himself fits no straight corridor of the map.
+            p.turn_rad = Some(std::f64::consts::PI);
+            let u = m.match_profile(&index, &p, &SearchArea::circle(w.end_xy[0], w.end_xy[1], 5.0)).unwrap();
+            assert_eq!(u.outcome, MagOutcome::ShapeMismatch, "{:?}", u.stats);
+            assert!(u.stats.rejected_shape > 0 && u.position_m.is_none());
         }
     }
 
