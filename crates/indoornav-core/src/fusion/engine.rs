@@ -18,8 +18,8 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::filter::{FilterInit, FixOutcome, Gate, PositionFilter, PositionFix};
 use crate::magnetic::{
-    dr_search_radius_m, level2_threshold_rule, MagMatch, MagMatcher, MagOutcome, MeasuredProfile, ProfileBuffer,
-    SearchArea,
+    dr_search_radius_m, level2_threshold_rule, ConsistencyCheck, MagMatch, MagMatcher, MagOutcome, MeasuredProfile,
+    ProfileBuffer, SearchArea,
 };
 use crate::pdr::{Step, StepEvent, StepModel};
 use crate::trajectory::{Epoch, FixRecord, FixSource, Trajectory};
@@ -203,6 +203,10 @@ struct MagPipe {
     buffer: ProfileBuffer,
     profile: MeasuredProfile,
     distance_m: f64,
+    /// Dead reckoning alone (sum of the step vectors, walking heading), for the consistency check.
+    dr_xy_m: [f64; 2],
+    /// Temporal consistency of the matches along the walk (`magnetic.consistency_*`).
+    consistency: ConsistencyCheck,
     steps_since: usize,
     broken: bool,
 }
@@ -345,6 +349,8 @@ impl Engine {
                 buffer: ProfileBuffer::new(&cfg.magnetic)?,
                 profile: MeasuredProfile::default(),
                 distance_m: 0.0,
+                dr_xy_m: [0.0, 0.0],
+                consistency: ConsistencyCheck::new(&cfg.magnetic),
                 steps_since: 0,
                 broken: false,
             }),
@@ -771,7 +777,7 @@ impl Engine {
             ws.step(t, step.length_m, step.heading_rad);
         }
         if self.mag.is_some() {
-            self.mag_step(t, step.length_m * scale);
+            self.mag_step(t, step.length_m * scale, step.heading_rad);
         }
     }
 
@@ -824,11 +830,16 @@ impl Engine {
 
     // --- magnetic matching -------------------------------------------------------------------------------
 
-    fn mag_step(&mut self, t_s: f64, length_m: f64) {
+    fn mag_step(&mut self, t_s: f64, length_m: f64, heading_rad: f64) {
         let every = self.fc.mm_every_steps;
         let Some(pipe) = self.mag.as_mut() else { return };
-        pipe.distance_m += length_m.max(0.0);
-        if pipe.buffer.step_timed(t_s, pipe.distance_m).is_err() {
+        let length_m = length_m.max(0.0);
+        pipe.distance_m += length_m;
+        pipe.dr_xy_m[0] += length_m * heading_rad.sin();
+        pipe.dr_xy_m[1] += length_m * heading_rad.cos();
+        // With the step's walking heading the matcher can check the profile's shape (its turns) against the
+        // candidate's.
+        if pipe.buffer.step_timed_heading(t_s, pipe.distance_m, heading_rad).is_err() {
             pipe.broken = true;
         }
         pipe.steps_since += 1;
@@ -913,7 +924,19 @@ impl Engine {
         } else if self.fc.mm_max_spread_m > 0.0 && m.spread_m > self.fc.mm_max_spread_m {
             Some("mm_candidates_spread")
         } else {
-            None
+            // Level 1 along the walk (magnetic module): an earlier match carried forward by the dead
+            // reckoning must land near this one.
+            match self.mag.as_mut() {
+                Some(pipe) => {
+                    let c = pipe.consistency.check(pipe.distance_m, pipe.dr_xy_m, [x, y]);
+                    match (c.confirmed, c.reason) {
+                        (true, _) => None,
+                        (false, "no_earlier_fix") => Some("mm_no_earlier_fix"),
+                        (false, _) => Some("mm_inconsistent"),
+                    }
+                }
+                None => None,
+            }
         };
         if let Some(why) = qc {
             let innovation = self.filter.as_ref().map_or(f64::NAN, |f| {
@@ -1031,7 +1054,9 @@ impl Engine {
 
     fn profile_links(&mut self, t_s: f64) {
         self.links.clear();
-        if self.wifi_method != WifiMethod::Profile || self.filter.is_none() || self.odo.len() < 2 {
+        // Links for the profile method (5.2.3) and for the locator's DR-aligned averaging of every method.
+        let wanted = self.wifi_method == WifiMethod::Profile || self.cfg.wifi.use_dr_alignment;
+        if !wanted || self.filter.is_none() || self.odo.len() < 2 {
             return;
         }
         let first_t = self.odo.front().map_or(f64::INFINITY, |o| o.0);
