@@ -14,7 +14,10 @@ after preparing the map and running the engine; budget for map + engine: 200 MB)
 from __future__ import annotations
 
 import argparse
+import gc
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -39,7 +42,23 @@ def peak_mb() -> float:
     return float("nan")
 
 
+def memory_child(db: str, log: str) -> None:
+    """In a fresh process: resident memory of the map read and prepared plus one structure-2 engine run, above
+    the interpreter, the package and the recording."""
+    rec = io.read(log)
+    gc.collect()
+    base = rss_mb()
+    prepared = indoornav.locate.prepare(indoornav.survey.load_site_map(db))
+    mid = rss_mb()
+    indoornav.locate(prepared, rec, "dr+wifi+mm@dr+wifi")
+    print(f"{base:.1f} {mid:.1f} {rss_mb():.1f} {peak_mb():.1f}")
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--memory-child":
+        memory_child(argv[1], argv[2])
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default="/work/shared/data")
     ap.add_argument("--repeat", type=int, default=3)
@@ -56,15 +75,19 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     site = indoornav.survey.build_site_map(others)
     t_build = time.perf_counter() - t0
-    del recs, others
-    rss0 = rss_mb()
-    t0 = time.perf_counter()
-    prepared = indoornav.locate.prepare(site, config)
-    t_prep = time.perf_counter() - t0
-    rss1 = rss_mb()
+    with tempfile.TemporaryDirectory() as tmp:
+        db = Path(tmp) / "site.db"
+        indoornav.survey.save_site_map(site, db)
+        t0 = time.perf_counter()
+        prepared = indoornav.locate.prepare(indoornav.survey.load_site_map(db), config)
+        t_prep = time.perf_counter() - t0
+        out = subprocess.run(
+            [sys.executable, __file__, "--memory-child", str(db), rec.path], capture_output=True, text=True, check=True
+        )
+        base, mid, after, peak = (float(v) for v in out.stdout.split())
     print(
         f"site map: {prepared.wifi_rp_count} WiFi RPs, {prepared.ap_count} APs, {prepared.mag_point_count} "
-        f"magnetic points; survey {t_build:.2f} s, prepare {t_prep * 1000:.1f} ms, +{rss1 - rss0:.1f} MB resident"
+        f"magnetic points; survey {t_build:.2f} s; read + prepare {t_prep * 1000:.1f} ms"
     )
 
     for name in ["dr", "dr+wifi", "mm@dr+wifi", "dr+wifi+mm@wifi", "dr+wifi+mm@dr+wifi"]:
@@ -78,7 +101,6 @@ def main(argv=None) -> int:
             f"replay {name:20s} {best * 1000:8.1f} ms wall, {cpu * 1000:8.1f} ms CPU: "
             f"{rec.duration_s / cpu:8.0f}x real time on one core ({rec.duration_s / best:.0f}x by the wall clock)"
         )
-    rss2 = rss_mb()
 
     # Streaming from Python: every event pushed and timed alone.
     ev = []
@@ -113,9 +135,9 @@ def main(argv=None) -> int:
         f"p99 {np.percentile(us, 99):.1f} us, max {us.max():.0f} us; WiFi scans p50 {np.percentile(wifi_us, 50):.0f} us"
     )
     print(
-        f"memory: resident {rss0:.0f} MB before the map, {rss1:.0f} MB prepared, {rss2:.0f} MB after the runs "
-        f"(map + engine {rss2 - rss0:.1f} MB above the interpreter and the recording); "
-        f"peak {peak_mb():.0f} MB"
+        f"memory (fresh process): {base:.0f} MB resident with the interpreter, the package and the recording; "
+        f"+{mid - base:.1f} MB with the map read and prepared, +{after - base:.1f} MB after a structure-2 run "
+        f"(map + engine; budget 200 MB); peak {peak:.0f} MB"
     )
     return 0
 
