@@ -24,7 +24,7 @@ import indoornav
 from indoornav import strategies as S
 from indoornav.config import Config
 from indoornav.datasets import discover
-from indoornav.evaluate import LoadedWalk, default_reader, make_folds, score
+from indoornav.evaluate import LoadedWalk, check_fixes, default_reader, make_folds, score
 
 
 def parse_set(spec: str) -> tuple[str, dict[str, dict[str, object]]]:
@@ -63,12 +63,21 @@ def runs(data: Path, protocol: str, base: Config):
     return out
 
 
+MISMATCH: dict[str, list[int]] = {}
+
+
 def errors(items, name: str, cfg: Config, init: str) -> dict[str, np.ndarray]:
-    """Errors at the scored truth points, per test device."""
+    """Errors at the scored truth points, per test device. Also counts, per strategy, the used magnetic fixes
+    inside the truth span and those more than 10 m from the truth (``MISMATCH``)."""
     by_device: dict[str, list[float]] = {}
     for fold, w, rec, model in items:
         i = S.Init.for_recording(init, rec)
         traj = S.run_engine(name, model, rec, cfg, i)
+        fc = check_fixes(traj, rec.truth_t_s, rec.truth_xy_m)
+        m = [d for s, u, d in zip(fc.source, fc.used, fc.truth_distance_m) if s == "mm" and u and np.isfinite(d)]
+        acc = MISMATCH.setdefault(name, [0, 0])
+        acc[0] += len(m)
+        acc[1] += sum(d > 10.0 for d in m)
         sc = score(traj, rec.truth_t_s, rec.truth_xy_m, rec.truth_floor)
         e = sc.error_m[1:] if init == "truth" else sc.error_m
         e = np.where(np.isnan(e), np.nan, e)
@@ -114,6 +123,9 @@ def main(argv=None) -> int:
                 cells += [" / ".join(f"{v:.2f}" for v in p.values()), f"{max(p.values()):.2f}"]
             else:
                 cells += ["", ""]
+            mm = MISMATCH.pop(name, [0, 0])
+            if mm[0]:
+                cells.append(f"used MM fixes {mm[0]}, {100 * mm[1] / mm[0]:.1f} % > 10 m")
             print(f"{set_name} | {name} | " + " | ".join(cells), flush=True)
     print(f"# {time.monotonic() - t0:.0f} s", file=sys.stderr)
     return 0

@@ -74,13 +74,16 @@ def test_dr_cross_device_uses_no_model_of_the_test_phone(shared_data, tmp_path):
         assert w["notes"][0].startswith("step model: default (no fit on the training walks for"), w["notes"][0]
 
 
-def test_dr_with_wifi_init_fails_with_its_reason(sample_data, tmp_path):
+def test_dr_with_wifi_init_starts_from_the_fold_map(sample_data, tmp_path):
+    # With the fusion engine plugged in, dr from WiFi alone runs through the engine: the start comes from the
+    # first WiFi fixes against the dead-reckoned track (docs/algorithms/fusion.md), on the fold's site map.
     out = tmp_path / "w.json"
     assert main(["evaluate", str(sample_data / "ipin2023-floor0"), "--protocol", "folds", "--strategies", "dr",
-                 "--init", "wifi", "--json", str(out), "--no-progress"]) == 1  # fmt: skip
+                 "--init", "wifi", "--json", str(out), "--no-progress"]) == 0  # fmt: skip
     result = json.loads(out.read_text())
-    assert len(result["failures"]) == 4
-    assert {f["reason"] for f in result["failures"]} == {
-        "dr starts from a known pose (the first truth point); it cannot start from WiFi alone"
-    }
-    assert result["strategies"]["dr"]["overall"]["coverage"] == 0.0
+    assert result["failures"] == []
+    walks = result["strategies"]["dr"]["per_walk"]
+    assert len(walks) == 4
+    assert all(not any("start: the known pose" in n for n in w["notes"]) for w in walks)
+    assert any(any(n.startswith("start from WiFi") for n in w["notes"]) for w in walks)
+    assert result["strategies"]["dr"]["overall"]["coverage"] > 0.5
