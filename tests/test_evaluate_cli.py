@@ -67,8 +67,9 @@ def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
     assert (result["dataset"], result["protocol"], result["init"]) == ("ipin2023-floor0", "folds", "truth")
     fake = result["strategies"]["fake"]
     assert len(fake["per_walk"]) == 20 and fake["failed_walks"] == []
-    # 280 POSI landmarks (PROVENANCE.md) less the 20 first ones, given as the start (--init truth)
-    assert fake["overall"]["n"] == 260 and fake["overall"]["coverage"] == 1.0
+    # 280 POSI landmarks (PROVENANCE.md) less the 60 the 20 start poses are made of (--init truth: the first
+    # point and the 8 m heading chord, the 2nd or 3rd point); coverage counts the scored points only.
+    assert fake["overall"]["n"] == 220 and fake["overall"]["coverage"] == 1.0
     assert set(fake["per_device"]) == {"samsung SM-A520F", "samsung SM-G930F"}
     assert 0.5 < fake["overall"]["mean_m"] < 3.0  # truth + N(0, 1.5^2) per axis
     # One in four WiFi fixes of the double is 20 m off: share_over_10m = 0.25 exactly.
@@ -81,7 +82,7 @@ def test_evaluate_ipin_folds_end_to_end(shared_data, doubles, tmp_path, capsys):
     }
     # Failed walks' truth points count as not covered.
     n_rep2 = sum(w["n_truth"] for w in flaky["per_walk"] if "repetition02" in w["walk"])
-    assert flaky["overall"]["coverage"] == pytest.approx((260 - n_rep2) / 260)
+    assert flaky["overall"]["coverage"] == pytest.approx((220 - n_rep2) / 220)
     # The table on stdout and in the report folder; failures on stderr; no traceback.
     assert "| group | statistic | fake (T) | flaky |" in cap.out
     assert "failed: flaky on IPIN2023_T3_TrainingTrial01_repetition02" in cap.err
@@ -168,13 +169,14 @@ def test_jobs_do_not_change_the_result(shared_data, doubles, tmp_path):
                 w.pop("elapsed_s")
         outs.append(r)
     assert outs[0] == outs[1]
-    assert outs[0]["strategies"]["fake"]["overall"]["n"] == 308 - 43  # 308 waypoints (PROVENANCE.md), less the starts
+    # 308 waypoints (PROVENANCE.md), less the 115 the 43 start poses are made of (first point + 8 m chord)
+    assert outs[0]["strategies"]["fake"]["overall"]["n"] == 308 - 115
 
 
 def test_walks_without_truth_are_listed_not_failed(tmp_path, doubles, capsys):
     fp = tmp_path / "F1" / "path_data_files"
     D.write_ilc_log(fp / "a.txt", waypoints=((0, 0, 0), (10, 10, 0), (20, 10, 10)))
-    D.write_ilc_log(fp / "b.txt", waypoints=((0, 5, 5), (8, 5, 13)))
+    D.write_ilc_log(fp / "b.txt", waypoints=((0, 5, 5), (8, 5, 10)))  # never 8 m from its start
     D.write_ilc_log(fp / "empty.txt", waypoints=())
     out = tmp_path / "o.json"
     rc = main(["evaluate", str(tmp_path), "--protocol", "loo", "--strategies", "offset", "--json", str(out)])
@@ -185,7 +187,8 @@ def test_walks_without_truth_are_listed_not_failed(tmp_path, doubles, capsys):
     assert result["walks_without_truth"] == ["empty"]
     entry = next(w for w in result["strategies"]["offset"]["per_walk"] if w["walk"] == "empty")
     assert entry["no_truth"] and entry["n"] == 0 and entry["coverage"] == 0.0 and entry["mean_m"] is None
-    assert result["strategies"]["offset"]["overall"]["n"] == 2 + 1  # the first point of each walk is the start
+    # a: the start pose is its first point and the chord to the second (10 m away); b: only its first point
+    assert result["strategies"]["offset"]["overall"]["n"] == 1 + 1
     assert "not scored (no truth points): empty" in err
 
 

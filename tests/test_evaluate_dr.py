@@ -19,7 +19,7 @@ pytestmark = pytest.mark.skipif("dr" not in S.available(), reason="the PDR modul
 
 def by_hand_loo(paths):
     """Leave one walk out by hand: fit the test device's model on the other walks, run dr, and take the error at
-    every truth point after the first (the given start), the estimate linearly interpolated to the truth time and
+    every truth point after those of the given start pose (first point and 8 m heading chord), the estimate linearly interpolated to the truth time and
     held after the last step."""
     recs = [io.read(p) for p in paths]
     out = {}
@@ -27,7 +27,9 @@ def by_hand_loo(paths):
         models = pdr.fit_step_models([r for j, r in enumerate(recs) if j != k])
         traj = pdr(rec, step_model=models.get(rec.device))["trajectory"]
         t, x, y = traj["t_s"], traj["x_m"], traj["y_m"]
-        tt, txy = rec.truth_t_s[1:], rec.truth_xy_m[1:]
+        k0 = S.start_pose_truth_count(rec.truth_xy_m, None)  # the start pose's points are given
+        assert k0 >= 1
+        tt, txy = rec.truth_t_s[k0:], rec.truth_xy_m[k0:]
         ex, ey = np.interp(tt, t, x), np.interp(tt, t, y)
         out[str(rec.path)] = np.hypot(ex - txy[:, 0], ey - txy[:, 1])
     return out
@@ -60,7 +62,7 @@ def test_dr_loo_on_ipin_matches_a_hand_run(shared_data):
     ds = discover(shared_data / "ipin2023-floor0")
     result = to_json(evaluate(ds, "loo", ["dr"], jobs=2, progress=False))
     check_against_hand(ds, result)
-    assert result["strategies"]["dr"]["overall"]["n"] == 260 and result["strategies"]["dr"]["overall"]["coverage"] == 1
+    assert result["strategies"]["dr"]["overall"]["n"] == 220 and result["strategies"]["dr"]["overall"]["coverage"] == 1
 
 
 @pytest.mark.shared_data

@@ -96,7 +96,8 @@ def pdr(
     start_pose: Optional[tuple[float, float, float, float, int]] = None,
 ) -> dict[str, Any]:
     """The strategy ``dr`` on one recording: PDR alone, started at the first truth point with the heading
-    of the first truth segment (the known start pose), headings from the attitude module. ``step_model``
+    from the chord to the first truth point ``pdr.init_baseline_m`` away (the known start pose), headings
+    from the attitude module. ``step_model``
     defaults to Weinberg with ``pdr.k_weinberg``; pass the device's fitted model (:func:`fit_step_models`).
     ``start_pose`` = (t_s, x_m, y_m, heading_rad, floor) starts there instead. See the module docstring for
     the returned dict. Raises :class:`indoornav.InsufficientDataError` without a gyroscope, accelerometer or

@@ -54,6 +54,34 @@ class Init:
         raise StrategyError(f"unknown initialisation {kind!r}; known: {', '.join(cls.KINDS)}")
 
 
+def start_pose_truth_count(truth_xy_m: Any, config: Any) -> int:
+    """How many truth points the known start pose of ``--init truth`` is made of, so that scoring leaves them
+    out: the first point (the position) and, up to and including it, the first point at least
+    ``pdr.init_baseline_m`` from it, whose chord gives the start heading (docs/algorithms/pdr.md). Without
+    such a point the heading comes from the attitude alone and only the first point is used."""
+    xy = np.asarray(truth_xy_m, dtype=float).reshape(-1, 2)
+    if len(xy) == 0:
+        return 0
+    baseline_m = float(_config_value(config, "pdr", "init_baseline_m"))
+    far = np.flatnonzero(np.hypot(*(xy[1:] - xy[0]).T) >= baseline_m)
+    return int(far[0]) + 2 if len(far) else 1
+
+
+def _config_value(config: Any, section: str, key: str) -> Any:
+    from ._core import Config
+
+    cfg = config if config is not None else Config.default()
+    return _toml_loads(cfg.to_toml())[section][key]
+
+
+def _toml_loads(text: str) -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python < 3.11
+        import tomli as tomllib
+    return tomllib.loads(text)
+
+
 class SiteMapHandle(Protocol):
     """Whatever the map builder returns; the harness only passes it on to the runners."""
 
@@ -282,7 +310,8 @@ def train_dr(train_walks: Sequence[TrainWalk], config: Any) -> StepModels:
 
 def run_dr(site_map: Optional[SiteMapHandle], recording: Any, config: Any, init: Init) -> Trajectory:
     """Strategy ``dr`` (A): PDR alone from the known start pose (``indoornav.pdr``: the first truth point,
-    heading of the first truth segment). It needs the truth start, so ``--init wifi`` fails with that reason.
+    heading from the chord to the first truth point 8 m away). It needs the truth start, so ``--init wifi``
+    fails with that reason.
     ``site_map`` is the fold's :class:`StepModels` (from :func:`train_dr`); the test walk's device model is used
     when the training walks had that device, else the default step-length model."""
     from . import pdr as pdr_module

@@ -136,7 +136,8 @@ def run(args: argparse.Namespace) -> int:
             out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
     except OSError as e:
         raise InputError(f"cannot write {out}: {e.strerror or e}") from None
-    k = 1 if args.init == "truth" else 0  # the given start is not scored, as in indoornav evaluate
+    # The truth points of the given start pose are not scored, as in indoornav evaluate.
+    k = strat.start_pose_truth_count(rec.truth_xy_m, config) if args.init == "truth" else 0
     n_truth = max(0, len(rec.truth_t_s) - k)
     msg = f"{args.strategy}: {len(traj)} epochs, {len(traj.fix_t_s)} fixes -> {out}"
     if n_truth:

@@ -125,11 +125,13 @@ class WalkRun:
     runs: dict[str, StrategyRun] = field(default_factory=dict)
     error: Optional[str] = None
     map_error: Optional[str] = None
-    scored_from: int = 0  # 1 with --init truth: the first truth point is the given start, not scored
+    # With --init truth the truth points the known start pose is made of (position and heading chord) are
+    # given to the strategy, so they are not scored.
+    scored_from: int = 0
 
     @property
     def n_truth(self) -> int:
-        """Truth points to score (all of them, less the given start with ``--init truth``)."""
+        """Truth points to score (all of them, less those of the given start pose with ``--init truth``)."""
         return max(0, int(len(self.truth_t_s)) - self.scored_from)
 
     @property
@@ -169,17 +171,18 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
         run.error = f"reading {walk.path.name}: {_failure_reason(e)}"
         run.runs = {s.name: StrategyRun(s.name, error=run.error) for s in task.strategies}
         return task.index, run
+    config = _CONFIGS.get(task.config_toml, lambda: Config.from_toml(task.config_toml, "<evaluate>"))
+    truth_xy_m = np.asarray(rec.truth_xy_m, dtype=float).reshape(-1, 2)
     run = WalkRun(
         fold.name,
         walk,
         np.asarray(rec.truth_t_s, dtype=float),
-        np.asarray(rec.truth_xy_m, dtype=float).reshape(-1, 2),
+        truth_xy_m,
         np.asarray(rec.truth_floor).reshape(-1),
-        scored_from=1 if task.init == "truth" else 0,
+        scored_from=strat.start_pose_truth_count(truth_xy_m, config) if task.init == "truth" else 0,
     )
     if run.n_truth == 0:
         return task.index, run
-    config = _CONFIGS.get(task.config_toml, lambda: Config.from_toml(task.config_toml, "<evaluate>"))
     try:
         init = strat.Init.for_recording(task.init, rec)
     except IndoornavError as e:
