@@ -104,6 +104,46 @@ fn type_name(v: &Value) -> &'static str {
     }
 }
 
+/// 1-based line of byte offset `at` in `text`.
+fn line_number(text: &str, at: usize) -> usize {
+    text.as_bytes()[..at.min(text.len())].iter().filter(|&&b| b == b'\n').count() + 1
+}
+
+/// The 1-based line where the user file sets the dotted `key` (`[section]` headers followed by `name = ...`),
+/// if it does.
+fn line_of_key(user_toml: &str, key: &str) -> Option<usize> {
+    let mut section = String::new();
+    for (i, raw) in user_toml.lines().enumerate() {
+        let line = raw.trim();
+        if let Some(header) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
+            section = header.trim().to_string();
+            continue;
+        }
+        let Some((name, _)) = line.split_once('=') else { continue };
+        let name = name.trim().trim_matches('"');
+        let full = if section.is_empty() { name.to_string() } else { format!("{section}.{name}") };
+        if full == key {
+            return Some(i + 1);
+        }
+    }
+    None
+}
+
+/// Names the user file (and the line, when the file sets the key) in a configuration error, so a bad
+/// `--config FILE` reads `FILE:LINE: key: reason`.
+fn locate_in_file(e: Error, user_toml: &str, source: &str) -> Error {
+    match e {
+        Error::Config { key, reason } => {
+            let at = match line_of_key(user_toml, &key) {
+                Some(line) => format!("{source}:{line}"),
+                None => source.to_string(),
+            };
+            Error::config(if key.is_empty() { at } else { format!("{at}: {key}") }, reason)
+        }
+        other => other,
+    }
+}
+
 /// Overlays `user` onto `base` in place. Unknown keys and type changes are errors naming the dotted key.
 fn overlay(base: &mut Table, user: Table, prefix: &str) -> Result<()> {
     for (key, user_value) in user {
@@ -128,15 +168,19 @@ impl Config {
     pub fn from_toml_str(user_toml: &str, source: &str) -> Result<Config> {
         let mut base: Table =
             DEFAULT_TOML.parse().map_err(|e: toml::de::Error| Error::config("<defaults>", e.to_string()))?;
-        let user: Table = user_toml
-            .parse()
-            .map_err(|e: toml::de::Error| Error::config(source, format!("not valid TOML: {}", e.message())))?;
-        overlay(&mut base, user, "")?;
-        let config: Config = Value::Table(base)
-            .try_into()
-            .map_err(|e: toml::de::Error| Error::config(source, e.message().to_string()))?;
-        config.validate()?;
-        Ok(config)
+        let user: Table = user_toml.parse().map_err(|e: toml::de::Error| {
+            let at = match e.span() {
+                Some(span) => format!("{source}:{}", line_number(user_toml, span.start)),
+                None => source.to_string(),
+            };
+            Error::config(at, format!("not valid TOML: {}", e.message().trim_end()))
+        })?;
+        let config = overlay(&mut base, user, "")
+            .and_then(|()| {
+                Value::Table(base).try_into().map_err(|e: toml::de::Error| Error::config("", e.message().to_string()))
+            })
+            .and_then(|config: Config| config.validate().map(|()| config));
+        config.map_err(|e| locate_in_file(e, user_toml, source))
     }
 
     /// Checks every section's ranges; the first violation is returned with its dotted key.
@@ -238,6 +282,17 @@ mod tests {
     fn out_of_range_values_name_the_key() {
         let e = Config::from_toml_str("[reader]\nwifi_stale_threshold_s = -1\n", "user.toml").unwrap_err();
         assert!(e.to_string().contains("reader.wifi_stale_threshold_s"), "{e}");
+    }
+
+    #[test]
+    fn errors_name_the_file_and_the_line() {
+        let text = "# mine\n[reader]\n\nwifi_stale_threshold_s = -1\n";
+        let e = Config::from_toml_str(text, "user.toml").unwrap_err().to_string();
+        assert!(e.contains("user.toml:4: reader.wifi_stale_threshold_s: -1 is out of range"), "{e}");
+        let e = Config::from_toml_str("[reader]\nfoo_s = 1\n", "user.toml").unwrap_err().to_string();
+        assert!(e.contains("user.toml:2: reader.foo_s: unknown key"), "{e}");
+        let e = Config::from_toml_str("[reader]\n\nwifi_stale_threshold_s = abc\n", "user.toml").unwrap_err();
+        assert!(e.to_string().contains("user.toml:3: not valid TOML"), "{e}");
     }
 
     #[test]

@@ -257,23 +257,26 @@ fn is_kept(ty: &str) -> bool {
     )
 }
 
-/// The number following `"key"` and a colon in a small JSON text, with the 1-based line of the key.
-fn json_number(text: &str, key: &str) -> Result<f64, (u64, String)> {
-    let quoted = format!("\"{key}\"");
-    let Some(at) = text.find(&quoted) else {
-        return Err((1, "missing".into()));
-    };
-    let line = 1 + text[..at].bytes().filter(|b| *b == b'\n').count() as u64;
-    let rest = text[at + quoted.len()..].trim_start();
-    let Some(rest) = rest.strip_prefix(':') else {
-        return Err((line, "no `:` after the key".into()));
-    };
-    let rest = rest.trim_start();
-    let end = rest.find(|c: char| !(c.is_ascii_digit() || "+-.eE".contains(c))).unwrap_or(rest.len());
-    match rest[..end].parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err((line, format!("{} is not a positive number", source::shown(&rest[..end.max(1).min(rest.len())])))),
+/// `map_info.width` and `map_info.height` (metres) of a `floor_info.json` text, parsed as JSON; an error
+/// carries the 1-based line, the field and the reason (a truncated or non-JSON file is one error, never a
+/// partly read plan).
+fn floor_dims(text: &str) -> Result<[f64; 2], (u64, String, String)> {
+    let doc: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| (e.line().max(1) as u64, "floor_info".to_string(), format!("not valid JSON: {e}")))?;
+    let mut dims = [0.0; 2];
+    for (slot, key) in dims.iter_mut().zip(["width", "height"]) {
+        let field = format!("map_info.{key}");
+        let quoted = format!("\"{key}\"");
+        let line = text.find(&quoted).map_or(1, |at| 1 + text[..at].bytes().filter(|b| *b == b'\n').count() as u64);
+        match doc.get("map_info").and_then(|m| m.get(key)) {
+            None => return Err((line, field, "missing".into())),
+            Some(v) => match v.as_f64() {
+                Some(x) if x.is_finite() && x > 0.0 => *slot = x,
+                _ => return Err((line, field, format!("{v} is not a positive number"))),
+            },
+        }
     }
+    Ok(dims)
 }
 
 /// The floor plan from `<floor>/floor_info.json` (and `floor_image.png`) next to the log's directory.
@@ -287,24 +290,16 @@ fn floor_plan(path: &Path, policy: &Policy<'_>, stats: &mut ReadStats) -> Result
     for dir in candidates {
         let info = dir.join("floor_info.json");
         let Ok(text) = std::fs::read_to_string(&info) else { continue };
-        let mut dims = [0.0; 2];
-        for (slot, key) in dims.iter_mut().zip(["width", "height"]) {
-            match json_number(&text, key) {
-                Ok(v) => *slot = v,
-                Err((line, reason)) => {
-                    if policy.strict {
-                        return Err(ReadError::Malformed {
-                            path: info.clone(),
-                            line,
-                            field: format!("map_info.{key}"),
-                            reason,
-                        });
-                    }
-                    bump(&mut stats.skipped, "floor_info");
-                    return Ok(None);
+        let dims = match floor_dims(&text) {
+            Ok(dims) => dims,
+            Err((line, field, reason)) => {
+                if policy.strict {
+                    return Err(ReadError::Malformed { path: info.clone(), line, field, reason });
                 }
+                bump(&mut stats.skipped, "floor_info");
+                return Ok(None);
             }
-        }
+        };
         let image = dir.join("floor_image.png");
         let image_path = if image.is_file() { image.display().to_string() } else { String::new() };
         return Ok(Some(FloorPlan { image_path, x_min_m: 0.0, y_min_m: 0.0, width_m: dims[0], height_m: dims[1] }));
@@ -642,10 +637,16 @@ mod tests {
     }
 
     #[test]
-    fn json_numbers_are_found_with_their_line() {
+    fn floor_info_is_parsed_as_json_with_lines_and_fields() {
         let t = "{\n  \"map_info\": {\n    \"height\": 219.7,\n    \"width\": 236.7\n  }\n}";
-        assert_eq!(json_number(t, "width"), Ok(236.7));
-        assert_eq!(json_number(t, "height"), Ok(219.7));
-        assert_eq!(json_number("{\"width\": \"x\"}", "width").unwrap_err().0, 1);
+        assert_eq!(floor_dims(t), Ok([236.7, 219.7]));
+        let (line, field, _) = floor_dims("{\n\"map_info\": {\"width\": \"x\", \"height\": 2}}").unwrap_err();
+        assert_eq!((line, field.as_str()), (2, "map_info.width"));
+        let (_, field, reason) = floor_dims("{\"map_info\": {\"height\": 10, \"width\": 20}, \"x\": [1,").unwrap_err();
+        assert!(field == "floor_info" && reason.starts_with("not valid JSON"), "{field}: {reason}");
+        let (_, field, reason) = floor_dims("{bad").unwrap_err();
+        assert!(field == "floor_info" && reason.starts_with("not valid JSON"), "{field}: {reason}");
+        let (_, field, reason) = floor_dims("{\"map_info\": {\"width\": 3}}").unwrap_err();
+        assert_eq!((field.as_str(), reason.as_str()), ("map_info.height", "missing"));
     }
 }
