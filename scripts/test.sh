@@ -4,6 +4,7 @@
 # from the registries first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+. scripts/python_env.sh
 
 python3 -m pip install --quiet --upgrade "maturin>=1.5,<2" pip
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
