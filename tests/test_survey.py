@@ -9,7 +9,7 @@ import indoornav
 from indoornav.survey import SurveyBuilder, label_walk, survey_quality, weighted_ap_counts
 from indoornav.mapplots import wap_band_weights
 
-from test_survey_synth import Walk, field_ut, read
+from test_survey_synth import APS, Walk, field_ut, read
 
 L_PATH = [(0.0, 0.0), (0.0, 12.0), (9.0, 12.0), (9.0, 30.0)]
 
@@ -96,6 +96,31 @@ def test_the_full_pipeline_gives_the_field_back_from_raw_sensors(tmp_path):
     err = np.abs(np.stack([mag["b_ut"], mag["b_d_ut"], mag["b_h_ut"]], 1) - field_ut(mag["x_m"], mag["y_m"]))
     assert np.median(err) < 0.2 and err.max() < 1.0, (np.median(err), err.max())
     assert site.mag_rp_count > 0.95 * 10 * (12 + 9 + 18 + 11)
+
+
+def test_the_survey_localises_known_aps_within_their_ellipses(tmp_path):
+    """Three survey walks with seeded 3 dB shadowing on the RSS of three APs at known positions, through the
+    survey builder to the site map: each AP is estimated and flagged ok, its true position lies inside its
+    99 % ellipse (squared Mahalanobis distance under 9.21, chi-square with 2 dof), its path-loss exponent is
+    near the true 2.5, and its covariance is symmetric and positive definite."""
+    paths = [L_PATH, [(9.0, 30.0), (20.0, 30.0), (20.0, 10.0)], [(20.0, 10.0), (30.0, 10.0), (30.0, 0.0), (5.0, 0.0)]]
+    b = SurveyBuilder()
+    for i, corners in enumerate(paths):
+        w = Walk(corners)
+        rec = read(w.write_canonical(tmp_path / f"w{i}", rss_noise_db=3.0, seed=11 + i))
+        b.add_walk_with_inputs(rec, w.step_t, w.step_heading)
+    aps = b.finish().aps
+    assert sorted(aps["bssid"]) == sorted(APS)
+    for i, bssid in enumerate(aps["bssid"]):
+        assert aps["flag"][i] == "ok", (bssid, aps["flag"][i])
+        cov = np.asarray(aps["cov"][i])[:2, :2]
+        np.testing.assert_allclose(cov, cov.T, rtol=1e-9, atol=1e-12)
+        assert np.all(np.linalg.eigvalsh(cov) > 0), cov
+        d = np.array([aps["x_m"][i], aps["y_m"][i]]) - np.array(APS[bssid])
+        m2 = float(d @ np.linalg.solve(cov, d))  # squared Mahalanobis distance of the truth
+        assert m2 < 9.21, (bssid, d, cov, m2)
+        assert np.hypot(*d) < 3.0, (bssid, d)
+        assert abs(aps["path_loss_exponent"][i] - 2.5) < 0.5, (bssid, aps["path_loss_exponent"][i])
 
 
 def test_weighted_ap_count_uses_the_thesis_bands(tmp_path):

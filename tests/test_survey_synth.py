@@ -128,8 +128,17 @@ class Walk:
         return t, accel, gyro, mag
 
     def write_canonical(
-        self, d: Path, site: str = "synthetic", floors: Callable[[int], int] = lambda i: 0, imu: bool = True
+        self,
+        d: Path,
+        site: str = "synthetic",
+        floors: Callable[[int], int] = lambda i: 0,
+        imu: bool = True,
+        rss_noise_db: float = 0.0,
+        seed: int = 0,
     ) -> Path:
+        """Writes the walk as a canonical recording; ``rss_noise_db`` adds seeded Gaussian shadowing to the
+        RSS (rounded to whole dBm, as phones report it) when non-zero."""
+        rng = np.random.default_rng(seed)
         d.mkdir(parents=True, exist_ok=True)
         (d / "meta.toml").write_text(
             f'format = "indoornav-canonical"\nversion = 1\ndevice = "synthetic phone"\nsite = "{site}"\n'
@@ -144,7 +153,10 @@ class Walk:
             for k, t in enumerate(np.arange(self.truth_t[0] + 0.3, self.truth_t[-1], 2.0)):
                 x, y = self.position([t])[0]
                 for bssid in APS:
-                    f.write(f"{float(t)!r},{bssid},{float(rss_dbm(bssid, x, y))!r},{k},2437\n")
+                    rss = float(rss_dbm(bssid, x, y))
+                    if rss_noise_db:
+                        rss = float(np.round(rss + rng.normal(0.0, rss_noise_db)))
+                    f.write(f"{float(t)!r},{bssid},{rss!r},{k},2437\n")
         t, accel, gyro, mag = self._imu()
         streams = [("accel.csv", "x_mps2,y_mps2,z_mps2", accel)]
         if imu:
