@@ -20,6 +20,7 @@ COMMANDS = [
     "info",
     "config",
     "calibrate",
+    "fit-steps",
     "fingerprint-eval",
     "survey",
     "map-info",
