@@ -79,7 +79,9 @@ def errors(items, name: str, cfg: Config, init: str) -> dict[str, np.ndarray]:
         acc[0] += len(m)
         acc[1] += sum(d > 10.0 for d in m)
         sc = score(traj, rec.truth_t_s, rec.truth_xy_m, rec.truth_floor)
-        e = sc.error_m[1:] if init == "truth" else sc.error_m
+        # As the harness scores: with --init truth the truth points of the given start pose are left out.
+        skip = S.start_pose_truth_count(rec.truth_xy_m, cfg) if init == "truth" else 0
+        e = sc.error_m[skip:]
         e = np.where(np.isnan(e), np.nan, e)
         by_device.setdefault(w.device, []).extend(e[np.isfinite(e)].tolist())
     return {k: np.asarray(v) for k, v in by_device.items()}
