@@ -6,10 +6,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-out/demo}"
+. scripts/python_env.sh
 if [ -z "${INDOORNAV_DEMO_NO_INSTALL:-}" ]; then  # set it to use the package already installed (maturin develop)
     python3 -m pip install --quiet --upgrade "maturin>=1.5,<2" pip
     python3 -m pip install --quiet .
 fi
+# The command through the interpreter it was installed into (a fresh console script may not be on PATH yet).
+indoornav() { python3 -m indoornav "$@"; }
 mkdir -p "$OUT"
 
 ILC=data/ilc2020-site2-F2/data/site2/F2/path_data_files

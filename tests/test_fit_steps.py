@@ -49,3 +49,32 @@ def test_model_file_names_are_safe():
     assert model_file_name("samsung SM-A520F") == "samsung_SM-A520F.toml"
     assert model_file_name("../../etc/x") == "etc_x.toml"
     assert model_file_name("  ") == "unknown-device.toml"
+
+
+def test_locate_uses_a_stored_model(sample_data, tmp_path, capsys):
+    """``locate --step-model``: the stored model changes the dead-reckoned track (against the default
+    Weinberg model), works for the fused strategies with a site map, and a bad file is a clear error."""
+    logs = [str(p) for p in io.list_logs(sample_data / "ipin2023-floor0")]
+    test_log, train = logs[2], logs[:2] + logs[3:]
+    models = tmp_path / "models"
+    assert main(["fit-steps", *train, "--out", str(models)]) == 0
+    model_file = str(models / "samsung_SM-G930F.toml")
+    site = tmp_path / "site.db"
+    assert main(["survey", *train, "--out", str(site), "--quiet"]) == 0
+    capsys.readouterr()
+
+    def track(*extra: str) -> np.ndarray:
+        out = tmp_path / f"t{len(list(tmp_path.iterdir()))}.csv"
+        assert main(["locate", *extra, test_log, "--out", str(out)]) == 0
+        return np.genfromtxt(out, delimiter=",", names=True)
+
+    default = track("-", "--strategy", "dr")
+    stored = track("-", "--strategy", "dr", "--step-model", model_file)
+    assert len(default) == len(stored) and not np.allclose(default["x_m"], stored["x_m"])
+    fused = track(str(site), "--strategy", "dr+wifi+mm@dr+wifi", "--step-model", model_file)
+    assert len(fused) > 0 and np.all(np.isfinite(fused["x_m"]))
+    capsys.readouterr()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("law = 3\n")
+    assert main(["locate", "-", test_log, "--strategy", "dr", "--step-model", str(bad), "--out", str(tmp_path / "x.csv")]) == 2
+    assert f"--step-model {bad}" in capsys.readouterr().err

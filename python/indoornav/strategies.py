@@ -290,9 +290,19 @@ class StepModels:
 
     models: dict
     walks_per_device: dict
+    #: Set by :meth:`given`: one stored model used for every walk, and where it came from.
+    given_source: str = ""
+
+    @classmethod
+    def given(cls, model: Any, source: str) -> "StepModels":
+        """One stored model (``indoornav fit-steps``, ``locate --step-model``) for every walk."""
+        return cls({"": model}, {}, given_source=source)
 
     def for_device(self, device: str) -> tuple[Any, str]:
         """The device's model and a note saying which model it is."""
+        if self.given_source:
+            m = self.models[""]
+            return m, f"step model: {m.law} fit of {m.device or 'an unnamed device'} from {self.given_source}"
         m = self.models.get(device)
         if m is not None:
             return m, f"step model: linear fit (2-7) on {self.walks_per_device[device]} training walk(s) of {device}"

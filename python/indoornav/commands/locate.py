@@ -1,7 +1,9 @@
-"""``indoornav locate SITE.db LOG --strategy NAME [--init truth|wifi] --out TRAJ.csv|.geojson``: runs one strategy
-on one log and writes its trajectory; when the log has truth points, prints the errors at them.
+"""``indoornav locate SITE.db LOG --strategy NAME [--init truth|wifi] [--step-model FILE] --out TRAJ.csv|.geojson``:
+runs one strategy on one log and writes its trajectory; when the log has truth points, prints the errors at
+them (leaving out those of the given start pose, as ``indoornav evaluate`` does).
 
-``SITE.db`` is the site map; strategies that need none (``dr``) accept ``-`` in its place.
+``SITE.db`` is the site map; strategies that need none (``dr``) accept ``-`` in its place. ``--step-model``
+uses a step-length model stored by ``indoornav fit-steps`` instead of the default Weinberg model.
 """
 
 from __future__ import annotations
@@ -31,7 +33,26 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--init", choices=list(strat.Init.KINDS), default="truth", help="initialisation (default truth)")
     p.add_argument("--out", required=True, metavar="TRAJ.csv|.geojson", help="output file; format from the suffix")
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
+    p.add_argument(
+        "--step-model",
+        metavar="FILE",
+        help="step-length model to use (a <device>.toml written by 'indoornav fit-steps'); default: Weinberg",
+    )
     return p
+
+
+def load_step_model(path: str) -> Any:
+    """A stored step-length model; a missing or invalid file is an InputError naming it."""
+    from ..pdr import StepModel
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as e:
+        raise InputError(f"--step-model {path}: {e.strerror or e}") from None
+    try:
+        return StepModel.from_toml(text)
+    except IndoornavError as e:
+        raise InputError(f"--step-model {path}: {e}") from None
 
 
 def _fmt(v: float) -> str:
@@ -123,6 +144,9 @@ def run(args: argparse.Namespace) -> int:
         site_map = strat.open_site_map(args.site_map)
     rec = default_reader(Path(args.log))
     init = strat.Init.for_recording(args.init, rec)
+    if args.step_model:
+        models = strat.StepModels.given(load_step_model(args.step_model), args.step_model)
+        site_map = strat.FusionModel([], config, models, _site_map=site_map)
     try:
         traj = strat.run_strategy(args.strategy, site_map, rec, config, init)
     except IndoornavError:
