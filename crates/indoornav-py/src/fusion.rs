@@ -222,7 +222,7 @@ fn pose_of(d: &Bound<'_, PyDict>) -> PyResult<StartPose> {
         }
         _ => 0,
     };
-    let mut p = StartPose::new(get("t_s")?, get("x_m")?, get("y_m")?, get("heading_rad")?, floor);
+    let mut p = StartPose::pose(get("t_s")?, get("x_m")?, get("y_m")?, get("heading_rad")?, floor);
     if let Some(v) = d.get_item("position_sigma_m")? {
         if !v.is_none() {
             p.position_sigma_m = Some(v.extract()?);

@@ -114,6 +114,11 @@ impl FilterInit {
     pub fn pose(t_s: f64, x_m: f64, y_m: f64, heading_rad: f64, floor: i32) -> Self {
         FilterInit { t_s, x_m, y_m, heading_rad, floor, position_sigma_m: None, heading_sigma_rad: None }
     }
+
+    /// True when every number is finite.
+    pub fn is_finite(&self) -> bool {
+        [self.t_s, self.x_m, self.y_m, self.heading_rad].iter().all(|v| v.is_finite())
+    }
 }
 
 /// A 2-D position fix offered to the filter (4-11).

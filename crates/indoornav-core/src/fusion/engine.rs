@@ -690,16 +690,7 @@ impl Engine {
         // Walking heading = attitude track + offset; the pose gives it at its time.
         let raw = self.front.raw_heading_rad();
         self.front.set_heading_offset(p.heading_rad - raw);
-        let init = FilterInit {
-            t_s: p.t_s,
-            x_m: p.x_m,
-            y_m: p.y_m,
-            heading_rad: p.heading_rad,
-            floor: p.floor,
-            position_sigma_m: p.position_sigma_m,
-            heading_sigma_rad: p.heading_sigma_rad,
-        };
-        match PositionFilter::new(&init, &self.cfg.filter) {
+        match PositionFilter::new(&p, &self.cfg.filter) {
             Ok(f) => {
                 self.prev_heading_rad = p.heading_rad;
                 self.filter = Some(f);

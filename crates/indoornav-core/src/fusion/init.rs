@@ -12,38 +12,12 @@
 use std::collections::VecDeque;
 
 use super::FusionConfig;
+use crate::filter::FilterInit;
 use crate::units::{deg_to_rad, wrap_pi};
 
-/// A known start: where the walker is at `t_s` and where it walks.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StartPose {
-    /// Seconds from the recording start.
-    pub t_s: f64,
-    /// East, metres.
-    pub x_m: f64,
-    /// North, metres.
-    pub y_m: f64,
-    /// Walking heading, clockwise from north, radians.
-    pub heading_rad: f64,
-    /// Floor.
-    pub floor: i32,
-    /// Position standard deviation per axis, metres (`None`: `filter.init_position_sigma_m`).
-    pub position_sigma_m: Option<f64>,
-    /// Heading standard deviation, radians (`None`: `filter.init_heading_sigma_deg`).
-    pub heading_sigma_rad: Option<f64>,
-}
-
-impl StartPose {
-    /// A pose with the configured initial uncertainty.
-    pub fn new(t_s: f64, x_m: f64, y_m: f64, heading_rad: f64, floor: i32) -> Self {
-        StartPose { t_s, x_m, y_m, heading_rad, floor, position_sigma_m: None, heading_sigma_rad: None }
-    }
-
-    /// True when every number is finite.
-    pub fn is_finite(&self) -> bool {
-        [self.t_s, self.x_m, self.y_m, self.heading_rad].iter().all(|v| v.is_finite())
-    }
-}
+/// A known start: where the walker is at `t_s` and where it walks, with its uncertainty. It is exactly the
+/// position filter's initial state ([`FilterInit`]), so the engine starts the filter from it as it is.
+pub type StartPose = FilterInit;
 
 /// The result of the WiFi start's fit.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -144,7 +144,7 @@ pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>
             }
         }
     };
-    let mut pose = StartPose::new(p0.t_s, p0.x_m, p0.y_m, raw0 + crate::units::wrap_pi(offset), p0.floor);
+    let mut pose = StartPose::pose(p0.t_s, p0.x_m, p0.y_m, raw0 + crate::units::wrap_pi(offset), p0.floor);
     pose.heading_sigma_rad = Some(heading_sigma);
     Ok(pose)
 }
@@ -194,7 +194,7 @@ pub fn run_with_output(
         Init::Truth if needs_steps => Some(truth_start_pose(rec, cfg, model)?),
         // A single-scan WiFi strategy needs only the start position (the heading is not used).
         Init::Truth => Some(truth_start_pose(rec, cfg, model).or_else(|e| match rec.truth.first() {
-            Some(p) => Ok(StartPose::new(p.t_s, p.x_m, p.y_m, 0.0, p.floor)),
+            Some(p) => Ok(StartPose::pose(p.t_s, p.x_m, p.y_m, 0.0, p.floor)),
             None => Err(e),
         })?),
         Init::Pose(p) => Some(*p),
