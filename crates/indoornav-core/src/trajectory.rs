@@ -73,6 +73,24 @@ pub struct FixRecord {
     pub cost: f64,
 }
 
+impl FixRecord {
+    /// A fix that was offered but never got a position (no search area, a refused match): recorded so the
+    /// fixes table counts it, with its reason and, where known, its cost.
+    pub fn without_position(t_s: f64, source: FixSource, reason: &'static str, cost: f64) -> Self {
+        FixRecord {
+            t_s,
+            source,
+            x_m: f64::NAN,
+            y_m: f64::NAN,
+            sigma_m: f64::NAN,
+            used: false,
+            reason,
+            innovation_m: f64::NAN,
+            cost,
+        }
+    }
+}
+
 /// Estimates and fixes of one strategy over one recording.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Trajectory {

@@ -846,17 +846,7 @@ impl Engine {
             Ok(a) => a,
             Err(why) => {
                 self.diag.mm.count(why, false, false, t_s);
-                self.record(FixRecord {
-                    t_s,
-                    source: FixSource::Mm,
-                    x_m: f64::NAN,
-                    y_m: f64::NAN,
-                    sigma_m: f64::NAN,
-                    used: false,
-                    reason: why,
-                    innovation_m: f64::NAN,
-                    cost: f64::NAN,
-                });
+                self.record(FixRecord::without_position(t_s, FixSource::Mm, why, f64::NAN));
                 return;
             }
         };
@@ -895,17 +885,7 @@ impl Engine {
     fn use_match(&mut self, t_s: f64, m: &MagMatch) {
         let Some([x, y]) = m.position_m else {
             self.diag.mm.count(m.reason(), false, false, t_s);
-            self.record(FixRecord {
-                t_s,
-                source: FixSource::Mm,
-                x_m: f64::NAN,
-                y_m: f64::NAN,
-                sigma_m: f64::NAN,
-                used: false,
-                reason: m.reason(),
-                innovation_m: f64::NAN,
-                cost: m.best_cost_ut2,
-            });
+            self.record(FixRecord::without_position(t_s, FixSource::Mm, m.reason(), m.best_cost_ut2));
             return;
         };
         let floor = m.floor.unwrap_or(self.floor);
