@@ -16,6 +16,7 @@ pub mod error;
 pub mod filter;
 pub mod frames;
 pub mod fusion;
+pub mod grid;
 pub mod magnetic;
 pub mod pdr;
 pub mod recording;

@@ -383,12 +383,15 @@ impl PositionFilter {
         }
     }
 
-    /// The position-fix update (4-11) with the fix's own covariance, after `gate`. Invalid fixes (non-finite,
-    /// covariance not symmetric positive definite) and gated ones leave the state untouched; the outcome
-    /// says why.
-    pub fn update_position(&mut self, fix: &PositionFix, gate: Gate) -> FixOutcome {
+    /// The innovation y, its predicted covariance S and the outcome so far of a fix that passed validation
+    /// and `gate`; `Err` is the final outcome of one that did not (state untouched).
+    fn gated_innovation(
+        &self,
+        fix: &PositionFix,
+        gate: Gate,
+    ) -> std::result::Result<(Vector2<f64>, Matrix2<f64>, FixOutcome), FixOutcome> {
         if !fix.is_valid() {
-            return Self::invalid_outcome();
+            return Err(Self::invalid_outcome());
         }
         let (y, s, nis) = self.innovation(fix);
         let mut out = FixOutcome {
@@ -402,8 +405,19 @@ impl PositionFilter {
         };
         if let Some(why) = Self::gate(gate, out.innovation_m, nis) {
             out.reason = why;
-            return out;
+            return Err(out);
         }
+        Ok((y, s, out))
+    }
+
+    /// The position-fix update (4-11) with the fix's own covariance, after `gate`. Invalid fixes (non-finite,
+    /// covariance not symmetric positive definite) and gated ones leave the state untouched; the outcome
+    /// says why.
+    pub fn update_position(&mut self, fix: &PositionFix, gate: Gate) -> FixOutcome {
+        let (y, s, mut out) = match self.gated_innovation(fix, gate) {
+            Ok(v) => v,
+            Err(refused) => return refused,
+        };
         if self.apply(y, s, fix.r()) {
             out.used = true;
             out.effective_sigma_m = fix.sigma_m();
@@ -423,23 +437,10 @@ impl PositionFilter {
     /// otherwise do at random. That is the same as inflating R to R' = C - H P H', so the Joseph update with
     /// R' is exact for this gain. Gated fixes do not enter the window.
     pub fn update_position_adaptive(&mut self, fix: &PositionFix, gate: Gate) -> FixOutcome {
-        if !fix.is_valid() {
-            return Self::invalid_outcome();
-        }
-        let (y, s, nis) = self.innovation(fix);
-        let mut out = FixOutcome {
-            innovation_e_m: y[0],
-            innovation_n_m: y[1],
-            innovation_m: y.norm(),
-            nis,
-            used: false,
-            reason: "used",
-            effective_sigma_m: f64::NAN,
+        let (y, s, mut out) = match self.gated_innovation(fix, gate) {
+            Ok(v) => v,
+            Err(refused) => return refused,
         };
-        if let Some(why) = Self::gate(gate, out.innovation_m, nis) {
-            out.reason = why;
-            return out;
-        }
         let c_hat = self.push_innovation(fix.source, y);
         let excess = positive_part(c_hat - s);
         let r_eff = fix.r() + excess;

@@ -882,6 +882,14 @@ impl Engine {
         Ok(if self.map.floors().len() > 1 { area.on_floor(self.floor) } else { area })
     }
 
+    /// Distance from (x, y) to the filter's current position, metres (NaN before the filter starts).
+    fn distance_to_estimate_m(&self, x_m: f64, y_m: f64) -> f64 {
+        self.filter.as_ref().map_or(f64::NAN, |f| {
+            let [fx, fy] = f.position_m();
+            (x_m - fx).hypot(y_m - fy)
+        })
+    }
+
     fn use_match(&mut self, t_s: f64, m: &MagMatch) {
         let Some([x, y]) = m.position_m else {
             self.diag.mm.count(m.reason(), false, false, t_s);
@@ -910,10 +918,7 @@ impl Engine {
             }
         };
         if let Some(why) = qc {
-            let innovation = self.filter.as_ref().map_or(f64::NAN, |f| {
-                let [fx, fy] = f.position_m();
-                (x - fx).hypot(y - fy)
-            });
+            let innovation = self.distance_to_estimate_m(x, y);
             self.diag.mm.count(why, true, false, t_s);
             self.record(FixRecord {
                 t_s,
@@ -931,10 +936,7 @@ impl Engine {
         let mm_use = self.strategy.mm_use().unwrap_or(MmUse::Output);
         if mm_use == MmUse::Output {
             let sigma = self.fc.mm_sigma_m;
-            let innovation = self.filter.as_ref().map_or(f64::NAN, |f| {
-                let [fx, fy] = f.position_m();
-                (x - fx).hypot(y - fy)
-            });
+            let innovation = self.distance_to_estimate_m(x, y);
             self.diag.mm.count("matched", true, true, t_s);
             self.record(FixRecord {
                 t_s,

@@ -16,6 +16,7 @@
 
 use super::MagneticConfig;
 use crate::error::{Error, Result};
+use crate::grid::{bounding_box_m, PointGrid};
 use crate::sitemap::{MagPath, SiteMap};
 
 /// A stretch of one survey path without gaps, resampled at the index spacing.
@@ -111,7 +112,7 @@ pub struct MagIndex {
     scale: [f64; 3],
     /// Per point: its segment.
     segment_of: Vec<u32>,
-    grid: Grid,
+    grid: PointGrid,
     source_rp_count: usize,
 }
 
@@ -129,23 +130,10 @@ impl Default for MagIndex {
             cum_rev: Vec::new(),
             scale: [1.0; 3],
             segment_of: Vec::new(),
-            grid: Grid::default(),
+            grid: PointGrid::default(),
             source_rp_count: 0,
         }
     }
-}
-
-#[derive(Clone, Debug, Default)]
-struct Grid {
-    x0_m: f64,
-    y0_m: f64,
-    cell_m: f64,
-    nx: usize,
-    ny: usize,
-    /// `cell_start[c] .. cell_start[c + 1]` indexes `entries` for cell `c = iy * nx + ix`.
-    cell_start: Vec<u32>,
-    /// Point indices, ascending within each cell.
-    entries: Vec<u32>,
 }
 
 impl MagIndex {
@@ -249,7 +237,7 @@ impl MagIndex {
             }
         }
         ix.fill_matching_arrays();
-        ix.grid = Grid::build(&ix.xy, cell_m);
+        ix.grid = PointGrid::build(&ix.xy, bounding_box_m(&ix.xy), cell_m);
         Ok(ix)
     }
 
@@ -352,77 +340,19 @@ impl MagIndex {
         match area.region {
             SearchRegion::Whole => out.extend((0..self.xy.len() as u32).filter(|&i| on_floor(i))),
             SearchRegion::Circle { x_m, y_m, radius_m } => {
-                let g = &self.grid;
-                if g.nx == 0 || !(x_m.is_finite() && y_m.is_finite() && radius_m.is_finite()) {
+                if !radius_m.is_finite() {
                     return;
                 }
-                let cell = |v: f64, v0: f64, n: usize| (((v - v0) / g.cell_m).floor().max(0.0) as usize).min(n - 1);
-                let (x_lo, x_hi) = (x_m - radius_m, x_m + radius_m);
-                let (y_lo, y_hi) = (y_m - radius_m, y_m + radius_m);
-                let g_x1 = g.x0_m + g.nx as f64 * g.cell_m;
-                let g_y1 = g.y0_m + g.ny as f64 * g.cell_m;
-                if x_hi < g.x0_m || y_hi < g.y0_m || x_lo > g_x1 || y_lo > g_y1 {
-                    return;
-                }
-                let r2 = radius_m * radius_m;
-                for cy in cell(y_lo, g.y0_m, g.ny)..=cell(y_hi, g.y0_m, g.ny) {
-                    for cx in cell(x_lo, g.x0_m, g.nx)..=cell(x_hi, g.x0_m, g.nx) {
-                        let c = cy * g.nx + cx;
-                        for &i in &g.entries[g.cell_start[c] as usize..g.cell_start[c + 1] as usize] {
-                            let [px, py] = self.xy[i as usize];
-                            if (px - x_m) * (px - x_m) + (py - y_m) * (py - y_m) <= r2 && on_floor(i) {
-                                out.push(i);
-                            }
-                        }
+                self.grid.for_each_within(&self.xy, x_m, y_m, radius_m, |i, _| {
+                    if on_floor(i) {
+                        out.push(i);
                     }
-                }
+                });
                 // Cells are visited row by row; sorting restores path order, which keeps candidate slices
                 // that follow each other close in memory.
                 out.sort_unstable();
             }
         }
-    }
-}
-
-impl Grid {
-    fn build(xy: &[[f64; 2]], cell_m: f64) -> Grid {
-        if xy.is_empty() {
-            return Grid { cell_m, ..Default::default() };
-        }
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for p in xy {
-            x0 = x0.min(p[0]);
-            y0 = y0.min(p[1]);
-            x1 = x1.max(p[0]);
-            y1 = y1.max(p[1]);
-        }
-        // Very large sites with a tiny cell would need a huge grid: grow the cell to keep at most ~4M cells.
-        let mut cell = cell_m;
-        while ((x1 - x0) / cell + 1.0) * ((y1 - y0) / cell + 1.0) > 4.0e6 {
-            cell *= 2.0;
-        }
-        let nx = ((x1 - x0) / cell).floor() as usize + 1;
-        let ny = ((y1 - y0) / cell).floor() as usize + 1;
-        let cell_of = |p: &[f64; 2]| {
-            let cx = (((p[0] - x0) / cell).floor() as usize).min(nx - 1);
-            let cy = (((p[1] - y0) / cell).floor() as usize).min(ny - 1);
-            cy * nx + cx
-        };
-        let mut counts = vec![0u32; nx * ny + 1];
-        for p in xy {
-            counts[cell_of(p) + 1] += 1;
-        }
-        for c in 1..counts.len() {
-            counts[c] += counts[c - 1];
-        }
-        let mut fill = counts.clone();
-        let mut entries = vec![0u32; xy.len()];
-        for (i, p) in xy.iter().enumerate() {
-            let c = cell_of(p);
-            entries[fill[c] as usize] = i as u32;
-            fill[c] += 1;
-        }
-        Grid { x0_m: x0, y0_m: y0, cell_m: cell, nx, ny, cell_start: counts, entries }
     }
 }
 

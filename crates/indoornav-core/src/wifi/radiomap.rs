@@ -13,6 +13,7 @@
 //! over the inverted lists of its APs instead of 600 x 2,000 dense differences.
 
 use crate::error::{Error, Result};
+use crate::grid::PointGrid;
 use crate::sitemap::{ApEstimate, ApFlag, SiteMap};
 
 use super::config::WifiConfig;
@@ -138,56 +139,6 @@ pub struct MatchScratch {
     pub lin_in: Vec<f64>,
 }
 
-/// A uniform grid over the RPs for nearest-RP queries.
-#[derive(Clone, Debug, Default, PartialEq)]
-struct Grid {
-    x0_m: f64,
-    y0_m: f64,
-    cell_m: f64,
-    nx: usize,
-    ny: usize,
-    /// CSR: RPs of cell `c` are `rps[offsets[c]..offsets[c + 1]]`.
-    offsets: Vec<u32>,
-    rps: Vec<u32>,
-}
-
-impl Grid {
-    fn build(xy: &[[f64; 2]], bbox: [f64; 4], cell_m: f64) -> Grid {
-        if xy.is_empty() {
-            return Grid::default();
-        }
-        let w = (bbox[2] - bbox[0]).max(0.0);
-        let h = (bbox[3] - bbox[1]).max(0.0);
-        // Keep the grid below about four million cells whatever the site's extent.
-        let mut cell = cell_m.max(0.1);
-        while (w / cell + 1.0) * (h / cell + 1.0) > 4.0e6 {
-            cell *= 2.0;
-        }
-        let nx = (w / cell).floor() as usize + 1;
-        let ny = (h / cell).floor() as usize + 1;
-        let mut counts = vec![0u32; nx * ny + 1];
-        let cell_of = |p: &[f64; 2]| -> usize {
-            let ix = (((p[0] - bbox[0]) / cell).floor() as usize).min(nx - 1);
-            let iy = (((p[1] - bbox[1]) / cell).floor() as usize).min(ny - 1);
-            iy * nx + ix
-        };
-        for p in xy {
-            counts[cell_of(p) + 1] += 1;
-        }
-        for i in 1..counts.len() {
-            counts[i] += counts[i - 1];
-        }
-        let mut fill = counts.clone();
-        let mut rps = vec![0u32; xy.len()];
-        for (i, p) in xy.iter().enumerate() {
-            let c = cell_of(p);
-            rps[fill[c] as usize] = i as u32;
-            fill[c] += 1;
-        }
-        Grid { x0_m: bbox[0], y0_m: bbox[1], cell_m: cell, nx, ny, offsets: counts, rps }
-    }
-}
-
 /// The WiFi RPs of a site, indexed for matching, with the AP models when the APs were localised.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RadioMap {
@@ -208,7 +159,8 @@ pub struct RadioMap {
     inv_shifted: Vec<f64>,
     models: Vec<Option<ApModel>>,
     bbox: [f64; 4],
-    grid: Grid,
+    /// The RPs' spatial index (cells of `wifi.profile_max_rp_distance_m`).
+    grid: PointGrid,
 }
 
 impl RadioMap {
@@ -302,7 +254,7 @@ impl RadioMap {
             bbox = [0.0; 4];
         }
         map.bbox = bbox;
-        map.grid = Grid::build(&map.xy, bbox, cfg.profile_max_rp_distance_m);
+        map.grid = PointGrid::build(&map.xy, bbox, cfg.profile_max_rp_distance_m.max(0.1));
         Ok(map)
     }
 
@@ -573,31 +525,11 @@ impl RadioMap {
         max_distance_m: f64,
         mut visit: impl FnMut(usize, f64),
     ) {
-        let g = &self.grid;
-        if g.nx == 0 || !x_m.is_finite() || !y_m.is_finite() || max_distance_m.is_nan() || max_distance_m < 0.0 {
-            return;
-        }
-        // Cells are clamped to the grid: a point far outside the map reaches no RP beyond the radius anyway.
-        let reach = (max_distance_m / g.cell_m).ceil().min(1e6) as i64;
-        let cx = ((x_m - g.x0_m) / g.cell_m).floor().clamp(-1e9, 1e9) as i64;
-        let cy = ((y_m - g.y0_m) / g.cell_m).floor().clamp(-1e9, 1e9) as i64;
-        let max_d2 = max_distance_m * max_distance_m;
-        for iy in (cy - reach).max(0)..=(cy + reach).min(g.ny as i64 - 1) {
-            for ix in (cx - reach).max(0)..=(cx + reach).min(g.nx as i64 - 1) {
-                let c = iy as usize * g.nx + ix as usize;
-                for &rp in &g.rps[g.offsets[c] as usize..g.offsets[c + 1] as usize] {
-                    let rp = rp as usize;
-                    if self.floor[rp] != floor {
-                        continue;
-                    }
-                    let [px, py] = self.xy[rp];
-                    let d2 = (px - x_m).powi(2) + (py - y_m).powi(2);
-                    if d2 <= max_d2 {
-                        visit(rp, d2);
-                    }
-                }
+        self.grid.for_each_within(&self.xy, x_m, y_m, max_distance_m, |rp, d2| {
+            if self.floor[rp as usize] == floor {
+                visit(rp as usize, d2);
             }
-        }
+        });
     }
 
     /// For every RP, the squared Euclidean distance (2-2, union rule) to `scan` divided by the number of
