@@ -19,7 +19,12 @@
    (heading only) and from the true directions with the dead-reckoned lengths (length only); the best rotation
    and scale per walk in hindsight; the direction error per truth segment, and what is left of it after an
    offset and a constant rate fitted per walk (the rate is what a vertical gyro-bias error would cause).
-6. (--only step-length) the step-length work: for each step-length setting of STEP_LENGTH_ROWS (the turn term
+6. (--only turning-points) the stands: where a walk has two consecutive truth points at one place (the walker stood
+   there, e.g. the 30-40 s turn at the far end of every IPIN walk), the stand's duration, the steps detected and
+   the dead-reckoned travel during it, the heading error the turn on the spot added (the length-weighted mean
+   direction error of the truth segments after the stand minus that before it), and the drift with that error
+   removed in hindsight (what a perfect turn would give).
+7. (--only step-length) the step-length work: for each step-length setting of STEP_LENGTH_ROWS (the turn term
    off and on, its cap), the leave-one-walk-out walk-length error per phone, dr with those models (mean, p75,
    max, drift) and the length-only part of the drift (true directions, dead-reckoned segment lengths).
 """
@@ -190,6 +195,58 @@ def error_sources(recs: list, config: indoornav.Config, model_for) -> dict:
     }
 
 
+def _direction_errors(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per truth segment: direction of the dead-reckoned displacement minus the true one (rad, counter-clockwise
+    in east/north) and the true length."""
+    dp, dq = np.diff(p), np.diff(q)
+    return np.angle(dp / np.where(np.abs(dq) > 0, dq, 1.0)), np.abs(dq)
+
+
+def turning_points(recs: list, config: indoornav.Config, model_for, stand_radius_m: float = 0.5,
+                   min_stand_s: float = 5.0) -> dict:
+    """The stands of every walk (see the module docstring, item 6)."""
+    rows, sums = [], {"full": [0.0, 0.0], "exact_turns": [0.0, 0.0]}
+    for w, rec in enumerate(recs):
+        out = pdr(rec, config, model_for(w, rec))
+        tr, st = out["trajectory"], out["steps"]
+        t = np.asarray(tr["t_s"])
+        z = np.asarray(tr["x_m"]) + 1j * np.asarray(tr["y_m"])
+        tt = np.asarray(rec.truth_t_s)
+        q = np.asarray(rec.truth_xy_m) @ np.array([1.0, 1j])
+        p = np.interp(tt, t, z.real) + 1j * np.interp(tt, t, z.imag)
+        err, seg_len = _direction_errors(p, q)
+        stands = [k for k in range(len(tt) - 1) if seg_len[k] < stand_radius_m and tt[k + 1] - tt[k] >= min_stand_s]
+        corr = np.zeros(t.size - 1)
+        for n, k in enumerate(stands):
+            # Segments between this stand and the neighbouring ones (or the walk's ends).
+            lo = stands[n - 1] + 1 if n > 0 else 0
+            hi = stands[n + 1] if n + 1 < len(stands) else len(seg_len)
+            mean = lambda a, b: np.angle(np.sum(seg_len[a:b] * np.exp(1j * err[a:b])))
+            turn_err = float(np.angle(np.exp(1j * (mean(k + 1, hi) - mean(lo, k)))))
+            corr[t[1:] > tt[k + 1]] += turn_err
+            inside = (st["t_s"] >= tt[k]) & (st["t_s"] <= tt[k + 1])
+            za = np.interp(tt[k], t, z.real) + 1j * np.interp(tt[k], t, z.imag)
+            zb = np.interp(tt[k + 1], t, z.real) + 1j * np.interp(tt[k + 1], t, z.imag)
+            rows.append({"walk": Path(rec.path).name, "device": rec.device, "stand_s": float(tt[k + 1] - tt[k]),
+                         "steps": int(inside.sum()), "travel_m": float(abs(zb - za)),
+                         # Clockwise heading error, as the headings are counted.
+                         "turn_error_deg": float(-np.degrees(turn_err))})
+        dist = np.cumsum(seg_len)
+        fixed = np.r_[z[0], z[0] + np.cumsum(np.diff(z) * np.exp(-1j * corr))]
+        for key, zz in (("full", z), ("exact_turns", fixed)):
+            pp = np.interp(tt, t, zz.real) + 1j * np.interp(tt, t, zz.imag)
+            sums[key][0] += float(np.abs(pp - q)[1:].sum())
+            sums[key][1] += float(dist.sum())
+    te = np.array([r["turn_error_deg"] for r in rows])
+    return {
+        "stands": rows,
+        "turn_error_deg_rms": float(np.sqrt(np.mean(te**2))) if te.size else float("nan"),
+        "steps_in_stands": int(sum(r["steps"] for r in rows)),
+        "travel_in_stands_m_median": float(np.median([r["travel_m"] for r in rows])) if rows else float("nan"),
+        "drift_percent": {k: (100 * a / b if b > 0 else float("nan")) for k, (a, b) in sums.items()},
+    }
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     here = Path(__file__).resolve().parents[1]
@@ -198,7 +255,8 @@ def main() -> int:
                  here.parent / "shared" / "data")
     ap.add_argument("--data", default=os.environ.get("INDOORNAV_SHARED_DATA", str(found)))
     ap.add_argument("--json", help="write every figure as JSON here")
-    ap.add_argument("--only", choices=["steps", "fit", "dr", "ablation", "error-sources", "step-length"])
+    ap.add_argument("--only", choices=["steps", "fit", "dr", "ablation", "error-sources", "turning-points",
+                                       "step-length"])
     ap.add_argument("--config", help="TOML overriding the defaults")
     args = ap.parse_args()
     config = indoornav.load_config(args.config)
@@ -300,6 +358,24 @@ def main() -> int:
             for r in v["per_walk_rate"]:
                 print(f"    {r['walk'][:44]:44s} {r['device']:18s} offset {r['offset_deg']:6.1f} deg"
                       f"  rate {r['rate_dps']:+.3f} deg/s")
+        if args.only == "turning-points":
+            segs = step_segments(recs, config)
+            devices = np.array([recs[int(w)].device for w in segs["walk"]])
+            models = [
+                fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
+                               law="linear", device=r.device, config=config)
+                for w, r in enumerate(recs)
+            ]
+            v = turning_points(recs, config, lambda w, r: models[w])
+            res["turning_points"] = v
+            print(f"\n== {name}: stands (two truth points at one place), dr with linear LOO models")
+            for r in v["stands"]:
+                print(f"  {r['walk'][:44]:44s} {r['device']:18s} stand {r['stand_s']:5.1f} s  steps {r['steps']:2d}"
+                      f"  travel {r['travel_m']:5.2f} m  turn error {r['turn_error_deg']:+6.1f} deg")
+            d = v["drift_percent"]
+            print(f"  {len(v['stands'])} stands, {v['steps_in_stands']} steps in them, median travel"
+                  f" {v['travel_in_stands_m_median']:.2f} m; turn error RMS {v['turn_error_deg_rms']:.1f} deg;"
+                  f" drift {d['full']:.2f} %, with exact turns (hindsight) {d['exact_turns']:.2f} %")
         if args.only == "step-length":
             res["step_length"] = {}
             print(f"\n== {name}: step-length settings (linear leave-one-walk-out models)")

@@ -14,6 +14,7 @@ from indoornav.pdr import (
     detect_steps,
     fit_step_model,
     loo_distance_error,
+    pdr,
     step_length_survey,
     step_segments,
 )
@@ -195,3 +196,25 @@ def test_standing_and_shaking_give_clear_outcomes(tmp_path: Path) -> None:
     s = detect_steps(io.read(d))
     assert np.all(np.diff(s["t_s"]) >= 0.3 - 1e-9)
     assert s["stats"]["merged_too_fast"] > 0
+
+
+def test_shuffles_at_a_turning_point_are_not_steps(tmp_path: Path) -> None:
+    # 20 steps out, a 30 s stand with three isolated shuffles, 20 steps back: the shuffles are dropped and
+    # counted, and dr does not move during the stand (pdr.min_bout_steps = 2); with 1 they are steps again.
+    out_t, back_t = regular(2.0, 0.55, 20), regular(45.0, 0.55, 20)
+    shuffles = np.array([20.0, 27.0, 34.0])
+    st = np.concatenate([out_t, shuffles, back_t])
+    headings = np.concatenate([np.zeros(20), np.full(3, np.pi), np.full(20, np.pi)])
+    d = synth_walk(tmp_path, "stand", st, np.full(st.size, 0.7), headings, 60.0, truth_every=5, seed=3)
+    rec = io.read(d)
+    s = detect_steps(rec)
+    assert len(s["t_s"]) == 40, s["stats"]
+    assert (s["stats"]["short_bouts"], s["stats"]["short_bout_steps"]) == (3, 3)
+    assert np.all(np.min(np.abs(s["t_s"][:, None] - shuffles[None, :]), axis=0) > 0.5)
+    out = pdr(rec)
+    tr = out["trajectory"]
+    during = (np.asarray(tr["t_s"]) > out_t[-1] + 0.5) & (np.asarray(tr["t_s"]) < back_t[0] - 0.5)
+    assert not during.any(), "no epoch (step) while standing"
+    assert any("3 steps in 3 bouts shorter than pdr.min_bout_steps" in n for n in tr["notes"]), tr["notes"]
+    every = indoornav.Config.from_toml("[pdr]\nmin_bout_steps = 1\n")
+    assert len(detect_steps(rec, every)["t_s"]) == 43

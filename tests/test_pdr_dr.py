@@ -139,17 +139,20 @@ def test_bad_input_gives_clear_outcomes(tmp_path: Path) -> None:
 
 def test_dr_on_the_real_walks(shared_data: Path) -> None:
     # Regression figures (docs/algorithms/pdr.md, defaults, per-device linear model fitted on all walks of the
-    # dataset): mean error at the truth points 1.56 m and drift 3.28 % of the distance on IPIN, 2.45 m and
-    # 8.90 % on ILC (without the step-length turn term 1.60 m / 3.36 % and 2.46 m / 8.95 %; before the gyro
-    # heading, the still-field reference, the OS-calibrated prior and the 8 m start chord: 3.1 m / 6.5 % and
-    # 5.5 m / 20 %). The bounds leave room for small changes, not for the heading to fall back.
-    limits = {"ipin2023-floor0": (1.9, 4.0), "ilc2020-site2-F2": (2.9, 10.5)}
+    # dataset): mean error at the truth points 1.42 m and drift 3.00 % of the distance on IPIN, 2.45 m and
+    # 8.90 % on ILC (before the short-bout rule 1.56 m / 3.28 % and 2.45 m / 8.90 %; without the step-length
+    # turn term too 1.60 m / 3.36 % and 2.46 m / 8.95 %; before the gyro heading, the still-field reference,
+    # the OS-calibrated prior and the 8 m start chord: 3.1 m / 6.5 % and 5.5 m / 20 %). The bounds leave room
+    # for small changes, not for the heading to fall back or the false steps at the IPIN turning points to
+    # return.
+    limits = {"ipin2023-floor0": (1.7, 3.5), "ilc2020-site2-F2": (2.9, 10.5)}
     for name, (limit_m, limit_percent) in limits.items():
         recs = io.read_many(shared_data / name)
         models = fit_step_models(recs)
         assert set(models) == {r.device for r in recs}
         errs = []
         dists = []
+        short_bout_notes = 0
         for r in recs:
             out = pdr(r, step_model=models[r.device])
             tr = Trajectory.from_dict(out["trajectory"])
@@ -161,10 +164,14 @@ def test_dr_on_the_real_walks(shared_data: Path) -> None:
             errs.append(np.hypot(ex - xy[:, 0], ey - xy[:, 1])[1:])
             dists.append(np.cumsum(np.hypot(*np.diff(xy, axis=0).T)))
             assert any("walking heading: the gyro" in n for n in tr.notes), tr.notes
+            short_bout_notes += any("shorter than pdr.min_bout_steps were dropped" in n for n in tr.notes)
         e = np.concatenate(errs)
         mean = float(np.mean(e))
         drift = float(100 * e.sum() / np.concatenate(dists).sum())
         assert mean < limit_m and drift < limit_percent, (name, mean, drift)
+        if name == "ipin2023-floor0":
+            # Every IPIN walk stands 30-40 s at its far end; most of those stands make isolated peaks.
+            assert short_bout_notes >= 10, short_bout_notes
 
 
 def test_dr_on_the_shipped_sample(sample_data: Path) -> None:

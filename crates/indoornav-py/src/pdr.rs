@@ -168,6 +168,8 @@ fn stats_dict<'py>(py: Python<'py>, s: &StepStats) -> PyResult<Bound<'py, PyDict
     d.set_item("merged_too_fast", s.merged_too_fast)?;
     d.set_item("steps", s.steps)?;
     d.set_item("bouts", s.bouts)?;
+    d.set_item("short_bouts", s.short_bouts)?;
+    d.set_item("short_bout_steps", s.short_bout_steps)?;
     Ok(d)
 }
 

@@ -242,6 +242,13 @@ pub fn run_dr_with_heading(
         describe(&model)
     ));
     notes.push(format!("heading offset (walking minus attitude track): {:.1} deg", rad_to_deg(offset)));
+    if stats.short_bouts > 0 {
+        notes.push(format!(
+            "{} steps in {} bouts shorter than pdr.min_bout_steps were dropped (standing, shuffling or turning on \
+             the spot)",
+            stats.short_bout_steps, stats.short_bouts
+        ));
+    }
     if used == 0 {
         notes.push(
             "no steps after the start: the walker stood still (or the phone was not carried); position held".into(),

@@ -71,6 +71,8 @@ pub struct PdrConfig {
     pub max_step_period_s: f64,
     /// Step period assumed for the first step of a bout, s.
     pub first_step_period_s: f64,
+    /// Fewest steps a bout needs before its steps count (shorter bouts are shuffling or turning on the spot).
+    pub min_bout_steps: usize,
     /// Smallest peak-to-valley swing that can be a step, m/s^2.
     pub min_swing_mps2: f64,
     /// A swing must exceed this share of the recent typical swing.
@@ -113,6 +115,7 @@ impl PdrConfig {
             self.min_step_period_s,
             self.max_step_period_s,
         )?;
+        check_count("pdr.min_bout_steps", self.min_bout_steps, 1, 10)?;
         check_range("pdr.min_swing_mps2", self.min_swing_mps2, 0.0, 20.0)?;
         check_range("pdr.min_swing_ratio", self.min_swing_ratio, 0.0, 1.0)?;
         check_range("pdr.swing_window_s", self.swing_window_s, 0.2, 60.0)?;

@@ -13,6 +13,11 @@
 //! filtered magnitude over [t_{k-1}, t_k] (2-8), and the swing a_max - a_min over the same window (Weinberg).
 //! Because a peak is only known after the signal falls and a merge partner may still come, a step is
 //! emitted with a delay of about `min_step_period_s`; [`StepDetector::finish`] flushes the last one.
+//!
+//! A bout counts only once it reaches `min_bout_steps` steps: until then its steps are held, and a bout that
+//! ends shorter is dropped. Someone standing, shuffling or turning on the spot makes a few isolated peaks
+//! above the swing floor; walking makes a regular run of them. The held steps come out in order once the
+//! bout is confirmed, one per pushed sample.
 
 use std::collections::VecDeque;
 
@@ -54,8 +59,12 @@ pub struct StepStats {
     pub merged_too_fast: u64,
     /// Steps emitted.
     pub steps: u64,
-    /// Walking bouts (runs of steps without a gap longer than `max_step_period_s`).
+    /// Walking bouts (runs of at least `min_bout_steps` steps without a gap longer than `max_step_period_s`).
     pub bouts: u64,
+    /// Bouts dropped for having fewer than `min_bout_steps` steps (standing, shuffling, turning on the spot).
+    pub short_bouts: u64,
+    /// Steps of those bouts (not emitted).
+    pub short_bout_steps: u64,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -84,6 +93,11 @@ pub struct StepDetector {
     typical_t_s: Option<f64>,
     pending: Option<Peak>,
     last_step_t_s: Option<f64>,
+    // Steps of the current bout while it is shorter than `min_bout_steps`, and whether it has reached it.
+    bout_held: Vec<StepEvent>,
+    bout_confirmed: bool,
+    // Confirmed steps not yet returned (a confirmed bout releases its held steps together).
+    ready: VecDeque<StepEvent>,
     // (t_s, filtered magnitude) for the variance and swing of each step window.
     buffer: VecDeque<(f64, f64)>,
     stats: StepStats,
@@ -108,6 +122,9 @@ impl StepDetector {
             typical_t_s: None,
             pending: None,
             last_step_t_s: None,
+            bout_held: Vec::new(),
+            bout_confirmed: false,
+            ready: VecDeque::new(),
             buffer: VecDeque::with_capacity(512),
             stats: StepStats::default(),
         }
@@ -134,9 +151,56 @@ impl StepDetector {
     }
 
     /// Pushes one accelerometer sample (specific force, m/s^2, any frame). Returns a step when one is
-    /// confirmed (at most one per sample). Non-finite samples and samples going back in time are skipped
-    /// and counted.
+    /// confirmed (at most one per sample; steps of a bout confirmed at once come out on the next samples).
+    /// Non-finite samples and samples going back in time are skipped and counted.
     pub fn push(&mut self, t_s: f64, accel_mps2: [f64; 3]) -> Option<StepEvent> {
+        if let Some(ev) = self.push_peaks(t_s, accel_mps2) {
+            self.admit(ev);
+        }
+        // A held bout that can no longer grow (no step for longer than a step period) is dropped now rather
+        // than at the next step, so the counters are current.
+        if !self.bout_held.is_empty()
+            && !self.bout_confirmed
+            && self.pending.is_none()
+            && self.last_t_s.zip(self.last_step_t_s).is_some_and(|(t, s)| t - s > self.cfg.max_step_period_s)
+        {
+            self.drop_held_bout();
+        }
+        self.ready.pop_front()
+    }
+
+    /// Bout bookkeeping for a step the peak logic emitted: hold it while its bout is short, release the bout
+    /// once it reaches `min_bout_steps`, drop a short bout when the next one starts.
+    fn admit(&mut self, ev: StepEvent) {
+        if ev.first_of_bout {
+            if !self.bout_confirmed {
+                self.drop_held_bout();
+            }
+            self.bout_confirmed = false;
+        }
+        if self.bout_confirmed {
+            self.stats.steps += 1;
+            self.ready.push_back(ev);
+            return;
+        }
+        self.bout_held.push(ev);
+        if self.bout_held.len() >= self.cfg.min_bout_steps.max(1) {
+            self.bout_confirmed = true;
+            self.stats.bouts += 1;
+            self.stats.steps += self.bout_held.len() as u64;
+            self.ready.extend(self.bout_held.drain(..));
+        }
+    }
+
+    fn drop_held_bout(&mut self) {
+        if !self.bout_held.is_empty() {
+            self.stats.short_bouts += 1;
+            self.stats.short_bout_steps += self.bout_held.len() as u64;
+            self.bout_held.clear();
+        }
+    }
+
+    fn push_peaks(&mut self, t_s: f64, accel_mps2: [f64; 3]) -> Option<StepEvent> {
         let mag =
             (accel_mps2[0] * accel_mps2[0] + accel_mps2[1] * accel_mps2[1] + accel_mps2[2] * accel_mps2[2]).sqrt();
         if !t_s.is_finite() || !mag.is_finite() {
@@ -274,10 +338,6 @@ impl StepDetector {
             (0.0, p.swing)
         };
         self.last_step_t_s = Some(p.t_s);
-        self.stats.steps += 1;
-        if first_of_bout {
-            self.stats.bouts += 1;
-        }
         Some(StepEvent {
             t_s: p.t_s,
             period_s,
@@ -288,9 +348,16 @@ impl StepDetector {
         })
     }
 
-    /// Ends the stream: returns the step still waiting for confirmation, if any.
-    pub fn finish(&mut self) -> Option<StepEvent> {
-        self.emit_pending()
+    /// Ends the stream: returns every confirmed step not yet returned, in order, including the step still
+    /// waiting for its peak to be confirmed; a bout still shorter than `min_bout_steps` is dropped.
+    pub fn finish(&mut self) -> Vec<StepEvent> {
+        if let Some(ev) = self.emit_pending() {
+            self.admit(ev);
+        }
+        if !self.bout_confirmed {
+            self.drop_held_bout();
+        }
+        self.ready.drain(..).collect()
     }
 }
 
@@ -303,9 +370,7 @@ pub fn detect_steps(accel: &Vec3Series, cfg: &PdrConfig) -> (Vec<StepEvent>, Ste
             steps.push(s);
         }
     }
-    if let Some(s) = det.finish() {
-        steps.push(s);
-    }
+    steps.extend(det.finish());
     (steps, det.stats())
 }
 
@@ -459,6 +524,52 @@ pub(crate) mod tests {
         assert_eq!(stats.bouts, 2);
         assert!(steps[20].first_of_bout);
         assert!((steps[21].f_hz - 1.0 / 0.6).abs() < 0.2);
+    }
+
+    #[test]
+    fn isolated_steps_while_standing_are_dropped_and_counted() {
+        // A walk, then 30 s at a turning point with four isolated shuffles 5 s apart, then the walk back.
+        let mut truth = regular_steps(1.0, 0.55, 20);
+        let shuffles = [16.0, 21.0, 26.0, 31.0];
+        truth.extend(shuffles);
+        truth.extend(regular_steps(40.0, 0.55, 20));
+        let acc = synth_accel(&truth, 55.0, 50.0, Carry::InFront, 19);
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        assert_eq!(steps.len(), 40, "{stats:?}");
+        assert!(steps.iter().all(|s| shuffles.iter().all(|t| (s.t_s - t).abs() > 0.5)));
+        assert_eq!((stats.bouts, stats.short_bouts, stats.short_bout_steps, stats.steps), (2, 4, 4, 40));
+        assert!(steps[20].first_of_bout && !steps[21].first_of_bout);
+
+        // With min_bout_steps = 1 every peak is a step again; with 3, a bout of two is dropped too.
+        let every = PdrConfig { min_bout_steps: 1, ..cfg() };
+        assert_eq!(detect_steps(&acc, &every).0.len(), 44);
+        let mut pairs = regular_steps(1.0, 0.55, 10);
+        pairs.extend([10.0, 10.55]);
+        pairs.extend(regular_steps(15.0, 0.55, 10));
+        let acc = synth_accel(&pairs, 25.0, 50.0, Carry::InFront, 23);
+        let three = PdrConfig { min_bout_steps: 3, ..cfg() };
+        let (steps, stats) = detect_steps(&acc, &three);
+        assert_eq!((steps.len(), stats.short_bouts, stats.short_bout_steps), (20, 1, 2), "{stats:?}");
+        assert_eq!(detect_steps(&acc, &cfg()).0.len(), 22, "a bout of two counts with the default of 2");
+    }
+
+    #[test]
+    fn a_confirmed_bout_releases_its_held_steps_in_order_one_per_sample() {
+        let truth = regular_steps(1.0, 0.55, 12);
+        let acc = synth_accel(&truth, 10.0, 50.0, Carry::InFront, 29);
+        let cfg = PdrConfig { min_bout_steps: 4, ..cfg() };
+        let mut det = StepDetector::new(&cfg);
+        let mut out = Vec::new();
+        for (t, a) in acc.t_s.iter().zip(&acc.xyz) {
+            if let Some(s) = det.push(*t, *a) {
+                out.push((*t, s));
+            }
+        }
+        out.extend(det.finish().into_iter().map(|s| (f64::INFINITY, s)));
+        assert_eq!(out.len(), 12);
+        assert!(out.windows(2).all(|w| w[1].1.t_s > w[0].1.t_s && w[1].0 > w[0].0));
+        // The first step waits for the fourth: it comes out after the fourth peak.
+        assert!(out[0].0 > truth[3], "released at {} s", out[0].0);
     }
 
     #[test]

@@ -100,7 +100,8 @@ impl PdrStream {
 
     /// Ends the stream: every step still waiting (for confirmation or for a heading), in time order.
     pub fn finish(&mut self) -> Vec<Step> {
-        self.waiting.extend(self.detector.finish());
+        let rest = self.detector.finish();
+        self.waiting.extend(rest);
         let waiting: Vec<StepEvent> = self.waiting.drain(..).collect();
         waiting.into_iter().map(|ev| self.make_step(ev)).collect()
     }
