@@ -27,8 +27,9 @@ pub struct PdrStream {
 impl PdrStream {
     /// A stream with the `[pdr]` settings and a step model (the config is assumed validated).
     pub fn new(cfg: &PdrConfig, model: StepModel) -> Self {
-        // Keep enough attitude history for the longest heading window plus the detector's delay.
-        let keep_s = (cfg.heading_window_steps as f64 + 2.0) * cfg.max_step_period_s + 1.0;
+        // Keep enough attitude history for the longest heading window plus the detector's delay, which
+        // includes holding the first steps of a bout until it has `min_bout_steps`.
+        let keep_s = (cfg.heading_window_steps as f64 + cfg.min_bout_steps as f64 + 1.0) * cfg.max_step_period_s + 1.0;
         PdrStream {
             cfg: cfg.clone(),
             model,
@@ -162,6 +163,27 @@ mod tests {
         assert_eq!(steps.len(), 20);
         assert!(steps.windows(2).all(|w| w[1].event.t_s > w[0].event.t_s));
         assert!(steps.iter().all(|x| (x.heading_rad - 1.2).abs() < 1e-12 && x.dheading_rad.abs() < 1e-12));
+    }
+
+    #[test]
+    fn steps_held_for_a_long_bout_confirmation_keep_their_own_heading() {
+        // min_bout_steps = 10 at a slow 0.9 s cadence: the first step waits about 8 s for the tenth; its
+        // heading is still the one at its own time, not the heading at its release.
+        let cfg = PdrConfig { min_bout_steps: 10, ..Config::default().pdr };
+        let truth = regular_steps(1.0, 0.9, 30);
+        let acc = synth_accel(&truth, 30.0, 50.0, Carry::InFront, 37);
+        let mut s = PdrStream::new(&cfg, StepModel::default_weinberg(&cfg));
+        let mut steps = Vec::new();
+        for (t, a) in acc.t_s.iter().zip(&acc.xyz) {
+            s.push_heading(*t, 0.2 * t);
+            steps.extend(s.push_accel(*t, *a));
+        }
+        steps.extend(s.finish());
+        assert_eq!(steps.len(), 30);
+        for st in &steps {
+            let mid = st.event.t_s - 0.5 * st.event.period_s;
+            assert!((st.heading_rad - 0.2 * mid).abs() < 0.02, "{:?}", st);
+        }
     }
 
     #[test]
