@@ -89,6 +89,17 @@ def merged(*overlays: str) -> str:
 
 
 
+def loo_models(recs: list, config: indoornav.Config) -> list:
+    """Per walk, the linear step model fitted on the other walks of the same device (leave one walk out)."""
+    segs = step_segments(recs, config)
+    devices = np.array([recs[int(w)].device for w in segs["walk"]])
+    return [
+        fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
+                       law="linear", device=r.device, config=config)
+        for w, r in enumerate(recs)
+    ]
+
+
 def dr_errors(recs: list, config: indoornav.Config, model_for) -> dict:
     """dr on each recording; errors at the truth points after the first."""
     per_walk = []
@@ -300,15 +311,8 @@ def main() -> int:
                 print(f"  model {dev}: SL = {p['a_m_per_hz']:.4f} f + {p['b_m_per_m2s4']:.4f} v + {p['c_m']:.4f}"
                       f" + {p['d_m_per_rad']:.4f} |dpsi| (all walks; residual {model.fit['residual_percent']:.2f} %)")
         if args.only in (None, "dr"):
-            segs = step_segments(recs, config)
-            devices = np.array([recs[int(w)].device for w in segs["walk"]])
-
-            def loo_model(w: int, rec):
-                m = (segs["walk"] != w) & (devices == rec.device)
-                return fit_step_model({k: v[m] for k, v in segs.items()}, law="linear", device=rec.device,
-                                      config=config)
-
-            res["dr"] = {"linear_loo": dr_errors(recs, config, loo_model),
+            models = loo_models(recs, config)
+            res["dr"] = {"linear_loo": dr_errors(recs, config, lambda w, r: models[w]),
                          "weinberg_default": dr_errors(recs, config, lambda w, r: None)}
             print(f"\n== {name}: strategy dr from the first truth point (errors at the later truth points)")
             for label, r in res["dr"].items():
@@ -319,13 +323,7 @@ def main() -> int:
                         f"  end {v['end_percent_median']:5.2f} % (median)"
                     )
         if args.only == "ablation":
-            segs = step_segments(recs, config)
-            devices = np.array([recs[int(w)].device for w in segs["walk"]])
-            models = [
-                fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
-                               law="linear", device=r.device, config=config)
-                for w, r in enumerate(recs)
-            ]
+            models = loo_models(recs, config)
             rows = [("before", BEFORE)]
             for k in range(len(CHANGES)):
                 rows.append(("before + " + " + ".join(c[0] for c in CHANGES[: k + 1]),
@@ -340,13 +338,7 @@ def main() -> int:
                 print(f"  {label:70s} mean {v['mean_m']:5.2f}  p75 {v['p75_m']:5.2f}  max {v['max_m']:5.2f} m"
                       f"  drift {v['drift_percent']:5.2f} %")
         if args.only == "error-sources":
-            segs = step_segments(recs, config)
-            devices = np.array([recs[int(w)].device for w in segs["walk"]])
-            models = [
-                fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
-                               law="linear", device=r.device, config=config)
-                for w, r in enumerate(recs)
-            ]
+            models = loo_models(recs, config)
             v = error_sources(recs, config, lambda w, r: models[w])
             res["error_sources"] = v
             print(f"\n== {name}: where the dr drift comes from (linear LOO), % of distance")
@@ -359,13 +351,7 @@ def main() -> int:
                 print(f"    {r['walk'][:44]:44s} {r['device']:18s} offset {r['offset_deg']:6.1f} deg"
                       f"  rate {r['rate_dps']:+.3f} deg/s")
         if args.only == "turning-points":
-            segs = step_segments(recs, config)
-            devices = np.array([recs[int(w)].device for w in segs["walk"]])
-            models = [
-                fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
-                               law="linear", device=r.device, config=config)
-                for w, r in enumerate(recs)
-            ]
+            models = loo_models(recs, config)
             v = turning_points(recs, config, lambda w, r: models[w])
             res["turning_points"] = v
             print(f"\n== {name}: stands (two truth points at one place), dr with linear LOO models")
@@ -383,13 +369,7 @@ def main() -> int:
             for label, overlay in STEP_LENGTH_ROWS:
                 cfg = indoornav.Config.from_toml(merged(base, overlay))
                 loo = loo_distance_error(recs, cfg, law="linear")
-                segs = step_segments(recs, cfg)
-                devices = np.array([recs[int(w)].device for w in segs["walk"]])
-                models = [
-                    fit_step_model({k: v[(segs["walk"] != w) & (devices == r.device)] for k, v in segs.items()},
-                                   law="linear", device=r.device, config=cfg)
-                    for w, r in enumerate(recs)
-                ]
+                models = loo_models(recs, cfg)
                 v = dr_errors(recs, cfg, lambda w, r: models[w])["overall"]
                 es = error_sources(recs, cfg, lambda w, r: models[w])["drift_percent"]
                 res["step_length"][label] = {"loo": loo["per_device"], "dr": v, "error_sources": es}
