@@ -22,8 +22,8 @@
 6. (--only turning-points) the stands: where a walk has two consecutive truth points at one place (the walker stood
    there, e.g. the 30-40 s turn at the far end of every IPIN walk), the stand's duration, the steps detected and
    the dead-reckoned travel during it, the heading error the turn on the spot added (the length-weighted mean
-   direction error of the truth segments after the stand minus that before it), and the drift with that error
-   removed in hindsight (what a perfect turn would give).
+   direction error of the truth segments over the 10 m of path after the stand minus that over the 10 m before
+   it), and the drift with that error removed in hindsight (what a perfect turn would give).
 7. (--only step-length) the step-length work: for each step-length setting of STEP_LENGTH_ROWS (the turn term
    off and on, its cap), the leave-one-walk-out walk-length error per phone, dr with those models (mean, p75,
    max, drift) and the length-only part of the drift (true directions, dead-reckoned segment lengths).
@@ -214,7 +214,7 @@ def _direction_errors(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def turning_points(recs: list, config: indoornav.Config, model_for, stand_radius_m: float = 0.5,
-                   min_stand_s: float = 5.0) -> dict:
+                   min_stand_s: float = 5.0, window_m: float = 10.0) -> dict:
     """The stands of every walk (see the module docstring, item 6)."""
     rows, sums = [], {"full": [0.0, 0.0], "exact_turns": [0.0, 0.0]}
     for w, rec in enumerate(recs):
@@ -229,9 +229,16 @@ def turning_points(recs: list, config: indoornav.Config, model_for, stand_radius
         stands = [k for k in range(len(tt) - 1) if seg_len[k] < stand_radius_m and tt[k + 1] - tt[k] >= min_stand_s]
         corr = np.zeros(t.size - 1)
         for n, k in enumerate(stands):
-            # Segments between this stand and the neighbouring ones (or the walk's ends).
-            lo = stands[n - 1] + 1 if n > 0 else 0
-            hi = stands[n + 1] if n + 1 < len(stands) else len(seg_len)
+            # The truth segments next to the stand, at least `window_m` of path on either side (not past the
+            # neighbouring stands or the walk's ends), so drift elsewhere in the walk stays out of the figure.
+            lo_limit = stands[n - 1] + 1 if n > 0 else 0
+            hi_limit = stands[n + 1] if n + 1 < len(stands) else len(seg_len)
+            lo = k
+            while lo > lo_limit and seg_len[lo:k].sum() < window_m:
+                lo -= 1
+            hi = k + 1
+            while hi < hi_limit and seg_len[k + 1:hi].sum() < window_m:
+                hi += 1
             mean = lambda a, b: np.angle(np.sum(seg_len[a:b] * np.exp(1j * err[a:b])))
             turn_err = float(np.angle(np.exp(1j * (mean(k + 1, hi) - mean(lo, k)))))
             corr[t[1:] > tt[k + 1]] += turn_err

@@ -170,7 +170,7 @@ def test_dr_on_the_real_walks(shared_data: Path) -> None:
         drift = float(100 * e.sum() / np.concatenate(dists).sum())
         assert mean < limit_m and drift < limit_percent, (name, mean, drift)
         if name == "ipin2023-floor0":
-            # Every IPIN walk stands 30-40 s at its far end; most of those stands make isolated peaks.
+            # Every IPIN walk stands 29-43 s at its far end; most of those stands make isolated peaks.
             assert short_bout_notes >= 10, short_bout_notes
 
 

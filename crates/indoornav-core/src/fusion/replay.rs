@@ -100,8 +100,9 @@ pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>
     let mut front = Frontend::new(cfg, model, Some(gyro_prior(rec, cfg)))?;
     let mut raw0: Option<f64> = None;
     let mut steps: Vec<Step> = Vec::new();
-    // Steps are confirmed a little after they end: replay a few seconds past the segment.
-    let stop_s = p1.map_or(p0.t_s, |p| p.t_s) + 3.0 * cfg.pdr.max_step_period_s;
+    // Replay past the chord's end by long enough for its last step to come out of the detector, which holds
+    // the first steps of a bout until it has `min_bout_steps`.
+    let stop_s = p1.map_or(p0.t_s, |p| p.t_s) + (cfg.pdr.min_bout_steps as f64 + 2.0) * cfg.pdr.max_step_period_s;
     merged(rec, |t, item| {
         match item {
             Item::Gyro(v) => {

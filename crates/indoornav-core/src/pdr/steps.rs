@@ -57,7 +57,8 @@ pub struct StepStats {
     /// Peaks merged into a neighbour because they came faster than `min_step_period_s` (a human walking
     /// does not step faster; many of these mean vibration or shaking, not walking).
     pub merged_too_fast: u64,
-    /// Steps emitted.
+    /// Steps confirmed for output (in walking bouts of at least `min_bout_steps`); the last few may still be
+    /// queued until the next samples return them.
     pub steps: u64,
     /// Walking bouts (runs of at least `min_bout_steps` steps without a gap longer than `max_step_period_s`).
     pub bouts: u64,
@@ -157,14 +158,14 @@ impl StepDetector {
         if let Some(ev) = self.push_peaks(t_s, accel_mps2) {
             self.admit(ev);
         }
-        // A held bout that can no longer grow (no step for longer than a step period) is dropped now rather
-        // than at the next step, so the counters are current.
-        if !self.bout_held.is_empty()
-            && !self.bout_confirmed
-            && self.pending.is_none()
-            && self.last_t_s.zip(self.last_step_t_s).is_some_and(|(t, s)| t - s > self.cfg.max_step_period_s)
-        {
-            self.drop_held_bout();
+        // A held bout that can no longer grow is dropped now rather than at the next step, so the counters are
+        // current. It can still grow while a peak within a step period of its last step may be confirmed: the
+        // candidate peak of a rising signal carries its own (earlier) time.
+        if !self.bout_held.is_empty() && !self.bout_confirmed && self.pending.is_none() {
+            let earliest_next_s = if self.rising { self.cand_peak_t_s } else { t_s };
+            if self.last_step_t_s.is_some_and(|s| earliest_next_s - s > self.cfg.max_step_period_s) {
+                self.drop_held_bout();
+            }
         }
         self.ready.pop_front()
     }
@@ -551,6 +552,21 @@ pub(crate) mod tests {
         let (steps, stats) = detect_steps(&acc, &three);
         assert_eq!((steps.len(), stats.short_bouts, stats.short_bout_steps), (20, 1, 2), "{stats:?}");
         assert_eq!(detect_steps(&acc, &cfg()).0.len(), 22, "a bout of two counts with the default of 2");
+    }
+
+    #[test]
+    fn a_second_step_just_inside_the_longest_period_still_makes_a_bout() {
+        // The second step comes 1.40-1.49 s after the first (max_step_period_s = 1.5): the peak is confirmed
+        // only a little after its own time, and the held first step must still be there to join it.
+        for gap in [1.40, 1.45, 1.47, 1.48, 1.49] {
+            let mut truth = vec![1.0];
+            truth.extend(regular_steps(1.0 + gap, 0.6, 10));
+            let acc = synth_accel(&truth, 10.0, 50.0, Carry::InFront, 31);
+            let (steps, stats) = detect_steps(&acc, &cfg());
+            assert_eq!(steps.len(), 11, "gap {gap}: {stats:?}");
+            assert_eq!((stats.bouts, stats.short_bouts), (1, 0), "gap {gap}");
+            assert!(steps[0].first_of_bout && steps[1..].iter().all(|s| !s.first_of_bout), "gap {gap}");
+        }
     }
 
     #[test]
