@@ -223,8 +223,7 @@ def turning_points(recs: list, config: indoornav.Config, model_for, stand_radius
         t = np.asarray(tr["t_s"])
         z = np.asarray(tr["x_m"]) + 1j * np.asarray(tr["y_m"])
         tt = np.asarray(rec.truth_t_s)
-        q = np.asarray(rec.truth_xy_m) @ np.array([1.0, 1j])
-        p = np.interp(tt, t, z.real) + 1j * np.interp(tt, t, z.imag)
+        p, q = _positions_at_truth(rec, tr)
         err, seg_len = _direction_errors(p, q)
         stands = [k for k in range(len(tt) - 1) if seg_len[k] < stand_radius_m and tt[k + 1] - tt[k] >= min_stand_s]
         corr = np.zeros(t.size - 1)
@@ -243,16 +242,14 @@ def turning_points(recs: list, config: indoornav.Config, model_for, stand_radius
             turn_err = float(np.angle(np.exp(1j * (mean(k + 1, hi) - mean(lo, k)))))
             corr[t[1:] > tt[k + 1]] += turn_err
             inside = (st["t_s"] >= tt[k]) & (st["t_s"] <= tt[k + 1])
-            za = np.interp(tt[k], t, z.real) + 1j * np.interp(tt[k], t, z.imag)
-            zb = np.interp(tt[k + 1], t, z.real) + 1j * np.interp(tt[k + 1], t, z.imag)
             rows.append({"walk": Path(rec.path).name, "device": rec.device, "stand_s": float(tt[k + 1] - tt[k]),
-                         "steps": int(inside.sum()), "travel_m": float(abs(zb - za)),
+                         "steps": int(inside.sum()), "travel_m": float(abs(p[k + 1] - p[k])),
                          # Clockwise heading error, as the headings are counted.
                          "turn_error_deg": float(-np.degrees(turn_err))})
         dist = np.cumsum(seg_len)
         fixed = np.r_[z[0], z[0] + np.cumsum(np.diff(z) * np.exp(-1j * corr))]
-        for key, zz in (("full", z), ("exact_turns", fixed)):
-            pp = np.interp(tt, t, zz.real) + 1j * np.interp(tt, t, zz.imag)
+        p_fixed = np.interp(tt, t, fixed.real) + 1j * np.interp(tt, t, fixed.imag)
+        for key, pp in (("full", p), ("exact_turns", p_fixed)):
             sums[key][0] += float(np.abs(pp - q)[1:].sum())
             sums[key][1] += float(dist.sum())
     te = np.array([r["turn_error_deg"] for r in rows])

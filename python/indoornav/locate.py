@@ -25,11 +25,10 @@ thesis labels.
 
 from __future__ import annotations
 
-import sys
-import types
 from typing import Any, Optional, Union
 
 from . import _core
+from ._callable_module import make_callable
 from ._core import Config, Engine, PreparedMap, Recording, SiteMap, StepModel
 from .trajectory import Trajectory
 
@@ -89,20 +88,4 @@ def locate(
     return traj
 
 
-class _CallableModule(types.ModuleType):
-    """Lets ``indoornav.locate(site_map, recording, strategy, ...)`` run :func:`locate` while
-    ``indoornav.locate`` stays this module (``from indoornav.locate import Engine`` keeps working)."""
-
-    def __call__(
-        self,
-        site_map: MapLike,
-        recording: Recording,
-        strategy: str,
-        config: Optional[Config] = None,
-        init: Any = "truth",
-        step_model: Optional[StepModel] = None,
-    ) -> Trajectory:
-        return locate(site_map, recording, strategy, config, init, step_model)
-
-
-sys.modules[__name__].__class__ = _CallableModule
+make_callable(__name__, locate)

@@ -25,14 +25,13 @@ The return shape of :func:`pdr` (what ``indoornav evaluate`` consumes)::
 
 from __future__ import annotations
 
-import sys
-import types
 from collections import defaultdict
 from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
 from . import _core
+from ._callable_module import make_callable
 from ._core import Config, PositionFilter, Recording, StepModel
 
 __all__ = [
@@ -245,18 +244,4 @@ def _plausible_mask(segs: Segments, config: Config) -> np.ndarray:
     return np.asarray(_core.plausible_segments(segs, config), dtype=bool)
 
 
-class _CallableModule(types.ModuleType):
-    """Lets ``indoornav.pdr(recording, ...)`` run :func:`pdr` while ``indoornav.pdr`` stays this module
-    (so ``from indoornav.pdr import detect_steps`` and ``import indoornav.pdr`` keep working)."""
-
-    def __call__(
-        self,
-        recording: Recording,
-        config: Optional[Config] = None,
-        step_model: Optional[StepModel] = None,
-        start_pose: Optional[tuple[float, float, float, float, int]] = None,
-    ) -> dict[str, Any]:
-        return pdr(recording, config, step_model, start_pose)
-
-
-sys.modules[__name__].__class__ = _CallableModule
+make_callable(__name__, pdr)

@@ -21,6 +21,7 @@ pub mod magnetic;
 pub mod pdr;
 pub mod recording;
 pub mod sitemap;
+pub mod stats;
 pub mod survey;
 pub mod trajectory;
 pub mod units;

@@ -919,36 +919,14 @@ impl Engine {
         };
         if let Some(why) = qc {
             let innovation = self.distance_to_estimate_m(x, y);
-            self.diag.mm.count(why, true, false, t_s);
-            self.record(FixRecord {
-                t_s,
-                source: FixSource::Mm,
-                x_m: x,
-                y_m: y,
-                sigma_m: f64::NAN,
-                used: false,
-                reason: why,
-                innovation_m: innovation,
-                cost,
-            });
+            self.record_mm_match(t_s, [x, y], f64::NAN, false, why, innovation, cost);
             return;
         }
         let mm_use = self.strategy.mm_use().unwrap_or(MmUse::Output);
         if mm_use == MmUse::Output {
             let sigma = self.fc.mm_sigma_m;
             let innovation = self.distance_to_estimate_m(x, y);
-            self.diag.mm.count("matched", true, true, t_s);
-            self.record(FixRecord {
-                t_s,
-                source: FixSource::Mm,
-                x_m: x,
-                y_m: y,
-                sigma_m: sigma,
-                used: true,
-                reason: "matched",
-                innovation_m: innovation,
-                cost,
-            });
+            self.record_mm_match(t_s, [x, y], sigma, true, "matched", innovation, cost);
             if t_s >= self.start_t_s {
                 let v = sigma * sigma;
                 self.emit(Epoch { t_s, x_m: x, y_m: y, floor, heading_rad: f64::NAN, cov_xy_m2: [[v, 0.0], [0.0, v]] });
@@ -956,18 +934,7 @@ impl Engine {
             return;
         }
         let Some(f) = self.filter.as_mut() else {
-            self.diag.mm.count("before_start", true, false, t_s);
-            self.record(FixRecord {
-                t_s,
-                source: FixSource::Mm,
-                x_m: x,
-                y_m: y,
-                sigma_m: f64::NAN,
-                used: false,
-                reason: "before_start",
-                innovation_m: f64::NAN,
-                cost,
-            });
+            self.record_mm_match(t_s, [x, y], f64::NAN, false, "before_start", f64::NAN, cost);
             return;
         };
         let mag = &self.cfg.magnetic;
@@ -1021,6 +988,33 @@ impl Engine {
                 self.emit(e);
             }
         }
+    }
+
+    /// Counts and records a magnetic match that got a position but did not go through the filter's update
+    /// (refused by quality control, output as it is, or before the start).
+    #[allow(clippy::too_many_arguments)]
+    fn record_mm_match(
+        &mut self,
+        t_s: f64,
+        xy_m: [f64; 2],
+        sigma_m: f64,
+        used: bool,
+        reason: &'static str,
+        innovation_m: f64,
+        cost: f64,
+    ) {
+        self.diag.mm.count(reason, true, used, t_s);
+        self.record(FixRecord {
+            t_s,
+            source: FixSource::Mm,
+            x_m: xy_m[0],
+            y_m: xy_m[1],
+            sigma_m,
+            used,
+            reason,
+            innovation_m,
+            cost,
+        });
     }
 
     // --- WiFi ----------------------------------------------------------------------------------------------

@@ -13,6 +13,7 @@ use std::collections::VecDeque;
 
 use super::FusionConfig;
 use crate::filter::FilterInit;
+use crate::stats::median_in_place;
 use crate::units::{deg_to_rad, wrap_pi};
 
 /// A known start: where the walker is at `t_s` and where it walks, with its uncertainty. It is exactly the
@@ -68,16 +69,6 @@ fn rotate(theta: f64, v: [f64; 2]) -> [f64; 2] {
     [c * v[0] + s * v[1], -s * v[0] + c * v[1]]
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 impl WifiStart {
     /// One step of the raw dead-reckoned track (attitude heading, no offset).
     pub fn step(&mut self, t_s: f64, length_m: f64, heading_rad: f64) {
@@ -129,6 +120,12 @@ impl WifiStart {
         let step = deg_to_rad(cfg.init_heading_grid_deg);
         let count = (std::f64::consts::TAU / step).ceil() as usize;
         let (mut rx, mut ry) = (vec![0.0; n], vec![0.0; n]);
+        // The median reorders its input; the residuals are needed in order for the cost.
+        let mut scratch = vec![0.0; n];
+        let mut median_of = |v: &[f64]| {
+            scratch.copy_from_slice(v);
+            median_in_place(&mut scratch).unwrap_or(0.0)
+        };
         let mut best = (f64::INFINITY, 0.0, [0.0, 0.0]);
         for k in 0..count {
             let theta = -std::f64::consts::PI + k as f64 * step;
@@ -137,7 +134,7 @@ impl WifiStart {
                 rx[i] = p.w[0] - r[0];
                 ry[i] = p.w[1] - r[1];
             }
-            let c = [median(&mut rx.clone()), median(&mut ry.clone())];
+            let c = [median_of(&rx), median_of(&ry)];
             let cost: f64 = rx.iter().zip(&ry).map(|(x, y)| ((x - c[0]).powi(2) + (y - c[1]).powi(2)).min(gate2)).sum();
             if cost < best.0 {
                 best = (cost, theta, c);

@@ -94,9 +94,8 @@ pub struct StepDetector {
     typical_t_s: Option<f64>,
     pending: Option<Peak>,
     last_step_t_s: Option<f64>,
-    // Steps of the current bout while it is shorter than `min_bout_steps`, and whether it has reached it.
+    // Steps of the current bout while it is shorter than `min_bout_steps` (empty once it has reached it).
     bout_held: Vec<StepEvent>,
-    bout_confirmed: bool,
     // Confirmed steps not yet returned (a confirmed bout releases its held steps together).
     ready: VecDeque<StepEvent>,
     // (t_s, filtered magnitude) for the variance and swing of each step window.
@@ -124,7 +123,6 @@ impl StepDetector {
             pending: None,
             last_step_t_s: None,
             bout_held: Vec::new(),
-            bout_confirmed: false,
             ready: VecDeque::new(),
             buffer: VecDeque::with_capacity(512),
             stats: StepStats::default(),
@@ -161,7 +159,7 @@ impl StepDetector {
         // A held bout that can no longer grow is dropped now rather than at the next step, so the counters are
         // current. It can still grow while a peak within a step period of its last step may be confirmed: the
         // candidate peak of a rising signal carries its own (earlier) time.
-        if !self.bout_held.is_empty() && !self.bout_confirmed && self.pending.is_none() {
+        if !self.bout_held.is_empty() && self.pending.is_none() {
             let earliest_next_s = if self.rising { self.cand_peak_t_s } else { t_s };
             if self.last_step_t_s.is_some_and(|s| earliest_next_s - s > self.cfg.max_step_period_s) {
                 self.drop_held_bout();
@@ -173,20 +171,18 @@ impl StepDetector {
     /// Bout bookkeeping for a step the peak logic emitted: hold it while its bout is short, release the bout
     /// once it reaches `min_bout_steps`, drop a short bout when the next one starts.
     fn admit(&mut self, ev: StepEvent) {
-        if ev.first_of_bout {
-            if !self.bout_confirmed {
-                self.drop_held_bout();
-            }
-            self.bout_confirmed = false;
-        }
-        if self.bout_confirmed {
+        // A step that continues a bout with nothing held continues a confirmed bout: a held bout is only
+        // dropped once no step within a step period can follow it, so the next step then starts a new one.
+        if !ev.first_of_bout && self.bout_held.is_empty() {
             self.stats.steps += 1;
             self.ready.push_back(ev);
             return;
         }
+        if ev.first_of_bout {
+            self.drop_held_bout();
+        }
         self.bout_held.push(ev);
         if self.bout_held.len() >= self.cfg.min_bout_steps.max(1) {
-            self.bout_confirmed = true;
             self.stats.bouts += 1;
             self.stats.steps += self.bout_held.len() as u64;
             self.ready.extend(self.bout_held.drain(..));
@@ -355,9 +351,7 @@ impl StepDetector {
         if let Some(ev) = self.emit_pending() {
             self.admit(ev);
         }
-        if !self.bout_confirmed {
-            self.drop_held_bout();
-        }
+        self.drop_held_bout();
         self.ready.drain(..).collect()
     }
 }

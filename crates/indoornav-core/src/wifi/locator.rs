@@ -14,6 +14,7 @@ use super::profile::{rank_candidates, rank_places, EarlierScan, PlaceScratch, Pr
 use super::radiomap::{PreparedScan, RadioMap};
 use super::reason;
 use super::trilat::{trilaterate, TrilatObs};
+use crate::stats::median_in_place;
 
 /// The WiFi positioning methods (the strategies `wifi`, `wifi-diff`, `wifi-profile`, `wifi-trilat`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -537,9 +538,11 @@ impl WifiLocator {
                 self.history.pop_front();
             }
             if !self.history.is_empty() {
-                let xs: Vec<f64> = self.history.iter().map(|h| h.1).collect();
-                let ys: Vec<f64> = self.history.iter().map(|h| h.2).collect();
-                let (rx, ry) = (median(xs), median(ys));
+                let mut xs: Vec<f64> = self.history.iter().map(|h| h.1).collect();
+                let mut ys: Vec<f64> = self.history.iter().map(|h| h.2).collect();
+                // The history is not empty here.
+                let (rx, ry) =
+                    (median_in_place(&mut xs).unwrap_or(f64::NAN), median_in_place(&mut ys).unwrap_or(f64::NAN));
                 let newest = self.history.iter().map(|h| h.0).fold(f64::NEG_INFINITY, f64::max);
                 let d = (est.x_m - rx).hypot(est.y_m - ry);
                 fix.history_distance_m = d;
@@ -611,16 +614,6 @@ impl WifiLocator {
             dropped: 0,
             spread_m: 0.0,
         })
-    }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
 

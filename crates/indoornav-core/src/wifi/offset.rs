@@ -19,6 +19,7 @@ use std::collections::VecDeque;
 use super::config::WifiConfig;
 use super::knn::{nearest_rps, KnnScratch, Metric, Neighbour};
 use super::radiomap::{PreparedScan, RadioMap};
+use crate::stats::median_in_place;
 
 /// The running estimate of one walk, with its buffers.
 #[derive(Clone, Debug, Default)]
@@ -30,21 +31,6 @@ pub struct OffsetEstimator {
     sorted: Vec<f64>,
     nearest: Vec<Neighbour>,
     knn: KnnScratch,
-}
-
-/// Median of `v` (reordered); `None` when empty.
-fn median_in_place(v: &mut [f64]) -> Option<f64> {
-    let n = v.len();
-    if n == 0 {
-        return None;
-    }
-    let (_, hi, _) = v.select_nth_unstable_by(n / 2, f64::total_cmp);
-    let hi = *hi;
-    if n % 2 == 1 {
-        return Some(hi);
-    }
-    let lo = v[..n / 2].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    Some(0.5 * (lo + hi))
 }
 
 impl OffsetEstimator {
@@ -107,17 +93,5 @@ impl OffsetEstimator {
         let n = self.seen as f64;
         let shrunk = m * n / (n + cfg.device_offset_prior_count as f64);
         shrunk.clamp(-cfg.max_device_offset_db, cfg.max_device_offset_db)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn median_of_odd_even_and_empty() {
-        assert_eq!(median_in_place(&mut []), None);
-        assert_eq!(median_in_place(&mut [3.0, 1.0, 2.0]), Some(2.0));
-        assert_eq!(median_in_place(&mut [4.0, 1.0, 3.0, 2.0]), Some(2.5));
     }
 }
