@@ -24,7 +24,7 @@ use crate::magnetic::{
 use crate::pdr::{Step, StepEvent, StepModel};
 use crate::trajectory::{Epoch, FixRecord, FixSource, Trajectory};
 use crate::units::rad_to_deg;
-use crate::wifi::{ProfileLink, WifiFix, WifiLocator, WifiMethod};
+use crate::wifi::{FixPosition, ProfileLink, WifiFix, WifiLocator, WifiMethod};
 
 /// Conditions that explain why the estimate runs on dead reckoning ([`Estimate::conditions`]).
 pub mod condition {
@@ -1111,14 +1111,7 @@ impl Engine {
         let rec = self.wifi_record(fix, output, reason);
         self.record(rec);
         if let (true, Some(p)) = (output, p) {
-            self.emit(Epoch {
-                t_s,
-                x_m: p.x_m,
-                y_m: p.y_m,
-                floor: p.floor,
-                heading_rad: f64::NAN,
-                cov_xy_m2: p.cov_xy_m2,
-            });
+            self.emit(wifi_epoch(t_s, &p));
         }
         let Start::Wifi(ws) = &mut self.start else { return };
         let Some(p) = p.filter(|_| accepted) else { return };
@@ -1175,14 +1168,7 @@ impl Engine {
             self.record(rec);
             if used && matches!(self.strategy, Strategy::Wifi(_)) && t_s >= self.start_t_s {
                 if let Some(p) = fix.position {
-                    self.emit(Epoch {
-                        t_s,
-                        x_m: p.x_m,
-                        y_m: p.y_m,
-                        floor: p.floor,
-                        heading_rad: f64::NAN,
-                        cov_xy_m2: p.cov_xy_m2,
-                    });
+                    self.emit(wifi_epoch(t_s, &p));
                 }
             }
             return;
@@ -1271,4 +1257,9 @@ impl Engine {
             }
         }
     }
+}
+
+/// A WiFi fix output as it is (no filter): its position, floor and covariance, no heading.
+fn wifi_epoch(t_s: f64, p: &FixPosition) -> Epoch {
+    Epoch { t_s, x_m: p.x_m, y_m: p.y_m, floor: p.floor, heading_rad: f64::NAN, cov_xy_m2: p.cov_xy_m2 }
 }
