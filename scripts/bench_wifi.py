@@ -49,6 +49,8 @@ def site2_like(seed: int, n_queries: int, offset_db: float = 0.0):
     return rp, rss(rp), q, rss(q, offset_db)
 
 
+# Our quality control and every refinement beyond plain KNN switched off, and the preprocessing spelled out
+# (not left to the defaults, which have moved since: -90 / -95 dBm), so both sides see the same numbers.
 QC_OFF = """
 [wifi]
 max_best_rms_db = 0.0
@@ -56,6 +58,10 @@ use_rp_spread_check = false
 use_history_check = false
 average_scans_count = 1
 min_aps_count = 1
+min_rss_dbm = -85.0
+missing_rss_dbm = -100.0
+use_device_offset = false
+use_dr_alignment = false
 """
 
 

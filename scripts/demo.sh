@@ -7,8 +7,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT="${1:-out/demo}"
 . scripts/python_env.sh
+# Every pip install below, and the isolated build environment of the package, takes the tested versions.
+export PIP_CONSTRAINT="$PWD/requirements/constraints.txt"
 if [ -z "${INDOORNAV_DEMO_NO_INSTALL:-}" ]; then  # set it to use the package already installed (maturin develop)
-    python3 -m pip install --quiet --upgrade "maturin>=1.5,<2" pip
+    python3 -m pip install --quiet "maturin>=1.5,<2" pip
     python3 -m pip install --quiet .
 fi
 # The command through the interpreter it was installed into (a fresh console script may not be on PATH yet).

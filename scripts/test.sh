@@ -5,8 +5,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/python_env.sh
+# Every pip install below, and the isolated build environment of the package, takes the tested versions.
+export PIP_CONSTRAINT="$PWD/requirements/constraints.txt"
 
-python3 -m pip install --quiet --upgrade "maturin>=1.5,<2" pip
+python3 -m pip install --quiet "maturin>=1.5,<2" pip
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 # The report test opens the HTML report in a real headless browser; install Debian's chromium when missing
 # (the test skips with a message when no browser can be had).

@@ -74,16 +74,21 @@ def test_single_scan_knn_equals_sklearn_kneighbors_regressor():
     np.testing.assert_allclose(np.column_stack([ours["x_m"], ours["y_m"]]), theirs, rtol=0, atol=1e-6)
 
 
-def test_zero_distance_takes_the_rp_position_as_sklearn_does():
+def test_a_scan_identical_to_an_rp_takes_that_rp_position():
+    """Our rule: a zero fingerprint distance gives that RP all the weight, so the fix is the RP's position
+    exactly. scikit-learn means the same, but computes Euclidean distances as |a|^2 + |b|^2 - 2ab, which for
+    identical 30-AP fingerprints around -90 dBm leaves a residue of about 1e-5 dB instead of 0: the neighbour
+    then gets a weight of ~1e5 instead of all of it, and its answer moves by up to ~1e-5 m (1.9.1 gives
+    4.0000008 for 4.0). It is compared at 1e-3 m, far above that residue and far below any real error."""
     sklearn_neighbors = pytest.importorskip("sklearn.neighbors")
     rp_xy, rp_rss, *_ = synthetic(2, n_queries=1)
     q = rp_rss[[5, 40, 77]]  # queries identical to RPs
     rmap = RadioMap.from_dense(rp_xy, rp_rss, config=qc_off())
     ours = locate_dense(rmap, q, "wifi", qc_off())
+    np.testing.assert_array_equal(np.column_stack([ours["x_m"], ours["y_m"]]), rp_xy[[5, 40, 77]])
     knn = sklearn_neighbors.KNeighborsRegressor(n_neighbors=4, weights="distance").fit(sklearn_preprocess(rp_rss), rp_xy)
     theirs = knn.predict(sklearn_preprocess(q))
-    np.testing.assert_allclose(np.column_stack([ours["x_m"], ours["y_m"]]), rp_xy[[5, 40, 77]], atol=1e-9)
-    np.testing.assert_allclose(theirs, rp_xy[[5, 40, 77]], atol=1e-9)
+    np.testing.assert_allclose(theirs, rp_xy[[5, 40, 77]], rtol=0, atol=1e-3)
 
 
 # Differencing doubles the per-component noise: without a device offset it is a little worse than plain.
