@@ -80,7 +80,7 @@ def errors(items, name: str, cfg: Config, init: str) -> dict[str, np.ndarray]:
         acc[1] += sum(d > 10.0 for d in m)
         sc = score(traj, rec.truth_t_s, rec.truth_xy_m, rec.truth_floor)
         # As the harness scores: with --init truth the truth points of the given start pose are left out.
-        skip = S.start_pose_truth_count(rec.truth_xy_m, cfg) if init == "truth" else 0
+        skip = S.scored_from(rec, init, cfg)
         e = sc.error_m[skip:]
         e = np.where(np.isnan(e), np.nan, e)
         by_device.setdefault(w.device, []).extend(e[np.isfinite(e)].tolist())

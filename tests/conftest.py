@@ -28,6 +28,8 @@ def shared_data_dir() -> Path:
 def shared_data() -> Path:
     d = shared_data_dir()
     if not d.is_dir():
+        if os.environ.get("INDOORNAV_REQUIRE_SHARED_DATA") == "1":  # CI: the data must be there
+            pytest.fail(f"shared real data not found at {d} and INDOORNAV_REQUIRE_SHARED_DATA=1")
         pytest.skip(f"shared real data not found at {d} (set INDOORNAV_SHARED_DATA to run these tests)")
     return d
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import json
 from pathlib import Path
@@ -24,8 +23,7 @@ SCHEMA = REPO / "docs" / "schemas" / "evaluate.schema.json"
 def doubles(monkeypatch):
     """Only the test doubles are plugged in (so ``all`` means them); logs are read by the real readers."""
     saved = dict(S._REGISTRY)
-    for name in list(S._REGISTRY):
-        S._REGISTRY[name] = dataclasses.replace(S._REGISTRY[name], runner=None)
+    S._REGISTRY.clear()
     S.register("fake", D.truth_plus_noise, label="T", description="truth plus seeded noise", needs_map=False)
     S.register("offset", D.truth_offset, label="O", description="truth shifted by (3, 4) m", needs_map=False)
     S.register("flaky", D.fails_on_some, description="fails on some walks", needs_map=False)
@@ -115,10 +113,9 @@ def test_evaluate_the_shipped_sample_end_to_end(sample_data, doubles, tmp_path, 
 
 @pytest.mark.shared_data
 def test_table_layout_like_thesis_5_2(shared_data, doubles, tmp_path, monkeypatch):
-    # The survey builder is plugged in (indoornav.survey.plug_into_strategies), so ``all`` includes the
-    # strategy that needs a map; the test's map builder stands in for the real survey to keep this fast.
-    assert S._MAP_BUILDER is not None
-    monkeypatch.setattr(S, "_MAP_BUILDER", D.recording_map_builder)
+    # ``all`` includes the strategy that needs a map; the test's map builder stands in for the real survey
+    # to keep this fast.
+    monkeypatch.setattr(S, "build_map", D.recording_map_builder)
     out = tmp_path / "t.json"
     rc = main(
         ["evaluate", str(shared_data / "ipin2023-floor0"), "--protocol", "cross-device", "--strategies", "all",
@@ -213,8 +210,7 @@ def test_buggy_strategy_is_reported_and_the_run_goes_on(tmp_path, doubles, capsy
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--strategies", "nope"], "unknown strategy 'nope'; known strategies: dr, wifi,"),
-        (["--strategies", "wifi"], "not available in this build"),
+        (["--strategies", "nope"], "unknown strategy 'nope'; known strategies: fake, offset,"),
         (["--strategies", "fake", "--jobs", "-1"], "--jobs"),
     ],
 )
@@ -225,17 +221,6 @@ def test_expected_errors_are_one_line(tmp_path, doubles, capsys, argv, message):
     err = capsys.readouterr().err
     assert rc == 2
     assert message in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-
-
-def test_map_strategy_without_the_survey_builder_is_a_one_line_error(tmp_path, doubles, capsys, monkeypatch):
-    # The survey builder is plugged in by default (indoornav.survey.plug_into_strategies); unplugged, a
-    # strategy that needs a site map says what is missing.
-    monkeypatch.setattr(S, "_MAP_BUILDER", None)
-    for k in range(2):
-        D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"w{k}.txt")
-    assert main(["evaluate", str(tmp_path), "--protocol", "loo", "--strategies", "needs-map"]) == 2
-    err = capsys.readouterr().err
-    assert "survey builder" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_no_logs_and_inapplicable_protocol_are_errors(tmp_path, doubles, capsys):

@@ -14,7 +14,6 @@ from indoornav.cli import main
 from indoornav.datasets import discover
 from indoornav.evaluate import evaluate, to_json
 
-pytestmark = pytest.mark.skipif("dr" not in S.available(), reason="the PDR module is not in this build")
 
 
 def by_hand_loo(paths):
@@ -27,7 +26,7 @@ def by_hand_loo(paths):
         models = pdr.fit_step_models([r for j, r in enumerate(recs) if j != k])
         traj = pdr(rec, step_model=models.get(rec.device))["trajectory"]
         t, x, y = traj["t_s"], traj["x_m"], traj["y_m"]
-        k0 = S.start_pose_truth_count(rec.truth_xy_m, None)  # the start pose's points are given
+        k0 = S.scored_from(rec, "truth", None)  # the start pose's points are given
         assert k0 >= 1
         tt, txy = rec.truth_t_s[k0:], rec.truth_xy_m[k0:]
         ex, ey = np.interp(tt, t, x), np.interp(tt, t, y)

@@ -197,14 +197,6 @@ def test_no_test_walk_enters_its_own_map(shared_data, map_strategy, protocol, jo
     assert sorted(tested) == sorted(w.id for w in ds.walks)  # every walk tested once
 
 
-def test_map_strategy_without_builder_is_a_clear_error(tmp_path, map_strategy):
-    for k in range(2):
-        D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"w{k}.txt")
-    S.set_map_builder(None)
-    with pytest.raises(S.StrategyError, match="survey builder"):
-        evaluate(discover(tmp_path), "loo", [map_strategy], progress=False)
-
-
 def test_canonical_recording_directories_are_walks(tmp_path):
     # The canonical format's meta.toml (docs/formats/canonical.md) carries the device and the floor plan.
     for name, device in (("walk_Trial01_repetition01", "phone A"), ("walk_Trial01_repetition02", "phone B")):

@@ -31,7 +31,7 @@ events = st.lists(
             st.floats(-200, 200),
             st.floats(-200, 200),
             st.floats(0.1, 50.0),
-            st.sampled_from(["config", "none", "innovation", "chi2"]),
+            st.sampled_from([(math.inf, math.inf), (15.0, math.inf), (math.inf, 13.8), (15.0, 13.8)]),
             st.booleans(),
         ),
     ),
@@ -50,8 +50,10 @@ def test_covariance_stays_symmetric_positive_definite(evs: list) -> None:
             t += 0.5
             f.predict_step(t, ev[1], ev[2])
         else:
-            _, x, y, sigma, gate, adaptive = ev
-            out = f.update_position(t, x, y, sigma_m=sigma, source="wifi", gate=gate, adaptive=adaptive)
+            _, x, y, sigma, (max_m, max_nis), adaptive = ev
+            out = f.update_position(
+                t, x, y, sigma_m=sigma, source="wifi", max_innovation_m=max_m, max_nis=max_nis, adaptive=adaptive
+            )
             assert out["reason"] in REASONS
             assert out["used"] == (out["reason"] == "used")
             assert math.isfinite(out["innovation_m"]) and out["nis"] >= 0
@@ -82,12 +84,15 @@ def test_a_fix_far_outside_the_covariance_is_reported() -> None:
     for k in range(10):
         f.predict_step(0.5 * (k + 1), 0.7, 0.0)
     before = f.position_m
-    out = f.update_position(5.0, 40.0, 7.0, sigma_m=2.0, source="mm")
+    out = f.update_position(5.0, 40.0, 7.0, sigma_m=2.0, source="mm", max_innovation_m=15.0)
     assert not out["used"] and out["reason"] == "innovation_above_gate"
     assert out["innovation_m"] == pytest.approx(40.0, abs=1e-6) and out["nis"] > 100
     assert f.position_m == before
-    out = f.update_position(5.0, 8.0, 7.0, sigma_m=0.3, source="mm", gate="chi2")
-    assert out["reason"] == "nis_above_gate"
+    out = f.update_position(5.0, 8.0, 7.0, sigma_m=0.3, source="mm", max_nis=13.8)
+    assert out["reason"] == "nis_above_gate" and f.position_m == before
+    # Without a gate (the default) the filter takes it, and the outcome still shows how unlikely it was.
+    out = f.update_position(5.0, 8.0, 7.0, sigma_m=0.3, source="mm")
+    assert out["used"] and out["nis"] > 13.8 and f.position_m != before
 
 
 def test_bad_inputs_are_clear_errors() -> None:

@@ -37,7 +37,7 @@ DESIGN_TABLE = {
 def test_every_strategy_of_the_design_table_is_registered():
     names = [s[0] for s in indoornav.locate.strategies()]
     assert {n: label for n, label, _ in indoornav.locate.strategies()} == DESIGN_TABLE
-    assert set(names) <= set(strategies.available())
+    assert set(names) <= set(strategies.known())
     assert "outside_map" in indoornav.locate.condition_names()
 
 

@@ -171,7 +171,7 @@ def test_the_evaluation_harness_builds_and_opens_maps_through_the_survey(tmp_pat
     from dataclasses import dataclass
 
     from indoornav import strategies
-    from indoornav.survey import plug_into_strategies, save_site_map
+    from indoornav.survey import save_site_map
 
     @dataclass
     class TW:
@@ -185,14 +185,8 @@ def test_the_evaluation_harness_builds_and_opens_maps_through_the_survey(tmp_pat
 
     corners = [L_PATH, [(9.0, 30.0), (20.0, 30.0), (20.0, 10.0)]]
     walks = [TW(f"w{i}", "synthetic phone", Walk(c).write_canonical(tmp_path / f"w{i}")) for i, c in enumerate(corners)]
-    saved = (strategies._MAP_BUILDER, strategies._MAP_OPENER)
-    try:
-        plug_into_strategies()
-        site = strategies.build_map(walks, None)
-        assert [w["name"] for w in site.walks] == ["w0", "w1"] and site.mag_rp_count > 0
-        p = tmp_path / "site.db"
-        save_site_map(site, p)
-        assert strategies.open_site_map(str(p)) == site
-    finally:
-        strategies.set_map_builder(saved[0])
-        strategies.set_site_map_opener(saved[1])
+    site = strategies.build_map(walks, None)
+    assert [w["name"] for w in site.walks] == ["w0", "w1"] and site.mag_rp_count > 0
+    p = tmp_path / "site.db"
+    save_site_map(site, p)
+    assert strategies.open_site_map(str(p)) == site

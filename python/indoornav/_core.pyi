@@ -242,12 +242,6 @@ def fit_step_model_segments(
     segments: dict[str, Any], law: str = "linear", device: str = "", config: Optional[Config] = None
 ) -> StepModel: ...
 def plausible_segments(segments: dict[str, Any], config: Optional[Config] = None) -> npt.NDArray[np.bool_]: ...
-def run_dr(
-    recording: Recording,
-    config: Optional[Config] = None,
-    step_model: Optional[StepModel] = None,
-    start_pose: Optional[tuple[float, float, float, float, int]] = None,
-) -> dict[str, Any]: ...
 
 class PositionFilter:
     t_s: float
@@ -277,7 +271,8 @@ class PositionFilter:
         sigma_m: Optional[float] = None,
         cov_m2: Optional[list[list[float]]] = None,
         source: str = "known",
-        gate: str = "config",
+        max_innovation_m: float = ...,
+        max_nis: float = ...,
         adaptive: bool = False,
     ) -> dict[str, Any]: ...
 
@@ -375,5 +370,6 @@ def locate(
 def truth_start_pose(
     recording: Recording, config: Optional[Config] = None, step_model: Optional[StepModel] = None
 ) -> dict[str, Any]: ...
+def known_start_truth_points(recording: Recording, config: Optional[Config] = None) -> int: ...
 def fusion_strategies() -> list[tuple[str, str, str]]: ...
 def fusion_condition_names() -> list[str]: ...

@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Callable, Optional, Union
 
 from ._core import InputError, ReadError
+from . import io as nav_io
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -231,10 +232,6 @@ ReadHeader = Callable[[Path], object]
 def _generic_walks(root: Path, list_logs: Optional[ListLogs], read: Optional[ReadHeader]) -> list[Walk]:
     """Walks of any layout the readers understand (e.g. the canonical format), through ``indoornav.io``."""
     if list_logs is None or read is None:
-        try:
-            from . import io as nav_io  # the readers; present once they are built in
-        except ImportError:
-            return []
         list_logs = list_logs or nav_io.list_logs
         read = read or (lambda p: nav_io.read(p, strict=True))
     try:

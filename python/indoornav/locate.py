@@ -6,8 +6,8 @@
 
 ``indoornav.locate(site_map, recording, strategy, config=None, init="truth", step_model=None)`` replays the
 recording through the streaming engine (the same calls a phone makes: sensor events in time order) and returns
-a :class:`~indoornav.trajectory.Trajectory` with every fix offered and its outcome, the run's notes, and the
-engine's diagnostics as ``traj.diagnostics``.
+a :class:`~indoornav.trajectory.Trajectory` with every fix offered and its outcome, the run's notes, the
+engine's diagnostics as ``traj.diagnostics`` and every step as ``traj.steps`` (arrays).
 
 - ``site_map``: a :class:`~indoornav.SiteMap`, a :class:`PreparedMap` (prepare once, position many walks), or
   ``None`` for ``dr`` from a known start.
@@ -82,9 +82,9 @@ def locate(
     WiFi strategy or the WiFi start)."""
     prepared = prepare(site_map, config)
     d = _core.locate(prepared, recording, strategy, config, _init_arg(init), step_model)
-    diagnostics = d.pop("diagnostics")
     traj = Trajectory.from_dict(d)
-    traj.diagnostics = diagnostics  # type: ignore[attr-defined]
+    traj.diagnostics = d["diagnostics"]  # type: ignore[attr-defined]
+    traj.steps = d["steps"]  # type: ignore[attr-defined]
     return traj
 
 

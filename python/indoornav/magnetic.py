@@ -98,6 +98,8 @@ class MagCandidate:
     y_m: float
     floor: int
     cost_ut2: float
+    #: End point in the magnetic index.
+    point: int
     path: int
     walk: int
     reversed: bool
@@ -134,24 +136,19 @@ class MagMatch:
 
     @staticmethod
     def _from_dict(d: dict) -> "MagMatch":
-        cands = tuple(MagCandidate(**c) for c in d["candidates"])
-        pos = d["position_m"]
+        """From the engine's match (``_core``: the same fields, serialized)."""
+
+        def xy(v: Any) -> Optional[Tuple[float, float]]:
+            return None if v is None else (float(v[0]), float(v[1]))
+
         return MagMatch(
-            outcome=d["outcome"],
-            position_m=None if pos is None else (float(pos[0]), float(pos[1])),
-            floor=d["floor"],
-            candidates=cands,
-            best_cost_ut2=d["best_cost_ut2"],
-            best_rms_ut=d["best_rms_ut"],
-            spread_m=d["spread_m"],
-            b_range_ut=d["b_range_ut"],
-            b_std_ut=d["b_std_ut"],
-            profile_points=d["profile_points"],
-            profile_length_m=d["profile_length_m"],
-            stats=dict(d["stats"]),
-            knn_position_m=None if d["knn_position_m"] is None else tuple(d["knn_position_m"]),
-            runner_up_cost_ut2=d["runner_up_cost_ut2"],
-            ambiguity_ratio=d["ambiguity_ratio"],
+            **{
+                **d,
+                "candidates": tuple(MagCandidate(**c) for c in d["candidates"]),
+                "position_m": xy(d["position_m"]),
+                "knn_position_m": xy(d["knn_position_m"]),
+                "stats": dict(d["stats"]),
+            }
         )
 
 

@@ -4,7 +4,8 @@
 - :func:`step_segments` and :func:`fit_step_model`: truth segments of walks and the least-squares fit of the
   linear step-length model SL = a f + b v + c (2-7) plus a turn term d |dpsi| (``pdr.turn_cap_rad``), or of
   the Weinberg constant, per device.
-- :func:`pdr`: the strategy ``dr`` (PDR alone from the known start pose) on one recording.
+- :func:`pdr`: the strategy ``dr`` (PDR alone from the known start pose) on one recording, through the
+  streaming engine like every strategy (:mod:`indoornav.locate`).
 - :func:`step_length_survey` and :func:`loo_distance_error`: the figures of ``docs/algorithms/pdr.md``.
 
 The return shape of :func:`pdr` (what ``indoornav evaluate`` consumes)::
@@ -12,11 +13,12 @@ The return shape of :func:`pdr` (what ``indoornav evaluate`` consumes)::
     {
       "trajectory": dict,      # Trajectory.from_dict(...) accepts it: t_s, x_m, y_m, floor, heading_rad,
                                # cov_xy_m2 (n, 2, 2), fix_* (empty for dr), strategy "dr", notes
-      "steps": {               # every detected step of the recording (also before the start)
+      "steps": {               # every detected step of the recording (also before the start), walking
+                               # heading in the site frame
         "t_s", "period_s", "f_hz", "accel_var_m2s4", "swing_mps2", "first_of_bout",
         "length_m", "heading_rad", "dheading_rad": np.ndarray,
       },
-      "first_used_step": int,  # index of the first step after the start (the trajectory's epoch 1)
+      "first_used_step": int,  # steps confirmed before the start (the trajectory's epoch 1 is the next)
       "heading_offset_rad": float,
       "step_model": StepModel,
       "stats": dict,           # step-detector counters (samples, peaks, merged_too_fast, bouts, ...)
@@ -96,12 +98,27 @@ def pdr(
 ) -> dict[str, Any]:
     """The strategy ``dr`` on one recording: PDR alone, started at the first truth point with the heading
     from the chord to the first truth point ``pdr.init_baseline_m`` away (the known start pose), headings
-    from the attitude module. ``step_model``
-    defaults to Weinberg with ``pdr.k_weinberg``; pass the device's fitted model (:func:`fit_step_models`).
-    ``start_pose`` = (t_s, x_m, y_m, heading_rad, floor) starts there instead. See the module docstring for
-    the returned dict. Raises :class:`indoornav.InsufficientDataError` without a gyroscope, accelerometer or
-    truth point (for the known start pose), or when the attitude alignment never completes."""
-    return _core.run_dr(recording, config, step_model, start_pose)
+    from the attitude filter, run by the streaming engine. ``step_model`` defaults to Weinberg with
+    ``pdr.k_weinberg``; pass the device's fitted model (:func:`fit_step_models`). ``start_pose`` = (t_s, x_m,
+    y_m, heading_rad, floor) starts there instead. See the module docstring for the returned dict. Raises
+    :class:`indoornav.InsufficientDataError` without a gyroscope, accelerometer or truth point (for the known
+    start pose), or when the attitude alignment never completes."""
+    init: Any = "truth"
+    if start_pose is not None:
+        t_s, x_m, y_m, heading_rad, floor = start_pose
+        init = {"t_s": t_s, "x_m": x_m, "y_m": y_m, "heading_rad": heading_rad, "floor": floor}
+    out = _core.locate(_core.PreparedMap(None, config), recording, "dr", config, init, step_model)
+    diagnostics = out.pop("diagnostics")
+    steps = out.pop("steps")
+    out.pop("truth_points_used", None)
+    return {
+        "trajectory": out,
+        "steps": steps,
+        "first_used_step": int(diagnostics["steps_before_start"]),
+        "heading_offset_rad": float(diagnostics["heading_offset_rad"]),
+        "step_model": step_model if step_model is not None else StepModel.default(config),
+        "stats": diagnostics["step_stats"],
+    }
 
 
 def fit_step_models(

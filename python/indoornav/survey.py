@@ -39,7 +39,6 @@ __all__ = [
     "magnetic_windows",
     "weighted_ap_counts",
     "schema_version",
-    "plug_into_strategies",
 ]
 
 
@@ -231,18 +230,3 @@ def map_statistics(
                     f.pop(k, None)
         stats["survey_quality"] = q
     return _jsonable(stats)
-
-
-def _map_from_train_walks(train_walks: Any, config: Any) -> SiteMap:
-    """The evaluation harness's map builder: a site map from a fold's training walks only, read one at a time."""
-    return build_site_map((w.recording for w in train_walks), config=config)
-
-
-def plug_into_strategies() -> None:
-    """Plugs this module into the evaluation harness (:mod:`indoornav.strategies`): the fold's site map is
-    built from its training walks by :func:`build_site_map`, and ``indoornav locate SITE.db`` reads maps with
-    :func:`load_site_map`. Not done on import: the harness decides when strategies that need a map exist."""
-    from . import strategies
-
-    strategies.set_map_builder(_map_from_train_walks)
-    strategies.set_site_map_opener(load_site_map)

@@ -4,7 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use indoornav_core::filter::{FilterInit, Gate, PositionFilter, PositionFix};
+use indoornav_core::filter::{FilterInit, PositionFilter, PositionFix};
 use indoornav_core::trajectory::FixSource;
 use indoornav_core::Config;
 
@@ -28,19 +28,18 @@ fn bench_filter(c: &mut Criterion) {
     }
     let [e, n] = base.position_m();
     let fix = PositionFix::isotropic(FixSource::Wifi, base.t_s(), e + 2.0, n - 1.0, 5.0);
-    let gate = Gate::from_config(&cfg);
 
     c.bench_function("filter/update_position", |b| {
         b.iter_batched_ref(
             || base.clone(),
-            |f| black_box(f.update_position(black_box(&fix), gate)),
+            |f| black_box(f.update_position(black_box(&fix))),
             criterion::BatchSize::SmallInput,
         )
     });
     c.bench_function("filter/update_position_adaptive", |b| {
         b.iter_batched_ref(
             || base.clone(),
-            |f| black_box(f.update_position_adaptive(black_box(&fix), gate)),
+            |f| black_box(f.update_position_adaptive(black_box(&fix))),
             criterion::BatchSize::SmallInput,
         )
     });

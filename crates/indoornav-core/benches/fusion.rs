@@ -36,7 +36,7 @@ fn bench_fusion(c: &mut Criterion) {
     g.finish();
 
     // Per-event cost of structure 2: every event pushed and timed alone.
-    let pose = truth_start_pose(&rec, &cfg, None).unwrap();
+    let pose = truth_start_pose(&rec, &cfg, None).unwrap().pose;
     let mut events: Vec<(f64, u8, [f64; 3], usize)> = Vec::new();
     for (t, v) in rec.gyro_rps.t_s.iter().zip(&rec.gyro_rps.xyz) {
         events.push((*t, 0, *v, 0));

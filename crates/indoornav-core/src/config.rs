@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 use toml::{Table, Value};
 
 use crate::error::{Error, Result};
+use crate::validate::check_range;
 
 /// The defaults, compiled into every build so the engine never needs the file system to configure itself.
 pub const DEFAULT_TOML: &str = include_str!("../../../configs/default.toml");
@@ -66,25 +67,6 @@ impl ReaderConfig {
         check_range("reader.ipin_origin_lat_deg", self.ipin_origin_lat_deg, -90.0, 90.0)?;
         check_range("reader.ipin_origin_lon_deg", self.ipin_origin_lon_deg, -180.0, 180.0)
     }
-}
-
-/// Checks `lo <= value <= hi` and finiteness; the error names the dotted key.
-pub fn check_range(key: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
-    if !value.is_finite() {
-        return Err(Error::config(key, format!("must be a finite number, got {value}")));
-    }
-    if value < lo || value > hi {
-        return Err(Error::config(key, format!("{value} is out of range [{lo}, {hi}]")));
-    }
-    Ok(())
-}
-
-/// Checks that an integer-valued key lies in `[lo, hi]`.
-pub fn check_count(key: &str, value: usize, lo: usize, hi: usize) -> Result<()> {
-    if value < lo || value > hi {
-        return Err(Error::config(key, format!("{value} is out of range [{lo}, {hi}]")));
-    }
-    Ok(())
 }
 
 impl Default for Config {

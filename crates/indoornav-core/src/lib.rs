@@ -19,12 +19,14 @@ pub mod fusion;
 pub mod grid;
 pub mod magnetic;
 pub mod pdr;
+pub mod qc;
 pub mod recording;
 pub mod sitemap;
 pub mod stats;
 pub mod survey;
 pub mod trajectory;
 pub mod units;
+pub mod validate;
 pub mod wifi;
 
 pub use config::Config;

@@ -1,6 +1,8 @@
 //! The output of every positioning strategy: a time series of estimates with their uncertainty, and every
 //! position fix that was offered to the filter with what happened to it.
 
+use crate::qc::Reason;
+
 /// Where a position fix came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum FixSource {
@@ -33,7 +35,7 @@ impl FixSource {
 }
 
 /// One estimate of the walker's state.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Epoch {
     /// Seconds from the recording start.
     pub t_s: f64,
@@ -64,9 +66,9 @@ pub struct FixRecord {
     pub sigma_m: f64,
     /// Whether it changed the estimate.
     pub used: bool,
-    /// Why it was used or rejected: a stable snake_case code (e.g. `used`, `innovation_above_gate`,
-    /// `level1_flat_profile`, `too_few_aps`).
-    pub reason: &'static str,
+    /// Why it was used or rejected ([`Reason::name`] is the stable code: `used`, `innovation_above_gate`,
+    /// `level1_flat_profile`, `too_few_aps`, ...).
+    pub reason: Reason,
     /// Distance between the fix and the predicted position, metres (NaN when there was no prediction).
     pub innovation_m: f64,
     /// Source-specific match cost (KNN distance in dB, DTW cost), NaN when not applicable.
@@ -76,7 +78,7 @@ pub struct FixRecord {
 impl FixRecord {
     /// A fix that was offered but never got a position (no search area, a refused match): recorded so the
     /// fixes table counts it, with its reason and, where known, its cost.
-    pub fn without_position(t_s: f64, source: FixSource, reason: &'static str, cost: f64) -> Self {
+    pub fn without_position(t_s: f64, source: FixSource, reason: Reason, cost: f64) -> Self {
         FixRecord {
             t_s,
             source,

@@ -1,21 +1,12 @@
 //! The readers on the real recordings in `../shared/data` (skipped with a message when absent).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
-use indoornav_io::{list_logs, read_recording, write_canonical, ReadOptions, SourceFormat};
+use common::shared_data;
 
-fn shared_data() -> Option<PathBuf> {
-    let dir = match std::env::var_os("INDOORNAV_SHARED_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-    };
-    if dir.is_dir() {
-        Some(dir)
-    } else {
-        eprintln!("skipping: shared real data not found at {} (set INDOORNAV_SHARED_DATA)", dir.display());
-        None
-    }
-}
+use indoornav_io::{list_logs, read_recording, write_canonical, ReadOptions, SourceFormat};
 
 fn ilc_dir(root: &Path) -> PathBuf {
     root.join("ilc2020-site2-F2/data/site2/F2/path_data_files")

@@ -1,25 +1,13 @@
 //! A site map built and read back in Rust alone (no Python) from the real survey walks in `../shared/data`
 //! (skipped with a message when absent): read the logs, survey every walk, write the map, read it back.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::shared_data;
 
 use indoornav_core::survey::{survey_recording, SiteMapBuilder};
 use indoornav_core::Config;
 use indoornav_io::{list_logs, read_recording, read_site_map, write_site_map, ReadOptions};
-
-fn shared_data() -> Option<PathBuf> {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let candidates = match std::env::var_os("INDOORNAV_SHARED_DATA") {
-        Some(d) => vec![PathBuf::from(d)],
-        // `<workspace root>/../shared/data`, and one level up for a worktree under `wt/NAME`.
-        None => vec![manifest.join("../../../shared/data"), manifest.join("../../../../shared/data")],
-    };
-    let found = candidates.iter().find(|d| d.is_dir()).cloned();
-    if found.is_none() {
-        eprintln!("skipping: shared real data not found at {:?} (set INDOORNAV_SHARED_DATA)", candidates);
-    }
-    found
-}
 
 #[test]
 fn the_ipin_site_map_is_built_and_read_back_without_python() {

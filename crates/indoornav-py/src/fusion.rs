@@ -4,19 +4,20 @@
 
 use std::sync::Arc;
 
+use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::config::PyConfig;
 use crate::errors::{core_err, InputError, StrategyError};
-use crate::pdr::PyStepModel;
+use crate::marshal::to_py;
+use crate::pdr::{events_dict, PyStepModel};
 use crate::recording::PyRecording;
 use crate::sitemap::PySiteMap;
 use crate::trajectory::trajectory_to_dict;
 use indoornav_core::attitude::GyroBiasPrior;
-use indoornav_core::fusion::{
-    self, condition, Diagnostics, Engine, Estimate, Init, PreparedMap, SourceCounts, StartPose, Strategy,
-};
+use indoornav_core::fusion::{self, condition, Diagnostics, Engine, Init, PreparedMap, StartPose, Strategy};
+use indoornav_core::pdr::{Step, StepEvent};
 use indoornav_core::trajectory::Trajectory;
 use indoornav_core::Config;
 
@@ -126,86 +127,9 @@ fn fusion_condition_names() -> Vec<&'static str> {
     condition::names(u32::MAX)
 }
 
-fn counts_dict<'py>(py: Python<'py>, c: &SourceCounts) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("attempts", c.attempts)?;
-    d.set_item("positions", c.positions)?;
-    d.set_item("used", c.used)?;
-    let r = PyDict::new(py);
-    for (k, v) in &c.by_reason {
-        r.set_item(*k, *v)?;
-    }
-    d.set_item("by_reason", r)?;
-    d.set_item("last_used_s", c.last_used_s)?;
-    d.set_item("last_reason", c.last_reason)?;
-    Ok(d)
-}
-
-fn diagnostics_dict<'py>(py: Python<'py>, g: &Diagnostics) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("accel_events", g.accel_events)?;
-    d.set_item("gyro_events", g.gyro_events)?;
-    d.set_item("mag_events", g.mag_events)?;
-    d.set_item("wifi_events", g.wifi_events)?;
-    d.set_item("invalid_time_events", g.invalid_time_events)?;
-    d.set_item("reordered_events", g.reordered_events)?;
-    d.set_item("late_events", g.late_events)?;
-    d.set_item("overflow_events", g.overflow_events)?;
-    d.set_item("steps", g.steps)?;
-    d.set_item("mag_saturated", g.mag_saturated)?;
-    d.set_item("mag_missing", g.mag_missing)?;
-    d.set_item("wifi", counts_dict(py, &g.wifi)?)?;
-    d.set_item("mm", counts_dict(py, &g.mm)?)?;
-    d.set_item("aligned_at_s", g.aligned_at_s)?;
-    d.set_item("started_at_s", g.started_at_s)?;
-    d.set_item("start", g.start)?;
-    match &g.heading_fit {
-        Some(f) => {
-            let h = PyDict::new(py);
-            h.set_item("offset_rad", f.offset_rad)?;
-            h.set_item("offset_sigma_rad", f.offset_sigma_rad)?;
-            h.set_item("t_s", f.t_s)?;
-            h.set_item("x_m", f.x_m)?;
-            h.set_item("y_m", f.y_m)?;
-            h.set_item("position_sigma_m", f.position_sigma_m)?;
-            h.set_item("fixes", f.fixes)?;
-            h.set_item("inliers", f.inliers)?;
-            h.set_item("residual_rms_m", f.residual_rms_m)?;
-            h.set_item("baseline_m", f.baseline_m)?;
-            d.set_item("heading_fit", h)?;
-        }
-        None => d.set_item("heading_fit", py.None())?,
-    }
-    d.set_item("start_attempts", g.start_attempts)?;
-    d.set_item("dr_only_spans", g.dr_only_spans)?;
-    d.set_item("dr_only_s", g.dr_only_s)?;
-    d.set_item("recoveries", g.recoveries)?;
-    d.set_item("resets", g.resets)?;
-    d.set_item("outside_map_steps", g.outside_map_steps)?;
-    d.set_item("conditions_seen", condition::names(g.conditions_seen))?;
-    d.set_item("last_search_radius_m", g.last_search_radius_m)?;
-    Ok(d)
-}
-
-fn estimate_dict<'py>(py: Python<'py>, e: &Estimate) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let p = &e.epoch;
-    d.set_item("t_s", p.t_s)?;
-    d.set_item("x_m", p.x_m)?;
-    d.set_item("y_m", p.y_m)?;
-    d.set_item("floor", p.floor)?;
-    d.set_item("heading_rad", p.heading_rad)?;
-    d.set_item("cov_xy_m2", vec![p.cov_xy_m2[0].to_vec(), p.cov_xy_m2[1].to_vec()])?;
-    d.set_item("mode", e.mode.name())?;
-    d.set_item("conditions", condition::names(e.conditions))?;
-    d.set_item("now_s", e.now_s)?;
-    d.set_item("since_fix_s", e.since_fix_s)?;
-    Ok(d)
-}
-
 fn traj_out<'py>(py: Python<'py>, t: &Trajectory, g: &Diagnostics) -> PyResult<Bound<'py, PyDict>> {
     let d = trajectory_to_dict(py, t)?;
-    d.set_item("diagnostics", diagnostics_dict(py, g)?)?;
+    d.set_item("diagnostics", to_py(py, g)?)?;
     Ok(d)
 }
 
@@ -296,12 +220,27 @@ fn locate<'py>(
     let map = prepared.inner.clone();
     let rec = recording.inner.clone();
     let model = step_model.map(|m| m.inner.clone());
-    let (traj, diag) =
+    let out =
         py.detach(move || fusion::run_with_output(&map, &rec, s, &cfg, &init, model.as_ref())).map_err(core_err)?;
-    traj_out(py, &traj, &diag)
+    let d = traj_out(py, &out.trajectory, &out.diagnostics)?;
+    d.set_item("steps", steps_dict(py, &out.steps)?)?;
+    d.set_item("truth_points_used", out.known_start.map(|k| k.truth_points_used))?;
+    Ok(d)
 }
 
-/// The known start pose of `--init truth` for a recording (first truth point, heading by the PDR rule).
+/// Steps as arrays: the detector's event fields, `length_m`, `heading_rad` (site frame) and
+/// `dheading_rad`.
+fn steps_dict<'py>(py: Python<'py>, steps: &[Step]) -> PyResult<Bound<'py, PyDict>> {
+    let events: Vec<StepEvent> = steps.iter().map(|s| s.event).collect();
+    let d = events_dict(py, &events)?;
+    d.set_item("length_m", PyArray1::from_iter(py, steps.iter().map(|s| s.length_m)))?;
+    d.set_item("heading_rad", PyArray1::from_iter(py, steps.iter().map(|s| s.heading_rad)))?;
+    d.set_item("dheading_rad", PyArray1::from_iter(py, steps.iter().map(|s| s.dheading_rad)))?;
+    Ok(d)
+}
+
+/// The known start pose of `--init truth` for a recording (first truth point, heading by the chord rule),
+/// with `truth_points_used`: the leading truth points it is made of.
 #[pyfunction]
 #[pyo3(signature = (recording, config = None, step_model = None))]
 fn truth_start_pose<'py>(
@@ -313,8 +252,19 @@ fn truth_start_pose<'py>(
     let cfg = config_or_default(config);
     let rec = recording.inner.clone();
     let model = step_model.map(|m| m.inner.clone());
-    let p = py.detach(move || fusion::truth_start_pose(&rec, &cfg, model.as_ref())).map_err(core_err)?;
-    pose_dict(py, &p)
+    let k = py.detach(move || fusion::truth_start_pose(&rec, &cfg, model.as_ref())).map_err(core_err)?;
+    let d = pose_dict(py, &k.pose)?;
+    d.set_item("truth_points_used", k.truth_points_used)?;
+    Ok(d)
+}
+
+/// How many leading truth points the known start of `--init truth` uses (the first, and up to the first one
+/// `pdr.init_baseline_m` from it): scoring leaves them out.
+#[pyfunction]
+#[pyo3(signature = (recording, config = None))]
+fn known_start_truth_points(recording: &PyRecording, config: Option<&PyConfig>) -> usize {
+    let cfg = config_or_default(config);
+    fusion::known_start_truth_points(&recording.inner.truth, cfg.pdr.init_baseline_m)
 }
 
 /// The streaming engine: push sensor events in time order (up to `fusion.reorder_window_s` out of order is
@@ -401,33 +351,37 @@ impl PyEngine {
     }
 
     /// The current estimate as a dict (None before the first one).
-    fn estimate<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+    fn estimate<'py>(&mut self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
         match self.engine()?.estimate() {
-            Some(e) => Ok(Some(estimate_dict(py, &e)?)),
+            Some(e) => Ok(Some(to_py(py, &e)?)),
             None => Ok(None),
         }
     }
 
     /// Diagnostics so far.
-    fn diagnostics<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    fn diagnostics<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let d = self.engine()?.diagnostics().clone();
-        diagnostics_dict(py, &d)
+        to_py(py, &d)
     }
 
-    /// Epochs and fixes produced since the last call, as a trajectory dict.
+    /// Epochs, fixes and steps produced since the last call, as a trajectory dict (`steps` as arrays).
     fn drain<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let e = self.engine()?;
         let out = e.drain();
         let t =
             Trajectory { strategy: e.strategy().name().into(), epochs: out.epochs, fixes: out.fixes, notes: vec![] };
-        trajectory_to_dict(py, &t)
+        let d = trajectory_to_dict(py, &t)?;
+        d.set_item("steps", steps_dict(py, &out.steps)?)?;
+        Ok(d)
     }
 
-    /// Ends the stream: everything not drained yet, with the run's notes and diagnostics.
+    /// Ends the stream: everything not drained yet, with the run's notes, steps and diagnostics.
     fn finish<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let e = self.inner.take().ok_or_else(|| InputError::new_err("the engine was finished"))?;
-        let (t, d) = e.finish();
-        traj_out(py, &t, &d)
+        let (t, steps, d) = e.finish();
+        let out = traj_out(py, &t, &d)?;
+        out.set_item("steps", steps_dict(py, &steps)?)?;
+        Ok(out)
     }
 }
 
@@ -436,6 +390,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyEngine>()?;
     m.add_function(wrap_pyfunction!(locate, m)?)?;
     m.add_function(wrap_pyfunction!(truth_start_pose, m)?)?;
+    m.add_function(wrap_pyfunction!(known_start_truth_points, m)?)?;
     m.add_function(wrap_pyfunction!(fusion_strategies, m)?)?;
     m.add_function(wrap_pyfunction!(fusion_condition_names, m)?)?;
     Ok(())

@@ -13,6 +13,7 @@ mod errors;
 mod fusion;
 mod io;
 mod magnetic;
+mod marshal;
 mod pdr;
 mod recording;
 mod sitemap;

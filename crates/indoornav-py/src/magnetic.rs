@@ -4,19 +4,21 @@
 
 use numpy::{PyArray1, PyReadonlyArrayDyn, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 
 use crate::arrays::rows_to_array;
 use crate::config::PyConfig;
 use crate::errors::core_err;
+use crate::marshal::to_py;
 use crate::recording::PyRecording;
 use crate::sitemap::PySiteMap;
 use indoornav_core::dtw::{dtw_cost_with, DtwOptions, DtwScratch};
 use indoornav_core::error::Error;
 use indoornav_core::magnetic::{
-    self, features_from_attitude, features_from_up, level1_check, level2_threshold_rule, Level1Features, MagFeatures,
-    MagIndex, MagMatch, MagMatcher, MagneticConfig, MeasuredProfile, ProfileBuffer, SearchArea,
+    self, features_from_attitude, features_from_up, level1_check, Level1Features, MagFeatures, MagIndex, MagMatcher,
+    MagneticConfig, MeasuredProfile, ProfileBuffer, SearchArea,
 };
+use indoornav_core::qc::{Reason, Verdict};
 use indoornav_core::sitemap::{MagPath, MagRp};
 use indoornav_core::survey;
 
@@ -186,26 +188,8 @@ impl PyMeasuredProfile {
         let d = vector("from_samples: distance_m", &distance_m).map_err(core_err)?;
         let f = rows::<3>("from_samples: features", &features).map_err(core_err)?;
         let steps = vector("from_samples: step_distance_m", &step_distance_m).map_err(core_err)?;
-        if d.len() != f.len() {
-            return Err(core_err(Error::invalid(
-                "from_samples",
-                format!("{} distances, {} features", d.len(), f.len()),
-            )));
-        }
-        let mut buf = ProfileBuffer::new(&cfg).map_err(core_err)?;
-        let mut k = 0;
-        for (&dist, feat) in d.iter().zip(&f) {
-            while k < steps.len() && steps[k] <= dist {
-                buf.mark_step(steps[k]).map_err(core_err)?;
-                k += 1;
-            }
-            buf.push(dist, MagFeatures::from_array(*feat)).map_err(core_err)?;
-        }
-        for &s in &steps[k..] {
-            buf.mark_step(s).map_err(core_err)?;
-        }
-        let mut inner = MeasuredProfile::default();
-        buf.profile(&mut inner);
+        let f: Vec<MagFeatures> = f.into_iter().map(MagFeatures::from_array).collect();
+        let inner = ProfileBuffer::profile_of_samples(&cfg, &d, &f, &steps).map_err(core_err)?;
         Ok(PyMeasuredProfile { inner })
     }
 
@@ -393,7 +377,7 @@ impl PyMagneticMap {
         profile: &PyMeasuredProfile,
         circle: Option<(f64, f64, f64)>,
         floor: Option<i32>,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let mut area = match circle {
             None => SearchArea::whole(),
             Some((x, y, r)) => SearchArea::circle(x, y, r),
@@ -402,51 +386,8 @@ impl PyMagneticMap {
         let PyMagneticMap { index, matcher } = self;
         let p = &profile.inner;
         let r = py.detach(|| matcher.match_profile(index, p, &area)).map_err(core_err)?;
-        match_to_dict(py, &r)
+        to_py(py, &r)
     }
-}
-
-fn match_to_dict<'py>(py: Python<'py>, r: &MagMatch) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("outcome", r.outcome.name())?;
-    d.set_item("position_m", r.position_m.map(|p| (p[0], p[1])))?;
-    d.set_item("floor", r.floor)?;
-    let cands = PyList::empty(py);
-    for c in &r.candidates {
-        let cd = PyDict::new(py);
-        cd.set_item("x_m", c.x_m)?;
-        cd.set_item("y_m", c.y_m)?;
-        cd.set_item("floor", c.floor)?;
-        cd.set_item("cost_ut2", c.cost_ut2)?;
-        cd.set_item("path", c.path)?;
-        cd.set_item("walk", c.walk)?;
-        cd.set_item("reversed", c.reversed)?;
-        cd.set_item("length_points", c.length_points)?;
-        cd.set_item("heading_rad", c.heading_rad)?;
-        cands.append(cd)?;
-    }
-    d.set_item("candidates", cands)?;
-    d.set_item("best_cost_ut2", r.best_cost_ut2)?;
-    d.set_item("best_rms_ut", r.best_rms_ut)?;
-    d.set_item("spread_m", r.spread_m)?;
-    d.set_item("b_range_ut", r.level1.b_range_ut)?;
-    d.set_item("b_std_ut", r.level1.b_std_ut)?;
-    d.set_item("profile_points", r.profile_points)?;
-    d.set_item("profile_length_m", r.profile_length_m)?;
-    let s = PyDict::new(py);
-    s.set_item("points_in_area", r.stats.points_in_area)?;
-    s.set_item("profiles_considered", r.stats.profiles_considered)?;
-    s.set_item("profiles_not_fitting", r.stats.profiles_not_fitting)?;
-    s.set_item("pruned_kim", r.stats.pruned_kim)?;
-    s.set_item("pruned_keogh", r.stats.pruned_keogh)?;
-    s.set_item("abandoned", r.stats.abandoned)?;
-    s.set_item("dtw_completed", r.stats.dtw_completed)?;
-    s.set_item("rejected_shape", r.stats.rejected_shape)?;
-    d.set_item("stats", s)?;
-    d.set_item("knn_position_m", r.knn_position_m.map(|p| (p[0], p[1])))?;
-    d.set_item("runner_up_cost_ut2", r.runner_up_cost_ut2)?;
-    d.set_item("ambiguity_ratio", r.ambiguity_ratio)?;
-    Ok(d)
 }
 
 /// Level 1 (4.3.3): None when a profile with this B range and standard deviation (uT) may be matched,
@@ -458,12 +399,15 @@ fn mag_level1_check(b_range_ut: f64, b_std_ut: f64, config: Option<&PyConfig>) -
 }
 
 /// Level-2 threshold rule (4.3.3) on the distance between a fix and the current estimate: (used, sigma_m,
-/// reason).
+/// reason); a refused fix has an infinite sigma (the thesis's sigma_mmMax).
 #[pyfunction]
 #[pyo3(signature = (d_m, config = None))]
 fn mag_level2_threshold_rule(d_m: f64, config: Option<&PyConfig>) -> (bool, f64, &'static str) {
-    let o = level2_threshold_rule(d_m, &magnetic_config(config));
-    (o.used, o.sigma_m, o.reason)
+    match magnetic_config(config).level2_rule().judge(d_m, 0.0, [[0.0; 2]; 2]) {
+        Verdict::Keep(r) => (true, magnetic_config(config).level2_sigma_m, r.name()),
+        Verdict::Scale(sigma_m, r) => (true, sigma_m, r.name()),
+        Verdict::Refuse(r) => (false, f64::INFINITY, r.name()),
+    }
 }
 
 /// Search radius around a DR/WiFi estimate from its 2x2 covariance (5.4).
@@ -471,20 +415,6 @@ fn mag_level2_threshold_rule(d_m: f64, config: Option<&PyConfig>) -> (bool, f64,
 #[pyo3(signature = (cov_xy_m2, config = None))]
 fn mag_dr_search_radius_m(cov_xy_m2: [[f64; 2]; 2], config: Option<&PyConfig>) -> f64 {
     magnetic::dr_search_radius_m(cov_xy_m2, &magnetic_config(config))
-}
-
-/// The recording with `offset_ut` removed from every magnetometer reading (device frame).
-fn with_mag_offset(
-    rec: &indoornav_core::recording::Recording,
-    offset_ut: Option<[f64; 3]>,
-) -> indoornav_core::recording::Recording {
-    let mut r = rec.clone();
-    if let Some(o) = offset_ut {
-        for m in r.mag_ut.xyz.iter_mut() {
-            *m = [m[0] - o[0], m[1] - o[1], m[2] - o[2]];
-        }
-    }
-    r
 }
 
 /// Magnetic features (B, B_D, B_H) of every magnetometer sample of a recording, levelled with the attitude
@@ -504,7 +434,10 @@ fn mag_feature_series<'py>(
     let rec = recording.inner.clone();
     let (series, stats) = py
         .detach(|| -> Result<_, Error> {
-            let rec = with_mag_offset(&rec, offset_ut);
+            let rec = match offset_ut {
+                Some(o) => std::sync::Arc::new(magnetic::without_mag_offset(&rec, o)),
+                None => rec,
+            };
             let track = survey::prepare::survey_attitude(&rec, &cfg)?;
             Ok(survey::prepare::mag_feature_series(&rec, &track, &cfg.magnetic, cfg.survey.max_mag_gap_s))
         })
@@ -604,40 +537,8 @@ fn mag_walk_profiles(
         Some(h) => Some(vector("mag_walk_profiles: step_heading_rad", h).map_err(core_err)?),
         None => None,
     };
-    if t.len() != f.len() || st.len() != sd.len() || sh.as_ref().is_some_and(|h| h.len() != st.len()) {
-        return Err(core_err(Error::invalid(
-            "mag_walk_profiles",
-            format!(
-                "{} sample times for {} features; {} step times, {} distances, {} headings",
-                t.len(),
-                f.len(),
-                st.len(),
-                sd.len(),
-                sh.as_ref().map_or(st.len(), |h| h.len())
-            ),
-        )));
-    }
-    let out = py
-        .detach(|| -> Result<Vec<MeasuredProfile>, Error> {
-            let mut buf = ProfileBuffer::new(&cfg)?;
-            let mut out = Vec::with_capacity(st.len());
-            let mut i = 0;
-            for (k, (&ts, &d)) in st.iter().zip(&sd).enumerate() {
-                while i < t.len() && t[i] <= ts {
-                    buf.push_timed(t[i], MagFeatures::from_array(f[i]))?;
-                    i += 1;
-                }
-                match &sh {
-                    Some(h) => buf.step_timed_heading(ts, d, h[k])?,
-                    None => buf.step_timed(ts, d)?,
-                }
-                let mut p = MeasuredProfile::default();
-                buf.profile(&mut p);
-                out.push(p);
-            }
-            Ok(out)
-        })
-        .map_err(core_err)?;
+    let f: Vec<MagFeatures> = f.into_iter().map(MagFeatures::from_array).collect();
+    let out = py.detach(|| ProfileBuffer::walk_profiles(&cfg, &t, &f, &st, &sd, sh.as_deref())).map_err(core_err)?;
     Ok(out.into_iter().map(|inner| PyMeasuredProfile { inner }).collect())
 }
 
@@ -672,7 +573,7 @@ impl PyMagConsistency {
         fix_y_m: f64,
     ) -> (bool, usize, f64, &'static str) {
         let o = self.inner.check(dr_distance_m, [dr_x_m, dr_y_m], [fix_x_m, fix_y_m]);
-        (o.confirmed, o.compared, o.closest_m, o.reason)
+        (o.confirmed, o.compared, o.closest_m, o.verdict.name())
     }
 
     /// Forgets every earlier fix.
@@ -684,7 +585,7 @@ impl PyMagConsistency {
 /// Every magnetic outcome code.
 #[pyfunction]
 fn mag_outcome_names() -> Vec<&'static str> {
-    magnetic::MagOutcome::ALL.iter().map(|o| o.name()).collect()
+    Reason::MAGNETIC.iter().map(|o| o.name()).collect()
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -7,10 +7,11 @@ use pyo3::types::PyDict;
 
 use crate::config::PyConfig;
 use crate::errors::{core_err, InputError};
+use crate::marshal::to_py;
 use crate::recording::PyRecording;
-use crate::trajectory::trajectory_to_dict;
-use indoornav_core::filter::{FilterInit, FixOutcome, Gate, PositionFilter, PositionFix};
-use indoornav_core::pdr::{self, DrInit, FitLaw, StepEvent, StepLaw, StepModel, StepStats, TruthSegment};
+use indoornav_core::filter::{FilterInit, PositionFilter, PositionFix};
+use indoornav_core::pdr::{self, FitLaw, StepEvent, StepLaw, StepModel, TruthSegment};
+use indoornav_core::qc::Level2;
 use indoornav_core::trajectory::FixSource;
 use indoornav_core::Config;
 
@@ -158,21 +159,6 @@ impl PyStepModel {
     }
 }
 
-fn stats_dict<'py>(py: Python<'py>, s: &StepStats) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("samples", s.samples)?;
-    d.set_item("skipped_samples", s.skipped_samples)?;
-    d.set_item("gaps", s.gaps)?;
-    d.set_item("peaks", s.peaks)?;
-    d.set_item("rejected_small", s.rejected_small)?;
-    d.set_item("merged_too_fast", s.merged_too_fast)?;
-    d.set_item("steps", s.steps)?;
-    d.set_item("bouts", s.bouts)?;
-    d.set_item("short_bouts", s.short_bouts)?;
-    d.set_item("short_bout_steps", s.short_bout_steps)?;
-    Ok(d)
-}
-
 /// Step arrays: `t_s`, `period_s`, `f_hz`, `accel_var_m2s4`, `swing_mps2`, `first_of_bout`.
 pub fn events_dict<'py>(py: Python<'py>, ev: &[StepEvent]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
@@ -197,7 +183,7 @@ fn detect_steps<'py>(
     let rec = recording.inner.clone();
     let (events, stats) = py.detach(move || pdr::detect_steps(&rec.accel_mps2, &cfg.pdr));
     let d = events_dict(py, &events)?;
-    d.set_item("stats", stats_dict(py, &stats)?)?;
+    d.set_item("stats", to_py(py, &stats)?)?;
     Ok(d)
 }
 
@@ -266,7 +252,7 @@ fn step_segments<'py>(
     let segs = py.detach(move || {
         let mut out = Vec::new();
         for (w, rec) in recs.iter().enumerate() {
-            out.extend(pdr::walk_truth_segments(rec, &cfg, w as u32));
+            out.extend(indoornav_core::fusion::walk_truth_segments(rec, &cfg, w as u32));
         }
         out
     });
@@ -323,24 +309,11 @@ fn fix_source(name: &str) -> PyResult<FixSource> {
     })
 }
 
-fn outcome_dict<'py>(py: Python<'py>, o: &FixOutcome) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    d.set_item("innovation_e_m", o.innovation_e_m)?;
-    d.set_item("innovation_n_m", o.innovation_n_m)?;
-    d.set_item("innovation_m", o.innovation_m)?;
-    d.set_item("nis", o.nis)?;
-    d.set_item("used", o.used)?;
-    d.set_item("reason", o.reason)?;
-    d.set_item("effective_sigma_m", o.effective_sigma_m)?;
-    Ok(d)
-}
-
 /// The position-tracking Kalman filter (4-10, 4-11) for experiments from Python: predict per step, update
-/// with 2-D fixes. Gates: `"config"` (both `[filter]` gates), `"none"`, `"innovation"`, `"chi2"`.
+/// with 2-D fixes, optionally gated on the innovation and its normalised square (`qc::Level2::Gated`).
 #[pyclass(name = "PositionFilter", module = "indoornav._core")]
 pub struct PyPositionFilter {
     inner: PositionFilter,
-    cfg: Config,
 }
 
 #[pymethods]
@@ -361,7 +334,7 @@ impl PyPositionFilter {
         let cfg = config_or_default(config);
         let init = FilterInit { t_s, x_m, y_m, heading_rad, floor, position_sigma_m, heading_sigma_rad };
         let inner = PositionFilter::new(&init, &cfg.filter).map_err(core_err)?;
-        Ok(PyPositionFilter { inner, cfg })
+        Ok(PyPositionFilter { inner })
     }
 
     /// One step: model length (m) after a heading change (rad).
@@ -369,8 +342,10 @@ impl PyPositionFilter {
         self.inner.predict_step(t_s, length_m, dheading_rad).map_err(core_err)
     }
 
-    /// The plain update with a fix (isotropic `sigma_m`, or a 2x2 `cov_m2`); returns the outcome dict.
-    #[pyo3(signature = (t_s, x_m, y_m, sigma_m = None, cov_m2 = None, source = "known", gate = "config", adaptive = false))]
+    /// The update with a fix (isotropic `sigma_m`, or a 2x2 `cov_m2`), refused when its innovation exceeds
+    /// `max_innovation_m` or its normalised innovation squared `max_nis` (no gate by default); `adaptive`
+    /// uses the AKF of 4-12..4-18. Returns the outcome dict.
+    #[pyo3(signature = (t_s, x_m, y_m, sigma_m = None, cov_m2 = None, source = "known", max_innovation_m = f64::INFINITY, max_nis = f64::INFINITY, adaptive = false))]
     #[allow(clippy::too_many_arguments)]
     fn update_position<'py>(
         &mut self,
@@ -381,33 +356,18 @@ impl PyPositionFilter {
         sigma_m: Option<f64>,
         cov_m2: Option<[[f64; 2]; 2]>,
         source: &str,
-        gate: &str,
+        max_innovation_m: f64,
+        max_nis: f64,
         adaptive: bool,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let src = fix_source(source)?;
         let fix = match (sigma_m, cov_m2) {
             (Some(s), None) => PositionFix::isotropic(src, t_s, x_m, y_m, s),
             (None, Some(c)) => PositionFix { source: src, t_s, x_m, y_m, cov_m2: c },
             _ => return Err(InputError::new_err("update_position: give exactly one of sigma_m and cov_m2")),
         };
-        let f = &self.cfg.filter;
-        let gate = match gate {
-            "config" => Gate::from_config(f),
-            "none" => Gate::None,
-            "innovation" => Gate::Innovation { max_m: f.max_innovation_m },
-            "chi2" => Gate::ChiSquare { max_nis: f.max_nis },
-            other => {
-                return Err(InputError::new_err(format!(
-                    "unknown gate `{other}` (known: config, none, innovation, chi2)"
-                )))
-            }
-        };
-        let out = if adaptive {
-            self.inner.update_position_adaptive(&fix, gate)
-        } else {
-            self.inner.update_position(&fix, gate)
-        };
-        outcome_dict(py, &out)
+        let (out, _) = Level2::Gated { max_innovation_m, max_nis, adaptive }.offer(&mut self.inner, &fix);
+        to_py(py, &out)
     }
 
     #[getter]
@@ -444,42 +404,6 @@ impl PyPositionFilter {
     }
 }
 
-/// The strategy `dr` on one recording. `start_pose` (t_s, x_m, y_m, heading_rad, floor) replaces the known
-/// start pose from the truth. Returns `trajectory` (the dict `Trajectory.from_dict` takes), `steps` (every
-/// detected step with `length_m`, `heading_rad`, `dheading_rad`), `first_used_step`, `heading_offset_rad`,
-/// `step_model` and `stats`.
-#[pyfunction]
-#[pyo3(signature = (recording, config = None, step_model = None, start_pose = None))]
-fn run_dr<'py>(
-    py: Python<'py>,
-    recording: &PyRecording,
-    config: Option<&PyConfig>,
-    step_model: Option<&PyStepModel>,
-    start_pose: Option<(f64, f64, f64, f64, i32)>,
-) -> PyResult<Bound<'py, PyDict>> {
-    let cfg = config_or_default(config);
-    let rec = recording.inner.clone();
-    let model = step_model.map(|m| m.inner.clone());
-    let init = match start_pose {
-        None => DrInit::FirstTruthPose,
-        Some((t_s, x_m, y_m, heading_rad, floor)) => DrInit::Pose { t_s, x_m, y_m, heading_rad, floor },
-    };
-    let out = py.detach(move || pdr::dead_reckon(&rec, &cfg, &init, model.as_ref())).map_err(core_err)?;
-    let d = PyDict::new(py);
-    d.set_item("trajectory", trajectory_to_dict(py, &out.trajectory)?)?;
-    let events: Vec<StepEvent> = out.steps.iter().map(|s| s.event).collect();
-    let steps = events_dict(py, &events)?;
-    steps.set_item("length_m", PyArray1::from_iter(py, out.steps.iter().map(|s| s.length_m)))?;
-    steps.set_item("heading_rad", PyArray1::from_iter(py, out.steps.iter().map(|s| s.heading_rad)))?;
-    steps.set_item("dheading_rad", PyArray1::from_iter(py, out.steps.iter().map(|s| s.dheading_rad)))?;
-    d.set_item("steps", steps)?;
-    d.set_item("first_used_step", out.first_used_step)?;
-    d.set_item("heading_offset_rad", out.heading_offset_rad)?;
-    d.set_item("step_model", PyStepModel { inner: out.model })?;
-    d.set_item("stats", stats_dict(py, &out.stats)?)?;
-    Ok(d)
-}
-
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStepModel>()?;
     m.add_class::<PyPositionFilter>()?;
@@ -487,6 +411,5 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_segments, m)?)?;
     m.add_function(wrap_pyfunction!(fit_step_model_segments, m)?)?;
     m.add_function(wrap_pyfunction!(plausible_segments, m)?)?;
-    m.add_function(wrap_pyfunction!(run_dr, m)?)?;
     Ok(())
 }

@@ -31,7 +31,7 @@ pub fn trajectory_to_dict<'py>(py: Python<'py>, traj: &Trajectory) -> PyResult<B
     d.set_item("fix_y_m", PyArray1::from_iter(py, f.iter().map(|x| x.y_m)))?;
     d.set_item("fix_sigma_m", PyArray1::from_iter(py, f.iter().map(|x| x.sigma_m)))?;
     d.set_item("fix_used", PyArray1::from_iter(py, f.iter().map(|x| x.used)))?;
-    d.set_item("fix_reason", f.iter().map(|x| x.reason).collect::<Vec<_>>())?;
+    d.set_item("fix_reason", f.iter().map(|x| x.reason.name()).collect::<Vec<_>>())?;
     d.set_item("fix_innovation_m", PyArray1::from_iter(py, f.iter().map(|x| x.innovation_m)))?;
     d.set_item("fix_cost", PyArray1::from_iter(py, f.iter().map(|x| x.cost)))?;
     Ok(d)

@@ -318,7 +318,7 @@ fn fixes_to_dict<'py>(py: Python<'py>, fixes: &[WifiFix]) -> PyResult<Bound<'py,
     d.set_item("t_s", PyArray1::from_iter(py, fixes.iter().map(|f| f.t_s)))?;
     d.set_item("has_position", PyArray1::from_iter(py, fixes.iter().map(|f| f.position.is_some())))?;
     d.set_item("accepted", PyArray1::from_iter(py, fixes.iter().map(|f| f.accepted)))?;
-    d.set_item("reason", fixes.iter().map(|f| f.reason).collect::<Vec<_>>())?;
+    d.set_item("reason", fixes.iter().map(|f| f.reason.name()).collect::<Vec<_>>())?;
     d.set_item("x_m", PyArray1::from_iter(py, fixes.iter().map(|f| pos(f, &|p| p.x_m))))?;
     d.set_item("y_m", PyArray1::from_iter(py, fixes.iter().map(|f| pos(f, &|p| p.y_m))))?;
     d.set_item("sigma_m", PyArray1::from_iter(py, fixes.iter().map(|f| pos(f, &|p| p.sigma_m))))?;
@@ -342,7 +342,7 @@ fn fix_to_dict<'py>(py: Python<'py>, f: &WifiFix) -> PyResult<Bound<'py, PyDict>
     d.set_item("t_s", f.t_s)?;
     d.set_item("method", f.method.name())?;
     d.set_item("accepted", f.accepted)?;
-    d.set_item("reason", f.reason)?;
+    d.set_item("reason", f.reason.name())?;
     match f.position {
         Some(p) => {
             d.set_item("x_m", p.x_m)?;

@@ -134,8 +134,6 @@ def run(args: argparse.Namespace) -> int:
     if suffix not in (".csv", ".geojson", ".json"):
         raise strat.StrategyError(f"--out {out}: the suffix must be .csv or .geojson")
     info = strat.info(args.strategy)
-    if not info.available:
-        strat.resolve(args.strategy)  # raises with the list of available strategies
     config = load_config(args.config)
     site_map = None
     if info.needs_map:
@@ -146,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
     init = strat.Init.for_recording(args.init, rec)
     if args.step_model:
         models = strat.StepModels.given(load_step_model(args.step_model), args.step_model)
-        site_map = strat.FusionModel([], config, models, _site_map=site_map)
+        site_map = strat.FusionModel([], config, models, site_map=site_map)
     try:
         traj = strat.run_strategy(args.strategy, site_map, rec, config, init)
     except IndoornavError:
@@ -161,7 +159,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as e:
         raise InputError(f"cannot write {out}: {e.strerror or e}") from None
     # The truth points of the given start pose are not scored, as in indoornav evaluate.
-    k = strat.start_pose_truth_count(rec.truth_xy_m, config) if args.init == "truth" else 0
+    k = strat.scored_from(rec, args.init, config)
     n_truth = max(0, len(rec.truth_t_s) - k)
     msg = f"{args.strategy}: {len(traj)} epochs, {len(traj.fix_t_s)} fixes -> {out}"
     if n_truth:

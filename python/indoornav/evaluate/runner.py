@@ -24,6 +24,7 @@ from typing import Any, Callable, Optional, Sequence, TextIO
 
 import numpy as np
 
+from .. import io as nav_io
 from .. import strategies as strat
 from .._core import Config, IndoornavError, InputError
 from ..datasets import Dataset, Walk
@@ -40,10 +41,6 @@ _MAP_CACHE_SIZE = 4  # site maps and trained models of recent folds
 
 def default_reader(path: Path) -> Any:
     """Reads a log with the readers, strict mode."""
-    try:
-        from .. import io as nav_io
-    except ImportError:
-        raise InputError(f"reading {path} needs indoornav.io (the log readers), not available in this build") from None
     return nav_io.read(path, strict=True)
 
 
@@ -179,7 +176,7 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
         np.asarray(rec.truth_t_s, dtype=float),
         truth_xy_m,
         np.asarray(rec.truth_floor).reshape(-1),
-        scored_from=strat.start_pose_truth_count(truth_xy_m, config) if task.init == "truth" else 0,
+        scored_from=strat.scored_from(rec, task.init, config),
     )
     if run.n_truth == 0:
         return task.index, run
@@ -195,9 +192,7 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
     site_map = None
     if any(s.needs_map and s.trainer is None for s in task.strategies):
         try:
-            builder = task.map_builder
-            if builder is None:
-                raise strat.StrategyError("no site-map builder")
+            builder = task.map_builder or strat.build_map
             train = [LoadedWalk(w, task.reader) for w in fold.train]
             key = (builder, fold.name, tuple(sorted(fold.train_ids)), task.config_toml)
             site_map = _MAPS.get(key, lambda: builder(train, config))
@@ -316,19 +311,18 @@ def evaluate(
 ) -> Evaluation:
     """Runs ``strategy_names`` over every fold of ``protocol`` on ``dataset``.
 
-    ``reader`` (default: the log readers, strict) and ``map_builder`` (default: the registered survey builder,
-    needed only when a selected strategy uses a site map) are the two plug points besides the strategies.
+    ``reader`` (default: the log readers, strict) and ``map_builder`` (default: the survey builder,
+    :func:`indoornav.strategies.build_map`, used only when a selected strategy without a trainer of its own
+    takes a site map) are the two plug points besides the strategies.
     """
     if init not in strat.Init.KINDS:
         raise strat.StrategyError(f"unknown initialisation {init!r}; known: {', '.join(strat.Init.KINDS)}")
     specs = []
     for name in strategy_names:
         s = strat.info(name)
-        if s.runner is None:
-            raise strat.StrategyError(f"strategy {name!r} ({s.description}) is not available in this build yet")
         specs.append(StrategySpec(name, s.runner, s.needs_map, s.trainer))
     if any(s.needs_map and s.trainer is None for s in specs) and map_builder is None:
-        map_builder = strat.map_builder()
+        map_builder = strat.build_map
     folds = make_folds(protocol, dataset.walks)
     config = config if config is not None else Config.default()
     config_toml = config.to_toml()

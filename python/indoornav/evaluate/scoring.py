@@ -149,12 +149,17 @@ def check_fixes(traj: Trajectory, truth_t_s, truth_xy_m) -> FixCheck:
 
 def fix_summary(checks: list[FixCheck]) -> dict[str, dict[str, Any]]:
     """Per fix source: ``n`` offered, ``used``, ``rejected``, ``share_over_10m`` (of the fixes inside the truth
-    span; None when none is), plus ``compared`` (fixes inside the truth span) and ``rejected_by`` (reason
-    counts)."""
+    span; None when none is), plus ``compared`` (fixes inside the truth span), ``used_compared`` and
+    ``used_over_10m`` (the used ones among them, and how many of those were more than 10 m off) and
+    ``rejected_by`` (reason counts)."""
     by: dict[str, dict[str, Any]] = {}
     for c in checks:
         for k, src in enumerate(c.source):
-            s = by.setdefault(src, {"n": 0, "used": 0, "rejected": 0, "compared": 0, "over": 0, "rejected_by": {}})
+            s = by.setdefault(
+                src,
+                {"n": 0, "used": 0, "rejected": 0, "compared": 0, "over": 0, "used_compared": 0, "used_over": 0,
+                 "rejected_by": {}},
+            )  # fmt: skip
             s["n"] += 1
             if c.used[k]:
                 s["used"] += 1
@@ -166,6 +171,9 @@ def fix_summary(checks: list[FixCheck]) -> dict[str, dict[str, Any]]:
             if np.isfinite(d):
                 s["compared"] += 1
                 s["over"] += int(d > FAR_FIX_M)
+                if c.used[k]:
+                    s["used_compared"] += 1
+                    s["used_over"] += int(d > FAR_FIX_M)
     out = {}
     for src in sorted(by):
         s = by[src]
@@ -175,6 +183,8 @@ def fix_summary(checks: list[FixCheck]) -> dict[str, dict[str, Any]]:
             "rejected": s["rejected"],
             "share_over_10m": s["over"] / s["compared"] if s["compared"] else None,
             "compared": s["compared"],
+            "used_compared": s["used_compared"],
+            "used_over_10m": s["used_over"],
             "rejected_by": dict(sorted(s["rejected_by"].items())),
         }
     return out

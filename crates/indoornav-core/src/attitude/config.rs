@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_count, check_range};
 use crate::error::{Error, Result};
+use crate::validate::{check_count, check_range};
 
 /// The largest number of update epochs a detector window may span (the windows are fixed-size ring buffers,
 /// so the filter never allocates while running).
@@ -136,7 +136,9 @@ pub struct AttitudeConfig {
     pub use_pseudo_velocity: bool,
     /// Pseudo-velocity noise density while quasi-static, m/s.
     pub pseudo_velocity_static_mps: f64,
-    /// Pseudo-velocity noise density while moving, m/s.
+    /// Spread of the velocity while moving, m/s: the pseudo-velocity's noise density (a 1-second
+    /// standard deviation; an epoch of length T gets R = sigma^2 / T), and the velocity's standard deviation
+    /// after a reset.
     pub pseudo_velocity_moving_mps: f64,
     /// Mechanized speed above which the velocity is reset instead of observed, m/s.
     pub max_pseudo_velocity_mps: f64,

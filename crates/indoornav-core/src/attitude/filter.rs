@@ -167,6 +167,9 @@ struct Params {
     use_pv: bool,
     pv_static_psd: f64,
     pv_moving_psd: f64,
+    /// Velocity variance after a reset (alignment, too fast a mechanization): the walker's speed is known to
+    /// within the same `pseudo_velocity_moving_mps`, now as a plain standard deviation, (m/s)^2.
+    v_reset_var_m2ps2: f64,
     pv_max_mps: f64,
     use_pp: bool,
     pp_psd: f64,
@@ -232,6 +235,7 @@ impl Params {
             use_pv: c.use_pseudo_velocity,
             pv_static_psd: c.pseudo_velocity_static_mps.powi(2),
             pv_moving_psd: c.pseudo_velocity_moving_mps.powi(2),
+            v_reset_var_m2ps2: c.pseudo_velocity_moving_mps.powi(2),
             pv_max_mps: c.max_pseudo_velocity_mps,
             use_pp: c.use_pseudo_position,
             pp_psd: c.pseudo_position_m.powi(2),
@@ -698,7 +702,7 @@ impl Running {
         if p.use_bg {
             kf.reset_block(state::GYRO_BIAS, Vector3::repeat(p.bg_var0));
         }
-        kf.reset_block(state::VEL, Vector3::repeat(p.pv_moving_psd));
+        kf.reset_block(state::VEL, Vector3::repeat(p.v_reset_var_m2ps2));
         kf.reset_block(state::POS, Vector3::repeat(p.pp_psd));
         if p.use_ba {
             kf.reset_block(state::ACCEL_BIAS, Vector3::repeat(p.ba_var0));
@@ -832,7 +836,7 @@ impl Running {
 
     fn reset_velocity(&mut self, p: &Params, diag: &mut AttitudeDiagnostics) {
         self.v = Vector3::zeros();
-        self.kf.reset_block(state::VEL, Vector3::repeat(p.pv_moving_psd));
+        self.kf.reset_block(state::VEL, Vector3::repeat(p.v_reset_var_m2ps2));
         self.anchor = self.r;
         diag.velocity_resets += 1;
     }

@@ -16,22 +16,25 @@
 //! 4-10). The filter is an extended KF linearised at the current state; the covariance update uses the Joseph
 //! form so it stays symmetric positive definite for any gain, including the adaptive one.
 //!
-//! Three updates with the same measurement model (4-11):
-//! - [`PositionFilter::update_position`]: the plain KF update, with an optional [`Gate`];
-//! - the same with [`Gate::Innovation`] / [`Gate::ChiSquare`] for quality control;
+//! Two updates with the same measurement model (4-11), and a preview:
+//! - [`PositionFilter::update_position`]: the plain KF update;
 //! - [`PositionFilter::update_position_adaptive`]: the AKF of 4-12..4-18, whose gain uses the moving-window
-//!   innovation covariance (N = 3 by default) instead of the predicted one.
+//!   innovation covariance (N = 3 by default) instead of the predicted one;
+//! - [`PositionFilter::preview`]: the innovation and its normalised square without an update.
 //!
 //! Every update returns a [`FixOutcome`] (innovation, its norm, the normalised innovation squared, used or
-//! not and why), so quality control can be layered on by the callers (WiFi, magnetic matching, fusion).
+//! not and why). The filter itself refuses only fixes it cannot use (invalid, singular); which fixes to
+//! offer and with what sigma is quality control's (`crate::qc::Level2`: gates, the threshold rule, the
+//! fusion rule).
 
 use nalgebra::{Matrix2, Matrix4, Matrix4x2, SMatrix, Vector2, Vector4};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_count, check_range};
 use crate::error::{Error, Result};
+use crate::qc::Reason;
 use crate::trajectory::{Epoch, FixRecord, FixSource};
 use crate::units::{deg_to_rad, wrap_pi};
+use crate::validate::{check_count, check_range};
 
 /// Named layout of the error state.
 pub mod state {
@@ -47,7 +50,7 @@ pub mod state {
     pub const DIM: usize = 4;
 }
 
-/// `[filter]`: initial uncertainty, per-step process noise, gates and the adaptive window.
+/// `[filter]`: initial uncertainty, per-step process noise and the adaptive window.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FilterConfig {
@@ -65,10 +68,6 @@ pub struct FilterConfig {
     pub step_scale_walk_sigma_ratio: f64,
     /// Per-step isotropic position noise, m.
     pub position_walk_sigma_m: f64,
-    /// Innovation gate, m.
-    pub max_innovation_m: f64,
-    /// Chi-square gate on the normalised innovation squared.
-    pub max_nis: f64,
     /// Window N of the adaptive update (4-15).
     pub adaptive_window_count: usize,
 }
@@ -83,8 +82,6 @@ impl FilterConfig {
         check_range("filter.heading_step_sigma_deg", self.heading_step_sigma_deg, 0.0, 30.0)?;
         check_range("filter.step_scale_walk_sigma_ratio", self.step_scale_walk_sigma_ratio, 0.0, 0.5)?;
         check_range("filter.position_walk_sigma_m", self.position_walk_sigma_m, 0.0, 5.0)?;
-        check_range("filter.max_innovation_m", self.max_innovation_m, 0.1, 1e4)?;
-        check_range("filter.max_nis", self.max_nis, 0.1, 1e6)?;
         check_count("filter.adaptive_window_count", self.adaptive_window_count, 1, 100)?;
         Ok(())
     }
@@ -163,39 +160,8 @@ impl PositionFix {
     }
 }
 
-/// A gate applied before an update.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Gate {
-    /// Use every valid fix.
-    None,
-    /// Reject a fix whose innovation norm exceeds this, metres (thesis 5.4: 15 m).
-    Innovation {
-        /// Largest accepted innovation, metres.
-        max_m: f64,
-    },
-    /// Reject a fix whose normalised innovation squared exceeds this (chi-square, 2 degrees of freedom).
-    ChiSquare {
-        /// Largest accepted NIS.
-        max_nis: f64,
-    },
-    /// Both gates.
-    Both {
-        /// Largest accepted innovation, metres.
-        max_m: f64,
-        /// Largest accepted NIS.
-        max_nis: f64,
-    },
-}
-
-impl Gate {
-    /// Both gates with the `[filter]` thresholds.
-    pub fn from_config(cfg: &FilterConfig) -> Self {
-        Gate::Both { max_m: cfg.max_innovation_m, max_nis: cfg.max_nis }
-    }
-}
-
 /// What an update did with a fix.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct FixOutcome {
     /// Innovation east: fix minus predicted position, metres (NaN when the fix was invalid).
     pub innovation_e_m: f64,
@@ -208,9 +174,9 @@ pub struct FixOutcome {
     pub nis: f64,
     /// Whether the fix changed the state.
     pub used: bool,
-    /// A stable snake_case code: `used`, `invalid_fix`, `innovation_above_gate`, `nis_above_gate`,
-    /// `singular_innovation`.
-    pub reason: &'static str,
+    /// Why: [`Reason::Used`], [`Reason::InvalidFix`], [`Reason::SingularInnovation`], [`Reason::Preview`]
+    /// from the filter itself; quality control puts its own reason on the outcomes it decides.
+    pub reason: Reason,
     /// Standard deviation per axis the update effectively gave the fix, metres (larger than the fix's own
     /// when the adaptive update inflated it; NaN when not used).
     pub effective_sigma_m: f64,
@@ -338,7 +304,7 @@ impl PositionFilter {
     }
 
     /// What an update would see for this fix (innovation, NIS), without applying it. `used` is false and
-    /// `reason` is `preview` (or `invalid_fix`).
+    /// `reason` is [`Reason::Preview`] (or [`Reason::InvalidFix`]).
     pub fn preview(&self, fix: &PositionFix) -> FixOutcome {
         if !fix.is_valid() {
             return Self::invalid_outcome();
@@ -350,7 +316,7 @@ impl PositionFilter {
             innovation_m: y.norm(),
             nis,
             used: false,
-            reason: "preview",
+            reason: Reason::Preview,
             effective_sigma_m: f64::NAN,
         }
     }
@@ -362,59 +328,37 @@ impl PositionFilter {
             innovation_m: f64::NAN,
             nis: f64::NAN,
             used: false,
-            reason: "invalid_fix",
+            reason: Reason::InvalidFix,
             effective_sigma_m: f64::NAN,
         }
     }
 
-    fn gate(gate: Gate, innov_m: f64, nis: f64) -> Option<&'static str> {
-        let (max_m, max_nis) = match gate {
-            Gate::None => (f64::INFINITY, f64::INFINITY),
-            Gate::Innovation { max_m } => (max_m, f64::INFINITY),
-            Gate::ChiSquare { max_nis } => (f64::INFINITY, max_nis),
-            Gate::Both { max_m, max_nis } => (max_m, max_nis),
-        };
-        if innov_m > max_m {
-            Some("innovation_above_gate")
-        } else if nis > max_nis {
-            Some("nis_above_gate")
-        } else {
-            None
-        }
-    }
-
-    /// The innovation y, its predicted covariance S and the outcome so far of a fix that passed validation
-    /// and `gate`; `Err` is the final outcome of one that did not (state untouched).
-    fn gated_innovation(
+    /// The innovation y, its predicted covariance S and the outcome so far of a valid fix; `Err` is the
+    /// final outcome of an invalid one (state untouched).
+    fn checked_innovation(
         &self,
         fix: &PositionFix,
-        gate: Gate,
     ) -> std::result::Result<(Vector2<f64>, Matrix2<f64>, FixOutcome), FixOutcome> {
         if !fix.is_valid() {
             return Err(Self::invalid_outcome());
         }
         let (y, s, nis) = self.innovation(fix);
-        let mut out = FixOutcome {
+        let out = FixOutcome {
             innovation_e_m: y[0],
             innovation_n_m: y[1],
             innovation_m: y.norm(),
             nis,
             used: false,
-            reason: "used",
+            reason: Reason::Used,
             effective_sigma_m: f64::NAN,
         };
-        if let Some(why) = Self::gate(gate, out.innovation_m, nis) {
-            out.reason = why;
-            return Err(out);
-        }
         Ok((y, s, out))
     }
 
-    /// The position-fix update (4-11) with the fix's own covariance, after `gate`. Invalid fixes (non-finite,
-    /// covariance not symmetric positive definite) and gated ones leave the state untouched; the outcome
-    /// says why.
-    pub fn update_position(&mut self, fix: &PositionFix, gate: Gate) -> FixOutcome {
-        let (y, s, mut out) = match self.gated_innovation(fix, gate) {
+    /// The position-fix update (4-11) with the fix's own covariance. Invalid fixes (non-finite, covariance
+    /// not symmetric positive definite) leave the state untouched; the outcome says why.
+    pub fn update_position(&mut self, fix: &PositionFix) -> FixOutcome {
+        let (y, s, mut out) = match self.checked_innovation(fix) {
             Ok(v) => v,
             Err(refused) => return refused,
         };
@@ -422,7 +366,7 @@ impl PositionFilter {
             out.used = true;
             out.effective_sigma_m = fix.sigma_m();
         } else {
-            out.reason = "singular_innovation";
+            out.reason = Reason::SingularInnovation;
         }
         out
     }
@@ -435,9 +379,10 @@ impl PositionFilter {
     /// innovations lower the gain (the thesis's intent: rely less on a source that has been jumping) while
     /// small ones never raise it above the plain KF gain, which a window of two or three innovations would
     /// otherwise do at random. That is the same as inflating R to R' = C - H P H', so the Joseph update with
-    /// R' is exact for this gain. Gated fixes do not enter the window.
-    pub fn update_position_adaptive(&mut self, fix: &PositionFix, gate: Gate) -> FixOutcome {
-        let (y, s, mut out) = match self.gated_innovation(fix, gate) {
+    /// R' is exact for this gain. Only fixes offered to this update enter the window (quality control that
+    /// refuses a fix keeps it out).
+    pub fn update_position_adaptive(&mut self, fix: &PositionFix) -> FixOutcome {
+        let (y, s, mut out) = match self.checked_innovation(fix) {
             Ok(v) => v,
             Err(refused) => return refused,
         };
@@ -448,7 +393,7 @@ impl PositionFilter {
             out.used = true;
             out.effective_sigma_m = (0.5 * r_eff.trace()).max(0.0).sqrt();
         } else {
-            out.reason = "singular_innovation";
+            out.reason = Reason::SingularInnovation;
         }
         out
     }
@@ -624,7 +569,7 @@ mod tests {
             }
             let [e, n] = f.position_m();
             let fix = PositionFix::isotropic(FixSource::Wifi, t, e + 1.0, n - 1.0, 2.0);
-            let out = f.update_position(&fix, Gate::from_config(&cfg()));
+            let out = f.update_position(&fix);
             assert!(out.used, "{out:?}");
             let tr = f.cov_xy_m2()[0][0] + f.cov_xy_m2()[1][1];
             assert!(tr < last_trace, "fix did not shrink the covariance");
@@ -637,26 +582,28 @@ mod tests {
 
     #[test]
     fn a_fix_far_outside_the_covariance_is_reported_and_gated() {
+        use crate::qc::Level2;
         let mut f = PositionFilter::new(&FilterInit::pose(0.0, 0.0, 0.0, 0.0, 0), &cfg()).unwrap();
         for k in 0..10 {
             f.predict_step(0.5 * (k + 1) as f64, 0.7, 0.0).unwrap();
         }
+        let gate = Level2::Gated { max_innovation_m: 15.0, max_nis: 13.8, adaptive: false };
         let [e, n] = f.position_m();
         let far = PositionFix::isotropic(FixSource::Mm, 5.0, e + 30.0, n, 3.0);
         let before = f.position_m();
-        let out = f.update_position(&far, Gate::from_config(&cfg()));
+        let (out, _) = gate.offer(&mut f, &far);
         assert!(!out.used);
-        assert_eq!(out.reason, "innovation_above_gate");
+        assert_eq!(out.reason, Reason::InnovationAboveGate);
         assert!((out.innovation_m - 30.0).abs() < 1e-9 && (out.innovation_e_m - 30.0).abs() < 1e-9);
         assert!(out.nis > 50.0, "{out:?}");
         assert_eq!(f.position_m(), before);
         // A fix within the metre gate but far outside the covariance: the chi-square gate catches it.
         let mid = PositionFix::isotropic(FixSource::Mm, 5.0, e + 10.0, n, 0.5);
-        let out = f.update_position(&mid, Gate::from_config(&cfg()));
-        assert_eq!(out.reason, "nis_above_gate", "{out:?}");
+        let (out, _) = gate.offer(&mut f, &mid);
+        assert_eq!(out.reason, Reason::NisAboveGate, "{out:?}");
         // Without a gate it is used, and the outcome still shows how unlikely it was.
-        let out = f.update_position(&mid, Gate::None);
-        assert!(out.used && out.nis > cfg().max_nis);
+        let out = f.update_position(&mid);
+        assert!(out.used && out.nis > 13.8);
         assert_spd(&f);
     }
 
@@ -665,12 +612,12 @@ mod tests {
         let mut f = PositionFilter::new(&FilterInit::pose(1.0, 0.0, 0.0, 0.0, 0), &cfg()).unwrap();
         let before = f.clone().covariance();
         let mut bad = PositionFix::isotropic(FixSource::Wifi, 1.0, f64::NAN, 0.0, 3.0);
-        assert_eq!(f.update_position(&bad, Gate::None).reason, "invalid_fix");
+        assert_eq!(f.update_position(&bad).reason, Reason::InvalidFix);
         bad = PositionFix {
             cov_m2: [[1.0, 2.0], [2.0, 1.0]],
             ..PositionFix::isotropic(FixSource::Wifi, 1.0, 0.0, 0.0, 1.0)
         };
-        assert_eq!(f.update_position_adaptive(&bad, Gate::None).reason, "invalid_fix");
+        assert_eq!(f.update_position_adaptive(&bad).reason, Reason::InvalidFix);
         assert!(f.predict_step(2.0, f64::NAN, 0.0).is_err());
         assert!(f.predict_step(2.0, -0.5, 0.0).is_err());
         assert!(f.predict_step(0.5, 0.7, 0.0).is_err());
@@ -696,8 +643,8 @@ mod tests {
             }
             let true_n = 0.7 * 2.0 * (k + 1) as f64;
             let fix = PositionFix::isotropic(FixSource::Mm, t, 6.0 * rng.normal(), true_n + 6.0 * rng.normal(), 2.0);
-            let a = plain.update_position(&fix, Gate::None);
-            let b = adapt.update_position_adaptive(&fix, Gate::None);
+            let a = plain.update_position(&fix);
+            let b = adapt.update_position_adaptive(&fix);
             assert!(a.used && b.used);
             assert!(b.effective_sigma_m >= 2.0 - 1e-9, "{b:?}");
             assert_spd(&adapt);
@@ -712,8 +659,8 @@ mod tests {
         p2.predict_step(0.5, 0.7, 0.0).unwrap();
         a2.predict_step(0.5, 0.7, 0.0).unwrap();
         let fix = PositionFix::isotropic(FixSource::Wifi, 0.5, 0.05, 0.7, 3.0);
-        p2.update_position(&fix, Gate::None);
-        let out = a2.update_position_adaptive(&fix, Gate::None);
+        p2.update_position(&fix);
+        let out = a2.update_position_adaptive(&fix);
         assert!((out.effective_sigma_m - 3.0).abs() < 1e-9);
         assert_eq!(p2.position_m(), a2.position_m());
     }
@@ -731,7 +678,7 @@ mod tests {
                 tn += 0.77 * truth_heading.cos();
                 f.predict_step(t, 0.7, 0.0).unwrap();
             }
-            f.update_position(&PositionFix::isotropic(FixSource::Known, t, te, tn, 0.5), Gate::None);
+            f.update_position(&PositionFix::isotropic(FixSource::Known, t, te, tn, 0.5));
         }
         assert!((f.heading_rad() - truth_heading).abs() < 1.5f64.to_radians(), "heading {}", f.heading_rad());
         assert!((f.step_scale() - 0.1).abs() < 0.02, "scale {}", f.step_scale());

@@ -66,6 +66,16 @@ impl Frontend {
         self.pdr.set_heading_offset(offset_rad);
     }
 
+    /// The walking-heading offset now (walking heading = attitude track + offset), radians.
+    pub fn heading_offset_rad(&self) -> f64 {
+        self.pdr.heading_offset_rad()
+    }
+
+    /// What the step detector saw so far.
+    pub fn step_stats(&self) -> crate::pdr::StepStats {
+        self.pdr.stats()
+    }
+
     /// When the attitude alignment finished.
     pub fn aligned_at_s(&self) -> Option<f64> {
         self.aligned_at_s

@@ -12,31 +12,43 @@
 //! - [`PreparedMap`]: the radio map and the magnetic index of one site map, built once and shared by every
 //!   walk (and every thread) positioned against it.
 //! - [`Engine`]: the streaming engine; [`Estimate`] and [`Diagnostics`] are what it reports.
+//! - [`Plan`]: what a strategy does (which sources feed the estimator, which level-2 rules, what the output
+//!   is), derived once from its name.
+//! - [`Estimator`]: the state a strategy's steps and fixes drive ([`KalmanEstimator`], the filter of 4.3).
 //! - [`Init`], [`StartPose`]: the known start pose (`--init truth`) or a start from WiFi alone.
 //! - [`FusionConfig`]: the `[fusion]` section (gates, sigmas, what feeds what, the WiFi start).
 //!
 //! See `docs/algorithms/fusion.md`.
 
+mod diagnostics;
 mod engine;
+mod estimator;
 mod frontend;
-mod init;
+mod mag_pipe;
+mod odometry;
+mod plan;
 mod prepared;
 mod reorder;
 mod replay;
+mod start;
 pub mod synthetic;
 #[cfg(test)]
 mod tests;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_count, check_range};
 use crate::error::{Error, Result};
+use crate::validate::{check_count, check_range};
 use crate::wifi::WifiMethod;
 
-pub use engine::{condition, Diagnostics, Engine, Estimate, Mode, Output, SourceCounts};
-pub use init::{HeadingFit, StartPose};
+pub use diagnostics::{condition, Diagnostics, Estimate, Mode, Output, SourceCounts, StartKind};
+pub use engine::Engine;
+pub use estimator::{Estimator, KalmanEstimator};
+pub use odometry::time_share;
+pub use plan::{MmPlan, OutputOf, Plan, WifiUse};
 pub use prepared::PreparedMap;
-pub use replay::{run, run_with_output, truth_start_pose, Init};
+pub use replay::{run, run_with_output, truth_start_pose, walk_truth_segments, Init, KnownStart, RunOutput};
+pub use start::{known_start_truth_points, HeadingFit, StartPose};
 
 /// Where magnetic matching looks for candidates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -48,21 +60,6 @@ pub enum MmArea {
     /// A circle around the DR/WiFi estimate, sized from its covariance (`mm@dr+wifi`, structure 2; 5.4
     /// level 3).
     FilterCircle,
-}
-
-/// How magnetic fixes enter the position-tracking filter.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum MmUse {
-    /// They do not: the fixes are the output (`mm`, `mm@wifi`, `mm@dr+wifi`).
-    Output,
-    /// Plain KF with the chapter-4 sigma (DR/MM1 of 4.4: level 1 only).
-    PlainKf,
-    /// The level-2 threshold rule of 4.3.3 (DR/MM2).
-    ThresholdRule,
-    /// The adaptive KF of 4-12..4-18 (DR/MM3).
-    Adaptive,
-    /// The fusion level 2 of 5.4: sigma from the innovation, rejected above the gate (structures 1 and 2).
-    Fusion,
 }
 
 /// A positioning strategy (DESIGN.md, "Strategies to compare").
@@ -170,52 +167,6 @@ impl Strategy {
             known: Strategy::ALL.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "),
         })
     }
-
-    /// True when the output is the filter's estimate (one epoch per step and per fix); false when it is
-    /// the accepted fixes of one source (B, D, E, F).
-    pub fn outputs_filter(self) -> bool {
-        !matches!(self, Strategy::Wifi(_) | Strategy::Mm | Strategy::MmAtWifi | Strategy::MmAtDrWifi)
-    }
-
-    /// True when WiFi fixes update the position-tracking filter (C, F's DR/WiFi estimate, G, H).
-    pub fn wifi_into_filter(self) -> bool {
-        matches!(self, Strategy::DrWifi | Strategy::MmAtDrWifi | Strategy::Structure1 | Strategy::Structure2)
-    }
-
-    /// True when the strategy uses WiFi beyond the start (B, C, E, F, G, H).
-    pub fn uses_wifi(self) -> bool {
-        matches!(self, Strategy::Wifi(_) | Strategy::MmAtWifi) || self.wifi_into_filter()
-    }
-
-    /// Where magnetic matching searches, `None` for strategies without it.
-    pub fn mm_area(self) -> Option<MmArea> {
-        match self {
-            Strategy::Mm | Strategy::DrMm1 | Strategy::DrMm2 | Strategy::DrMm3 => Some(MmArea::Whole),
-            Strategy::MmAtWifi | Strategy::Structure1 => Some(MmArea::WifiCircle),
-            Strategy::MmAtDrWifi | Strategy::Structure2 => Some(MmArea::FilterCircle),
-            _ => None,
-        }
-    }
-
-    /// How magnetic fixes are used, `None` for strategies without magnetic matching.
-    pub fn mm_use(self) -> Option<MmUse> {
-        match self {
-            Strategy::Mm | Strategy::MmAtWifi | Strategy::MmAtDrWifi => Some(MmUse::Output),
-            Strategy::DrMm1 => Some(MmUse::PlainKf),
-            Strategy::DrMm2 => Some(MmUse::ThresholdRule),
-            Strategy::DrMm3 => Some(MmUse::Adaptive),
-            Strategy::Structure1 | Strategy::Structure2 => Some(MmUse::Fusion),
-            _ => None,
-        }
-    }
-
-    /// The WiFi method of the strategy's WiFi fixes: its own for B, `fusion.wifi_method` otherwise.
-    pub fn wifi_method(self, cfg: &FusionConfig) -> Result<WifiMethod> {
-        match self {
-            Strategy::Wifi(m) => Ok(m),
-            _ => cfg.wifi_method(),
-        }
-    }
 }
 
 /// `[fusion]`: the integration of DR, WiFi and magnetic matching (thesis 5.4, 5.5).
@@ -269,8 +220,6 @@ pub struct FusionConfig {
     /// Level-2 gates widen to this many standard deviations of the predicted innovation when that is larger
     /// than the gate in metres (0: fixed gates, as the thesis).
     pub gate_widen_sigma: f64,
-    /// A magnetic match whose RMS feature difference per profile point exceeds this is rejected, uT (0: off).
-    pub mm_max_rms_ut: f64,
     /// A magnetic match whose k candidates lie farther than this from their mean is rejected, m (0: off).
     pub mm_max_spread_m: f64,
     /// This many WiFi fixes in a row that passed level 1 but failed the level-2 gate move the filter onto the
@@ -305,7 +254,6 @@ impl FusionConfig {
         check_count("fusion.profile_links_steps", self.profile_links_steps, 1, 200)?;
         check_range("fusion.start_chord_sigma_m", self.start_chord_sigma_m, 0.0, 100.0)?;
         check_range("fusion.gate_widen_sigma", self.gate_widen_sigma, 0.0, 100.0)?;
-        check_range("fusion.mm_max_rms_ut", self.mm_max_rms_ut, 0.0, 1000.0)?;
         check_range("fusion.mm_max_spread_m", self.mm_max_spread_m, 0.0, 1000.0)?;
         check_count("fusion.reset_after_rejections_count", self.reset_after_rejections_count, 0, 1000)?;
         check_range("fusion.refit_min_inlier_ratio", self.refit_min_inlier_ratio, 0.0, 1.0)?;

@@ -1,20 +1,22 @@
 //! Batch replay: a [`Recording`]'s streams merged in time order and pushed through an [`Engine`], exactly
-//! the calls a phone would make; and the known start pose of `--init truth`.
+//! the calls a phone would make (every strategy, `dr` included); the known start pose of `--init truth`;
+//! and the steps of a recording for the step-length fit.
 
 use std::sync::Arc;
 
-use super::engine::{Diagnostics, Engine};
+use super::diagnostics::Diagnostics;
+use super::engine::Engine;
 use super::frontend::Frontend;
-use super::init::StartPose;
+use super::odometry::time_share;
 use super::prepared::PreparedMap;
+use super::start::{known_start_truth_points, StartPose};
 use super::Strategy;
 use crate::attitude::{gyro_bias_prior_for, GyroBiasPrior, GyroSource};
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::pdr::{Step, StepEvent, StepModel};
+use crate::pdr::{detect_steps, step_turn_rad, truth_segments_turning, Step, StepModel, TruthSegment};
 use crate::recording::Recording;
 use crate::trajectory::Trajectory;
-use crate::wifi::WifiMethod;
 
 /// How a batch run starts.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -74,28 +76,31 @@ fn gyro_prior(rec: &Recording, cfg: &Config) -> GyroBiasPrior {
     gyro_bias_prior_for(rec, &cfg.attitude, GyroSource::Calibrated)
 }
 
-/// Share of a step's duration that lies inside [a, b].
-fn time_share(e: &StepEvent, a: f64, b: f64) -> f64 {
-    if e.period_s <= 0.0 {
-        return if e.t_s > a && e.t_s <= b { 1.0 } else { 0.0 };
-    }
-    let overlap = e.t_s.min(b) - (e.t_s - e.period_s).max(a);
-    (overlap / e.period_s).clamp(0.0, 1.0)
+/// The known start of `--init truth` and what it took from the truth.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct KnownStart {
+    /// The pose.
+    pub pose: StartPose,
+    /// It is made of the truth points `0..truth_points_used` ([`known_start_truth_points`]): scoring leaves
+    /// them out, and a strategy's output must not change when any later truth point moves.
+    pub truth_points_used: usize,
 }
 
 /// The known start pose the competitions give (`--init truth`): the first truth point's time, position and
-/// floor, and the walking heading by the rule of `pdr::dead_reckon` (docs/algorithms/pdr.md): the heading
-/// that makes the dead-reckoned displacement from the first truth point to the first one at least
-/// `pdr.init_baseline_m` away point along their chord. The dead reckoning is the engine's own front end,
-/// run over the start of the recording, so the engine reproduces the same attitude heading at the start.
+/// floor, and the walking heading that makes the dead-reckoned displacement from the first truth point to
+/// the first one at least `pdr.init_baseline_m` away point along their chord (docs/algorithms/pdr.md). The
+/// dead reckoning is the engine's own front end, run over the start of the recording, so the engine
+/// reproduces the same attitude heading at the start. Nothing else of the truth is read.
 ///
 /// Errors: no truth point; an attitude that never aligns after the first truth point.
-pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>) -> Result<StartPose> {
+pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>) -> Result<KnownStart> {
     let Some(p0) = rec.truth.first().copied() else {
         return Err(Error::insufficient("start pose", "--init truth needs truth points; the recording has none"));
     };
     let baseline = cfg.pdr.init_baseline_m;
-    let p1 = rec.truth.iter().skip(1).find(|p| (p.x_m - p0.x_m).hypot(p.y_m - p0.y_m) >= baseline).copied();
+    let used = known_start_truth_points(&rec.truth, baseline);
+    // The chord's end, when the rule found one (the last point it uses).
+    let p1 = (used >= 2).then(|| rec.truth[used - 1]);
     let model = model.cloned().unwrap_or_else(|| StepModel::default_weinberg(&cfg.pdr));
     let mut front = Frontend::new(cfg, model, Some(gyro_prior(rec, cfg)))?;
     let mut raw0: Option<f64> = None;
@@ -147,7 +152,21 @@ pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>
     };
     let mut pose = StartPose::pose(p0.t_s, p0.x_m, p0.y_m, raw0 + crate::units::wrap_pi(offset), p0.floor);
     pose.heading_sigma_rad = Some(heading_sigma);
-    Ok(pose)
+    Ok(KnownStart { pose, truth_points_used: used })
+}
+
+/// What a batch run produced.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunOutput {
+    /// Epochs, every fix offered, and the run's notes.
+    pub trajectory: Trajectory,
+    /// Every confirmed step with its length and walking heading in the site frame (the steps before the
+    /// start get the start's heading offset too).
+    pub steps: Vec<Step>,
+    /// What the engine saw and did.
+    pub diagnostics: Diagnostics,
+    /// The known start and the truth points it used, for `Init::Truth`.
+    pub known_start: Option<KnownStart>,
 }
 
 /// Runs `strategy` over `rec` (see [`run_with_output`]) and returns the trajectory.
@@ -159,11 +178,11 @@ pub fn run(
     init: &Init,
     model: Option<&StepModel>,
 ) -> Result<Trajectory> {
-    Ok(run_with_output(map, rec, strategy, cfg, init, model)?.0)
+    Ok(run_with_output(map, rec, strategy, cfg, init, model)?.trajectory)
 }
 
 /// Runs `strategy` over `rec`: every sample pushed through an [`Engine`] in time order, then
-/// [`Engine::finish`]. Returns the trajectory and the engine's diagnostics.
+/// [`Engine::finish`].
 ///
 /// Errors: a recording that breaks its invariants; no accelerometer or gyroscope for a strategy that
 /// needs steps; `Init::Truth` without truth points; an attitude that never aligns; the errors of
@@ -175,10 +194,9 @@ pub fn run_with_output(
     cfg: &Config,
     init: &Init,
     model: Option<&StepModel>,
-) -> Result<(Trajectory, Diagnostics)> {
+) -> Result<RunOutput> {
     rec.validate()?;
-    let single_scan = matches!(strategy, Strategy::Wifi(m) if m != WifiMethod::Profile);
-    let needs_steps = !single_scan;
+    let needs_steps = super::Plan::new(strategy, cfg)?.needs_steps;
     if needs_steps && rec.accel_mps2.is_empty() {
         return Err(Error::insufficient(
             "accelerometer",
@@ -191,15 +209,20 @@ pub fn run_with_output(
             format!("{} needs the gyroscope for the heading; the recording has none", strategy.name()),
         ));
     }
-    let pose = match init {
+    let known_start = match init {
         Init::Truth if needs_steps => Some(truth_start_pose(rec, cfg, model)?),
         // A single-scan WiFi strategy needs only the start position (the heading is not used).
         Init::Truth => Some(truth_start_pose(rec, cfg, model).or_else(|e| match rec.truth.first() {
-            Some(p) => Ok(StartPose::pose(p.t_s, p.x_m, p.y_m, 0.0, p.floor)),
+            Some(p) => {
+                Ok(KnownStart { pose: StartPose::pose(p.t_s, p.x_m, p.y_m, 0.0, p.floor), truth_points_used: 1 })
+            }
             None => Err(e),
         })?),
+        Init::Pose(_) | Init::Wifi => None,
+    };
+    let pose = match init {
         Init::Pose(p) => Some(*p),
-        Init::Wifi => None,
+        _ => known_start.map(|k| k.pose),
     };
     let mut engine = Engine::new(map.clone(), strategy, cfg, pose, model.cloned())?;
     engine.set_gyro_bias_prior(gyro_prior(rec, cfg))?;
@@ -219,7 +242,7 @@ pub fn run_with_output(
         true
     });
     let aligned = engine.diagnostics().aligned_at_s.is_some();
-    let (traj, diag) = engine.finish();
+    let (trajectory, mut steps, diagnostics) = engine.finish();
     if needs_steps && !aligned {
         return Err(Error::insufficient(
             "attitude alignment",
@@ -230,5 +253,55 @@ pub fn run_with_output(
             ),
         ));
     }
-    Ok((traj, diag))
+    // Steps confirmed before the start carry the attitude heading without the offset found at the start.
+    for s in &mut steps[..diagnostics.steps_before_start as usize] {
+        s.heading_rad += diagnostics.heading_offset_rad;
+    }
+    Ok(RunOutput { trajectory, steps, diagnostics, known_start })
+}
+
+/// The steps of `rec` as the engine's front end makes them (attitude filter, streaming PDR; no start, so
+/// the walking heading is the attitude track's), with the detector's counters. Errors: no accelerometer or
+/// gyroscope; a recording that breaks its invariants.
+pub fn replay_steps(rec: &Recording, cfg: &Config, model: Option<&StepModel>) -> Result<Vec<Step>> {
+    rec.validate()?;
+    if rec.accel_mps2.is_empty() || rec.gyro_rps.is_empty() {
+        return Err(Error::insufficient("steps", "the front end needs the accelerometer and the gyroscope"));
+    }
+    let model = model.cloned().unwrap_or_else(|| StepModel::default_weinberg(&cfg.pdr));
+    let mut front = Frontend::new(cfg, model, Some(gyro_prior(rec, cfg)))?;
+    let mut steps = Vec::new();
+    merged(rec, |t, item| {
+        match item {
+            Item::Gyro(v) => front.gyro(t, v),
+            Item::Accel(v) => steps.extend(front.accel(t, v)),
+            Item::Mag(v) => {
+                front.mag(t, v);
+            }
+            Item::Wifi(_) => {}
+        }
+        true
+    });
+    steps.extend(front.finish());
+    Ok(steps)
+}
+
+/// Truth segments of one training walk for the step-length fit, each step with its turn feature: the steps
+/// and their heading changes are the ones the engine sees ([`replay_steps`]), so the fit and the run agree
+/// on both. A walk the front end cannot replay (no gyroscope) still gives its segments, with straight
+/// steps (turn features zero).
+pub fn walk_truth_segments(rec: &Recording, cfg: &Config, walk: u32) -> Vec<TruthSegment> {
+    // With the turn term off (cap 0) every turn feature is zero: the detector alone is enough.
+    let steps = if cfg.pdr.turn_cap_rad > 0.0 { replay_steps(rec, cfg, None).ok() } else { None };
+    match steps {
+        Some(steps) => {
+            let events: Vec<_> = steps.iter().map(|s| s.event).collect();
+            let turns: Vec<f64> = steps.iter().map(|s| step_turn_rad(s.dheading_rad, &cfg.pdr)).collect();
+            truth_segments_turning(&events, &turns, &rec.truth, walk)
+        }
+        None => {
+            let (events, _) = detect_steps(&rec.accel_mps2, &cfg.pdr);
+            truth_segments_turning(&events, &[], &rec.truth, walk)
+        }
+    }
 }

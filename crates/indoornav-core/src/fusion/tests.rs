@@ -5,6 +5,7 @@ use std::sync::Arc;
 use super::synthetic::{corridor_loop, SyntheticBuilding, SyntheticWalk, WalkSpec};
 use super::*;
 use crate::pdr::{detect_steps, StepLaw, StepModel};
+use crate::qc::Reason;
 use crate::trajectory::Trajectory;
 use crate::Config;
 
@@ -60,7 +61,9 @@ pub(crate) fn mean(v: &[f64]) -> f64 {
 }
 
 fn run_ok(c: &Case, w: &SyntheticWalk, s: Strategy, init: Init, model: &StepModel) -> (Trajectory, Diagnostics) {
-    run_with_output(&c.map, &w.recording, s, &c.cfg, &init, Some(model)).unwrap_or_else(|e| panic!("{}: {e}", s.name()))
+    let out = run_with_output(&c.map, &w.recording, s, &c.cfg, &init, Some(model))
+        .unwrap_or_else(|e| panic!("{}: {e}", s.name()));
+    (out.trajectory, out.diagnostics)
 }
 
 fn max(v: &[f64]) -> f64 {
@@ -100,13 +103,14 @@ fn every_strategy_runs_and_structure_2_is_best_from_the_known_start() {
         // Every fix offered is recorded with its outcome.
         assert_eq!(t.fixes.len() as u64, d.wifi.attempts + d.mm.attempts, "{}", s.name());
         // (Trilateration needs AP positions the synthetic survey does not locate well enough.)
-        if s.uses_wifi() && s != Strategy::Wifi(crate::wifi::WifiMethod::Trilat) {
+        let plan = Plan::new(s, &c.cfg).unwrap();
+        if plan.uses_wifi() && s != Strategy::Wifi(crate::wifi::WifiMethod::Trilat) {
             assert!(d.wifi.used > 0, "{}: no WiFi fix used", s.name());
         }
-        if s.mm_area().is_some() {
+        if plan.mm.is_some() {
             assert!(d.mm.used > 0, "{}: no magnetic fix used", s.name());
         }
-        if s.outputs_filter() {
+        if plan.output == OutputOf::Estimator {
             // One epoch per step at least (and the start).
             assert!(t.epochs.len() as u64 > d.steps, "{}: {} epochs, {} steps", s.name(), t.epochs.len(), d.steps);
         }
@@ -126,7 +130,7 @@ fn every_strategy_runs_and_structure_2_is_best_from_the_known_start() {
 fn structure_2_starts_from_wifi_alone_and_then_tracks() {
     let (c, w, model) = standard();
     let (t, d) = run_ok(&c, &w, Strategy::Structure2, Init::Wifi, &model);
-    assert_eq!(d.start, "wifi");
+    assert_eq!(d.start, StartKind::Wifi);
     let fit = d.heading_fit.expect("a heading fit");
     let start = d.started_at_s.unwrap();
     // The loop is 280 m; the start comes within its first third.
@@ -185,7 +189,7 @@ fn streaming_equals_batch_and_out_of_order_events_are_put_back() {
     let (c, w, model) = standard();
     let s = Strategy::Structure2;
     let (batch, _) = run_ok(&c, &w, s, Init::Truth, &model);
-    let pose = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap();
+    let pose = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap().pose;
     let evs = events(&w.recording, &c.map);
     for shuffle in [false, true] {
         let mut eng = Engine::new(c.map.clone(), s, &c.cfg, Some(pose), Some(model.clone())).unwrap();
@@ -221,7 +225,7 @@ fn streaming_equals_batch_and_out_of_order_events_are_put_back() {
             assert_eq!(d.reordered_events, 0);
         }
         assert_eq!(d.late_events, 0);
-        let (rest, _) = eng.finish();
+        let (rest, _, _) = eng.finish();
         epochs.extend(rest.epochs);
         fixes.extend(rest.fixes);
         assert_eq!(epochs.len(), batch.epochs.len());
@@ -236,7 +240,7 @@ fn streaming_equals_batch_and_out_of_order_events_are_put_back() {
 #[test]
 fn events_later_than_the_window_are_dropped_and_counted() {
     let (c, w, model) = standard();
-    let pose = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap();
+    let pose = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap().pose;
     let evs = events(&w.recording, &c.map);
     let mut eng = Engine::new(c.map.clone(), Strategy::Dr, &c.cfg, Some(pose), Some(model)).unwrap();
     let n = evs.len() / 2;
@@ -252,7 +256,7 @@ fn events_later_than_the_window_are_dropped_and_counted() {
     let d = eng.diagnostics();
     assert_eq!(d.late_events, 1);
     assert_eq!(d.invalid_time_events, 1);
-    let (t, _) = eng.finish();
+    let (t, _, _) = eng.finish();
     assert!(t.notes.iter().any(|n| n.contains("too late")), "{:?}", t.notes);
 }
 
@@ -286,11 +290,12 @@ fn a_burst_of_wrong_wifi_fixes_is_rejected_by_the_level_2_gate() {
         assert!(far_fixes.len() >= 10, "{}: the burst did not give wrong fixes", s.name());
         // Level 1 (the locator's consistency check) catches the first ones, the level-2 gate the rest.
         assert!(far_fixes.iter().all(|f| !f.used), "{}: {far_fixes:?}", s.name());
-        let gated = far_fixes.iter().filter(|f| f.reason == "innovation_above_gate").count();
+        let gated = far_fixes.iter().filter(|f| f.reason == Reason::InnovationAboveGate).count();
         assert!(gated * 2 >= far_fixes.len(), "{}: {far_fixes:?}", s.name());
         let e = errors_after(&t, &w, t0);
         let times: Vec<_> = w.recording.truth.iter().skip(1).filter(|p| p.t_s >= t0).map(|p| p.t_s).collect();
-        let resets = t.fixes.iter().filter(|f| f.reason == "gate_refit_from_wifi").map(|f| f.t_s).collect::<Vec<_>>();
+        let resets =
+            t.fixes.iter().filter(|f| f.reason == Reason::GateRefitFromWifi).map(|f| f.t_s).collect::<Vec<_>>();
         assert!(
             max(&e) < 5.0,
             "{}: max error {:.2} after the burst: {:?} at {:?}, refits {:?}",
@@ -402,13 +407,14 @@ fn a_walk_out_of_the_mapped_area_is_flagged_and_recovers() {
 #[test]
 fn a_filter_started_with_a_wrong_heading_is_refitted_from_the_wifi_fixes() {
     let (c, w, model) = standard();
-    let mut pose = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap();
+    let mut pose = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap().pose;
     // 50 deg off, and sure of it: the level-2 gate soon rejects every (good) WiFi fix.
     pose.heading_rad += 50f64.to_radians();
     pose.heading_sigma_rad = Some(2f64.to_radians());
     let tail = |cfg: &Config| {
-        let (t, d) =
+        let out =
             run_with_output(&c.map, &w.recording, Strategy::DrWifi, cfg, &Init::Pose(pose), Some(&model)).unwrap();
+        let (t, d) = (out.trajectory, out.diagnostics);
         (mean(&errors_after(&t, &w, 120.0)), d.resets, t)
     };
     let mut thesis = c.cfg.clone();
@@ -417,19 +423,79 @@ fn a_filter_started_with_a_wrong_heading_is_refitted_from_the_wifi_fixes() {
     let (e_refit, resets, t) = tail(&c.cfg);
     assert_eq!(resets_thesis, 0);
     assert!(resets >= 1, "no refit");
-    assert!(t.fixes.iter().any(|f| f.reason == "gate_refit_from_wifi" && !f.used));
+    assert!(t.fixes.iter().any(|f| f.reason == Reason::GateRefitFromWifi && !f.used));
     assert!(e_refit < 3.0 && e_refit < 0.5 * e_thesis, "refit {e_refit:.2} m, thesis rules {e_thesis:.2} m");
 }
 
 #[test]
-fn the_engines_dr_matches_the_pdr_modules_dead_reckoning() {
+fn dr_follows_the_walk_from_the_known_start_with_the_model_s_length() {
+    let (c, w, _) = standard();
+    // The true step length: what is left is the heading drift of a biased gyro.
+    let model = model_for(&w, &c.cfg, WalkSpec::default().step_length_m, 0.0);
+    let out = run_with_output(&c.map, &w.recording, Strategy::Dr, &c.cfg, &Init::Truth, Some(&model)).unwrap();
+    let (t, d, ks) = (&out.trajectory, &out.diagnostics, out.known_start.unwrap());
+    // The start epoch, then one epoch per step after the start.
+    assert_eq!(t.epochs.len() as u64, 1 + d.steps - d.steps_before_start);
+    assert_eq!(out.steps.len() as u64, d.steps);
+    assert_eq!(t.epochs[0].t_s, w.recording.truth[0].t_s);
+    assert!(ks.truth_points_used >= 2 && d.start == StartKind::KnownPose);
+    let e = errors(t, &w);
+    assert!(mean(&e) < 2.5 && max(&e) < 6.0, "mean {:.2} max {:.2}", mean(&e), max(&e));
+    // Every step is in the site frame, those confirmed before the start too: consecutive headings differ
+    // by the step's own heading change.
+    for p in out.steps.windows(2) {
+        assert!((p[1].heading_rad - p[0].heading_rad - p[1].dheading_rad).abs() < 1e-9, "{p:?}");
+    }
+    assert!(t.notes.iter().any(|n| n.contains("steps detected") && n.contains("step model")), "{:?}", t.notes);
+    assert!(t.notes.iter().any(|n| n.starts_with("heading offset")), "{:?}", t.notes);
+}
+
+#[test]
+fn dr_from_an_explicit_pose_and_clear_errors_for_what_it_lacks() {
     let (c, w, model) = standard();
-    let (t, _) = run_ok(&c, &w, Strategy::Dr, Init::Truth, &model);
-    let pdr = crate::pdr::dead_reckon(&w.recording, &c.cfg, &crate::pdr::DrInit::FirstTruthPose, Some(&model)).unwrap();
-    let (a, b) = (errors(&t, &w), errors(&pdr.trajectory, &w));
-    assert_eq!(a.len(), b.len());
-    // Same heading source, same steps, same start rule: the same track up to the filter's arithmetic.
-    for (x, y) in a.iter().zip(&b) {
-        assert!((x - y).abs() < 0.3, "engine {x:.2} m, pdr {y:.2} m");
+    let p0 = w.recording.truth[0];
+    let known = truth_start_pose(&w.recording, &c.cfg, Some(&model)).unwrap().pose;
+    let pose = StartPose::pose(p0.t_s, p0.x_m, p0.y_m, known.heading_rad, p0.floor);
+    let given = run_with_output(&c.map, &w.recording, Strategy::Dr, &c.cfg, &Init::Pose(pose), Some(&model)).unwrap();
+    assert!(given.known_start.is_none());
+    assert!(mean(&errors(&given.trajectory, &w)) < 3.0);
+    let mut no_truth = w.recording.clone();
+    no_truth.truth.clear();
+    let e = run(&c.map, &no_truth, Strategy::Dr, &c.cfg, &Init::Truth, None).unwrap_err();
+    assert!(matches!(e, crate::Error::InsufficientData { .. }) && e.to_string().contains("truth"), "{e}");
+    let mut no_gyro = w.recording.clone();
+    no_gyro.gyro_rps = Default::default();
+    let e = run(&c.map, &no_gyro, Strategy::Dr, &c.cfg, &Init::Truth, None).unwrap_err();
+    assert!(e.to_string().contains("gyroscope"), "{e}");
+    let mut no_acc = w.recording.clone();
+    no_acc.accel_mps2 = Default::default();
+    let e = run(&c.map, &no_acc, Strategy::Dr, &c.cfg, &Init::Truth, None).unwrap_err();
+    assert!(e.to_string().contains("accelerometer"), "{e}");
+    let bad = StartPose::pose(p0.t_s, f64::NAN, 0.0, 0.0, 0);
+    assert!(run(&c.map, &w.recording, Strategy::Dr, &c.cfg, &Init::Pose(bad), None).is_err());
+}
+
+#[test]
+fn moving_the_truth_points_the_known_start_does_not_use_changes_nothing() {
+    let (c, w, model) = standard();
+    for s in Strategy::ALL {
+        let a = run_with_output(&c.map, &w.recording, s, &c.cfg, &Init::Truth, Some(&model)).unwrap();
+        let used = a.known_start.unwrap().truth_points_used;
+        let mut moved = w.recording.clone();
+        for p in &mut moved.truth[used..] {
+            p.x_m += 37.0;
+            p.y_m -= 11.0;
+            p.floor += 1;
+        }
+        let b = run_with_output(&c.map, &moved, s, &c.cfg, &Init::Truth, Some(&model)).unwrap();
+        // Compared as text: a NaN (no innovation, no heading) equals itself there.
+        let (ta, tb) = (format!("{:?}", a.trajectory), format!("{:?}", b.trajectory));
+        assert_eq!(ta, tb, "{}: the output depends on truth it may not see", s.name());
+        // And without any truth (the WiFi start), no truth point matters at all.
+        let mut none = w.recording.clone();
+        none.truth.iter_mut().for_each(|p| p.x_m += 50.0);
+        let a = run(&c.map, &w.recording, s, &c.cfg, &Init::Wifi, Some(&model)).unwrap();
+        let b = run(&c.map, &none, s, &c.cfg, &Init::Wifi, Some(&model)).unwrap();
+        assert_eq!(format!("{a:?}"), format!("{b:?}"), "{}: the WiFi start reads the truth", s.name());
     }
 }

@@ -140,6 +140,16 @@ impl HardIronEstimator {
     }
 }
 
+/// The recording with a device-frame offset `offset_ut` (a hard-iron estimate) removed from every
+/// magnetometer reading.
+pub fn without_mag_offset(rec: &crate::Recording, offset_ut: [f64; 3]) -> crate::Recording {
+    let mut r = rec.clone();
+    for m in r.mag_ut.xyz.iter_mut() {
+        *m = [m[0] - offset_ut[0], m[1] - offset_ut[1], m[2] - offset_ut[2]];
+    }
+    r
+}
+
 /// Estimates the offset of a whole series of readings with their attitudes (pairs of equal length).
 pub fn estimate_hard_iron(mag_ut: &[[f64; 3]], q_nav_device: &[[f64; 4]], ridge_ratio: f64) -> Result<HardIron> {
     if mag_ut.len() != q_nav_device.len() {

@@ -336,7 +336,7 @@ impl MagIndex {
     pub fn points_in(&self, area: &SearchArea, out: &mut Vec<u32>) {
         out.clear();
         let on_floor =
-            |i: u32| area.floor.map_or(true, |f| self.segments[self.segment_of[i as usize] as usize].floor == f);
+            |i: u32| area.floor.is_none_or(|f| self.segments[self.segment_of[i as usize] as usize].floor == f);
         match area.region {
             SearchRegion::Whole => out.extend((0..self.xy.len() as u32).filter(|&i| on_floor(i))),
             SearchRegion::Circle { x_m, y_m, radius_m } => {

@@ -24,16 +24,17 @@
 //! the bound of the columns still ahead exceeds it; and the grid index so a circle touches only its points.
 //! `docs/algorithms/magnetic-matching.md` has the measured effect of each.
 
+use super::checks::level1_check;
 use super::index::{MagIndex, SearchArea, Segment};
 use super::profile::{Level1Features, MeasuredProfile, PathShape, ProfileMode};
-use super::qc::level1_check;
-use super::{MagOutcome, MagneticConfig};
+use super::MagneticConfig;
 use crate::dtw::{DtwQuery, Evaluation, Pruning};
 use crate::error::{Error, Result};
+use crate::qc::Reason;
 use crate::units::{deg_to_rad, wrap_pi};
 
 /// One selected candidate profile.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct MagCandidate {
     /// End point, east, metres.
     pub x_m: f64,
@@ -58,7 +59,7 @@ pub struct MagCandidate {
 }
 
 /// How much work one match did. Candidate profiles are counted per (end point, direction, length).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
 pub struct MatchStats {
     /// Map points inside the search area.
     pub points_in_area: usize,
@@ -79,10 +80,10 @@ pub struct MatchStats {
 }
 
 /// The result of one match, whatever happened.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct MagMatch {
-    /// What happened; [`MagOutcome::name`] is the reason code for fix records.
-    pub outcome: MagOutcome,
+    /// What happened; [`Reason::name`] is the reason code for fix records.
+    pub outcome: Reason,
     /// The KNN position (4-9), when matched.
     pub position_m: Option<[f64; 2]>,
     /// Floor of the best candidate, when matched.
@@ -96,6 +97,7 @@ pub struct MagMatch {
     /// Largest distance of a selected candidate from the KNN position, metres (0 when not matched).
     pub spread_m: f64,
     /// Level-1 features of the measured profile (4.3.3).
+    #[serde(flatten)]
     pub level1: Level1Features,
     /// Points in the measured profile.
     pub profile_points: usize,
@@ -121,7 +123,7 @@ impl MagMatch {
         self.outcome.name()
     }
 
-    fn unmatched(outcome: MagOutcome, profile: &MeasuredProfile) -> Self {
+    fn unmatched(outcome: Reason, profile: &MeasuredProfile) -> Self {
         MagMatch {
             outcome,
             position_m: None,
@@ -234,10 +236,10 @@ impl MagMatcher {
         }
         let n = profile.len();
         if n < 2 {
-            return Ok(MagMatch::unmatched(MagOutcome::ProfileTooShort, profile));
+            return Ok(MagMatch::unmatched(Reason::ProfileTooShort, profile));
         }
         if index.point_count() == 0 {
-            return Ok(MagMatch::unmatched(MagOutcome::NoMagneticRps, profile));
+            return Ok(MagMatch::unmatched(Reason::NoMagneticRps, profile));
         }
         let tol = 1e-9 * index.spacing_m().max(1.0);
         if (profile.spacing_m - index.spacing_m()).abs() > tol {
@@ -251,23 +253,20 @@ impl MagMatcher {
         }
         let shortest = self.lens.iter().copied().min().unwrap_or(n);
         if shortest > index.longest_segment_len() {
-            return Ok(MagMatch::unmatched(MagOutcome::ProfileLongerThanPaths, profile));
+            return Ok(MagMatch::unmatched(Reason::ProfileLongerThanPaths, profile));
         }
         index.points_in(area, &mut self.points);
-        let mut out = MagMatch::unmatched(MagOutcome::Matched, profile);
+        let mut out = MagMatch::unmatched(Reason::Matched, profile);
         out.stats.points_in_area = self.points.len();
         if self.points.is_empty() {
-            out.outcome = MagOutcome::NoRpsInSearchArea;
+            out.outcome = Reason::NoRpsInSearchArea;
             return Ok(out);
         }
         self.search(index, profile.mode, n, &mut out.stats);
         if self.top.is_empty() {
             let fitting = out.stats.profiles_considered > 0;
-            out.outcome = if out.stats.rejected_shape > 0 && !fitting {
-                MagOutcome::ShapeMismatch
-            } else {
-                MagOutcome::NoCandidateFits
-            };
+            out.outcome =
+                if out.stats.rejected_shape > 0 && !fitting { Reason::ShapeMismatch } else { Reason::NoCandidateFits };
             return Ok(out);
         }
         self.knn(n, &mut out);
@@ -387,7 +386,7 @@ impl MagMatcher {
             return true;
         };
         let ok =
-            |gate: Option<(f64, f64)>, value: f64| gate.map_or(true, |(want, tol)| wrap_pi(value - want).abs() <= tol);
+            |gate: Option<(f64, f64)>, value: f64| gate.is_none_or(|(want, tol)| wrap_pi(value - want).abs() <= tol);
         ok(self.gate.turn, shape.turn_rad) && ok(self.gate.heading, shape.end_heading_rad)
     }
 
@@ -508,7 +507,7 @@ impl MagMatcher {
             .map(|c| ((c.x_m - x).powi(2) + (c.y_m - y).powi(2)).sqrt())
             .fold(0.0, f64::max);
         out.candidates = self.top.clone();
-        out.outcome = MagOutcome::Matched;
+        out.outcome = Reason::Matched;
         let sep = self.cfg.ambiguity_separation_m;
         if sep > 0.0 {
             let far = |c: &&MagCandidate| {
@@ -528,9 +527,9 @@ impl MagMatcher {
     /// `knn_position_m` but loses `position_m` and `floor`.
     fn post_checks(&self, out: &mut MagMatch) {
         let refuse = if out.best_rms_ut > self.cfg.max_match_rms_ut {
-            Some(MagOutcome::CostTooHigh)
+            Some(Reason::CostTooHigh)
         } else if out.ambiguity_ratio.is_some_and(|r| r > self.cfg.max_ambiguity_ratio) {
-            Some(MagOutcome::Ambiguous)
+            Some(Reason::Ambiguous)
         } else {
             None
         };
@@ -586,10 +585,10 @@ mod tests {
     use super::*;
     use crate::dtw::{dtw_cost, DtwOptions};
     use crate::magnetic::features::MagFeatures;
-    use crate::magnetic::qc::level2_threshold_rule;
     use crate::magnetic::synthetic::{
         corridor_site, walk_route, CorridorLayout, CorridorSite, Rng, SyntheticField, WalkSettings,
     };
+    use crate::qc::Verdict;
     use crate::sitemap::SiteMap;
 
     fn small_site(seed: u64) -> CorridorSite {
@@ -655,7 +654,7 @@ mod tests {
             let p = profile_of(w, &cfg);
             assert_eq!(p.fault, None);
             let r = m.match_profile(&index, &p, &SearchArea::whole()).unwrap();
-            assert_eq!(r.outcome, MagOutcome::Matched, "walk {i}: {:?}", r.outcome);
+            assert_eq!(r.outcome, Reason::Matched, "walk {i}: {:?}", r.outcome);
             let e = dist(r.position_m.unwrap(), w.end_xy);
             if i % 2 == 1 && e < 2.0 {
                 reversed_hits += 1;
@@ -681,7 +680,7 @@ mod tests {
             // A WiFi-like fix 6 m off the truth, 15 m circle.
             let c = SearchArea::circle(w.end_xy[0] + 6.0, w.end_xy[1], cfg.wifi_search_radius_m);
             let near = m.match_profile(&index, &p, &c).unwrap();
-            assert_eq!(near.outcome, MagOutcome::Matched);
+            assert_eq!(near.outcome, Reason::Matched);
             assert!(near.stats.points_in_area < whole.stats.points_in_area / 4);
             assert!(dist(near.position_m.unwrap(), w.end_xy) < 2.0, "{:?} vs {:?}", near.position_m, w.end_xy);
         }
@@ -699,7 +698,7 @@ mod tests {
             // Sensor noise only: not stuck, but no feature.
             assert_eq!(p.fault, None);
             let r = m.match_profile(&index, &p, &SearchArea::whole()).unwrap();
-            assert_eq!(r.outcome, MagOutcome::Level1Flat);
+            assert_eq!(r.outcome, Reason::Level1Flat);
             assert_eq!(r.reason(), "level1_flat_profile");
             assert!(r.position_m.is_none() && r.candidates.is_empty());
             assert!(r.level1.b_range_ut < 5.0 && r.level1.b_std_ut > 0.0);
@@ -757,15 +756,15 @@ mod tests {
         {
             let good = m.match_profile(&index, &profile_of(w, &cfg), &SearchArea::whole()).unwrap();
             let d_good = dist(good.position_m.unwrap(), w.end_xy);
-            assert!(level2_threshold_rule(d_good, &cfg).used, "a correct fix is kept ({d_good} m)");
+            let judge = |d: f64| cfg.level2_rule().judge(d, 0.0, [[1.0, 0.0], [0.0, 1.0]]);
+            assert!(!matches!(judge(d_good), Verdict::Refuse(_)), "a correct fix is kept ({d_good} m)");
             true_rms.push(good.best_rms_ut);
             // The walker is at w.end_xy, but the profile was measured in another building.
             let bad = m.match_profile(&index, &profile_of(&alien, &cfg), &SearchArea::whole()).unwrap();
             alien_rms.push(bad.best_rms_ut);
-            let l2 = level2_threshold_rule(dist(bad.position_m.unwrap(), w.end_xy), &cfg);
-            if !l2.used {
+            if let Verdict::Refuse(why) = judge(dist(bad.position_m.unwrap(), w.end_xy)) {
                 rejected += 1;
-                assert_eq!(l2.reason, "level2_far");
+                assert_eq!(why, Reason::Level2Far);
             }
         }
         assert!(rejected >= 8, "{rejected}/10 alien profiles rejected");
@@ -856,12 +855,12 @@ mod tests {
         let mut gated = MagMatcher::new(&strict).unwrap();
         for w in walks(&site, 8, &WalkSettings::default(), 14) {
             let r = gated.match_profile(&index, &profile_of(&w, &strict), &SearchArea::whole()).unwrap();
-            assert_eq!(r.outcome, MagOutcome::Matched);
+            assert_eq!(r.outcome, Reason::Matched);
         }
         let mut refused = 0;
         for w in walks(&other, 8, &WalkSettings::default(), 15) {
             let r = gated.match_profile(&index, &profile_of(&w, &strict), &SearchArea::whole()).unwrap();
-            if r.outcome == MagOutcome::CostTooHigh {
+            if r.outcome == Reason::CostTooHigh {
                 refused += 1;
                 assert!(r.position_m.is_none() && r.knn_position_m.is_some());
                 assert!(r.best_rms_ut > strict.max_match_rms_ut);
@@ -889,7 +888,7 @@ mod tests {
         for w in walks(&site, 8, &WalkSettings::default(), 17) {
             let p = profile_of(&w, &cfg);
             let a = m.match_profile(&doubled, &p, &SearchArea::whole()).unwrap();
-            assert_eq!(a.outcome, MagOutcome::Ambiguous, "{:?}", a.ambiguity_ratio);
+            assert_eq!(a.outcome, Reason::Ambiguous, "{:?}", a.ambiguity_ratio);
             assert!(a.ambiguity_ratio.unwrap() > 0.99 && a.position_m.is_none());
             // A circle around one copy leaves one place: the ambiguity is gone.
             let c = SearchArea::circle(w.end_xy[0], w.end_xy[1], cfg.wifi_search_radius_m);
@@ -897,7 +896,7 @@ mod tests {
             assert!(near.ambiguity_ratio.unwrap() < 0.99);
             let u = m.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
             assert!(u.ambiguity_ratio.is_some_and(|r| (0.0..=1.0).contains(&r)));
-            if u.outcome == MagOutcome::Matched {
+            if u.outcome == Reason::Matched {
                 kept += 1;
                 assert!(dist(u.position_m.unwrap(), w.end_xy) < 2.0);
             }
@@ -914,7 +913,7 @@ mod tests {
             let e = exact.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
             let b = bounded.match_profile(&unique, &p, &SearchArea::whole()).unwrap();
             let want = e.ambiguity_ratio.unwrap() > tight.max_ambiguity_ratio;
-            assert_eq!(b.outcome == MagOutcome::Ambiguous, want, "{:?} vs {:?}", e.ambiguity_ratio, b.ambiguity_ratio);
+            assert_eq!(b.outcome == Reason::Ambiguous, want, "{:?} vs {:?}", e.ambiguity_ratio, b.ambiguity_ratio);
             assert_eq!(b.knn_position_m, e.knn_position_m);
             refused += usize::from(want);
         }
@@ -964,12 +963,12 @@ mod tests {
             let mut p = profile_of(&w, &cfg);
             p.turn_rad = Some(0.0);
             let r = m.match_profile(&index, &p, &SearchArea::whole()).unwrap();
-            assert_eq!(r.outcome, MagOutcome::Matched);
+            assert_eq!(r.outcome, Reason::Matched);
             assert!(dist(r.position_m.unwrap(), w.end_xy) < 2.0);
             // A walker who turned back on himself fits no straight corridor of the map.
             p.turn_rad = Some(std::f64::consts::PI);
             let u = m.match_profile(&index, &p, &SearchArea::circle(w.end_xy[0], w.end_xy[1], 5.0)).unwrap();
-            assert_eq!(u.outcome, MagOutcome::ShapeMismatch, "{:?}", u.stats);
+            assert_eq!(u.outcome, Reason::ShapeMismatch, "{:?}", u.stats);
             assert!(u.stats.rejected_shape > 0 && u.position_m.is_none());
         }
     }
@@ -984,18 +983,18 @@ mod tests {
         let p = profile_of(w, &cfg);
         // A map without magnetic RPs.
         let empty = MagIndex::build(&SiteMap::default(), &cfg).unwrap();
-        assert_eq!(m.match_profile(&empty, &p, &SearchArea::whole()).unwrap().outcome, MagOutcome::NoMagneticRps);
+        assert_eq!(m.match_profile(&empty, &p, &SearchArea::whole()).unwrap().outcome, Reason::NoMagneticRps);
         // Nothing in the circle, or on that floor.
         let far = SearchArea::circle(-500.0, -500.0, 15.0);
-        assert_eq!(m.match_profile(&index, &p, &far).unwrap().outcome, MagOutcome::NoRpsInSearchArea);
+        assert_eq!(m.match_profile(&index, &p, &far).unwrap().outcome, Reason::NoRpsInSearchArea);
         let floor = SearchArea::whole().on_floor(3);
-        assert_eq!(m.match_profile(&index, &p, &floor).unwrap().outcome, MagOutcome::NoRpsInSearchArea);
+        assert_eq!(m.match_profile(&index, &p, &floor).unwrap().outcome, Reason::NoRpsInSearchArea);
         // A profile longer than every survey path.
         let longest = index.longest_segment_len();
         let raw: Vec<MagFeatures> = (0..longest + 500).map(|i| site.field.features(i as f64 * 0.1, 0.0)).collect();
         let long = MeasuredProfile::from_resampled(&raw, 0.1, ProfileMode::Difference, &cfg).unwrap();
         let r = m.match_profile(&index, &long, &SearchArea::whole()).unwrap();
-        assert_eq!(r.outcome, MagOutcome::ProfileLongerThanPaths);
+        assert_eq!(r.outcome, Reason::ProfileLongerThanPaths);
         // A point near the start of a path in the forward direction only, with a profile too long to fit.
         let short_paths = MagIndex::from_paths(&site.map.mag_paths[..1], 0.1, 1.0, 5.0).unwrap();
         let seg = short_paths.segments()[0];
@@ -1004,18 +1003,18 @@ mod tests {
         let raw: Vec<MagFeatures> = (0..n).map(|i| site.field.features(i as f64 * 0.1, 3.0)).collect();
         let fits_nowhere = MeasuredProfile::from_resampled(&raw, 0.1, ProfileMode::Difference, &cfg).unwrap();
         let r = m.match_profile(&short_paths, &fits_nowhere, &SearchArea::circle(mid[0], mid[1], 0.05)).unwrap();
-        assert_eq!(r.outcome, MagOutcome::NoCandidateFits);
+        assert_eq!(r.outcome, Reason::NoCandidateFits);
         assert!(r.stats.profiles_not_fitting > 0);
         // Faults of the profile pass through with their reason.
         let mut stuck = p.clone();
-        stuck.fault = Some(MagOutcome::StuckMagnetometer);
+        stuck.fault = Some(Reason::StuckMagnetometer);
         assert_eq!(m.match_profile(&index, &stuck, &SearchArea::whole()).unwrap().reason(), "stuck_magnetometer");
         // Arguments that cannot be used at all are errors.
         assert!(m.match_profile(&index, &p, &SearchArea::circle(f64::NAN, 0.0, 10.0)).is_err());
         let coarse = MagIndex::from_paths(&site.map.mag_paths, 0.2, 1.0, 5.0).unwrap();
         assert!(m.match_profile(&coarse, &p, &SearchArea::whole()).is_err());
         // Every reason code is distinct.
-        let names: std::collections::HashSet<_> = MagOutcome::ALL.iter().map(|o| o.name()).collect();
-        assert_eq!(names.len(), MagOutcome::ALL.len());
+        let names: std::collections::HashSet<_> = Reason::MAGNETIC.iter().map(|o| o.name()).collect();
+        assert_eq!(names.len(), Reason::MAGNETIC.len());
     }
 }

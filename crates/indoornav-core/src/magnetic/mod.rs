@@ -18,110 +18,28 @@
 //!   the search radius from a filter covariance (5.4).
 //! - [`synthetic`]: seeded smooth random fields and corridor sites for tests and benchmarks.
 //!
-//! Every refusal is a [`MagOutcome`] with a stable snake_case reason; nothing here panics on data or
+//! Every refusal is a [`Reason`] with a stable snake_case reason; nothing here panics on data or
 //! returns NaN.
 
 pub mod calibration;
+pub mod checks;
 pub mod features;
 pub mod index;
 pub mod matcher;
 pub mod profile;
-pub mod qc;
 pub mod synthetic;
 
-pub use calibration::{estimate_hard_iron, HardIron, HardIronEstimator};
+pub use calibration::{estimate_hard_iron, without_mag_offset, HardIron, HardIronEstimator};
+pub use checks::{dr_search_radius_m, level1_check, Consistency, ConsistencyCheck, ConsistencyOutcome};
 pub use features::{features_from_attitude, features_from_up, MagFeatures};
 pub use index::{MagIndex, SearchArea, SearchRegion, Segment};
 pub use matcher::{MagCandidate, MagMatch, MagMatcher, MatchStats};
 pub use profile::{Level1Features, MeasuredProfile, PathShape, ProfileBuffer, ProfileMode};
-pub use qc::{
-    dr_search_radius_m, level1_check, level2_threshold_rule, ConsistencyCheck, ConsistencyOutcome, Level2Outcome,
-};
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_count, check_range};
 use crate::error::{Error, Result};
-
-/// Why a magnetic match was or was not produced. [`MagOutcome::name`] is the stable code used in fix
-/// records and JSON.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum MagOutcome {
-    /// A position was matched.
-    Matched,
-    /// Fewer step boundaries than the profile length needs (the walk has just started).
-    NotEnoughSteps,
-    /// No magnetometer samples, or a gap longer than `magnetic.max_sample_gap_m` inside the profile.
-    MagnetometerGap,
-    /// Samples inside the profile read a field above `magnetic.max_field_ut` (saturated or a magnet).
-    SaturatedMagnetometer,
-    /// The total intensity does not vary at all along the profile (standard deviation at most
-    /// `magnetic.max_stuck_std_ut`): the sensor repeats one reading.
-    StuckMagnetometer,
-    /// The dead-reckoned distance over the profile is below `magnetic.min_profile_length_m`.
-    ProfileTooShort,
-    /// Level 1 (4.3.3): the profile's range or standard deviation of B is below its threshold.
-    Level1Flat,
-    /// The map has no magnetic reference points at all.
-    NoMagneticRps,
-    /// No magnetic RP lies inside the search area (or on the requested floor).
-    NoRpsInSearchArea,
-    /// The profile is longer than every survey path in the map.
-    ProfileLongerThanPaths,
-    /// RPs lie in the search area, but no survey path through them is long enough behind them (in either
-    /// walking direction) to hold a candidate of the profile's length.
-    NoCandidateFits,
-    /// Candidates fit, but none has the dead-reckoned shape of the profile (its turn, or its walking
-    /// direction when a heading is known): `magnetic.max_turn_difference_deg`,
-    /// `magnetic.max_heading_difference_deg`.
-    ShapeMismatch,
-    /// The best candidate fits the profile worse than `magnetic.max_match_rms_ut` per point: most likely
-    /// the walker is where the map has no path (the place is not in the map).
-    CostTooHigh,
-    /// Another place (farther than `magnetic.ambiguity_separation_m`) fits almost as well as the best:
-    /// the ratio of their costs is above `magnetic.max_ambiguity_ratio`.
-    Ambiguous,
-}
-
-impl MagOutcome {
-    /// Stable snake_case code.
-    pub fn name(self) -> &'static str {
-        match self {
-            MagOutcome::Matched => "matched",
-            MagOutcome::NotEnoughSteps => "not_enough_steps",
-            MagOutcome::MagnetometerGap => "magnetometer_gap",
-            MagOutcome::SaturatedMagnetometer => "saturated_magnetometer",
-            MagOutcome::StuckMagnetometer => "stuck_magnetometer",
-            MagOutcome::ProfileTooShort => "profile_too_short",
-            MagOutcome::Level1Flat => "level1_flat_profile",
-            MagOutcome::NoMagneticRps => "no_magnetic_rps",
-            MagOutcome::NoRpsInSearchArea => "no_rps_in_search_area",
-            MagOutcome::ProfileLongerThanPaths => "profile_longer_than_paths",
-            MagOutcome::NoCandidateFits => "no_candidate_fits",
-            MagOutcome::ShapeMismatch => "shape_mismatch",
-            MagOutcome::CostTooHigh => "match_cost_too_high",
-            MagOutcome::Ambiguous => "ambiguous_match",
-        }
-    }
-
-    /// Every outcome, for documentation and bindings.
-    pub const ALL: [MagOutcome; 14] = [
-        MagOutcome::Matched,
-        MagOutcome::NotEnoughSteps,
-        MagOutcome::MagnetometerGap,
-        MagOutcome::SaturatedMagnetometer,
-        MagOutcome::StuckMagnetometer,
-        MagOutcome::ProfileTooShort,
-        MagOutcome::Level1Flat,
-        MagOutcome::NoMagneticRps,
-        MagOutcome::NoRpsInSearchArea,
-        MagOutcome::ProfileLongerThanPaths,
-        MagOutcome::NoCandidateFits,
-        MagOutcome::ShapeMismatch,
-        MagOutcome::CostTooHigh,
-        MagOutcome::Ambiguous,
-    ];
-}
+use crate::validate::{check_count, check_range};
 
 /// How the DR/WiFi search radius of `mm@dr+wifi` is chosen (thesis 5.4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -225,6 +143,15 @@ pub struct MagneticConfig {
 }
 
 impl MagneticConfig {
+    /// The level-2 threshold rule of 4.3.3 with this section's `level2_*` values (DR/MM2).
+    pub fn level2_rule(&self) -> crate::qc::Level2 {
+        crate::qc::Level2::ThresholdRule {
+            sigma_m: self.level2_sigma_m,
+            threshold1_m: self.level2_threshold1_m,
+            threshold2_m: self.level2_threshold2_m,
+        }
+    }
+
     /// Checks every range; the error names the dotted key.
     pub fn validate(&self) -> Result<()> {
         check_count("magnetic.profile_length_steps", self.profile_length_steps, 1, 200)?;

@@ -9,8 +9,9 @@
 use std::collections::VecDeque;
 
 use super::features::MagFeatures;
-use super::{MagOutcome, MagneticConfig};
+use super::MagneticConfig;
 use crate::error::{Error, Result};
+use crate::qc::Reason;
 
 /// Whether profiles are compared as differences from their first sample (4-5) or as raw intensities.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,7 +37,7 @@ impl ProfileMode {
 }
 
 /// Level-1 features of a profile (4.3.3), over the total intensity B of its resampled points.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct Level1Features {
     /// max(B) - min(B), microtesla.
     pub b_range_ut: f64,
@@ -86,7 +87,7 @@ pub struct MeasuredProfile {
     pub saturated_count: usize,
     /// Why this profile must not be matched, when it must not: a data fault (not enough steps, gap,
     /// saturation, stuck sensor, too short). Level 1 is judged separately by [`super::level1_check`].
-    pub fault: Option<MagOutcome>,
+    pub fault: Option<Reason>,
     /// Dead-reckoned shape of the profile, when every step in it came with a walking heading: the turn
     /// from the chord of its first half to the chord of its second half (clockwise positive, radians).
     /// Rotation-invariant, so only the gyro's short-term heading changes enter, not the absolute heading.
@@ -107,7 +108,7 @@ impl Default for MeasuredProfile {
             level1: Level1Features::default(),
             max_gap_m: f64::INFINITY,
             saturated_count: 0,
-            fault: Some(MagOutcome::NotEnoughSteps),
+            fault: Some(Reason::NotEnoughSteps),
             turn_rad: None,
             end_heading_rad: None,
         }
@@ -158,9 +159,9 @@ impl MeasuredProfile {
             end_heading_rad: None,
         };
         if p.saturated_count > 0 {
-            p.fault = Some(MagOutcome::SaturatedMagnetometer);
+            p.fault = Some(Reason::SaturatedMagnetometer);
         } else if p.len() < 2 || p.length_m() < cfg.min_profile_length_m {
-            p.fault = Some(MagOutcome::ProfileTooShort);
+            p.fault = Some(Reason::ProfileTooShort);
         }
         finish(&mut p, cfg.max_stuck_std_ut);
         Ok(p)
@@ -368,6 +369,83 @@ impl ProfileBuffer {
         self.mark_step_inner(distance_m, heading_rad)
     }
 
+    /// The profile of a walk given as features at dead-reckoned distances and the step boundaries (their
+    /// distances), both in walking order: every sample and step boundary pushed in distance order, then the
+    /// profile of the last `profile_length_steps` steps. Errors: the buffer's (distances going back, values
+    /// not finite).
+    pub fn profile_of_samples(
+        cfg: &MagneticConfig,
+        distance_m: &[f64],
+        features: &[MagFeatures],
+        step_distance_m: &[f64],
+    ) -> Result<MeasuredProfile> {
+        if distance_m.len() != features.len() {
+            return Err(Error::invalid(
+                "profile samples",
+                format!("{} distances for {} features", distance_m.len(), features.len()),
+            ));
+        }
+        let mut buf = ProfileBuffer::new(cfg)?;
+        let mut k = 0;
+        for (&d, &f) in distance_m.iter().zip(features) {
+            while k < step_distance_m.len() && step_distance_m[k] <= d {
+                buf.mark_step(step_distance_m[k])?;
+                k += 1;
+            }
+            buf.push(d, f)?;
+        }
+        for &s in &step_distance_m[k..] {
+            buf.mark_step(s)?;
+        }
+        let mut out = MeasuredProfile::default();
+        buf.profile(&mut out);
+        Ok(out)
+    }
+
+    /// Replays a walk through the buffer the way the engine does (every magnetometer sample by time, a step
+    /// boundary at every step with its dead-reckoned distance and, when given, its walking heading) and
+    /// returns the profile after each step, faults included. Errors: lengths that disagree; the buffer's.
+    pub fn walk_profiles(
+        cfg: &MagneticConfig,
+        mag_t_s: &[f64],
+        features: &[MagFeatures],
+        step_t_s: &[f64],
+        step_distance_m: &[f64],
+        step_heading_rad: Option<&[f64]>,
+    ) -> Result<Vec<MeasuredProfile>> {
+        let headings_ok = step_heading_rad.is_none_or(|h| h.len() == step_t_s.len());
+        if mag_t_s.len() != features.len() || step_t_s.len() != step_distance_m.len() || !headings_ok {
+            return Err(Error::invalid(
+                "walk profiles",
+                format!(
+                    "{} sample times for {} features; {} step times, {} distances, {} headings",
+                    mag_t_s.len(),
+                    features.len(),
+                    step_t_s.len(),
+                    step_distance_m.len(),
+                    step_heading_rad.map_or(step_t_s.len(), |h| h.len())
+                ),
+            ));
+        }
+        let mut buf = ProfileBuffer::new(cfg)?;
+        let mut out = Vec::with_capacity(step_t_s.len());
+        let mut i = 0;
+        for (k, (&ts, &d)) in step_t_s.iter().zip(step_distance_m).enumerate() {
+            while i < mag_t_s.len() && mag_t_s[i] <= ts {
+                buf.push_timed(mag_t_s[i], features[i])?;
+                i += 1;
+            }
+            match step_heading_rad {
+                Some(h) => buf.step_timed_heading(ts, d, h[k])?,
+                None => buf.step_timed(ts, d)?,
+            }
+            let mut p = MeasuredProfile::default();
+            buf.profile(&mut p);
+            out.push(p);
+        }
+        Ok(out)
+    }
+
     /// The profile of the last `profile_length_steps` steps, written into `out` (its buffers are reused).
     /// `out.fault` says when it must not be matched.
     pub fn profile(&self, out: &mut MeasuredProfile) {
@@ -383,12 +461,12 @@ impl ProfileBuffer {
         out.turn_rad = None;
         out.end_heading_rad = None;
         if self.steps.len() < self.steps_wanted + 1 {
-            out.fault = Some(MagOutcome::NotEnoughSteps);
+            out.fault = Some(Reason::NotEnoughSteps);
             return;
         }
         let (s0, s1) = (self.steps[0], self.steps[self.steps.len() - 1]);
         if s1 - s0 < self.min_length_m.max(self.spacing_m) {
-            out.fault = Some(MagOutcome::ProfileTooShort);
+            out.fault = Some(Reason::ProfileTooShort);
             return;
         }
         // Saturated samples inside the span refuse the profile; the longest stretch between good samples
@@ -417,18 +495,18 @@ impl ProfileBuffer {
             last_good = Some(s.distance_m);
         }
         if out.saturated_count > 0 {
-            out.fault = Some(MagOutcome::SaturatedMagnetometer);
+            out.fault = Some(Reason::SaturatedMagnetometer);
             return;
         }
         let (Some(first), Some(last)) = (first_good, last_good) else {
-            out.fault = Some(MagOutcome::MagnetometerGap);
+            out.fault = Some(Reason::MagnetometerGap);
             return;
         };
         // Uncovered stretches at the ends count as gaps too.
         max_gap = max_gap.max(first - s0).max(s1 - last);
         out.max_gap_m = max_gap;
         if max_gap > self.max_gap_m {
-            out.fault = Some(MagOutcome::MagnetometerGap);
+            out.fault = Some(Reason::MagnetometerGap);
             return;
         }
         // Points anchored at the end (the current position), `spacing` apart backwards; linear interpolation
@@ -436,7 +514,7 @@ impl ProfileBuffer {
         let n = ((s1 - s0) / self.spacing_m + 1e-9).floor() as usize + 1;
         let mut good = self.samples.iter().filter(|s| !s.saturated);
         let Some(mut a) = good.next() else {
-            out.fault = Some(MagOutcome::MagnetometerGap);
+            out.fault = Some(Reason::MagnetometerGap);
             return;
         };
         let mut b = good.next();
@@ -528,7 +606,7 @@ impl PathShape {
 fn finish(p: &mut MeasuredProfile, stuck_std_ut: f64) {
     p.level1 = Level1Features::of_b(p.values.chunks_exact(3).map(|v| v[0]));
     if p.fault.is_none() && p.level1.b_std_ut <= stuck_std_ut {
-        p.fault = Some(MagOutcome::StuckMagnetometer);
+        p.fault = Some(Reason::StuckMagnetometer);
     }
     if p.values.len() < 3 {
         return;
@@ -665,14 +743,14 @@ mod tests {
         let mut buf = ProfileBuffer::new(&c).unwrap();
         fill(&mut buf, 5, 0.7, 0.03);
         buf.profile(&mut p);
-        assert_eq!(p.fault, Some(MagOutcome::NotEnoughSteps));
+        assert_eq!(p.fault, Some(Reason::NotEnoughSteps));
         // Steps but no magnetometer at all.
         let mut buf = ProfileBuffer::new(&c).unwrap();
         for k in 0..=10 {
             buf.mark_step(k as f64 * 0.7).unwrap();
         }
         buf.profile(&mut p);
-        assert_eq!(p.fault, Some(MagOutcome::MagnetometerGap));
+        assert_eq!(p.fault, Some(Reason::MagnetometerGap));
         // A 2 m hole in the samples.
         let mut buf = ProfileBuffer::new(&c).unwrap();
         for k in 0..=10 {
@@ -685,7 +763,7 @@ mod tests {
             }
         }
         buf.profile(&mut p);
-        assert_eq!(p.fault, Some(MagOutcome::MagnetometerGap));
+        assert_eq!(p.fault, Some(Reason::MagnetometerGap));
         assert!(p.max_gap_m > 1.9);
         // Saturated readings.
         let mut buf = ProfileBuffer::new(&c).unwrap();
@@ -693,7 +771,7 @@ mod tests {
         buf.push(7.05, MagFeatures { b_ut: 4900.0, b_d_ut: 10.0, b_h_ut: 4899.0 }).unwrap();
         buf.mark_step(7.7).unwrap();
         buf.profile(&mut p);
-        assert_eq!(p.fault, Some(MagOutcome::SaturatedMagnetometer));
+        assert_eq!(p.fault, Some(Reason::SaturatedMagnetometer));
         // Stuck: every reading identical.
         let mut buf = ProfileBuffer::new(&c).unwrap();
         for k in 0..=10 {
@@ -703,13 +781,13 @@ mod tests {
             buf.push(i as f64 * 0.03, linear(1.0)).unwrap();
         }
         buf.profile(&mut p);
-        assert_eq!(p.fault, Some(MagOutcome::StuckMagnetometer));
+        assert_eq!(p.fault, Some(Reason::StuckMagnetometer));
         assert_eq!(p.level1.b_std_ut, 0.0);
         // Standing still: ten "steps" over 0.5 m.
         let mut buf = ProfileBuffer::new(&c).unwrap();
         fill(&mut buf, 10, 0.05, 0.01);
         buf.profile(&mut p);
-        assert_eq!(p.fault, Some(MagOutcome::ProfileTooShort));
+        assert_eq!(p.fault, Some(Reason::ProfileTooShort));
         // Dead sensor reporting zeros: dropped and counted, which leaves a gap.
         let mut buf = ProfileBuffer::new(&c).unwrap();
         for k in 0..=10 {
@@ -718,7 +796,7 @@ mod tests {
         }
         assert_eq!(buf.dropped_missing_count(), 11);
         buf.profile(&mut p);
-        assert_eq!(p.fault, Some(MagOutcome::MagnetometerGap));
+        assert_eq!(p.fault, Some(Reason::MagnetometerGap));
         // Bad values are typed errors.
         assert!(buf.push(f64::NAN, linear(0.0)).is_err());
         assert!(buf.push(10.0, MagFeatures { b_ut: f64::NAN, ..linear(0.0) }).is_err());
@@ -737,7 +815,7 @@ mod tests {
         assert_eq!(&p.values[..3], &[0.0, 0.0, 0.0]);
         assert!((p.level1.b_range_ut - 2.0 * 4.9).abs() < 1e-9);
         let short = MeasuredProfile::from_resampled(&raw[..5], 0.1, ProfileMode::Difference, &c).unwrap();
-        assert_eq!(short.fault, Some(MagOutcome::ProfileTooShort));
+        assert_eq!(short.fault, Some(Reason::ProfileTooShort));
         let mut bad = raw.clone();
         bad[7].b_h_ut = f64::INFINITY;
         assert!(MeasuredProfile::from_resampled(&bad, 0.1, ProfileMode::Raw, &c).is_err());

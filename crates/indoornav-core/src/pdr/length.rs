@@ -92,6 +92,18 @@ pub struct StepModel {
 }
 
 impl StepModel {
+    /// One line saying which law with which parameters, and whether it was fitted (for run notes).
+    pub fn describe(&self) -> String {
+        let fitted =
+            if self.fit.is_some() { format!("fitted for {:?}", self.device) } else { "default, no fit".into() };
+        match self.law {
+            StepLaw::Linear { a_m_per_hz, b_m_per_m2s4, c_m, d_m_per_rad } => {
+                format!("linear a={a_m_per_hz:.4} b={b_m_per_m2s4:.4} c={c_m:.4} d={d_m_per_rad:.4} ({fitted})")
+            }
+            StepLaw::Weinberg { k } => format!("weinberg K={k:.4} ({fitted})"),
+        }
+    }
+
     /// The default model when nothing was fitted: Weinberg with `pdr.k_weinberg`.
     pub fn default_weinberg(cfg: &PdrConfig) -> Self {
         StepModel { device: String::new(), law: StepLaw::Weinberg { k: cfg.k_weinberg }, fit: None }

@@ -1,5 +1,6 @@
-//! Pedestrian dead reckoning (thesis 2.3.2, 4.3.1): steps from the accelerometer, a length per step, a
-//! walking heading per step, and the `dr` strategy that chains them through the position-tracking filter.
+//! Pedestrian dead reckoning (thesis 2.3.2, 4.3.1): steps from the accelerometer, a length per step and a
+//! walking heading per step. The strategy `dr` chains them through the position-tracking filter in the
+//! fusion engine, like every other strategy (`fusion::Engine`).
 //!
 //! - [`steps`]: streaming step detection on the low-pass filtered accelerometer magnitude, with the step
 //!   frequency f_k and acceleration variance v_k of (2-8) per step.
@@ -8,22 +9,21 @@
 //! - [`heading`]: the walking heading per step from an attitude track (integrated rotation about the
 //!   vertical, plus a constant offset between phone and walking direction).
 //! - [`stream`]: all three, one sensor event at a time, for the real-time engine.
-//! - [`dr`]: the strategy `dr`, PDR alone from a known start pose (a batch replay through [`stream`]).
 //!
 //! See `docs/algorithms/pdr.md`.
 
-pub mod dr;
 pub mod heading;
 pub mod length;
 pub mod steps;
 pub mod stream;
+#[cfg(test)]
+mod walk_tests;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_count, check_range};
 use crate::error::Result;
+use crate::validate::{check_count, check_range};
 
-pub use dr::{dead_reckon, run_dr, run_dr_with_heading, walk_truth_segments, DrInit, DrOutput};
 pub use heading::{HeadingTrack, WalkingHeading};
 pub use length::{
     fit_step_model, is_plausible_segment, step_turn_rad, truth_segments, truth_segments_turning, FitLaw, FitSummary,

@@ -42,7 +42,7 @@ pub struct StepEvent {
 }
 
 /// Counters of what the detector saw, for diagnostics.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct StepStats {
     /// Samples used.
     pub samples: u64,

@@ -20,8 +20,8 @@ pub mod wifirps;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_count, check_range};
 use crate::error::Result;
+use crate::validate::{check_count, check_range};
 
 pub use label::{label_walk, Labelling, LinkMode, LinkReport, SurveyStep};
 pub use prepare::survey_recording;

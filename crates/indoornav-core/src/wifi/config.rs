@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::{check_count, check_range};
 use crate::error::{Error, Result};
+use crate::validate::{check_count, check_range};
 
 /// `[wifi]`: WiFi positioning (thesis 2.2, 5.2, fig. 5-1, level-1 quality control of 5.4).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

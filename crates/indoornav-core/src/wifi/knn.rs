@@ -13,7 +13,7 @@
 
 use super::config::WifiConfig;
 use super::radiomap::{MatchScratch, PreparedScan, RadioMap};
-use super::reason;
+use crate::qc::Reason;
 
 /// Fingerprint distance used to rank RPs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -218,7 +218,7 @@ pub fn combine(
     neighbours: &[Neighbour],
     cfg: &WifiConfig,
     max_best_rms_db: f64,
-) -> Result<KnnEstimate, &'static str> {
+) -> Result<KnnEstimate, Reason> {
     let places: Vec<Place> = neighbours
         .iter()
         .map(|n| {
@@ -235,12 +235,12 @@ pub fn combine_places(
     places: &[Place],
     cfg: &WifiConfig,
     max_best_rms_db: f64,
-) -> Result<KnnEstimate, &'static str> {
+) -> Result<KnnEstimate, Reason> {
     let Some(best) = places.first() else {
-        return Err(reason::NO_MATCHING_RP);
+        return Err(Reason::NoMatchingRp);
     };
     if max_best_rms_db > 0.0 && best.neighbour.rms_db > max_best_rms_db {
-        return Err(reason::MIN_DISTANCE_ABOVE_THRESHOLD);
+        return Err(Reason::MinDistanceAboveThreshold);
     }
     let close = |a: &Place, b: &Place| {
         let (ra, rb) = (a.neighbour.rp as usize, b.neighbour.rp as usize);
@@ -262,7 +262,7 @@ pub fn combine_places(
         let a = places[anchor];
         kept.extend(places.iter().enumerate().filter(|(j, b)| *j == anchor || close(&a, b)).map(|(_, b)| *b));
         if kept.len() < cfg.min_consistent_rps_count.min(places.len()) {
-            return Err(reason::RP_SPREAD);
+            return Err(Reason::RpSpread);
         }
     } else {
         kept.extend_from_slice(places);
@@ -326,7 +326,7 @@ fn vote(
     for n in kept.iter().filter(|n| filter(n)) {
         let l = label(n);
         let total: f64 = kept.iter().filter(|m| filter(m) && label(m) == l).map(weight).sum();
-        if best.map_or(true, |(_, w)| total > w) {
+        if best.is_none_or(|(_, w)| total > w) {
             best = Some((l, total));
         }
     }
@@ -447,9 +447,9 @@ mod tests {
         // Every selected RP far from every other: no consistent group of two.
         let map = map_of(&[(0.0, 0.0, vec![]), (40.0, 0.0, vec![]), (0.0, 40.0, vec![]), (40.0, 40.0, vec![])], 1);
         let r = combine(&map, &[n(0, 1.0), n(1, 1.0), n(2, 1.0), n(3, 1.0)], &cfg, cfg.max_best_rms_db).unwrap_err();
-        assert_eq!(r, reason::RP_SPREAD);
+        assert_eq!(r, Reason::RpSpread);
         // Criterion 3.
         let far = Neighbour { rp: 0, distance: 100.0, rms_db: cfg.max_best_rms_db + 1.0 };
-        assert_eq!(combine(&map, &[far], &cfg, cfg.max_best_rms_db).unwrap_err(), reason::MIN_DISTANCE_ABOVE_THRESHOLD);
+        assert_eq!(combine(&map, &[far], &cfg, cfg.max_best_rms_db).unwrap_err(), Reason::MinDistanceAboveThreshold);
     }
 }

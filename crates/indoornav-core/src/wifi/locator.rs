@@ -12,8 +12,8 @@ use super::knn::{combine, combine_places, nearest_rps, KnnEstimate, KnnScratch, 
 use super::offset::OffsetEstimator;
 use super::profile::{rank_candidates, rank_places, EarlierScan, PlaceScratch, ProfileScratch};
 use super::radiomap::{PreparedScan, RadioMap};
-use super::reason;
 use super::trilat::{trilaterate, TrilatObs};
+use crate::qc::Reason;
 use crate::stats::median_in_place;
 
 /// The WiFi positioning methods (the strategies `wifi`, `wifi-diff`, `wifi-profile`, `wifi-trilat`).
@@ -94,8 +94,8 @@ pub struct WifiFix {
     pub method: WifiMethod,
     /// True when every check passed.
     pub accepted: bool,
-    /// Stable reason code ([`reason`]).
-    pub reason: &'static str,
+    /// Why it was accepted or refused (one of [`Reason::WIFI`]).
+    pub reason: Reason,
     /// The position when one was computed (also for fixes rejected by the history or DOP check).
     pub position: Option<FixPosition>,
     /// APs of the scan that are in the map.
@@ -130,7 +130,7 @@ impl WifiFix {
             t_s,
             method,
             accepted: false,
-            reason: reason::ACCEPTED,
+            reason: Reason::Accepted,
             position: None,
             known_ap_count: 0,
             ap_count: 0,
@@ -146,7 +146,7 @@ impl WifiFix {
         }
     }
 
-    fn reject(mut self, why: &'static str) -> WifiFix {
+    fn reject(mut self, why: Reason) -> WifiFix {
         self.accepted = false;
         self.reason = why;
         self
@@ -260,25 +260,25 @@ impl WifiLocator {
     pub fn locate(&mut self, map: &RadioMap, t_s: f64, scan: &[(u32, f64)], links: &[ProfileLink]) -> WifiFix {
         let fix = WifiFix::new(t_s, self.method);
         if !t_s.is_finite() || self.last_t_s.is_some_and(|last| t_s < last) {
-            return fix.reject(reason::INVALID_TIME);
+            return fix.reject(Reason::InvalidTime);
         }
         if map.rp_count() < 2 {
-            return fix.reject(reason::RADIO_MAP_TOO_SMALL);
+            return fix.reject(Reason::RadioMapTooSmall);
         }
         let c = &self.cfg;
         if scan.iter().any(|&(_, r)| !r.is_finite() || r > c.max_valid_rss_dbm || r < c.min_valid_rss_dbm) {
-            return fix.reject(reason::RSS_OUT_OF_RANGE);
+            return fix.reject(Reason::RssOutOfRange);
         }
         self.known.clear();
         self.known.extend(scan.iter().copied().filter(|&(ap, _)| (ap as usize) < map.ap_count()));
         self.known.sort_by_key(|e| e.0);
         if self.known.windows(2).any(|w| w[0].0 == w[1].0) {
-            return fix.reject(reason::DUPLICATE_AP);
+            return fix.reject(Reason::DuplicateAp);
         }
         let mut fix = fix;
         fix.known_ap_count = self.known.len();
         if self.known.is_empty() {
-            return fix.reject(reason::NO_KNOWN_AP);
+            return fix.reject(Reason::NoKnownAp);
         }
         self.last_t_s = Some(t_s);
         // The device offset, estimated from the scan as read (above the threshold) and the walk so far.
@@ -428,13 +428,13 @@ impl WifiLocator {
         let scan = &self.averaged;
         fix.ap_count = scan.len();
         if scan.len() < cfg.min_aps_count {
-            let why = if fix.known_ap_count >= cfg.min_aps_count { reason::WEAK_RSS } else { reason::TOO_FEW_APS };
+            let why = if fix.known_ap_count >= cfg.min_aps_count { Reason::WeakRss } else { Reason::TooFewAps };
             return fix.reject(why);
         }
         // Estimates from the averaged scan describe the centroid of its scans' places (DR alignment moves
         // them here); profile estimates are already at the current place.
         let mut apply_shift = true;
-        let estimate: std::result::Result<KnnEstimate, &'static str> = match self.method {
+        let estimate: std::result::Result<KnnEstimate, Reason> = match self.method {
             WifiMethod::Knn | WifiMethod::Diff => {
                 let metric = if self.method == WifiMethod::Knn {
                     Metric::Euclidean
@@ -455,7 +455,7 @@ impl WifiLocator {
                 let best_rms = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
                 fix.cost = best_rms;
                 if cfg.max_best_rms_db > 0.0 && best_rms > cfg.max_best_rms_db {
-                    Err(reason::MIN_DISTANCE_ABOVE_THRESHOLD)
+                    Err(Reason::MinDistanceAboveThreshold)
                 } else {
                     // The earlier scans the caller linked, oldest first.
                     let mut earlier: Vec<EarlierScan<'_>> = Vec::with_capacity(links.len());
@@ -524,10 +524,10 @@ impl WifiLocator {
         fix.neighbours = est.kept;
         if !(est.x_m.is_finite() && est.y_m.is_finite()) {
             fix.position = None;
-            return fix.reject(reason::TRILAT_NOT_CONVERGED);
+            return fix.reject(Reason::TrilatNotConverged);
         }
         if self.method == WifiMethod::Trilat && fix.hdop > cfg.max_trilat_hdop {
-            return fix.reject(reason::DOP_ABOVE_THRESHOLD);
+            return fix.reject(Reason::DopAboveThreshold);
         }
         // Level-1 criterion 5: the median of the recent fixes as the reference, the gate widening with
         // the time since the newest of them. Every fix that got this far enters the history, so a real
@@ -552,14 +552,14 @@ impl WifiLocator {
                     self.history.pop_front();
                 }
                 if d > allowed {
-                    return fix.reject(reason::HISTORY_INCONSISTENT);
+                    return fix.reject(Reason::HistoryInconsistent);
                 }
             } else {
                 self.history.push_back((t, est.x_m, est.y_m));
             }
         }
         fix.accepted = true;
-        fix.reason = reason::ACCEPTED;
+        fix.reason = Reason::Accepted;
         fix
     }
 
@@ -568,7 +568,7 @@ impl WifiLocator {
         map: &RadioMap,
         cfg: &WifiConfig,
         fix: &mut WifiFix,
-    ) -> std::result::Result<KnnEstimate, &'static str> {
+    ) -> std::result::Result<KnnEstimate, Reason> {
         let scan = &self.averaged;
         // Floor and building from the fingerprints (the AP models are 2-D); then only the models of that
         // floor, as an AP on another floor is attenuated by the floors in between, which (5-1) ignores.
@@ -581,7 +581,7 @@ impl WifiLocator {
             .iter()
             .zip(&scan.rss_dbm)
             .filter_map(|(ap, r)| map.ap_model(*ap as usize).map(|m| TrilatObs { model: *m, rss_dbm: *r }))
-            .filter(|o| o.model.floor.map_or(true, |f| f == floor))
+            .filter(|o| o.model.floor.is_none_or(|f| f == floor))
             .collect();
         if cfg.trilat_max_aps_count > 0 && obs.len() > cfg.trilat_max_aps_count {
             // The strongest APs: the nearest ones, where a dB of shadowing is the fewest metres of range.
@@ -589,15 +589,15 @@ impl WifiLocator {
             obs.truncate(cfg.trilat_max_aps_count);
         }
         if obs.len() < cfg.trilat_min_aps_count {
-            return Err(reason::TOO_FEW_MODELLED_APS);
+            return Err(Reason::TooFewModelledAps);
         }
         let Some(sol) = trilaterate(&obs, cfg.trilat_min_range_m, cfg.trilat_max_iterations_count) else {
-            return Err(reason::TRILAT_NOT_CONVERGED);
+            return Err(Reason::TrilatNotConverged);
         };
         let b = map.bbox_m();
         let m = cfg.trilat_max_outside_map_m;
         if sol.x_m < b[0] - m || sol.x_m > b[2] + m || sol.y_m < b[1] - m || sol.y_m > b[3] + m {
-            return Err(reason::TRILAT_NOT_CONVERGED);
+            return Err(Reason::TrilatNotConverged);
         }
         fix.cost = sol.residual_rms_db;
         fix.hdop = sol.hdop;

@@ -22,7 +22,6 @@ pub mod locator;
 pub mod offset;
 pub mod profile;
 pub mod radiomap;
-pub mod reason;
 pub mod synthetic;
 pub mod trilat;
 
@@ -36,6 +35,7 @@ mod tests {
     use super::synthetic::{Rng, SyntheticParams, SyntheticSite};
     use super::*;
     use crate::config::Config;
+    use crate::qc::Reason;
     use crate::sitemap::{ApFlag, ApRecord, SiteMap, WifiRp};
 
     fn site(seed: u64) -> SyntheticSite {
@@ -282,37 +282,37 @@ mod tests {
         let good = s.scan_at(20.0, 20.0, 0);
         for method in WifiMethod::ALL {
             let mut loc = WifiLocator::new(&cfg, method).unwrap();
-            let check = |fix: WifiFix, why: &str| {
+            let check = |fix: WifiFix, why: Reason| {
                 assert_eq!(fix.reason, why, "{method:?}");
                 assert!(!fix.accepted && fix.position.is_none());
             };
-            check(loc.locate(&map, 0.0, &[(UNKNOWN_AP, -50.0), (9999, -60.0)], &[]), reason::NO_KNOWN_AP);
-            check(loc.locate(&map, 0.0, &[], &[]), reason::NO_KNOWN_AP);
+            check(loc.locate(&map, 0.0, &[(UNKNOWN_AP, -50.0), (9999, -60.0)], &[]), Reason::NoKnownAp);
+            check(loc.locate(&map, 0.0, &[], &[]), Reason::NoKnownAp);
             let mut dup = good.clone();
             dup.push(dup[0]);
-            check(loc.locate(&map, 0.0, &dup, &[]), reason::DUPLICATE_AP);
+            check(loc.locate(&map, 0.0, &dup, &[]), Reason::DuplicateAp);
             for bad in [5.0, -130.0, f64::NAN, f64::INFINITY] {
                 let mut b = good.clone();
                 b[1].1 = bad;
-                check(loc.locate(&map, 0.0, &b, &[]), reason::RSS_OUT_OF_RANGE);
+                check(loc.locate(&map, 0.0, &b, &[]), Reason::RssOutOfRange);
             }
-            check(loc.locate(&map, f64::NAN, &good, &[]), reason::INVALID_TIME);
-            check(loc.locate(&map, 0.0, &good[..2], &[]), reason::TOO_FEW_APS);
+            check(loc.locate(&map, f64::NAN, &good, &[]), Reason::InvalidTime);
+            check(loc.locate(&map, 0.0, &good[..2], &[]), Reason::TooFewAps);
             let weak: Vec<(u32, f64)> = good.iter().map(|e| (e.0, cfg.min_rss_dbm - 5.0)).collect();
-            check(loc.locate(&map, 0.0, &weak, &[]), reason::WEAK_RSS);
+            check(loc.locate(&map, 0.0, &weak, &[]), Reason::WeakRss);
             // A map with one RP, and an empty one.
             let one = RadioMap::new(s.ap_names.clone(), &s.rps[..1], &cfg).unwrap();
-            check(loc.locate(&one, 0.0, &good, &[]), reason::RADIO_MAP_TOO_SMALL);
+            check(loc.locate(&one, 0.0, &good, &[]), Reason::RadioMapTooSmall);
             let none = RadioMap::new(s.ap_names.clone(), &[], &cfg).unwrap();
-            check(loc.locate(&none, 0.0, &good, &[]), reason::RADIO_MAP_TOO_SMALL);
+            check(loc.locate(&none, 0.0, &good, &[]), Reason::RadioMapTooSmall);
             // Time running backwards after a good scan.
             let f = loc.locate(&map, 10.0, &good, &[ProfileLink { t_s: 0.0, dx_m: f64::NAN, dy_m: 1.0 }]);
             assert!(f.position.is_none_or_finite());
-            check(loc.locate(&map, 5.0, &good, &[]), reason::INVALID_TIME);
+            check(loc.locate(&map, 5.0, &good, &[]), Reason::InvalidTime);
         }
         // Trilateration without AP models.
         let mut loc = WifiLocator::new(&cfg, WifiMethod::Trilat).unwrap();
-        assert_eq!(loc.locate(&map, 0.0, &good, &[]).reason, reason::TOO_FEW_MODELLED_APS);
+        assert_eq!(loc.locate(&map, 0.0, &good, &[]).reason, Reason::TooFewModelledAps);
     }
 
     trait FiniteOpt {
@@ -320,7 +320,7 @@ mod tests {
     }
     impl FiniteOpt for Option<FixPosition> {
         fn is_none_or_finite(&self) -> bool {
-            self.map_or(true, |p| p.x_m.is_finite() && p.y_m.is_finite() && p.sigma_m.is_finite())
+            self.is_none_or(|p| p.x_m.is_finite() && p.y_m.is_finite() && p.sigma_m.is_finite())
         }
     }
 
@@ -343,7 +343,7 @@ mod tests {
         }
         // A scan 45 m away, once: refused.
         let f = step(&mut loc, 50.0, 30.0);
-        assert_eq!(f.reason, reason::HISTORY_INCONSISTENT);
+        assert_eq!(f.reason, Reason::HistoryInconsistent);
         assert!(f.history_distance_m > cfg.max_history_distance_m && f.position.is_some());
         // Back home: fine; then a real move that persists: refused once, then followed (the history is the
         // median of the last three fixes).
@@ -414,7 +414,7 @@ mod tests {
         let fix = loc.locate(&map, 1.0, &scan, &[]);
         let r = fix.to_fix_record().unwrap();
         assert_eq!(r.source.name(), "wifi-diff");
-        assert_eq!(r.reason, reason::ACCEPTED);
+        assert_eq!(r.reason, Reason::Accepted);
         assert!(r.used && r.sigma_m >= cfg.min_sigma_m);
         let none = loc.locate(&map, 2.0, &[], &[]);
         assert!(none.to_fix_record().is_none());

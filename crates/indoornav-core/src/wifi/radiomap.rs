@@ -508,7 +508,7 @@ impl RadioMap {
     pub fn nearest_rp(&self, x_m: f64, y_m: f64, floor: i32, max_distance_m: f64) -> Option<usize> {
         let mut best: Option<(f64, usize)> = None;
         self.for_each_rp_within(x_m, y_m, floor, max_distance_m, |rp, d2| {
-            if best.map_or(true, |(b, _)| d2 < b) {
+            if best.is_none_or(|(b, _)| d2 < b) {
                 best = Some((d2, rp));
             }
         });

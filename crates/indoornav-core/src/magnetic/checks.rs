@@ -1,12 +1,9 @@
-//! Quality control of magnetic fixes (thesis 4.3.3, 5.4) as pure functions.
+//! The magnetic source's own checks (thesis 4.3.3, 5.4) as pure functions. Level 2, which judges a fix
+//! against the current estimate (the threshold rule of 4.3.3 among them), is `crate::qc::Level2`.
 //!
 //! - Level 1 looks at the measured profile only: match it only when its total intensity has a distinct
 //!   feature, i.e. both its range and its standard deviation exceed their thresholds.
-//! - Level 2, threshold rule, looks at the distance d between the matched position and the current DR/MM
-//!   estimate: d <= th_mm1 gives the fix sigma_mm; th_mm1 < d <= th_mm2 scales it by s_mm = d / sigma_mm;
-//!   beyond th_mm2 the fix gets sigma_mmMax, i.e. it is rejected. (The adaptive KF of 4-12..4-18, the other
-//!   level-2 strategy, lives in the position filter: it needs only the fix and its innovations.)
-//! - The search radius around a DR/WiFi estimate from the filter covariance (5.4, level 3 of structure 2).
+//! - Level 3: the search radius around a DR/WiFi estimate from the filter covariance (5.4, structure 2).
 //! - Ours, [`ConsistencyCheck`]: a fix is confirmed only when an earlier fix, carried forward by the
 //!   dead-reckoned displacement since, lands near it. Two profiles far enough apart are nearly independent
 //!   looks at the field; a mismatch rarely repeats at the place the walk implies.
@@ -14,47 +11,19 @@
 use std::collections::VecDeque;
 
 use super::profile::Level1Features;
-use super::{MagOutcome, MagneticConfig, SearchRadiusMode};
+use super::{MagneticConfig, SearchRadiusMode};
+use crate::qc::{largest_variance_m2, Reason};
 use crate::units::gauss_to_ut;
 
 /// Level 1 (4.3.3): `Some(Level1Flat)` when the profile's B range or standard deviation does not exceed its
 /// threshold (config keys in Gauss), `None` when the profile has distinct features.
-pub fn level1_check(features: &Level1Features, cfg: &MagneticConfig) -> Option<MagOutcome> {
+pub fn level1_check(features: &Level1Features, cfg: &MagneticConfig) -> Option<Reason> {
     let range_ok = features.b_range_ut > gauss_to_ut(cfg.level1_min_range_gauss);
     let std_ok = features.b_std_ut > gauss_to_ut(cfg.level1_min_std_gauss);
     if range_ok && std_ok {
         None
     } else {
-        Some(MagOutcome::Level1Flat)
-    }
-}
-
-/// What the level-2 threshold rule made of one fix.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Level2Outcome {
-    /// Whether the fix should be offered to the filter.
-    pub used: bool,
-    /// The standard deviation to give it (per axis), metres; `+inf` (sigma_mmMax) when rejected.
-    pub sigma_m: f64,
-    /// Stable code: `level2_near`, `level2_scaled`, `level2_far`, or `level2_no_reference` when d is not a
-    /// finite non-negative distance (no current estimate).
-    pub reason: &'static str,
-}
-
-/// The level-2 threshold rule (4.3.3) on the distance `d_m` between the fix and the current estimate.
-pub fn level2_threshold_rule(d_m: f64, cfg: &MagneticConfig) -> Level2Outcome {
-    let sigma_mm = cfg.level2_sigma_m;
-    if !(d_m.is_finite() && d_m >= 0.0) {
-        return Level2Outcome { used: false, sigma_m: f64::INFINITY, reason: "level2_no_reference" };
-    }
-    if d_m <= cfg.level2_threshold1_m {
-        Level2Outcome { used: true, sigma_m: sigma_mm, reason: "level2_near" }
-    } else if d_m <= cfg.level2_threshold2_m {
-        // s_mm = d / sigma_mm (4.4), so the scaled sigma equals d: a fix is trusted as far as it is from us.
-        let s_mm = d_m / sigma_mm;
-        Level2Outcome { used: true, sigma_m: s_mm * sigma_mm, reason: "level2_scaled" }
-    } else {
-        Level2Outcome { used: false, sigma_m: f64::INFINITY, reason: "level2_far" }
+        Some(Reason::Level1Flat)
     }
 }
 
@@ -66,15 +35,46 @@ pub fn dr_search_radius_m(cov_xy_m2: [[f64; 2]; 2], cfg: &MagneticConfig) -> f64
     if mode == SearchRadiusMode::Fixed {
         return cfg.dr_search_radius_m;
     }
-    let (a, b, d) = (cov_xy_m2[0][0], 0.5 * (cov_xy_m2[0][1] + cov_xy_m2[1][0]), cov_xy_m2[1][1]);
-    if !(a.is_finite() && b.is_finite() && d.is_finite()) {
+    let lambda_max = largest_variance_m2(cov_xy_m2);
+    if !lambda_max.is_finite() {
         return cfg.max_search_radius_m;
     }
-    // Largest eigenvalue of the symmetric 2x2 matrix.
-    let half_trace = 0.5 * (a + d);
-    let lambda_max = half_trace + (0.25 * (a - d) * (a - d) + b * b).sqrt();
     let r = cfg.dr_search_scale_sigma * lambda_max.max(0.0).sqrt();
     r.clamp(cfg.min_search_radius_m, cfg.max_search_radius_m)
+}
+
+/// The verdict of the consistency check on one fix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Consistency {
+    /// An earlier fix, carried forward, lands near this one.
+    Consistent,
+    /// Earlier fixes were compared and none lands near this one.
+    Inconsistent,
+    /// No earlier fix in the gap window (or the input was not finite).
+    NoEarlierFix,
+    /// The check is off (`magnetic.consistency_radius_m` = 0): every fix is confirmed.
+    Off,
+}
+
+impl Consistency {
+    /// Stable snake_case code.
+    pub fn name(self) -> &'static str {
+        match self {
+            Consistency::Consistent => "consistent",
+            Consistency::Inconsistent => "inconsistent",
+            Consistency::NoEarlierFix => "no_earlier_fix",
+            Consistency::Off => "consistency_off",
+        }
+    }
+
+    /// Why the engine refuses a fix with this verdict (`None`: it may go on to level 2).
+    pub fn refusal(self) -> Option<Reason> {
+        match self {
+            Consistency::Consistent | Consistency::Off => None,
+            Consistency::Inconsistent => Some(Reason::MmInconsistent),
+            Consistency::NoEarlierFix => Some(Reason::MmNoEarlierFix),
+        }
+    }
 }
 
 /// What [`ConsistencyCheck::check`] made of one fix.
@@ -87,8 +87,8 @@ pub struct ConsistencyOutcome {
     pub compared: usize,
     /// Distance from this fix to the closest carried-forward earlier fix, metres (`+inf` when none).
     pub closest_m: f64,
-    /// Stable code: `consistent`, `inconsistent`, `no_earlier_fix`, or `consistency_off`.
-    pub reason: &'static str,
+    /// The verdict.
+    pub verdict: Consistency,
 }
 
 /// Temporal consistency of magnetic fixes along one walk (ours; see the module documentation).
@@ -140,7 +140,7 @@ impl ConsistencyCheck {
                 confirmed: true,
                 compared: 0,
                 closest_m: f64::INFINITY,
-                reason: "consistency_off",
+                verdict: Consistency::Off,
             };
         }
         if !finite {
@@ -148,7 +148,7 @@ impl ConsistencyCheck {
                 confirmed: false,
                 compared: 0,
                 closest_m: f64::INFINITY,
-                reason: "no_earlier_fix",
+                verdict: Consistency::NoEarlierFix,
             };
         }
         if self.history.back().is_some_and(|h| h.0 > dr_distance_m) {
@@ -168,12 +168,12 @@ impl ConsistencyCheck {
         }
         self.history.push_back((dr_distance_m, fix_m, dr_m));
         let confirmed = closest <= self.radius_m;
-        let reason = match (compared, confirmed) {
-            (0, _) => "no_earlier_fix",
-            (_, true) => "consistent",
-            _ => "inconsistent",
+        let verdict = match (compared, confirmed) {
+            (0, _) => Consistency::NoEarlierFix,
+            (_, true) => Consistency::Consistent,
+            _ => Consistency::Inconsistent,
         };
-        ConsistencyOutcome { confirmed, compared, closest_m: closest, reason }
+        ConsistencyOutcome { confirmed, compared, closest_m: closest, verdict }
     }
 }
 
@@ -189,30 +189,11 @@ mod tests {
         let ok = Level1Features { b_range_ut: range * 1.5, b_std_ut: std * 1.5 };
         assert_eq!(level1_check(&ok, &cfg), None);
         let narrow = Level1Features { b_range_ut: range * 0.9, b_std_ut: std * 1.5 };
-        assert_eq!(level1_check(&narrow, &cfg), Some(MagOutcome::Level1Flat));
+        assert_eq!(level1_check(&narrow, &cfg), Some(Reason::Level1Flat));
         let spike = Level1Features { b_range_ut: range * 3.0, b_std_ut: std * 0.5 };
-        assert_eq!(level1_check(&spike, &cfg), Some(MagOutcome::Level1Flat));
+        assert_eq!(level1_check(&spike, &cfg), Some(Reason::Level1Flat));
         // The defaults are the thesis's 5.5 range, 0.1 G = 10 uT.
         assert_eq!(range, 10.0);
-    }
-
-    #[test]
-    fn level2_rule_follows_the_thesis_bands() {
-        let cfg = MagneticConfig::default();
-        assert_eq!((cfg.level2_sigma_m, cfg.level2_threshold1_m, cfg.level2_threshold2_m), (5.0, 10.0, 20.0));
-        let near = level2_threshold_rule(3.0, &cfg);
-        assert!(near.used && near.sigma_m == 5.0 && near.reason == "level2_near");
-        let edge = level2_threshold_rule(10.0, &cfg);
-        assert!(edge.used && edge.sigma_m == 5.0);
-        let mid = level2_threshold_rule(14.0, &cfg);
-        assert!(mid.used && (mid.sigma_m - 14.0).abs() < 1e-12 && mid.reason == "level2_scaled");
-        let last = level2_threshold_rule(20.0, &cfg);
-        assert!(last.used && (last.sigma_m - 20.0).abs() < 1e-12);
-        let far = level2_threshold_rule(20.5, &cfg);
-        assert!(!far.used && far.sigma_m.is_infinite() && far.reason == "level2_far");
-        for bad in [f64::NAN, -1.0, f64::INFINITY] {
-            assert_eq!(level2_threshold_rule(bad, &cfg).reason, "level2_no_reference");
-        }
     }
 
     #[test]
@@ -252,9 +233,17 @@ mod tests {
             outcomes.push(c.check(s, dr, fix));
         }
         // The first fixes have nothing 4 m back to compare with.
-        assert!(outcomes[..6].iter().all(|o| o.reason == "no_earlier_fix" && !o.confirmed));
-        assert!(outcomes[7..20].iter().all(|o| o.confirmed && o.reason == "consistent"), "{:?}", &outcomes[7..20]);
-        assert!(!outcomes[20].confirmed && outcomes[20].reason == "inconsistent" && outcomes[20].closest_m > 25.0);
+        assert!(outcomes[..6].iter().all(|o| o.verdict == Consistency::NoEarlierFix && !o.confirmed));
+        assert!(
+            outcomes[7..20].iter().all(|o| o.confirmed && o.verdict == Consistency::Consistent),
+            "{:?}",
+            &outcomes[7..20]
+        );
+        assert!(
+            !outcomes[20].confirmed
+                && outcomes[20].verdict == Consistency::Inconsistent
+                && outcomes[20].closest_m > 25.0
+        );
         // The mismatch does not spoil what follows: correct fixes still confirm each other.
         assert!(outcomes[21..].iter().all(|o| o.confirmed));
         // Off: everything passes; bad input is never confirmed; going back resets.
@@ -262,6 +251,6 @@ mod tests {
         assert!(!off.enabled() && off.check(0.0, [0.0; 2], [1.0; 2]).confirmed);
         assert!(!c.check(f64::NAN, [0.0; 2], [0.0; 2]).confirmed);
         let back = c.check(1.0, [0.0; 2], [0.0; 2]);
-        assert_eq!(back.reason, "no_earlier_fix");
+        assert_eq!(back.verdict, Consistency::NoEarlierFix);
     }
 }

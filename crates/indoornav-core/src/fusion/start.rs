@@ -1,6 +1,9 @@
-//! Where a walk starts.
+//! Where a walk starts, and the one rule for the known start.
 //!
-//! - A known start pose ([`StartPose`], `--init truth`): position, floor and walking heading at a time.
+//! - A known start pose ([`StartPose`], `--init truth`): position, floor and walking heading at a time. The
+//!   competitions' known start is the first truth point with the heading of the chord to the first truth
+//!   point at least `pdr.init_baseline_m` away ([`known_start_truth_points`] says which points that uses;
+//!   `replay::truth_start_pose` turns them into a pose).
 //! - A start from WiFi alone (`--init wifi`): the attitude filter references its heading to the local
 //!   magnetic field at alignment (chapter 3), so the dead-reckoned track has the right shape but an unknown
 //!   rotation against the site frame (the local field is not north indoors, and the phone need not point
@@ -12,7 +15,9 @@
 use std::collections::VecDeque;
 
 use super::FusionConfig;
+use crate::config::Config;
 use crate::filter::FilterInit;
+use crate::recording::TruthPoint;
 use crate::stats::median_in_place;
 use crate::units::{deg_to_rad, wrap_pi};
 
@@ -20,8 +25,45 @@ use crate::units::{deg_to_rad, wrap_pi};
 /// position filter's initial state ([`FilterInit`]), so the engine starts the filter from it as it is.
 pub type StartPose = FilterInit;
 
+/// How the engine gets its start.
+pub(crate) enum Start {
+    /// Waiting for the known start time (and the attitude).
+    Pose(StartPose),
+    /// Fitting the rotation from WiFi fixes.
+    Wifi(Box<WifiStart>),
+    /// Running (or no start needed).
+    Done,
+}
+
+/// The known start of `--init truth` uses the truth points `0..n` of this count: the first (the position)
+/// and every one up to and including the first at least `baseline_m` from it (the chord that gives the
+/// heading). Without such a point the heading comes from the attitude alone and only the first is used.
+/// 0 when there is no truth. Scoring leaves these points out.
+pub fn known_start_truth_points(truth: &[TruthPoint], baseline_m: f64) -> usize {
+    let Some(p0) = truth.first() else { return 0 };
+    match truth.iter().skip(1).position(|p| (p.x_m - p0.x_m).hypot(p.y_m - p0.y_m) >= baseline_m) {
+        Some(k) => k + 2,
+        None => 1,
+    }
+}
+
+/// The estimator's initial state from a WiFi heading fit (the WiFi start, and the re-fit after a
+/// divergence): the fitted position at `t_s`, the walking heading `raw_heading_rad + fit.offset_rad`, and
+/// sigmas no smaller than the configured floors.
+pub(crate) fn init_from_fit(fit: &HeadingFit, t_s: f64, raw_heading_rad: f64, floor: i32, cfg: &Config) -> FilterInit {
+    FilterInit {
+        t_s,
+        x_m: fit.x_m,
+        y_m: fit.y_m,
+        heading_rad: raw_heading_rad + fit.offset_rad,
+        floor,
+        position_sigma_m: Some(fit.position_sigma_m.max(cfg.wifi.min_sigma_m)),
+        heading_sigma_rad: Some(fit.offset_sigma_rad.max(deg_to_rad(cfg.filter.init_heading_sigma_deg))),
+    }
+}
+
 /// The result of the WiFi start's fit.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct HeadingFit {
     /// Rotation from the attitude track's heading to the site-frame walking heading, radians (walking
     /// heading = attitude heading + this).
@@ -266,6 +308,17 @@ mod tests {
             assert!(pos_err < 3.0 * fit.position_sigma_m + 2.0, "position error {pos_err}: {fit:?}");
             assert!(fit.inliers < fit.fixes || fit.fixes < 8, "{fit:?}");
         }
+    }
+
+    #[test]
+    fn the_known_start_uses_the_first_point_and_the_chord_to_the_first_far_one() {
+        let pt = |t: f64, x: f64| TruthPoint { t_s: t, x_m: x, y_m: 0.0, floor: 0 };
+        assert_eq!(known_start_truth_points(&[], 8.0), 0);
+        assert_eq!(known_start_truth_points(&[pt(0.0, 0.0)], 8.0), 1);
+        let walk = [pt(0.0, 0.0), pt(5.0, 3.0), pt(9.0, 7.9), pt(12.0, 8.0), pt(20.0, 20.0)];
+        assert_eq!(known_start_truth_points(&walk, 8.0), 4);
+        assert_eq!(known_start_truth_points(&walk, 2.0), 2);
+        assert_eq!(known_start_truth_points(&walk, 100.0), 1);
     }
 
     #[test]

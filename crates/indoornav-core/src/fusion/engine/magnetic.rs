@@ -1,0 +1,107 @@
+//! The engine's magnetic matching: a profile ready after a step is matched inside the strategy's search
+//! area (the whole map, the WiFi circle of 5.3, the DR/WiFi circle of 5.4), screened, and either output or
+//! offered to the estimator under its level-2 rule.
+
+use super::Engine;
+use crate::fusion::MmArea;
+use crate::magnetic::{dr_search_radius_m, MagMatch, SearchArea};
+use crate::qc::Reason;
+use crate::trajectory::{Epoch, FixRecord, FixSource};
+
+impl Engine {
+    pub(super) fn mag_step(&mut self, t_s: f64, length_m: f64, heading_rad: f64) {
+        let Some(pipe) = self.mag.as_mut() else { return };
+        if !pipe.step(t_s, length_m, heading_rad) {
+            return;
+        }
+        let area = match self.search_area(t_s) {
+            Ok(a) => a,
+            Err(why) => return self.record(FixRecord::without_position(t_s, FixSource::Mm, why, f64::NAN)),
+        };
+        let Some(pipe) = self.mag.as_mut() else { return };
+        match pipe.match_in(self.map.mag(), &area) {
+            Ok(m) => self.use_match(t_s, &m),
+            Err(_) => self.record(FixRecord::without_position(t_s, FixSource::Mm, Reason::InvalidSearchArea, f64::NAN)),
+        }
+    }
+
+    pub(super) fn search_area(&mut self, t_s: f64) -> std::result::Result<SearchArea, Reason> {
+        let area = match self.plan.mm.map(|m| m.area) {
+            Some(MmArea::Whole) | None => SearchArea::whole(),
+            Some(MmArea::WifiCircle) => match self.last_wifi_fix {
+                Some((tf, [x, y])) if t_s - tf <= self.fc.max_wifi_fix_age_s => {
+                    SearchArea::circle(x, y, self.cfg.magnetic.wifi_search_radius_m)
+                }
+                _ => return Err(Reason::NoWifiFixForSearch),
+            },
+            Some(MmArea::FilterCircle) => match &self.estimator {
+                Some(e) => {
+                    let [x, y] = e.position_m();
+                    let r = dr_search_radius_m(e.cov_xy_m2(), &self.cfg.magnetic);
+                    self.diag.last_search_radius_m = r;
+                    SearchArea::circle(x, y, r)
+                }
+                None => return Err(Reason::NoEstimateForSearch),
+            },
+        };
+        Ok(if self.map.floors().len() > 1 { area.on_floor(self.floor) } else { area })
+    }
+
+    /// Distance from `xy_m` to the estimator's current position, metres (NaN before it starts).
+    pub(super) fn distance_to_estimate_m(&self, xy_m: [f64; 2]) -> f64 {
+        self.estimator.as_ref().map_or(f64::NAN, |e| {
+            let [ex, ey] = e.position_m();
+            (xy_m[0] - ex).hypot(xy_m[1] - ey)
+        })
+    }
+
+    pub(super) fn use_match(&mut self, t_s: f64, m: &MagMatch) {
+        let cost = m.best_cost_ut2;
+        let Some(xy) = m.position_m else {
+            return self.record(FixRecord::without_position(t_s, FixSource::Mm, m.outcome, cost));
+        };
+        let floor = m.floor.unwrap_or(self.floor);
+        // Offered, not put through the estimator: refused by the engine's checks, the output itself, or
+        // before the start.
+        let offered = |sigma_m: f64, used: bool, reason: Reason, innovation_m: f64| FixRecord {
+            t_s,
+            source: FixSource::Mm,
+            x_m: xy[0],
+            y_m: xy[1],
+            sigma_m,
+            used,
+            reason,
+            innovation_m,
+            cost,
+        };
+        let max_spread_m = self.fc.mm_max_spread_m;
+        if let Some(why) = self.mag.as_mut().and_then(|p| p.screen(m, xy, max_spread_m)) {
+            return self.record(offered(f64::NAN, false, why, self.distance_to_estimate_m(xy)));
+        }
+        let Some(mm) = self.plan.mm else { return };
+        let Some(rule) = mm.into_estimator else {
+            let sigma = self.fc.mm_sigma_m;
+            self.record(offered(sigma, true, Reason::Matched, self.distance_to_estimate_m(xy)));
+            if t_s >= self.start_t_s {
+                let v = sigma * sigma;
+                self.emit(Epoch {
+                    t_s,
+                    x_m: xy[0],
+                    y_m: xy[1],
+                    floor,
+                    heading_rad: f64::NAN,
+                    cov_xy_m2: [[v, 0.0], [0.0, v]],
+                });
+            }
+            return;
+        };
+        let Some(est) = self.estimator.as_mut() else {
+            return self.record(offered(f64::NAN, false, Reason::BeforeStart, f64::NAN));
+        };
+        let (outcome, fix) = est.offer_fix(&rule, &rule.probe(FixSource::Mm, t_s, xy, mm.sigma_m));
+        self.record(outcome.record(&fix, cost));
+        if outcome.used {
+            self.fix_used(t_s);
+        }
+    }
+}

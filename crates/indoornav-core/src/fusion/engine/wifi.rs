@@ -1,0 +1,168 @@
+//! The engine's WiFi: every scan located (5.2), its fix counted towards the start while there is none,
+//! then output or offered to the estimator under the fusion level 2 (5.4), with the re-fit after a
+//! divergence; and the floor from the accepted fixes.
+
+use super::Engine;
+use crate::fusion::plan::{OutputOf, WifiUse};
+use crate::fusion::start::{init_from_fit, Start};
+use crate::fusion::{FusionConfig, StartKind};
+use crate::qc::Reason;
+use crate::trajectory::{Epoch, FixRecord};
+use crate::wifi::{FixPosition, WifiFix};
+
+impl Engine {
+    pub(super) fn on_wifi(&mut self, t_s: f64, scan: &[(u32, f64)]) {
+        self.last_wifi_scan_s = t_s;
+        let starting = matches!(self.start, Start::Wifi(_));
+        if self.wifi.is_none() || (!self.plan.uses_wifi() && !starting) {
+            return;
+        }
+        if self.estimator.is_some() && self.plan.wants_profile_links(&self.cfg) {
+            self.odometry.links(t_s, &mut self.links);
+        } else {
+            self.links.clear();
+        }
+        let Some(loc) = self.wifi.as_mut() else { return };
+        let fix = loc.locate(self.map.radio(), t_s, scan, &self.links);
+        self.odometry.scan(t_s, self.cfg.wifi.profile_max_scans_count);
+        if let (true, Some(p)) = (fix.accepted, fix.position) {
+            self.last_wifi_fix = Some((t_s, [p.x_m, p.y_m]));
+            self.vote_floor(p.floor);
+        }
+        if starting {
+            self.wifi_before_start(t_s, &fix);
+        } else {
+            self.wifi_fix(t_s, &fix);
+        }
+    }
+
+    /// The floor changes when three accepted WiFi fixes in a row agree on another one.
+    pub(super) fn vote_floor(&mut self, floor: i32) {
+        self.floor_votes = [self.floor_votes[1], self.floor_votes[2], Some(floor)];
+        if self.floor_votes.iter().all(|f| *f == Some(floor)) {
+            self.floor = floor;
+        }
+    }
+
+    pub(super) fn wifi_record(fix: &WifiFix, used: bool, reason: Reason) -> FixRecord {
+        let p = fix.position;
+        FixRecord {
+            t_s: fix.t_s,
+            source: fix.method.source(),
+            x_m: p.map_or(f64::NAN, |p| p.x_m),
+            y_m: p.map_or(f64::NAN, |p| p.y_m),
+            sigma_m: p.map_or(f64::NAN, |p| p.sigma_m),
+            used,
+            reason,
+            innovation_m: f64::NAN,
+            cost: fix.cost,
+        }
+    }
+
+    pub(super) fn wifi_before_start(&mut self, t_s: f64, fix: &WifiFix) {
+        let accepted = fix.accepted.then_some(fix.position).flatten();
+        let output = accepted.is_some() && self.plan.outputs_wifi_before_start();
+        let reason = if fix.accepted { Reason::BeforeStart } else { fix.reason };
+        self.record(Self::wifi_record(fix, output, reason));
+        if let (true, Some(p)) = (output, accepted) {
+            self.emit(wifi_epoch(t_s, &p));
+        }
+        let Some(p) = accepted else { return };
+        let Start::Wifi(ws) = &mut self.start else { return };
+        ws.fix(p.x_m, p.y_m, &self.fc);
+        let Some(fit) = ws.try_fit(&self.fc, self.cfg.wifi.min_sigma_m) else { return };
+        let Some((t_last, raw_last)) = ws.last_step() else { return };
+        let attempts = ws.attempts;
+        self.front.set_heading_offset(fit.offset_rad);
+        let init = init_from_fit(&fit, t_last, raw_last, p.floor, &self.cfg);
+        if self.start_estimator(&init, StartKind::Wifi) {
+            self.diag.heading_fit = Some(fit);
+            self.diag.start_attempts = attempts;
+            self.fix_used_without_output(t_s);
+        }
+    }
+
+    /// A fix used whose effect is already in the output (the start epoch).
+    pub(super) fn fix_used_without_output(&mut self, t_s: f64) {
+        self.last_fix_used_s = self.last_fix_used_s.max(t_s);
+    }
+
+    pub(super) fn wifi_fix(&mut self, t_s: f64, fix: &WifiFix) {
+        let into_estimator = self.plan.wifi == WifiUse::IntoEstimator;
+        let position = fix.accepted.then_some(fix.position).flatten();
+        let (Some(p), true, true) = (position, into_estimator, self.estimator.is_some()) else {
+            // B and E use the locator's verdict as it is; a rejected fix is rejected everywhere.
+            let (used, reason) = match (into_estimator, position.is_some()) {
+                (true, true) => (false, Reason::BeforeStart),
+                (true, false) => (false, fix.reason),
+                (false, ok) => (ok, fix.reason),
+            };
+            self.record(Self::wifi_record(fix, used, reason));
+            if let (true, Some(p)) =
+                (used && self.plan.output == OutputOf::WifiFixes && t_s >= self.start_t_s, position)
+            {
+                self.emit(wifi_epoch(t_s, &p));
+            }
+            return;
+        };
+        let Some(est) = self.estimator.as_mut() else { return };
+        let rule = self.plan.wifi_level2;
+        let (outcome, applied) =
+            est.offer_fix(&rule, &rule.probe(fix.method.source(), t_s, [p.x_m, p.y_m], self.plan.wifi_sigma_m));
+        let mut rec = outcome.record(&applied, fix.cost);
+        if self.fc.reset_after_rejections_count > 0 {
+            self.recent.fix(p.x_m, p.y_m, &self.fc);
+        }
+        let mut refitted = false;
+        if outcome.used {
+            self.gate_rejections = 0;
+        } else if outcome.reason == Reason::InnovationAboveGate {
+            self.gate_rejections += 1;
+            refitted = self.try_refit([p.x_m, p.y_m]);
+            if refitted {
+                // The fix itself failed the gate (kept as not used); the estimator now follows the fit of
+                // the recent ones.
+                rec.reason = Reason::GateRefitFromWifi;
+            }
+        }
+        self.record(rec);
+        if outcome.used || refitted {
+            self.fix_used(t_s);
+        }
+    }
+
+    /// After `fusion.reset_after_rejections_count` WiFi fixes in a row that agree with each other (level 1)
+    /// but not with the estimator (level 2), it has diverged (most often its heading): re-fit position and
+    /// heading from the recent fixes against the PDR track, as the WiFi start does, and restart there when
+    /// the fit is good and explains the rejection (the newest fix lies on the fitted track; a burst of
+    /// wrong fixes among good ones gives a fit that follows the good ones, and no restart).
+    pub(super) fn try_refit(&mut self, newest_m: [f64; 2]) -> bool {
+        let n = self.fc.reset_after_rejections_count;
+        if n == 0 || self.gate_rejections < n {
+            return false;
+        }
+        let refit_cfg = FusionConfig { init_min_inlier_ratio: self.fc.refit_min_inlier_ratio, ..self.fc.clone() };
+        let Some(fit) = self
+            .recent
+            .try_fit(&refit_cfg, self.cfg.wifi.min_sigma_m)
+            .filter(|fit| (fit.x_m - newest_m[0]).hypot(fit.y_m - newest_m[1]) <= self.fc.wifi_gate_m)
+        else {
+            return false;
+        };
+        let (Some((_, last_heading)), Some(est)) = (self.recent.last_step(), self.estimator.as_mut()) else {
+            return false;
+        };
+        let init = init_from_fit(&fit, est.t_s(), last_heading, self.floor, &self.cfg);
+        if est.restart(&init).is_err() {
+            return false;
+        }
+        self.gate_rejections = 0;
+        self.diag.resets += 1;
+        true
+    }
+}
+
+/// A WiFi fix output as it is (no estimator): its position, floor and covariance, no heading.
+fn wifi_epoch(t_s: f64, p: &FixPosition) -> Epoch {
+    Epoch { t_s, x_m: p.x_m, y_m: p.y_m, floor: p.floor, heading_rad: f64::NAN, cov_xy_m2: p.cov_xy_m2 }
+}

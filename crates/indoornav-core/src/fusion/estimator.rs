@@ -1,0 +1,86 @@
+//! The estimator a strategy's steps and fixes drive, behind one interface: the position-tracking Kalman
+//! filter of 4.3 ([`KalmanEstimator`]) today; the particle filter of structure 3 joins as another
+//! implementation. The engine owns the event loop, the start, the floor and the output; an estimator only
+//! carries the state.
+
+use crate::error::Result;
+use crate::filter::{FilterConfig, FilterInit, FixOutcome, PositionFilter, PositionFix};
+use crate::qc::Level2;
+use crate::trajectory::Epoch;
+
+/// What the engine asks of an estimator.
+pub trait Estimator: Send + Sync {
+    /// Time of the state, seconds (the last step or fix).
+    fn t_s(&self) -> f64;
+    /// Position (east, north), metres.
+    fn position_m(&self) -> [f64; 2];
+    /// Walking heading, clockwise from north, radians.
+    fn heading_rad(&self) -> f64;
+    /// Position covariance [[ee, en], [ne, nn]], m^2.
+    fn cov_xy_m2(&self) -> [[f64; 2]; 2];
+    /// Relative correction of the step model's length (the corrected length is `s (1 + k)`).
+    fn step_scale(&self) -> f64;
+    /// One step of `length_m` (model length) after a walking-heading change of `dheading_rad`, ending at
+    /// `t_s`. False when the step was refused (not finite, or before the state's time); the state is then
+    /// unchanged.
+    fn predict_step(&mut self, t_s: f64, length_m: f64, dheading_rad: f64) -> bool;
+    /// A position fix judged by the level-2 `rule`: what happened, and the fix as it was applied (or offered,
+    /// when refused).
+    fn offer_fix(&mut self, rule: &Level2, fix: &PositionFix) -> (FixOutcome, PositionFix);
+    /// Starts again at `init` (the re-fit after a divergence).
+    fn restart(&mut self, init: &FilterInit) -> Result<()>;
+
+    /// The state as an output epoch on `floor`.
+    fn epoch(&self, floor: i32) -> Epoch {
+        let [x_m, y_m] = self.position_m();
+        Epoch { t_s: self.t_s(), x_m, y_m, floor, heading_rad: self.heading_rad(), cov_xy_m2: self.cov_xy_m2() }
+    }
+}
+
+/// The position-tracking KF of 4-10, 4-11 (`filter::PositionFilter`) as an estimator.
+pub struct KalmanEstimator {
+    filter: PositionFilter,
+    cfg: FilterConfig,
+}
+
+impl KalmanEstimator {
+    /// The filter at `init`. Errors: a pose that is not finite, sigmas that are not positive.
+    pub fn new(init: &FilterInit, cfg: &FilterConfig) -> Result<KalmanEstimator> {
+        Ok(KalmanEstimator { filter: PositionFilter::new(init, cfg)?, cfg: cfg.clone() })
+    }
+}
+
+impl Estimator for KalmanEstimator {
+    fn t_s(&self) -> f64 {
+        self.filter.t_s()
+    }
+
+    fn position_m(&self) -> [f64; 2] {
+        self.filter.position_m()
+    }
+
+    fn heading_rad(&self) -> f64 {
+        self.filter.heading_rad()
+    }
+
+    fn cov_xy_m2(&self) -> [[f64; 2]; 2] {
+        self.filter.cov_xy_m2()
+    }
+
+    fn step_scale(&self) -> f64 {
+        self.filter.step_scale()
+    }
+
+    fn predict_step(&mut self, t_s: f64, length_m: f64, dheading_rad: f64) -> bool {
+        self.filter.predict_step(t_s, length_m, dheading_rad).is_ok()
+    }
+
+    fn offer_fix(&mut self, rule: &Level2, fix: &PositionFix) -> (FixOutcome, PositionFix) {
+        rule.offer(&mut self.filter, fix)
+    }
+
+    fn restart(&mut self, init: &FilterInit) -> Result<()> {
+        self.filter = PositionFilter::new(init, &self.cfg)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,82 @@
+"""The headline figures on the shared real data, pinned (docs/reports/fusion/README.md; the closing notes of the
+issues give them). Each run is the harness's own (``indoornav evaluate``), restricted to the strategies the
+figures are about so the test stays a few minutes.
+
+A change that moves a figure on purpose updates its bound here, in the same commit, and says why in the
+message. The bounds are tight: the engine is deterministic, so the only slack is for floating-point summation
+order across platforms (1 mm on a mean)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from indoornav.datasets import discover
+from indoornav.evaluate import evaluate, to_json
+
+pytestmark = pytest.mark.shared_data
+
+H = "dr+wifi+mm@dr+wifi"  # structure 2
+G = "dr+wifi+mm@wifi"  # structure 1
+TOL_M = 1e-3
+
+
+def run(shared_data, name: str, protocol: str, init: str, strategies: list[str]) -> dict[str, Any]:
+    return to_json(evaluate(discover(shared_data / name), protocol, strategies, init=init, jobs=2, progress=False))
+
+
+def p75_by_direction(result: dict[str, Any], strategy: str) -> dict[str, float]:
+    return {fold: v["p75_m"] for fold, v in result["strategies"][strategy]["per_fold"].items()}
+
+
+def used_mm_over_10m(result: dict[str, Any], strategy: str) -> tuple[int, int]:
+    f = result["strategies"][strategy]["fixes"]["mm"]
+    return f["used_over_10m"], f["used"]
+
+
+@pytest.fixture(scope="module")
+def ilc_truth(shared_data):
+    return run(shared_data, "ilc2020-site2-F2", "loo", "truth", ["dr", H, G])
+
+
+@pytest.fixture(scope="module")
+def ipin_truth(shared_data):
+    return run(shared_data, "ipin2023-floor0", "cross-device", "truth", ["dr", H, G])
+
+
+def test_microsoft_site2_f2_leave_one_walk_out_from_the_known_start(ilc_truth):
+    s = ilc_truth["strategies"]
+    assert s[H]["overall"]["n"] == 193 and s[H]["overall"]["coverage"] == 1.0
+    assert s[H]["overall"]["mean_m"] == pytest.approx(2.5641, abs=TOL_M)
+    assert s[H]["overall"]["p75_m"] == pytest.approx(3.5814, abs=TOL_M)
+    assert s["dr"]["overall"]["mean_m"] == pytest.approx(2.9007, abs=TOL_M)
+    assert s[G]["overall"]["mean_m"] == pytest.approx(2.5738, abs=TOL_M)
+
+
+def test_ipin_level_0_cross_device_from_the_known_start(ipin_truth):
+    s = ipin_truth["strategies"]
+    assert s[H]["overall"]["n"] == 220
+    p75 = p75_by_direction(ipin_truth, H)
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.9577, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.9218, abs=TOL_M)
+    assert s[H]["overall"]["mean_m"] == pytest.approx(1.4314, abs=TOL_M)
+    dr = p75_by_direction(ipin_truth, "dr")
+    assert max(dr.values()) == pytest.approx(3.4094, abs=TOL_M)
+
+
+def test_no_magnetic_fix_the_structures_use_is_more_than_10_m_off(ilc_truth, ipin_truth):
+    counts = [used_mm_over_10m(r, s) for r in (ilc_truth, ipin_truth) for s in (H, G)]
+    assert counts == [(0, 100), (0, 65), (0, 404), (0, 404)]
+
+
+def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(shared_data):
+    r = run(shared_data, "ilc2020-site2-F2", "loo", "wifi", [H])
+    assert r["strategies"][H]["overall"]["mean_m"] == pytest.approx(7.9984, abs=TOL_M)
+
+
+def test_ipin_level_0_cross_device_from_nothing(shared_data):
+    r = run(shared_data, "ipin2023-floor0", "cross-device", "wifi", [H])
+    p75 = p75_by_direction(r, H)
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(5.5979, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(4.2745, abs=TOL_M)
