@@ -210,6 +210,8 @@ def test_fix_share_compares_with_truth_interpolated_at_the_fix_time():
         "rejected": 4,
         "share_over_10m": pytest.approx(0.5),  # of the 4 compared wifi fixes, 2 are 11 m off
         "compared": 4,
+        "used_compared": 2,  # the used one 9 m off, twice
+        "used_over_10m": 0,
         "rejected_by": {"innovation_above_gate": 4},
     }
     assert s["mm"]["share_over_10m"] == 0.0 and s["mm"]["used"] == 2
