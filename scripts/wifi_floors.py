@@ -1,0 +1,263 @@
+#!/usr/bin/env python3
+"""WiFi per floor: the engine's `wifi` and `wifi-profile` against a plain weighted kNN on the same radio map.
+
+For every shared floor (six Microsoft floors, IPIN level 0 and level -2) and protocol (leave one walk out;
+on IPIN also cross-device), the evaluation harness (``indoornav.evaluate.evaluate``, ``--init truth``) runs:
+
+- ``wifi``, ``wifi-profile``: the engine's WiFi strategies (B), their accepted fixes as the trajectory;
+- ``knn-plain``: registered here for this run only. The fold's site map is the one the engine strategies get
+  (the same trainer, so the same cached map object: the survey's WiFi RPs of the fold's training walks). Its
+  RPs become a dense matrix over the map's APs with -100 dBm where an RP did not hear an AP, and
+  scikit-learn's ``KNeighborsRegressor(n_neighbors=4, weights="distance")`` locates every scan of the test
+  walk from the start on (the recording's scans as the reader delivers them, the engine's input; APs the map
+  does not know are ignored, no threshold, no quality control). Like the engine's WiFi strategies, its
+  trajectory is the given start followed by one epoch per fix, so the harness scores it the same way:
+  positions interpolated linearly in time between fixes at each truth time, the last fix held to the end;
+- ``dr`` and structure 2 (``dr+wifi+mm@dr+wifi``) for context.
+
+Printed and written (``--out`` markdown, ``--json``): per floor and protocol the walks, the scored truth
+points, mean and p75 of each WiFi column, the ratio wifi / kNN of the means, and the means of ``dr`` and
+structure 2, and the mean of each column over the floors.
+
+    python scripts/wifi_floors.py [--floors site1-F1,...] [--quick] [--jobs 2] [--data DIR]
+        [--json OUT.json] [--out OUT.md]
+    python scripts/wifi_floors.py --table-from OUT.json     (the table of an earlier run)
+
+``--quick``: four small floors (site2-F3, site2-F4, both IPIN floors). All floors take about 20 minutes on
+two cores (18 minutes measured, site1-F1 and -F2 and site2-F1 take 4-6 each). Absent data is skipped
+with a message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import wifi_floor_common as common  # noqa: E402
+
+from indoornav import strategies as strat  # noqa: E402
+from indoornav._core import Config  # noqa: E402
+from indoornav.evaluate import evaluate, strategy_result  # noqa: E402
+from indoornav.trajectory import Trajectory  # noqa: E402
+
+KNN = "knn-plain"
+STRATEGIES = ("wifi", "wifi-profile", KNN, "dr", "dr+wifi+mm@dr+wifi")
+#: Filled in where an RP did not hear an AP (below anything a phone reports).
+KNN_MISSING_DBM = -100.0
+KNN_K = 4
+
+_KNN_CACHE: dict[int, tuple[Any, Any, dict[str, int]]] = {}
+
+
+def _knn_model(site_map: Any) -> tuple[Any, dict[str, int]]:
+    """The fitted regressor and BSSID -> column of a site map, once per map (the harness reuses the fold's map
+    object for every test walk of the fold). The map is kept with its entry so its id cannot be reused."""
+    from sklearn.neighbors import KNeighborsRegressor
+
+    hit = _KNN_CACHE.get(id(site_map))
+    if hit is not None and hit[0] is site_map:
+        return hit[1], hit[2]
+    w = site_map.wifi
+    n_rp, n_ap = len(w["x_m"]), len(site_map.aps["bssid"])
+    x = np.full((n_rp, n_ap), KNN_MISSING_DBM)
+    x[w["row_rp"], w["row_ap"]] = w["row_rss_dbm"]
+    pos = np.column_stack([w["x_m"], w["y_m"]])
+    model = KNeighborsRegressor(n_neighbors=min(KNN_K, n_rp), weights="distance").fit(x, pos)
+    index = {str(b).lower(): i for i, b in enumerate(site_map.aps["bssid"])}
+    while len(_KNN_CACHE) >= 2:
+        _KNN_CACHE.pop(next(iter(_KNN_CACHE)))
+    _KNN_CACHE[id(site_map)] = (site_map, model, index)
+    return model, index
+
+
+def knn_fixes(site_map: Any, rec: Any, t_from_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Plain kNN fix of every scan at or after ``t_from_s`` that hears an AP of the map: (t_s, xy_m)."""
+    model, index = _knn_model(site_map)
+    w = rec.wifi
+    cols = np.array([index.get(str(b).lower(), -1) for b in rec.bssids], dtype=np.int64)
+    scan_t = np.asarray(w["scan_t_s"], dtype=float)
+    row_col = cols[w["row_ap"]] if len(w["row_ap"]) else np.zeros(0, dtype=np.int64)
+    keep_row = (row_col >= 0) & (scan_t[w["row_scan"]] >= t_from_s)
+    scans = np.unique(w["row_scan"][keep_row])
+    if scans.size == 0:
+        return np.zeros(0), np.zeros((0, 2))
+    q = np.full((scans.size, model.n_features_in_), KNN_MISSING_DBM)
+    q[np.searchsorted(scans, w["row_scan"][keep_row]), row_col[keep_row]] = w["row_rss_dbm"][keep_row]
+    return scan_t[scans], model.predict(q)
+
+
+def run_knn_plain(model: Any, rec: Any, config: Any, init: strat.Init) -> Trajectory:
+    """Strategy ``knn-plain``: the given start, then the plain kNN fix of every scan (see the module doc)."""
+    if init.kind != "truth":
+        raise strat.StrategyError("knn-plain is measured from the known start only")
+    site_map = model.site_map() if isinstance(model, strat.FusionModel) else model
+    t, xy = knn_fixes(site_map, rec, float(init.t_s))
+    floor = int(init.floor or 0)
+    tt = np.concatenate([[init.t_s], t])
+    n = tt.size
+    return Trajectory(
+        strategy=KNN,
+        t_s=tt,
+        x_m=np.concatenate([[init.x_m], xy[:, 0]]),
+        y_m=np.concatenate([[init.y_m], xy[:, 1]]),
+        floor=np.full(n, floor, dtype=np.int32),
+        heading_rad=np.full(n, np.nan),
+        cov_xy_m2=np.zeros((n, 2, 2)),
+        fix_t_s=t,
+        fix_source=[KNN] * t.size,
+        fix_x_m=xy[:, 0].copy(),
+        fix_y_m=xy[:, 1].copy(),
+        fix_sigma_m=np.full(t.size, np.nan),
+        fix_used=np.ones(t.size, dtype=bool),
+        fix_reason=["accepted"] * t.size,
+        fix_innovation_m=np.full(t.size, np.nan),
+        fix_cost=np.full(t.size, np.nan),
+    )
+
+
+def register_knn() -> None:
+    # The engine strategies' trainer, so the harness hands every strategy of a fold the same cached site map.
+    strat.register(
+        KNN,
+        run_knn_plain,
+        description="plain weighted kNN (scikit-learn, k = 4, 1/d, -100 dBm gaps) on the fold's WiFi RPs",
+        needs_map=True,
+        trainer=strat.train_fusion,
+    )
+
+
+def _stat(res: dict[str, Any], name: str, key: str) -> Optional[float]:
+    v = res[name]["overall"].get(key) if name in res else None
+    return None if v is None else float(v)
+
+
+def run_case(floor: common.Floor, ds: Any, protocol: str, jobs: int, config: Config) -> dict[str, Any]:
+    t0 = time.monotonic()
+    ev = evaluate(
+        ds,
+        protocol,
+        list(STRATEGIES),
+        init="truth",
+        config=config,
+        jobs=jobs,
+        reader=common.cached_reader,
+        progress=True,
+    )
+    res = {name: strategy_result(ev, name) for name in STRATEGIES}
+    # Per fold only across devices (two directions); leave-one-out folds are single walks.
+    keep = ("overall", "fixes", "failed_walks") + (("per_fold",) if protocol == "cross-device" else ())
+    out: dict[str, Any] = {
+        "floor": floor.name,
+        "protocol": protocol,
+        "walks": len(ds.walks),
+        "devices": ds.devices,
+        "folds": len(ev.folds),
+        "elapsed_s": time.monotonic() - t0,
+        "failures": ev.failures,
+        "strategies": {n: {k: res[n][k] for k in keep if k in res[n]} for n in STRATEGIES},
+    }
+    out["truth_points"] = res["dr"]["overall"]["n"]
+    wm, km = _stat(res, "wifi", "mean_m"), _stat(res, KNN, "mean_m")
+    wp, kp = _stat(res, "wifi", "p75_m"), _stat(res, KNN, "p75_m")
+    out["ratio_wifi_knn_mean"] = wm / km if wm is not None and km else None
+    out["ratio_wifi_knn_p75"] = wp / kp if wp is not None and kp else None
+    return out
+
+
+HEADER = [
+    "floor", "protocol", "walks", "truth pts", "wifi mean", "wifi p75", "profile mean", "profile p75",
+    "kNN mean", "kNN p75", "wifi/kNN mean", "wifi/kNN p75", "dr mean", "S2 mean",
+]
+
+
+def table_row(c: dict[str, Any]) -> list[str]:
+    s = c["strategies"]
+    f = common.fmt
+
+    def g(name: str, key: str) -> Optional[float]:
+        return s[name]["overall"].get(key)
+
+    return [
+        c["floor"], c["protocol"], str(c["walks"]), str(c["truth_points"]),
+        f(g("wifi", "mean_m")), f(g("wifi", "p75_m")), f(g("wifi-profile", "mean_m")), f(g("wifi-profile", "p75_m")),
+        f(g(KNN, "mean_m")), f(g(KNN, "p75_m")), f(c["ratio_wifi_knn_mean"]), f(c["ratio_wifi_knn_p75"]),
+        f(g("dr", "mean_m")), f(g("dr+wifi+mm@dr+wifi", "mean_m")),
+    ]
+
+
+def mean_row(cases: list[dict[str, Any]], protocol: str) -> Optional[list[str]]:
+    """Each column's mean over the floors of one protocol (every floor weighs the same)."""
+    sel = [c for c in cases if c["protocol"] == protocol]
+    if not sel:
+        return None
+    cols = [[None if v.strip() == "-" else float(v) for v in table_row(c)[4:]] for c in sel]
+    means = [np.mean([c[i] for c in cols if c[i] is not None]) if any(c[i] is not None for c in cols) else None
+             for i in range(len(cols[0]))]
+    return [f"mean of {len(sel)} floors", protocol, "", ""] + [common.fmt(m) for m in means]
+
+
+def render(cases: list[dict[str, Any]]) -> str:
+    rows = [table_row(c) for c in cases]
+    for p in ("loo", "cross-device"):
+        m = mean_row(cases, p)
+        if m is not None:
+            rows.append(m)
+    return common.markdown_table(HEADER, rows)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", type=Path, default=common.default_data_root(), help="the shared data folder")
+    ap.add_argument("--floors", help="comma-separated floor names (default: all)")
+    ap.add_argument("--quick", action="store_true", help=f"only {', '.join(common.QUICK_FLOORS_FAST)}")
+    ap.add_argument("--protocols", default="loo,cross-device", help="those that apply to each floor are run")
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (at most 2)")
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--out", type=Path, help="write the markdown table here")
+    ap.add_argument("--table-from", type=Path, help="only print the table of an earlier --json result")
+    args = ap.parse_args(argv)
+    if args.table_from:
+        print(render(json.loads(args.table_from.read_text(encoding="utf-8"))["cases"]))
+        return 0
+    jobs = max(1, min(2, args.jobs))
+    floors = common.select_floors(args.floors or (",".join(common.QUICK_FLOORS_FAST) if args.quick else None))
+    wanted = {p.strip() for p in args.protocols.split(",") if p.strip()}
+    register_knn()
+    config = Config.default()
+    cases = []
+    for floor in floors:
+        ds = common.load_dataset(floor, args.data)
+        if ds is None:
+            continue
+        for protocol in floor.protocols:
+            if protocol not in wanted:
+                continue
+            try:
+                case = run_case(floor, ds, protocol, jobs, config)
+            except Exception as e:  # one floor that cannot run must not hide the others
+                print(f"{floor.name} {protocol}: failed: {type(e).__name__}: {e}", file=sys.stderr)
+                continue
+            cases.append(case)
+            print(f"{floor.name} {protocol}: {case['elapsed_s']:.0f} s, {len(case['failures'])} failed runs",
+                  file=sys.stderr)
+            print(common.markdown_table(HEADER, [table_row(case)]).splitlines()[-1], file=sys.stderr)
+    table = render(cases)
+    print(table)
+    if args.out:
+        args.out.write_text(table + "\n", encoding="utf-8")
+    if args.json:
+        args.json.write_text(json.dumps({"cases": cases, "table_header": HEADER}, indent=1, default=float),
+                             encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
