@@ -13,6 +13,7 @@ import pytest
 import eval_doubles as D
 from indoornav import strategies as S
 from indoornav.cli import main
+from indoornav.trajectory import CSV_COLUMNS
 from indoornav.evaluate import table_csv
 
 REPO = Path(__file__).resolve().parents[1]
@@ -240,7 +241,10 @@ def test_locate_writes_csv_and_geojson(tmp_path, doubles, capsys):
     assert main(["locate", "-", str(log), "--strategy", "offset", "--out", str(tmp_path / "t.csv")]) == 0
     assert "at 2 of 2 truth points: mean 5.00 m" in capsys.readouterr().err  # the start is not scored
     rows = list(csv.DictReader((tmp_path / "t.csv").open()))
-    assert list(rows[0]) == ["t_s", "x_m", "y_m", "floor", "heading_rad", "cov_ee_m2", "cov_en_m2", "cov_nn_m2"]
+    assert tuple(rows[0]) == CSV_COLUMNS
+    assert CSV_COLUMNS[:3] == ("kind", "t_s", "unix_time_s") and CSV_COLUMNS[-1] == "cov_nn_m2"
+    # The Microsoft log's header gives its start: every row has its absolute time.
+    assert float(rows[1]["unix_time_s"]) - float(rows[0]["unix_time_s"]) == pytest.approx(1.0, abs=1e-6)
     assert float(rows[0]["x_m"]) == pytest.approx(3.0) and float(rows[0]["y_m"]) == pytest.approx(4.0)
     assert len(rows) == 9  # 1 Hz over 8 s with the truth times (all on the grid here)
 

@@ -83,6 +83,7 @@ def locate(
     prepared = prepare(site_map, config)
     d = _core.locate(prepared, recording, strategy, config, _init_arg(init), step_model)
     traj = Trajectory.from_dict(d)
+    traj.start_unix_ns = int(recording.start_unix_ns)
     traj.diagnostics = d["diagnostics"]  # type: ignore[attr-defined]
     traj.steps = d["steps"]  # type: ignore[attr-defined]
     return traj

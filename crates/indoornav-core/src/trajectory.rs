@@ -34,6 +34,40 @@ impl FixSource {
     }
 }
 
+/// What made an output epoch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum EpochKind {
+    /// The start of the estimator (a known pose, or the WiFi start's fit).
+    Start,
+    /// A step predicted the state.
+    Step,
+    /// A WiFi fix: used by the estimator, or output as it is (WiFi strategies, before a start).
+    Wifi,
+    /// A magnetic fix: used by the estimator, or output as it is (the standalone matching strategies).
+    Mm,
+}
+
+impl EpochKind {
+    /// Stable name (the `kind` column of a trajectory CSV).
+    pub fn name(self) -> &'static str {
+        match self {
+            EpochKind::Start => "start",
+            EpochKind::Step => "step",
+            EpochKind::Wifi => "wifi",
+            EpochKind::Mm => "mm",
+        }
+    }
+
+    /// Every kind.
+    pub const ALL: [EpochKind; 4] = [EpochKind::Start, EpochKind::Step, EpochKind::Wifi, EpochKind::Mm];
+}
+
+impl serde::Serialize for EpochKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
 /// One estimate of the walker's state.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Epoch {
@@ -49,6 +83,8 @@ pub struct Epoch {
     pub heading_rad: f64,
     /// Position covariance [[ee, en], [ne, nn]], m^2.
     pub cov_xy_m2: [[f64; 2]; 2],
+    /// What made it.
+    pub kind: EpochKind,
 }
 
 /// A position fix offered to a strategy, and its fate.

@@ -9,7 +9,6 @@ uses a step-length model stored by ``indoornav fit-steps`` instead of the defaul
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -53,31 +52,6 @@ def load_step_model(path: str) -> Any:
         return StepModel.from_toml(text)
     except IndoornavError as e:
         raise InputError(f"--step-model {path}: {e}") from None
-
-
-def _fmt(v: float) -> str:
-    return "" if not np.isfinite(v) else repr(float(v))
-
-
-def write_csv(traj: Trajectory, path: Path) -> None:
-    """One row per epoch: time, position, floor, heading and the covariance (m^2)."""
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f, lineterminator="\n")
-        w.writerow(["t_s", "x_m", "y_m", "floor", "heading_rad", "cov_ee_m2", "cov_en_m2", "cov_nn_m2"])
-        for k in range(len(traj)):
-            c = traj.cov_xy_m2[k]
-            w.writerow(
-                [
-                    _fmt(traj.t_s[k]),
-                    _fmt(traj.x_m[k]),
-                    _fmt(traj.y_m[k]),
-                    int(traj.floor[k]),
-                    _fmt(traj.heading_rad[k]),
-                    _fmt(c[0, 0]),
-                    _fmt(c[0, 1]),
-                    _fmt(c[1, 1]),
-                ]
-            )
 
 
 def _num(v: Any) -> Any:
@@ -151,9 +125,11 @@ def run(args: argparse.Namespace) -> int:
         raise
     except Exception as e:  # a strategy's own bug: one line with its class, as evaluate reports it
         raise strat.StrategyError(f"strategy {args.strategy!r} failed: {type(e).__name__}: {e}") from None
+    # Absolute times from the log's start, whoever made the trajectory.
+    traj.start_unix_ns = traj.start_unix_ns or int(rec.start_unix_ns)
     try:
         if suffix == ".csv":
-            write_csv(traj, out)
+            traj.to_csv(out)
         else:
             out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
     except OSError as e:

@@ -496,6 +496,7 @@ impl PositionFilter {
             floor: self.floor,
             heading_rad: self.x[state::HEADING],
             cov_xy_m2: self.cov_xy_m2(),
+            kind: crate::trajectory::EpochKind::Step,
         }
     }
 }

@@ -6,7 +6,7 @@
 use crate::error::Result;
 use crate::filter::{FilterConfig, FilterInit, FixOutcome, PositionFilter, PositionFix};
 use crate::qc::Level2;
-use crate::trajectory::Epoch;
+use crate::trajectory::{Epoch, EpochKind};
 
 /// What the engine asks of an estimator.
 pub trait Estimator: Send + Sync {
@@ -30,10 +30,11 @@ pub trait Estimator: Send + Sync {
     /// Starts again at `init` (the re-fit after a divergence).
     fn restart(&mut self, init: &FilterInit) -> Result<()>;
 
-    /// The state as an output epoch on `floor`.
-    fn epoch(&self, floor: i32) -> Epoch {
+    /// The state as an output epoch on `floor`, made by `kind`.
+    fn epoch(&self, floor: i32, kind: EpochKind) -> Epoch {
         let [x_m, y_m] = self.position_m();
-        Epoch { t_s: self.t_s(), x_m, y_m, floor, heading_rad: self.heading_rad(), cov_xy_m2: self.cov_xy_m2() }
+        let (heading_rad, cov_xy_m2) = (self.heading_rad(), self.cov_xy_m2());
+        Epoch { t_s: self.t_s(), x_m, y_m, floor, heading_rad, cov_xy_m2, kind }
     }
 }
 

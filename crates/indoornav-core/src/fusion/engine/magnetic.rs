@@ -6,7 +6,7 @@ use super::Engine;
 use crate::fusion::MmArea;
 use crate::magnetic::{dr_search_radius_m, MagMatch, SearchArea};
 use crate::qc::Reason;
-use crate::trajectory::{Epoch, FixRecord, FixSource};
+use crate::trajectory::{Epoch, EpochKind, FixRecord, FixSource};
 
 impl Engine {
     pub(super) fn mag_step(&mut self, t_s: f64, length_m: f64, heading_rad: f64) {
@@ -91,6 +91,7 @@ impl Engine {
                     floor,
                     heading_rad: f64::NAN,
                     cov_xy_m2: [[v, 0.0], [0.0, v]],
+                    kind: EpochKind::Mm,
                 });
             }
             return;
@@ -101,7 +102,7 @@ impl Engine {
         let (outcome, fix) = est.offer_fix(&rule, &rule.probe(FixSource::Mm, t_s, xy, mm.sigma_m));
         self.record(outcome.record(&fix, cost));
         if outcome.used {
-            self.fix_used(t_s);
+            self.fix_used(t_s, EpochKind::Mm);
         }
     }
 }

@@ -26,7 +26,7 @@ use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::filter::FilterInit;
 use crate::pdr::{Step, StepModel};
-use crate::trajectory::{Epoch, FixRecord, FixSource, Trajectory};
+use crate::trajectory::{Epoch, EpochKind, FixRecord, FixSource, Trajectory};
 use crate::wifi::{ProfileLink, WifiLocator};
 
 const MAX_PENDING_EVENTS: usize = 1 << 16;
@@ -249,12 +249,14 @@ impl Engine {
         let since_fix = if self.last_fix_used_s.is_finite() { now - self.last_fix_used_s } else { f64::INFINITY };
         let conditions = self.conditions();
         let fixes_only = |l: Epoch| (l, Mode::FixesOnly);
+        // The estimator's state now, made by what was output last.
+        let kind = self.latest.map_or(EpochKind::Start, |l| l.kind);
         let (epoch, mode) = match (&self.estimator, self.plan.output) {
             (Some(e), OutputOf::Estimator) => {
                 let tracking = self.plan.estimator_takes_fixes && since_fix <= self.fc.dr_only_after_s;
-                (e.epoch(self.floor), if tracking { Mode::Tracking } else { Mode::DeadReckoning })
+                (e.epoch(self.floor, kind), if tracking { Mode::Tracking } else { Mode::DeadReckoning })
             }
-            (Some(e), _) => self.latest.map(fixes_only).unwrap_or((e.epoch(self.floor), Mode::DeadReckoning)),
+            (Some(e), _) => self.latest.map(fixes_only).unwrap_or((e.epoch(self.floor, kind), Mode::DeadReckoning)),
             (None, _) => self.latest.map(fixes_only)?,
         };
         Some(Estimate { epoch, mode, conditions, now_s: now, since_fix_s: since_fix })
@@ -360,7 +362,7 @@ impl Engine {
         self.diag.start = kind;
         self.diag.heading_offset_rad = self.front.heading_offset_rad();
         if kind == StartKind::KnownPose || self.plan.output == OutputOf::Estimator {
-            self.emit_estimate();
+            self.emit_estimate(EpochKind::Start);
         }
         true
     }
@@ -419,7 +421,7 @@ impl Engine {
                 let length_m = share * step.length_m * (1.0 + est.step_scale());
                 self.odometry.step(t, length_m, est.heading_rad(), self.fc.profile_links_steps);
                 if self.plan.output == OutputOf::Estimator {
-                    self.emit_estimate();
+                    self.emit_estimate(EpochKind::Step);
                 }
                 self.after_step(t, prev_step_s);
             }
@@ -458,20 +460,20 @@ impl Engine {
 
     /// A fix was used at `t_s`: the dead-reckoning-only stretch ends, and an estimator strategy outputs its
     /// new state.
-    fn fix_used(&mut self, t_s: f64) {
+    fn fix_used(&mut self, t_s: f64, kind: EpochKind) {
         self.last_fix_used_s = self.last_fix_used_s.max(t_s);
         if self.in_dr_only {
             self.in_dr_only = false;
             self.diag.recoveries += 1;
         }
         if self.plan.output == OutputOf::Estimator {
-            self.emit_estimate();
+            self.emit_estimate(kind);
         }
     }
 
     /// Outputs the estimator's state on the current floor.
-    fn emit_estimate(&mut self) {
-        if let Some(e) = self.estimator.as_ref().map(|e| e.epoch(self.floor)) {
+    fn emit_estimate(&mut self, kind: EpochKind) {
+        if let Some(e) = self.estimator.as_ref().map(|e| e.epoch(self.floor, kind)) {
             self.emit(e);
         }
     }

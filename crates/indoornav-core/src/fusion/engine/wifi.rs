@@ -7,7 +7,7 @@ use crate::fusion::plan::{OutputOf, WifiUse};
 use crate::fusion::start::{init_from_fit, Start};
 use crate::fusion::{FusionConfig, StartKind};
 use crate::qc::Reason;
-use crate::trajectory::{Epoch, FixRecord};
+use crate::trajectory::{Epoch, EpochKind, FixRecord};
 use crate::wifi::{FixPosition, WifiFix};
 
 impl Engine {
@@ -127,7 +127,7 @@ impl Engine {
         }
         self.record(rec);
         if outcome.used || refitted {
-            self.fix_used(t_s);
+            self.fix_used(t_s, EpochKind::Wifi);
         }
     }
 
@@ -164,5 +164,6 @@ impl Engine {
 
 /// A WiFi fix output as it is (no estimator): its position, floor and covariance, no heading.
 fn wifi_epoch(t_s: f64, p: &FixPosition) -> Epoch {
-    Epoch { t_s, x_m: p.x_m, y_m: p.y_m, floor: p.floor, heading_rad: f64::NAN, cov_xy_m2: p.cov_xy_m2 }
+    let (x_m, y_m, floor, cov_xy_m2) = (p.x_m, p.y_m, p.floor, p.cov_xy_m2);
+    Epoch { t_s, x_m, y_m, floor, heading_rad: f64::NAN, cov_xy_m2, kind: EpochKind::Wifi }
 }
