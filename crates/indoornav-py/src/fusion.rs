@@ -344,6 +344,18 @@ impl PyEngine {
         Ok(())
     }
 
+    /// One barometer sample, hPa.
+    fn push_pressure(&mut self, t_s: f64, pressure_hpa: f64) -> PyResult<()> {
+        self.engine()?.push_pressure(t_s, pressure_hpa);
+        Ok(())
+    }
+
+    /// One BLE advertisement: the beacon (an index of the caller's numbering) and its RSS, dBm.
+    fn push_ble(&mut self, t_s: f64, beacon: u32, rss_dbm: f64) -> PyResult<()> {
+        self.engine()?.push_ble(t_s, beacon, rss_dbm);
+        Ok(())
+    }
+
     /// Processes every buffered event now.
     fn flush(&mut self) -> PyResult<()> {
         self.engine()?.flush();

@@ -180,6 +180,12 @@ pub struct Diagnostics {
     pub mag_events: u64,
     /// See `accel_events`.
     pub wifi_events: u64,
+    /// Barometer samples pushed.
+    pub pressure_events: u64,
+    /// BLE advertisements pushed (counted; no strategy uses them yet).
+    pub ble_events: u64,
+    /// The newest barometer reading, hPa.
+    pub last_pressure_hpa: Option<f64>,
     /// Events with a time that is not finite (dropped).
     pub invalid_time_events: u64,
     /// Events that arrived out of time order and were put back in order.

@@ -20,6 +20,10 @@ pub enum Payload {
     Mag([f64; 3]),
     /// One WiFi scan: (AP index in the prepared map, RSS dBm).
     Wifi(Vec<(u32, f64)>),
+    /// Barometric pressure, hPa.
+    Pressure(f64),
+    /// One BLE advertisement: (beacon index of the caller's own numbering, RSS dBm).
+    Ble(u32, f64),
 }
 
 impl Payload {
@@ -31,6 +35,8 @@ impl Payload {
             Payload::Accel(_) => 1,
             Payload::Mag(_) => 2,
             Payload::Wifi(_) => 3,
+            Payload::Pressure(_) => 4,
+            Payload::Ble(..) => 5,
         }
     }
 }

@@ -35,36 +35,46 @@ enum Item<'a> {
     Accel([f64; 3]),
     Mag([f64; 3]),
     Wifi(&'a crate::recording::WifiScan),
+    Pressure(f64),
+    Ble(&'a crate::recording::BleObs),
 }
 
 /// Calls `f(t, item)` for every sample of the recording in time order; on equal times gyro, accelerometer,
-/// magnetometer, WiFi (the engine's reorder order). `f` returns false to stop.
+/// magnetometer, WiFi, barometer, BLE (the engine's reorder order). `f` returns false to stop.
 fn merged<'a>(rec: &'a Recording, mut f: impl FnMut(f64, Item<'a>) -> bool) {
-    let (g, a, m) = (&rec.gyro_rps, &rec.accel_mps2, &rec.mag_ut);
-    let (mut i, mut j, mut k, mut w) = (0usize, 0usize, 0usize, 0usize);
+    let (g, a, m, p) = (&rec.gyro_rps, &rec.accel_mps2, &rec.mag_ut, &rec.pressure_hpa);
+    // Next index per stream, in the order of the ranks.
+    let mut next = [0usize; 6];
     loop {
-        let tg = g.t_s.get(i).copied().unwrap_or(f64::INFINITY);
-        let ta = a.t_s.get(j).copied().unwrap_or(f64::INFINITY);
-        let tm = m.t_s.get(k).copied().unwrap_or(f64::INFINITY);
-        let tw = rec.wifi.get(w).map_or(f64::INFINITY, |s| s.t_s);
-        let t = tg.min(ta).min(tm).min(tw);
-        if t == f64::INFINITY {
-            return;
+        let times = [
+            g.t_s.get(next[0]).copied(),
+            a.t_s.get(next[1]).copied(),
+            m.t_s.get(next[2]).copied(),
+            rec.wifi.get(next[3]).map(|s| s.t_s),
+            p.t_s.get(next[4]).copied(),
+            rec.ble.get(next[5]).map(|b| b.t_s),
+        ];
+        // The earliest; on equal times the lowest rank (strict `<` keeps the first).
+        let mut best: Option<(usize, f64)> = None;
+        for (k, t) in times.iter().enumerate() {
+            if let Some(t) = *t {
+                if best.is_none_or(|(_, bt)| t < bt) {
+                    best = Some((k, t));
+                }
+            }
         }
-        let go = if tg == t {
-            i += 1;
-            f(tg, Item::Gyro(g.xyz[i - 1]))
-        } else if ta == t {
-            j += 1;
-            f(ta, Item::Accel(a.xyz[j - 1]))
-        } else if tm == t {
-            k += 1;
-            f(tm, Item::Mag(m.xyz[k - 1]))
-        } else {
-            w += 1;
-            f(tw, Item::Wifi(&rec.wifi[w - 1]))
+        let Some((k, t)) = best else { return };
+        let i = next[k];
+        next[k] += 1;
+        let item = match k {
+            0 => Item::Gyro(g.xyz[i]),
+            1 => Item::Accel(a.xyz[i]),
+            2 => Item::Mag(m.xyz[i]),
+            3 => Item::Wifi(&rec.wifi[i]),
+            4 => Item::Pressure(p.value[i]),
+            _ => Item::Ble(&rec.ble[i]),
         };
-        if !go {
+        if !f(t, item) {
             return;
         }
     }
@@ -120,7 +130,7 @@ pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>
             Item::Mag(v) => {
                 front.mag(t, v);
             }
-            Item::Wifi(_) => {}
+            Item::Wifi(_) | Item::Pressure(_) | Item::Ble(_) => {}
         }
         !(t > stop_s && raw0.is_some())
     });
@@ -238,6 +248,8 @@ pub fn run_with_output(
                 scan.extend(s.obs.iter().map(|o| (ap_of.get(o.ap as usize).copied().unwrap_or(u32::MAX), o.rss_dbm)));
                 engine.push_wifi(t, &scan);
             }
+            Item::Pressure(v) => engine.push_pressure(t, v),
+            Item::Ble(b) => engine.push_ble(t, b.beacon, b.rss_dbm),
         }
         true
     });
@@ -278,7 +290,7 @@ pub fn replay_steps(rec: &Recording, cfg: &Config, model: Option<&StepModel>) ->
             Item::Mag(v) => {
                 front.mag(t, v);
             }
-            Item::Wifi(_) => {}
+            Item::Wifi(_) | Item::Pressure(_) | Item::Ble(_) => {}
         }
         true
     });

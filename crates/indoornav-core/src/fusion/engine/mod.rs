@@ -158,7 +158,8 @@ impl Engine {
     /// Only before the first event. Errors: events were pushed already.
     pub fn set_gyro_bias_prior(&mut self, prior: GyroBiasPrior) -> Result<()> {
         let d = &self.diag;
-        if d.accel_events + d.gyro_events + d.mag_events + d.wifi_events + d.invalid_time_events > 0 {
+        let events = d.accel_events + d.gyro_events + d.mag_events + d.wifi_events + d.pressure_events + d.ble_events;
+        if events + d.invalid_time_events > 0 {
             return Err(Error::invalid("gyro bias prior", "set it before the first event"));
         }
         self.front = Frontend::new(&self.cfg, self.model.clone(), Some(prior))?;
@@ -202,6 +203,19 @@ impl Engine {
     pub fn push_wifi(&mut self, t_s: f64, scan: &[(u32, f64)]) {
         self.diag.wifi_events += 1;
         self.push(t_s, Payload::Wifi(scan.to_vec()));
+    }
+
+    /// One barometer sample (hPa).
+    pub fn push_pressure(&mut self, t_s: f64, pressure_hpa: f64) {
+        self.diag.pressure_events += 1;
+        self.push(t_s, Payload::Pressure(pressure_hpa));
+    }
+
+    /// One BLE advertisement: the beacon (the caller's own index) and its RSS (dBm). No strategy positions
+    /// with BLE yet: the advertisements are put in time order and counted.
+    pub fn push_ble(&mut self, t_s: f64, beacon: u32, rss_dbm: f64) {
+        self.diag.ble_events += 1;
+        self.push(t_s, Payload::Ble(beacon, rss_dbm));
     }
 
     fn push(&mut self, t_s: f64, payload: Payload) {
@@ -345,6 +359,12 @@ impl Engine {
             }
             Payload::Mag(m) => self.on_mag(t, m),
             Payload::Wifi(scan) => self.on_wifi(t, &scan),
+            Payload::Pressure(p) => {
+                if p.is_finite() {
+                    self.diag.last_pressure_hpa = Some(p);
+                }
+            }
+            Payload::Ble(..) => {}
         }
     }
 
