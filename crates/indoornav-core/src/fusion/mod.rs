@@ -47,7 +47,10 @@ pub use estimator::{Estimator, KalmanEstimator};
 pub use odometry::time_share;
 pub use plan::{MmPlan, OutputOf, Plan, WifiUse};
 pub use prepared::PreparedMap;
-pub use replay::{run, run_with_output, truth_start_pose, walk_truth_segments, Init, KnownStart, RunOutput};
+pub use replay::{
+    gyro_prior, push_event, replay_steps, run, run_with_output, truth_start_pose, walk_truth_segments, Init,
+    KnownStart, RecordingEvents, ReplayEvent, RunOutput,
+};
 pub use start::{known_start_truth_points, HeadingFit, StartPose};
 
 /// Where magnetic matching looks for candidates.

@@ -29,30 +29,52 @@ pub enum Init {
     Pose(StartPose),
 }
 
-/// One event of the merged streams.
-enum Item<'a> {
+/// One event of a recording, as the engine takes it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ReplayEvent<'a> {
+    /// Gyroscope, rad/s, device frame.
     Gyro([f64; 3]),
+    /// Accelerometer, m/s^2, device frame.
     Accel([f64; 3]),
+    /// Magnetometer, uT, device frame.
     Mag([f64; 3]),
+    /// One WiFi scan (AP indices of the recording's `bssids`).
     Wifi(&'a crate::recording::WifiScan),
+    /// Barometer, hPa.
     Pressure(f64),
+    /// One BLE advertisement (beacon index of the recording's `ble_ids`).
     Ble(&'a crate::recording::BleObs),
 }
 
-/// Calls `f(t, item)` for every sample of the recording in time order; on equal times gyro, accelerometer,
-/// magnetometer, WiFi, barometer, BLE (the engine's reorder order). `f` returns false to stop.
-fn merged<'a>(rec: &'a Recording, mut f: impl FnMut(f64, Item<'a>) -> bool) {
-    let (g, a, m, p) = (&rec.gyro_rps, &rec.accel_mps2, &rec.mag_ut, &rec.pressure_hpa);
-    // Next index per stream, in the order of the ranks.
-    let mut next = [0usize; 6];
-    loop {
+/// Every sample of a recording in time order, each stream's samples in their order; on equal times gyro,
+/// accelerometer, magnetometer, WiFi, barometer, BLE (the engine's reorder order). What a phone pushes, one
+/// event at a time; the batch replay and the C ABI's log streams both read it.
+pub struct RecordingEvents<'a> {
+    rec: &'a Recording,
+    /// Next index per stream, in the order of the ranks.
+    next: [usize; 6],
+}
+
+impl<'a> RecordingEvents<'a> {
+    /// The events of `rec`.
+    pub fn new(rec: &'a Recording) -> Self {
+        RecordingEvents { rec, next: [0; 6] }
+    }
+}
+
+impl<'a> Iterator for RecordingEvents<'a> {
+    type Item = (f64, ReplayEvent<'a>);
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let r = self.rec;
+        let n = &self.next;
         let times = [
-            g.t_s.get(next[0]).copied(),
-            a.t_s.get(next[1]).copied(),
-            m.t_s.get(next[2]).copied(),
-            rec.wifi.get(next[3]).map(|s| s.t_s),
-            p.t_s.get(next[4]).copied(),
-            rec.ble.get(next[5]).map(|b| b.t_s),
+            r.gyro_rps.t_s.get(n[0]).copied(),
+            r.accel_mps2.t_s.get(n[1]).copied(),
+            r.mag_ut.t_s.get(n[2]).copied(),
+            r.wifi.get(n[3]).map(|s| s.t_s),
+            r.pressure_hpa.t_s.get(n[4]).copied(),
+            r.ble.get(n[5]).map(|b| b.t_s),
         ];
         // The earliest; on equal times the lowest rank (strict `<` keeps the first).
         let mut best: Option<(usize, f64)> = None;
@@ -63,26 +85,42 @@ fn merged<'a>(rec: &'a Recording, mut f: impl FnMut(f64, Item<'a>) -> bool) {
                 }
             }
         }
-        let Some((k, t)) = best else { return };
-        let i = next[k];
-        next[k] += 1;
-        let item = match k {
-            0 => Item::Gyro(g.xyz[i]),
-            1 => Item::Accel(a.xyz[i]),
-            2 => Item::Mag(m.xyz[i]),
-            3 => Item::Wifi(&rec.wifi[i]),
-            4 => Item::Pressure(p.value[i]),
-            _ => Item::Ble(&rec.ble[i]),
+        let (k, t) = best?;
+        let i = self.next[k];
+        self.next[k] += 1;
+        let ev = match k {
+            0 => ReplayEvent::Gyro(r.gyro_rps.xyz[i]),
+            1 => ReplayEvent::Accel(r.accel_mps2.xyz[i]),
+            2 => ReplayEvent::Mag(r.mag_ut.xyz[i]),
+            3 => ReplayEvent::Wifi(&r.wifi[i]),
+            4 => ReplayEvent::Pressure(r.pressure_hpa.value[i]),
+            _ => ReplayEvent::Ble(&r.ble[i]),
         };
-        if !f(t, item) {
-            return;
+        Some((t, ev))
+    }
+}
+
+/// Pushes one event of a recording into `engine`. `ap_of` maps the recording's AP indices to the map's
+/// ([`PreparedMap::index_names`]); `scan` is scratch space for the scan.
+pub fn push_event(engine: &mut Engine, t_s: f64, ev: &ReplayEvent<'_>, ap_of: &[u32], scan: &mut Vec<(u32, f64)>) {
+    match *ev {
+        ReplayEvent::Gyro(v) => engine.push_gyro(t_s, v),
+        ReplayEvent::Accel(v) => engine.push_accel(t_s, v),
+        ReplayEvent::Mag(v) => engine.push_mag(t_s, v),
+        ReplayEvent::Wifi(s) => {
+            scan.clear();
+            scan.extend(s.obs.iter().map(|o| (ap_of.get(o.ap as usize).copied().unwrap_or(u32::MAX), o.rss_dbm)));
+            engine.push_wifi(t_s, scan);
         }
+        ReplayEvent::Pressure(p) => engine.push_pressure(t_s, p),
+        ReplayEvent::Ble(b) => engine.push_ble(t_s, b.beacon, b.rss_dbm),
     }
 }
 
 /// The gyro bias prior of the recording's gyro stream, as the attitude replay picks it
-/// (`attitude::gyro_bias_prior_for`: OS-calibrated when the log also carries the uncalibrated stream).
-fn gyro_prior(rec: &Recording, cfg: &Config) -> GyroBiasPrior {
+/// (`attitude::gyro_bias_prior_for`: OS-calibrated when the log also carries the uncalibrated stream). A
+/// streaming caller replaying a recording sets it with [`Engine::set_gyro_bias_prior`].
+pub fn gyro_prior(rec: &Recording, cfg: &Config) -> GyroBiasPrior {
     gyro_bias_prior_for(rec, &cfg.attitude, GyroSource::Calibrated)
 }
 
@@ -118,22 +156,24 @@ pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>
     // Replay past the chord's end by long enough for its last step to come out of the detector, which holds
     // the first steps of a bout until it has `min_bout_steps`.
     let stop_s = p1.map_or(p0.t_s, |p| p.t_s) + (cfg.pdr.min_bout_steps as f64 + 2.0) * cfg.pdr.max_step_period_s;
-    merged(rec, |t, item| {
-        match item {
-            Item::Gyro(v) => {
+    for (t, ev) in RecordingEvents::new(rec) {
+        match ev {
+            ReplayEvent::Gyro(v) => {
                 front.gyro(t, v);
                 if raw0.is_none() && front.attitude().is_aligned() && front.aligned_at_s().is_some() && t >= p0.t_s {
                     raw0 = Some(front.raw_heading_rad());
                 }
             }
-            Item::Accel(v) => steps.extend(front.accel(t, v)),
-            Item::Mag(v) => {
+            ReplayEvent::Accel(v) => steps.extend(front.accel(t, v)),
+            ReplayEvent::Mag(v) => {
                 front.mag(t, v);
             }
-            Item::Wifi(_) | Item::Pressure(_) | Item::Ble(_) => {}
+            ReplayEvent::Wifi(_) | ReplayEvent::Pressure(_) | ReplayEvent::Ble(_) => {}
         }
-        !(t > stop_s && raw0.is_some())
-    });
+        if t > stop_s && raw0.is_some() {
+            break;
+        }
+    }
     let Some(raw0) = raw0 else {
         return Err(Error::insufficient(
             "start pose",
@@ -238,21 +278,9 @@ pub fn run_with_output(
     engine.set_gyro_bias_prior(gyro_prior(rec, cfg))?;
     let ap_of = map.index_names(&rec.bssids);
     let mut scan: Vec<(u32, f64)> = Vec::new();
-    merged(rec, |t, item| {
-        match item {
-            Item::Gyro(v) => engine.push_gyro(t, v),
-            Item::Accel(v) => engine.push_accel(t, v),
-            Item::Mag(v) => engine.push_mag(t, v),
-            Item::Wifi(s) => {
-                scan.clear();
-                scan.extend(s.obs.iter().map(|o| (ap_of.get(o.ap as usize).copied().unwrap_or(u32::MAX), o.rss_dbm)));
-                engine.push_wifi(t, &scan);
-            }
-            Item::Pressure(v) => engine.push_pressure(t, v),
-            Item::Ble(b) => engine.push_ble(t, b.beacon, b.rss_dbm),
-        }
-        true
-    });
+    for (t, ev) in RecordingEvents::new(rec) {
+        push_event(&mut engine, t, &ev, &ap_of, &mut scan);
+    }
     let aligned = engine.diagnostics().aligned_at_s.is_some();
     let (trajectory, mut steps, diagnostics) = engine.finish();
     if needs_steps && !aligned {
@@ -283,17 +311,16 @@ pub fn replay_steps(rec: &Recording, cfg: &Config, model: Option<&StepModel>) ->
     let model = model.cloned().unwrap_or_else(|| StepModel::default_weinberg(&cfg.pdr));
     let mut front = Frontend::new(cfg, model, Some(gyro_prior(rec, cfg)))?;
     let mut steps = Vec::new();
-    merged(rec, |t, item| {
-        match item {
-            Item::Gyro(v) => front.gyro(t, v),
-            Item::Accel(v) => steps.extend(front.accel(t, v)),
-            Item::Mag(v) => {
+    for (t, ev) in RecordingEvents::new(rec) {
+        match ev {
+            ReplayEvent::Gyro(v) => front.gyro(t, v),
+            ReplayEvent::Accel(v) => steps.extend(front.accel(t, v)),
+            ReplayEvent::Mag(v) => {
                 front.mag(t, v);
             }
-            Item::Wifi(_) | Item::Pressure(_) | Item::Ble(_) => {}
+            ReplayEvent::Wifi(_) | ReplayEvent::Pressure(_) | ReplayEvent::Ble(_) => {}
         }
-        true
-    });
+    }
     steps.extend(front.finish());
     Ok(steps)
 }
