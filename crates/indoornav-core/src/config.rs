@@ -37,6 +37,8 @@ pub struct Config {
     pub survey: crate::survey::SurveyConfig,
     /// The fusion engine: gates, sigmas, what feeds what, the WiFi start.
     pub fusion: crate::fusion::FusionConfig,
+    /// The particle filter of structure 3 (`pf`).
+    pub particle: crate::fusion::ParticleConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -178,6 +180,7 @@ impl Config {
         self.filter.validate()?;
         self.survey.validate()?;
         self.fusion.validate()?;
+        self.particle.validate()?;
         Ok(())
     }
 

@@ -20,6 +20,7 @@ pub mod grid;
 pub mod magnetic;
 pub mod pdr;
 pub mod qc;
+pub mod random;
 pub mod recording;
 pub mod sitemap;
 pub mod stats;
@@ -27,6 +28,7 @@ pub mod survey;
 pub mod trajectory;
 pub mod units;
 pub mod validate;
+pub mod walkable;
 pub mod wifi;
 
 pub use config::Config;

@@ -6,7 +6,9 @@
 //! positions and path-loss parameters (5.2.1). `indoornav-io` stores it as a versioned SQLite file; the
 //! engine only ever sees this struct.
 
+use crate::magnetic::heading::HeadingCalibration;
 use crate::recording::{FloorPlan, SiteFrame};
+use crate::walkable::{PlanPolygon, WalkableSpace};
 
 /// One survey walk the map was built from.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -167,6 +169,12 @@ pub struct SiteMap {
     pub wifi_rps: Vec<WifiRp>,
     /// Access points; [`WifiRp::rss`] refers to them by index.
     pub aps: Vec<ApRecord>,
+    /// Closed polygons of the floor plans (outlines and obstacles), site frame, when the site has them.
+    pub plan_polygons: Vec<PlanPolygon>,
+    /// Where a walker can be, per floor (from the survey paths and the plan polygons).
+    pub walkable: WalkableSpace,
+    /// The rotation between magnetic and site headings, when the survey could learn it.
+    pub heading: Option<HeadingCalibration>,
     /// The resolved configuration the map was built with (TOML).
     pub config_toml: String,
     /// Version of the software that built it.

@@ -15,6 +15,7 @@ pub mod error;
 pub mod geo;
 pub mod ilc;
 pub mod ipin;
+pub mod plan;
 pub mod sitemap_file;
 mod source;
 pub mod uji;
@@ -27,6 +28,7 @@ pub use error::ReadError;
 pub use indoornav_core::config::ReaderConfig;
 pub use indoornav_core::recording::SourceFormat;
 use indoornav_core::Recording;
+pub use plan::{plan_polygons_for, read_ilc_plan_polygons};
 pub use sitemap_file::{read_site_map, write_site_map, SiteMapError};
 
 /// How to read a log.

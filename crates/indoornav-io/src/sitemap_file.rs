@@ -16,12 +16,14 @@ use std::path::{Path, PathBuf};
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension};
 use thiserror::Error;
 
+use indoornav_core::magnetic::heading::HeadingCalibration;
 use indoornav_core::recording::{FloorPlan, SiteFrame};
 use indoornav_core::sitemap::{ApEstimate, ApFlag, ApRecord, MagPath, MagRp, SiteMap, SurveyWalk, WifiRp};
+use indoornav_core::walkable::{PlanPolygon, PolygonKind, WalkableGrid};
 
 /// Version of the schema written by this build. Bump it (and document the change) whenever a table or
 /// column changes meaning; readers accept every version up to this one.
-pub const SCHEMA_VERSION: i64 = 1;
+pub const SCHEMA_VERSION: i64 = 2;
 
 /// `PRAGMA application_id` of indoornav site maps: the ASCII bytes `INSM` (indoornav site map).
 pub const APPLICATION_ID: i64 = 0x494E_534D;
@@ -75,7 +77,8 @@ impl SiteMapError {
     }
 }
 
-/// The schema of version 1, exactly as created (reproduced in `docs/formats/sitemap.md`).
+/// The schema of version 1 (reproduced in `docs/formats/sitemap.md`); version 2 is it plus
+/// [`SCHEMA_V2_SQL`].
 pub const SCHEMA_SQL: &str = "\
 CREATE TABLE site (
     id INTEGER PRIMARY KEY CHECK (id = 0),
@@ -153,6 +156,39 @@ CREATE TABLE wifi_rss (
     rss_dbm REAL NOT NULL,
     PRIMARY KEY (rp, ap)
 ) WITHOUT ROWID;
+";
+
+/// What version 2 adds: the floor plans' polygons, the walkable space per floor and the site's compass.
+/// A version-1 map has none of them: reading one derives the walkable space from its survey paths (the
+/// default `[survey]` raster) and leaves it without a compass.
+pub const SCHEMA_V2_SQL: &str = "\
+CREATE TABLE plan_polygons (
+    polygon INTEGER PRIMARY KEY,
+    floor INTEGER NOT NULL,
+    kind TEXT NOT NULL,
+    points_f64le BLOB NOT NULL
+);
+CREATE TABLE walkable (
+    floor INTEGER PRIMARY KEY,
+    x0_m REAL NOT NULL,
+    y0_m REAL NOT NULL,
+    cell_m REAL NOT NULL,
+    cols INTEGER NOT NULL,
+    rows INTEGER NOT NULL,
+    has_plan INTEGER NOT NULL,
+    cells BLOB NOT NULL
+);
+CREATE TABLE heading_calibration (
+    id INTEGER PRIMARY KEY CHECK (id = 0),
+    rotation_rad REAL NOT NULL,
+    sigma_rad REAL NOT NULL,
+    walk_sigma_rad REAL NOT NULL,
+    steps INTEGER NOT NULL,
+    links INTEGER NOT NULL,
+    walks INTEGER NOT NULL,
+    field_median_ut REAL NOT NULL,
+    field_tolerance_ut REAL NOT NULL
+);
 ";
 
 /// Number of rows between two calls of the progress callback while writing.
@@ -375,6 +411,8 @@ fn write_into(tmp: &Path, map: &SiteMap, progress: &mut dyn FnMut(f64) -> bool) 
 
     let tx = conn.transaction()?;
     tx.execute_batch(SCHEMA_SQL)?;
+    tx.execute_batch(SCHEMA_V2_SQL)?;
+    write_v2_tables(&tx, map)?;
     tx.execute(
         "INSERT INTO site (id, name, frame_description, origin_lat_deg, origin_lon_deg, software_version, \
          config_toml) VALUES (0, ?1, ?2, ?3, ?4, ?5, ?6)",
@@ -549,7 +587,137 @@ pub fn read_site_map(path: &Path) -> Result<SiteMap, SiteMapError> {
     if check != "ok" {
         return Err(corrupt(path, format!("integrity check failed: {check}")));
     }
-    read_v1(path, &conn)
+    let mut map = read_v1(path, &conn)?;
+    if version >= 2 {
+        read_v2_tables(path, &conn, &mut map)?;
+    } else {
+        let survey = indoornav_core::Config::default().survey;
+        map.walkable = indoornav_core::survey::walkable_space(&map, &survey.walkable_settings());
+    }
+    Ok(map)
+}
+
+fn f64s_to_le(values: impl Iterator<Item = f64>) -> Vec<u8> {
+    values.flat_map(|v| v.to_le_bytes()).collect()
+}
+
+fn le_to_f64s(b: &[u8]) -> Option<Vec<f64>> {
+    (b.len() % 8 == 0).then(|| b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect())
+}
+
+fn write_v2_tables(tx: &rusqlite::Transaction<'_>, map: &SiteMap) -> rusqlite::Result<()> {
+    let mut st =
+        tx.prepare("INSERT INTO plan_polygons (polygon, floor, kind, points_f64le) VALUES (?1, ?2, ?3, ?4)")?;
+    for (i, p) in map.plan_polygons.iter().enumerate() {
+        let pts = f64s_to_le(p.points_m.iter().flat_map(|q| q.iter().copied()));
+        st.execute(params![i as i64, p.floor, p.kind.name(), pts])?;
+    }
+    let mut st = tx.prepare(
+        "INSERT INTO walkable (floor, x0_m, y0_m, cell_m, cols, rows, has_plan, cells) \
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+    )?;
+    for g in &map.walkable.floors {
+        st.execute(params![
+            g.floor,
+            g.x0_m,
+            g.y0_m,
+            g.cell_m,
+            g.cols as i64,
+            g.rows as i64,
+            g.has_plan as i64,
+            g.cells
+        ])?;
+    }
+    if let Some(h) = &map.heading {
+        tx.execute(
+            "INSERT INTO heading_calibration (id, rotation_rad, sigma_rad, walk_sigma_rad, steps, links, walks, \
+             field_median_ut, field_tolerance_ut) VALUES (0, ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
+            params![
+                h.rotation_rad,
+                h.sigma_rad,
+                h.walk_sigma_rad,
+                h.steps as i64,
+                h.links as i64,
+                h.walks as i64,
+                h.field_median_ut,
+                h.field_tolerance_ut
+            ],
+        )?;
+    }
+    Ok(())
+}
+
+fn read_v2_tables(path: &Path, conn: &Connection, map: &mut SiteMap) -> Result<(), SiteMapError> {
+    let sql = |e: rusqlite::Error| corrupt(path, format!("SQLite: {e}"));
+    let mut st =
+        conn.prepare("SELECT polygon, floor, kind, points_f64le FROM plan_polygons ORDER BY polygon").map_err(sql)?;
+    let rows = st
+        .query_map([], |r| {
+            Ok((r.get::<_, i64>(0)?, r.get::<_, i32>(1)?, r.get::<_, String>(2)?, r.get::<_, Vec<u8>>(3)?))
+        })
+        .map_err(sql)?;
+    for row in rows {
+        let (id, floor, kind, pts) = row.map_err(sql)?;
+        let kind = PolygonKind::from_name(&kind)
+            .ok_or_else(|| corrupt(path, format!("plan polygon {id}: unknown kind `{kind}`")))?;
+        let v = le_to_f64s(&pts)
+            .filter(|v| v.len() % 2 == 0 && v.iter().all(|x| x.is_finite()))
+            .ok_or_else(|| corrupt(path, format!("plan polygon {id}: its points are not finite (x, y) pairs")))?;
+        map.plan_polygons.push(PlanPolygon {
+            floor,
+            kind,
+            points_m: v.chunks_exact(2).map(|c| [c[0], c[1]]).collect(),
+        });
+    }
+    let mut st = conn
+        .prepare("SELECT floor, x0_m, y0_m, cell_m, cols, rows, has_plan, cells FROM walkable ORDER BY floor")
+        .map_err(sql)?;
+    let rows = st
+        .query_map([], |r| {
+            Ok(WalkableGrid {
+                floor: r.get(0)?,
+                x0_m: r.get(1)?,
+                y0_m: r.get(2)?,
+                cell_m: r.get(3)?,
+                cols: r.get::<_, i64>(4)?.max(0) as usize,
+                rows: r.get::<_, i64>(5)?.max(0) as usize,
+                has_plan: r.get::<_, i64>(6)? != 0,
+                cells: r.get(7)?,
+            })
+        })
+        .map_err(sql)?;
+    for row in rows {
+        let g = row.map_err(sql)?;
+        let sound = g.cells.len() == g.cols * g.rows && g.cell_m.is_finite() && g.cell_m > 0.0;
+        if !(sound && g.x0_m.is_finite() && g.y0_m.is_finite()) {
+            return Err(corrupt(
+                path,
+                format!("walkable raster of floor {}: {} cells for {} x {}", g.floor, g.cells.len(), g.cols, g.rows),
+            ));
+        }
+        map.walkable.floors.push(g);
+    }
+    map.heading = conn
+        .query_row(
+            "SELECT rotation_rad, sigma_rad, walk_sigma_rad, steps, links, walks, field_median_ut, field_tolerance_ut \
+             FROM heading_calibration WHERE id = 0",
+            [],
+            |r| {
+                Ok(HeadingCalibration {
+                    rotation_rad: r.get(0)?,
+                    sigma_rad: r.get(1)?,
+                    walk_sigma_rad: r.get(2)?,
+                    steps: r.get::<_, i64>(3)?.max(0) as usize,
+                    links: r.get::<_, i64>(4)?.max(0) as usize,
+                    walks: r.get::<_, i64>(5)?.max(0) as usize,
+                    field_median_ut: r.get(6)?,
+                    field_tolerance_ut: r.get(7)?,
+                })
+            },
+        )
+        .optional()
+        .map_err(sql)?;
+    Ok(())
 }
 
 fn read_v1(path: &Path, conn: &Connection) -> Result<SiteMap, SiteMapError> {
@@ -875,6 +1043,33 @@ mod tests {
             ],
             config_toml: "[reader]\nwifi_stale_threshold_s = 3.0\n".into(),
             software_version: "0.1.0".into(),
+            plan_polygons: vec![PlanPolygon {
+                floor: 0,
+                kind: PolygonKind::Obstacle,
+                points_m: vec![[0.0, 0.0], [1.0 / 3.0, 0.0], [0.5, 2.0]],
+            }],
+            walkable: indoornav_core::walkable::WalkableSpace {
+                floors: vec![WalkableGrid {
+                    floor: 0,
+                    x0_m: -1.5,
+                    y0_m: 2.25,
+                    cell_m: 0.5,
+                    cols: 3,
+                    rows: 2,
+                    cells: vec![0, 1, 2, 3, 3, 0],
+                    has_plan: true,
+                }],
+            },
+            heading: Some(HeadingCalibration {
+                rotation_rad: -2.5,
+                sigma_rad: 0.3,
+                walk_sigma_rad: 0.2,
+                steps: 400,
+                links: 12,
+                walks: 3,
+                field_median_ut: 48.5,
+                field_tolerance_ut: 12.125,
+            }),
         }
     }
 
@@ -975,6 +1170,28 @@ mod tests {
         assert!(matches!(e, SiteMapError::Io { .. }), "{e}");
         let e = read_site_map(&p).unwrap_err();
         assert!(matches!(e, SiteMapError::Io { .. }), "{e}");
+    }
+
+    #[test]
+    fn a_version_1_map_still_opens_and_gets_its_walkable_space_from_its_paths() {
+        let d = tmpdir("v1");
+        let p = d.join("v1.db");
+        let mut map = sample_map();
+        write_site_map(&p, &map).unwrap();
+        {
+            let c = Connection::open(&p).unwrap();
+            c.execute_batch("DROP TABLE plan_polygons; DROP TABLE walkable; DROP TABLE heading_calibration;").unwrap();
+            c.pragma_update(None, "user_version", 1).unwrap();
+        }
+        let back = read_site_map(&p).unwrap();
+        assert!(back.plan_polygons.is_empty() && back.heading.is_none());
+        // Floor 0 has a 5 m magnetic path and a WiFi RP: its raster is built from them; floor 2 from its RPs.
+        assert_eq!(back.walkable.floors.iter().map(|g| g.floor).collect::<Vec<_>>(), vec![0, 2]);
+        assert!(back.walkable.cell(0, 1.0 / 3.0 + 2.0, -40.0).is_walkable());
+        map.plan_polygons.clear();
+        map.walkable = back.walkable.clone();
+        map.heading = None;
+        assert_eq!(back, map);
     }
 
     #[test]

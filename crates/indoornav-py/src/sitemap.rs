@@ -198,6 +198,47 @@ impl PySiteMap {
         d.set_item("cov", rows_to_array(py, &cov)?.reshape([aps.len(), 4, 4])?)?;
         Ok(d)
     }
+    /// The site's compass (the rotation between magnetic and site headings learned from the survey), a
+    /// dict, or None when the survey could not learn one.
+    #[getter]
+    fn heading<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.inner.heading.as_ref().map(|h| crate::marshal::to_py(py, h)).transpose()
+    }
+
+    /// Floors with a walkable-space raster.
+    #[getter]
+    fn walkable_floors(&self) -> Vec<i32> {
+        self.inner.walkable.floors.iter().map(|g| g.floor).collect()
+    }
+
+    /// The walkable space of `floor`: `x0_m`, `y0_m` (lower-left corner), `cell_m`, `has_plan`, and `cells`,
+    /// a (rows, cols) uint8 array from the south-west corner (0 unknown, 1 free on the plan, 2 wall of the
+    /// plan, 3 surveyed); None when the floor has none.
+    fn walkable<'py>(&self, py: Python<'py>, floor: i32) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(g) = self.inner.walkable.grid(floor) else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("x0_m", g.x0_m)?;
+        d.set_item("y0_m", g.y0_m)?;
+        d.set_item("cell_m", g.cell_m)?;
+        d.set_item("has_plan", g.has_plan)?;
+        d.set_item("cells", PyArray1::from_slice(py, &g.cells).reshape([g.rows, g.cols])?)?;
+        Ok(Some(d))
+    }
+
+    /// Plan polygons: a list of dicts `floor`, `kind` (`outline` or `obstacle`), `points_m` (n, 2).
+    #[getter]
+    fn plan_polygons<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyList>> {
+        let out = pyo3::types::PyList::empty(py);
+        for p in &self.inner.plan_polygons {
+            let d = PyDict::new(py);
+            d.set_item("floor", p.floor)?;
+            d.set_item("kind", p.kind.name())?;
+            d.set_item("points_m", rows_to_array(py, &p.points_m)?)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+
     /// The configuration the map was built with (TOML).
     #[getter]
     fn config_toml(&self) -> String {

@@ -188,6 +188,14 @@ impl PySurveyBuilder {
         let rec = recording.inner.clone();
         let cfg = self.config.clone();
         let w = py.detach(|| survey::survey_recording(&rec, &cfg, None)).map_err(core_err)?;
+        // The floor plan's polygons that come with the log's dataset, once per floor.
+        if let Some(floor) = w.labelling.segments.first().map(|s| s.floor) {
+            if !self.builder()?.has_plan(floor) {
+                if let Some(polys) = indoornav_io::plan_polygons_for(&rec).map_err(crate::errors::read_err)? {
+                    self.builder()?.add_plan_polygons(polys);
+                }
+            }
+        }
         self.add(py, w)
     }
 

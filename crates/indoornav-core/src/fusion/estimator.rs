@@ -1,10 +1,14 @@
 //! The estimator a strategy's steps and fixes drive, behind one interface: the position-tracking Kalman
-//! filter of 4.3 ([`KalmanEstimator`]) today; the particle filter of structure 3 joins as another
-//! implementation. The engine owns the event loop, the start, the floor and the output; an estimator only
-//! carries the state.
+//! filter of 4.3 ([`KalmanEstimator`]) and the particle filter of structure 3
+//! (`super::particle::ParticleFilter`). The engine owns the event loop, the start, the floor and the
+//! output; an estimator only carries the state. Every estimator takes steps and position fixes; one that
+//! can weigh hypotheses by a whole WiFi scan or a magnetic match's candidates says so by answering
+//! [`Estimator::observe_wifi_scan`] and [`Estimator::observe_magnetic_match`].
 
+use super::particle::{ParticleStats, WifiStartInput};
 use crate::error::Result;
 use crate::filter::{FilterConfig, FilterInit, FixOutcome, PositionFilter, PositionFix};
+use crate::magnetic::MagMatch;
 use crate::qc::Level2;
 use crate::trajectory::{Epoch, EpochKind};
 
@@ -29,6 +33,29 @@ pub trait Estimator: Send + Sync {
     fn offer_fix(&mut self, rule: &Level2, fix: &PositionFix) -> (FixOutcome, PositionFix);
     /// Starts again at `init` (the re-fit after a divergence).
     fn restart(&mut self, init: &FilterInit) -> Result<()>;
+
+    /// Weighs the state by a whole WiFi scan (its nearest RPs). `None`: this estimator takes the locator's
+    /// fix instead ([`Estimator::offer_fix`] under the plan's rule).
+    fn observe_wifi_scan(&mut self, _scan: &WifiStartInput<'_>) -> Option<FixOutcome> {
+        None
+    }
+
+    /// Weighs the state by a magnetic match's candidates. `None`: this estimator takes the match's position
+    /// as a fix instead.
+    fn observe_magnetic_match(&mut self, _m: &MagMatch) -> Option<FixOutcome> {
+        None
+    }
+
+    /// The circle (centre, radius) magnetic matching should search for this estimator, given the radius
+    /// limits; `None`: the plan's search area.
+    fn magnetic_search(&self, _min_m: f64, _max_m: f64) -> Option<([f64; 2], f64)> {
+        None
+    }
+
+    /// What a particle filter did (resamplings, injections), for the diagnostics.
+    fn particle_stats(&self) -> Option<ParticleStats> {
+        None
+    }
 
     /// The state as an output epoch on `floor`, made by `kind`.
     fn epoch(&self, floor: i32, kind: EpochKind) -> Epoch {

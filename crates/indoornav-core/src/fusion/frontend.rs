@@ -1,10 +1,14 @@
 //! The sensor front end shared by the engine and the start-pose pass: the attitude filter (chapter 3)
 //! driving the streaming PDR (steps, lengths, walking heading), and the magnetometer checked and turned
-//! into features (4-2..4-4) with the current attitude.
+//! into features (4-2..4-4) with the current attitude, and read as a compass (`magnetic::heading`): where
+//! the field points in the attitude track's frame over the last seconds.
+
+use std::collections::VecDeque;
 
 use crate::attitude::{AttitudeFilter, GyroBiasPrior};
 use crate::config::Config;
 use crate::error::Result;
+use crate::magnetic::heading::device_heading_from_field_rad;
 use crate::magnetic::{features_from_attitude, MagFeatures};
 use crate::pdr::{PdrStream, Step, StepModel};
 
@@ -32,6 +36,25 @@ pub struct Frontend {
     /// Magnetometer samples below `magnetic.min_field_ut` or not finite.
     pub mag_missing: u64,
     aligned_at_s: Option<f64>,
+    /// (time, sin, cos of raw heading minus the compass heading, total field) of the recent readings.
+    compass: VecDeque<(f64, f64, f64, f64)>,
+}
+
+/// How long the compass window keeps readings, seconds: long enough to average the sway of a walking hand,
+/// short enough to follow a turn.
+const COMPASS_WINDOW_S: f64 = 2.0;
+
+/// Where the field points in the attitude track's frame, over the recent readings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompassReading {
+    /// Circular mean of raw heading minus compass heading, radians (`magnetic::heading::HeadingCalibration::offset_rad` takes it).
+    pub d_rad: f64,
+    /// Mean resultant length of those angles in [0, 1]: near 1 when they agree.
+    pub agreement_ratio: f64,
+    /// Mean total field over them, uT.
+    pub field_ut: f64,
+    /// Readings averaged.
+    pub count: usize,
 }
 
 impl Frontend {
@@ -53,6 +76,7 @@ impl Frontend {
             mag_saturated: 0,
             mag_missing: 0,
             aligned_at_s: None,
+            compass: VecDeque::new(),
         })
     }
 
@@ -123,7 +147,37 @@ impl Frontend {
             return MagSample::Saturated(self.features(m_ut));
         }
         self.att.push_mag(t_s, m_ut);
+        self.compass_reading(t_s, m_ut, b);
         MagSample::Good(self.features(m_ut))
+    }
+
+    fn compass_reading(&mut self, t_s: f64, m_ut: [f64; 3], b_ut: f64) {
+        if !self.att.is_aligned() || self.aligned_at_s.is_none() {
+            return;
+        }
+        let Some(dev) = device_heading_from_field_rad(self.att.state().q_nav_device, m_ut) else { return };
+        let d = self.raw_heading_rad() - dev;
+        self.compass.push_back((t_s, d.sin(), d.cos(), b_ut));
+        while self.compass.front().is_some_and(|c| t_s - c.0 > COMPASS_WINDOW_S) {
+            self.compass.pop_front();
+        }
+    }
+
+    /// The compass over the readings of the last two seconds before `now_s`, when there are any.
+    pub fn compass(&self, now_s: f64) -> Option<CompassReading> {
+        let (mut s, mut c, mut b, mut n) = (0.0, 0.0, 0.0, 0usize);
+        for r in self.compass.iter().filter(|r| now_s - r.0 <= COMPASS_WINDOW_S) {
+            s += r.1;
+            c += r.2;
+            b += r.3;
+            n += 1;
+        }
+        (n > 0).then(|| CompassReading {
+            d_rad: s.atan2(c),
+            agreement_ratio: s.hypot(c) / n as f64,
+            field_ut: b / n as f64,
+            count: n,
+        })
     }
 
     fn features(&self, m_ut: [f64; 3]) -> Option<MagFeatures> {

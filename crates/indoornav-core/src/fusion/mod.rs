@@ -26,6 +26,7 @@ mod estimator;
 mod frontend;
 mod mag_pipe;
 mod odometry;
+mod particle;
 mod plan;
 mod prepared;
 mod reorder;
@@ -45,7 +46,8 @@ pub use diagnostics::{condition, Diagnostics, Estimate, Mode, Output, SourceCoun
 pub use engine::Engine;
 pub use estimator::{Estimator, KalmanEstimator};
 pub use odometry::time_share;
-pub use plan::{MmPlan, OutputOf, Plan, WifiUse};
+pub use particle::{ParticleConfig, ParticleFilter, ParticleStats, WifiStartInput};
+pub use plan::{EstimatorKind, MmPlan, OutputOf, Plan, WifiUse};
 pub use prepared::PreparedMap;
 pub use replay::{
     gyro_prior, push_event, replay_steps, run, run_with_output, truth_start_pose, walk_truth_segments, Init,
@@ -90,11 +92,14 @@ pub enum Strategy {
     DrMm2,
     /// `dr+mm3` (chapter 4): the same with the adaptive KF.
     DrMm3,
+    /// `pf` (structure 3, beyond the thesis): the map-aware particle filter with PDR steps, WiFi and
+    /// magnetic likelihoods and the walkable space; starts from nothing.
+    Pf,
 }
 
 impl Strategy {
     /// Every strategy, in the thesis's order.
-    pub const ALL: [Strategy; 14] = [
+    pub const ALL: [Strategy; 15] = [
         Strategy::Dr,
         Strategy::Wifi(WifiMethod::Knn),
         Strategy::Wifi(WifiMethod::Diff),
@@ -109,6 +114,7 @@ impl Strategy {
         Strategy::DrMm1,
         Strategy::DrMm2,
         Strategy::DrMm3,
+        Strategy::Pf,
     ];
 
     /// The stable name (`dr+wifi+mm@dr+wifi`, ...).
@@ -125,6 +131,7 @@ impl Strategy {
             Strategy::DrMm1 => "dr+mm1",
             Strategy::DrMm2 => "dr+mm2",
             Strategy::DrMm3 => "dr+mm3",
+            Strategy::Pf => "pf",
         }
     }
 
@@ -140,6 +147,7 @@ impl Strategy {
             Strategy::Structure1 => "G",
             Strategy::Structure2 => "H",
             Strategy::DrMm1 | Strategy::DrMm2 | Strategy::DrMm3 => "ch. 4",
+            Strategy::Pf => "S3",
         }
     }
 
@@ -160,6 +168,9 @@ impl Strategy {
             Strategy::DrMm1 => "PDR + MM, plain KF",
             Strategy::DrMm2 => "PDR + MM, threshold rule",
             Strategy::DrMm3 => "PDR + MM, adaptive KF (4-12..4-18)",
+            Strategy::Pf => {
+                "structure 3: map-aware particle filter, PDR with WiFi and magnetic likelihoods, from nothing"
+            }
         }
     }
 

@@ -19,6 +19,15 @@ pub enum OutputOf {
     MmFixes,
 }
 
+/// Which estimator carries the state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EstimatorKind {
+    /// The position-tracking Kalman filter of 4.3 (every thesis strategy).
+    Kalman,
+    /// The map-aware particle filter of structure 3 (`pf`).
+    Particle,
+}
+
 /// What WiFi fixes are used for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum WifiUse {
@@ -48,6 +57,8 @@ pub struct MmPlan {
 pub struct Plan {
     /// The strategy it was made from.
     pub strategy: Strategy,
+    /// The estimator.
+    pub estimator: EstimatorKind,
     /// The estimator runs, so it needs a start: every strategy that outputs it, and those that use it
     /// inside (the profile links of `wifi-profile`, the DR/WiFi circle of `mm@dr+wifi`).
     pub runs_estimator: bool,
@@ -83,7 +94,7 @@ impl Plan {
             _ => OutputOf::Estimator,
         };
         let wifi = match strategy {
-            Strategy::DrWifi | Strategy::MmAtDrWifi | Strategy::Structure1 | Strategy::Structure2 => {
+            Strategy::DrWifi | Strategy::MmAtDrWifi | Strategy::Structure1 | Strategy::Structure2 | Strategy::Pf => {
                 WifiUse::IntoEstimator
             }
             Strategy::Wifi(_) => WifiUse::Output,
@@ -93,7 +104,7 @@ impl Plan {
         let area = match strategy {
             Strategy::Mm | Strategy::DrMm1 | Strategy::DrMm2 | Strategy::DrMm3 => Some(MmArea::Whole),
             Strategy::MmAtWifi | Strategy::Structure1 => Some(MmArea::WifiCircle),
-            Strategy::MmAtDrWifi | Strategy::Structure2 => Some(MmArea::FilterCircle),
+            Strategy::MmAtDrWifi | Strategy::Structure2 | Strategy::Pf => Some(MmArea::FilterCircle),
             _ => None,
         };
         // How magnetic fixes meet the estimator: `None` when the matches are the output (D, E, F).
@@ -104,8 +115,9 @@ impl Plan {
             Strategy::DrMm2 => Some(cfg.magnetic.level2_rule()),
             // DR/MM3: the adaptive KF of 4-12..4-18.
             Strategy::DrMm3 => Some(Level2::ADAPTIVE),
-            // Structures 1 and 2: the fusion level 2 of 5.4.
-            Strategy::Structure1 | Strategy::Structure2 => Some(Level2::Fusion {
+            // Structures 1 and 2: the fusion level 2 of 5.4 (the particle filter weighs the candidates
+            // instead and ignores the rule).
+            Strategy::Structure1 | Strategy::Structure2 | Strategy::Pf => Some(Level2::Fusion {
                 sigma_m: fc.mm_sigma_m,
                 threshold1_m: fc.mm_threshold1_m,
                 gate_m: fc.mm_gate_m,
@@ -125,6 +137,7 @@ impl Plan {
         let mm_into_estimator = mm.is_some_and(|m| m.into_estimator.is_some());
         Ok(Plan {
             strategy,
+            estimator: if strategy == Strategy::Pf { EstimatorKind::Particle } else { EstimatorKind::Kalman },
             runs_estimator,
             output,
             wifi_method,
@@ -175,8 +188,10 @@ mod tests {
             let outputs_filter =
                 !matches!(s, Strategy::Wifi(_) | Strategy::Mm | Strategy::MmAtWifi | Strategy::MmAtDrWifi);
             assert_eq!(p.output == OutputOf::Estimator, outputs_filter, "{s:?}");
-            let wifi_into =
-                matches!(s, Strategy::DrWifi | Strategy::MmAtDrWifi | Strategy::Structure1 | Strategy::Structure2);
+            let wifi_into = matches!(
+                s,
+                Strategy::DrWifi | Strategy::MmAtDrWifi | Strategy::Structure1 | Strategy::Structure2 | Strategy::Pf
+            );
             assert_eq!(p.wifi == WifiUse::IntoEstimator, wifi_into, "{s:?}");
             assert_eq!(p.uses_wifi(), matches!(s, Strategy::Wifi(_) | Strategy::MmAtWifi) || wifi_into, "{s:?}");
             let mm = matches!(
@@ -189,8 +204,10 @@ mod tests {
                     | Strategy::DrMm1
                     | Strategy::DrMm2
                     | Strategy::DrMm3
+                    | Strategy::Pf
             );
             assert_eq!(p.mm.is_some(), mm, "{s:?}");
+            assert_eq!(p.estimator == EstimatorKind::Particle, s == Strategy::Pf, "{s:?}");
         }
         let h = Plan::new(Strategy::Structure2, &cfg).unwrap();
         assert!(h.runs_estimator && h.estimator_takes_fixes && h.needs_steps);

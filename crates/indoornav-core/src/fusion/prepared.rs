@@ -1,11 +1,13 @@
-//! A site map prepared for positioning: the radio map (WiFi RPs indexed by AP, the AP models) and the
-//! magnetic index (paths resampled in both directions with a grid), built once per site map and shared,
-//! read-only, by every walk positioned against it.
+//! A site map prepared for positioning: the radio map (WiFi RPs indexed by AP, the AP models), the
+//! magnetic index (paths resampled in both directions with a grid), the walkable space and the site's
+//! compass, built once per site map and shared, read-only, by every walk positioned against it.
 
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::magnetic::heading::HeadingCalibration;
 use crate::magnetic::{MagIndex, MagneticConfig, SearchArea};
 use crate::sitemap::SiteMap;
+use crate::walkable::WalkableSpace;
 use crate::wifi::{RadioMap, WifiConfig, UNKNOWN_AP};
 
 /// The radio map and the magnetic index of one site map.
@@ -14,6 +16,8 @@ pub struct PreparedMap {
     radio: RadioMap,
     mag: MagIndex,
     floors: Vec<i32>,
+    walkable: WalkableSpace,
+    heading: Option<HeadingCalibration>,
     site: String,
     wifi_cfg: WifiConfig,
     mag_cfg: MagneticConfig,
@@ -42,6 +46,8 @@ impl PreparedMap {
             radio,
             mag,
             floors,
+            walkable: site.walkable.clone(),
+            heading: site.heading,
             site: site.site.clone(),
             wifi_cfg: cfg.wifi.clone(),
             mag_cfg: cfg.magnetic.clone(),
@@ -62,6 +68,16 @@ impl PreparedMap {
     /// The magnetic index.
     pub fn mag(&self) -> &MagIndex {
         &self.mag
+    }
+
+    /// Where a walker can be, per floor (empty for a map without survey paths).
+    pub fn walkable(&self) -> &WalkableSpace {
+        &self.walkable
+    }
+
+    /// The rotation between magnetic and site headings, when the survey learned one.
+    pub fn heading(&self) -> Option<&HeadingCalibration> {
+        self.heading.as_ref()
     }
 
     /// Site name of the map.

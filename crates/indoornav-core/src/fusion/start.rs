@@ -29,8 +29,10 @@ pub type StartPose = FilterInit;
 pub(crate) enum Start {
     /// Waiting for the known start time (and the attitude).
     Pose(StartPose),
-    /// Fitting the rotation from WiFi fixes.
+    /// Fitting the rotation from WiFi fixes (the Kalman filter's start from nothing).
     Wifi(Box<WifiStart>),
+    /// Waiting for the first scan with candidate RPs (the particle filter's start from nothing).
+    FirstScan,
     /// Running (or no start needed).
     Done,
 }

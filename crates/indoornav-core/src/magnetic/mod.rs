@@ -24,6 +24,7 @@
 pub mod calibration;
 pub mod checks;
 pub mod features;
+pub mod heading;
 pub mod index;
 pub mod matcher;
 pub mod profile;

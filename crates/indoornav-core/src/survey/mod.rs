@@ -27,7 +27,7 @@ pub use label::{label_walk, Labelling, LinkMode, LinkReport, SurveyStep};
 pub use prepare::survey_recording;
 pub use quality::{survey_quality, SurveyQuality};
 pub use walk::{survey_walk, MagFeatureSeries, WalkSurvey};
-pub use wifirps::{weighted_ap_count, SiteMapBuilder};
+pub use wifirps::{walkable_space, weighted_ap_count, SiteMapBuilder};
 
 /// `[survey]`: walk-survey labelling and site-map building.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -57,10 +57,39 @@ pub struct SurveyConfig {
     pub quality_window_steps: usize,
     /// Range of B over a window at or above which it counts as distinctive, Gauss (thesis 5.5.1: 0.1).
     pub quality_min_profile_range_gauss: f64,
+    /// Compass: links between truth points shorter than this are not used, metres.
+    pub heading_min_chord_m: f64,
+    /// Compass: links whose step headings spread more than this were not walked straight, deg.
+    pub heading_max_turn_deg: f64,
+    /// Compass: fewest steps on a link.
+    pub heading_min_steps_count: usize,
+    /// Compass: steps whose field differs from the median by more than this share of it are left out.
+    pub heading_max_field_deviation_ratio: f64,
+    /// Compass: fewest steps in all for a calibration.
+    pub heading_min_steps_total: usize,
+    /// Walkable space: raster cell, metres.
+    pub walkable_cell_m: f64,
+    /// Walkable space: surveyed positions make the cells within this distance walkable, metres.
+    pub walkable_buffer_m: f64,
 }
 
 impl SurveyConfig {
     /// Checks every key's range; the error names the dotted key.
+    /// The compass settings.
+    pub fn heading_settings(&self) -> crate::magnetic::heading::HeadingSettings {
+        crate::magnetic::heading::HeadingSettings {
+            min_chord_m: self.heading_min_chord_m,
+            max_turn_rad: crate::units::deg_to_rad(self.heading_max_turn_deg),
+            min_steps_count: self.heading_min_steps_count,
+            max_field_deviation_ratio: self.heading_max_field_deviation_ratio,
+        }
+    }
+
+    /// The walkable-space settings.
+    pub fn walkable_settings(&self) -> crate::walkable::WalkableSettings {
+        crate::walkable::WalkableSettings { cell_m: self.walkable_cell_m, buffer_m: self.walkable_buffer_m }
+    }
+
     pub fn validate(&self) -> Result<()> {
         check_range("survey.mag_rp_spacing_m", self.mag_rp_spacing_m, 0.01, 10.0)?;
         check_range("survey.default_step_length_m", self.default_step_length_m, 0.1, 3.0)?;
@@ -73,6 +102,13 @@ impl SurveyConfig {
         check_range("survey.quality_coverage_radius_m", self.quality_coverage_radius_m, 0.0, 100.0)?;
         check_count("survey.quality_window_steps", self.quality_window_steps, 2, 1000)?;
         check_range("survey.quality_min_profile_range_gauss", self.quality_min_profile_range_gauss, 0.0, 10.0)?;
+        check_range("survey.heading_min_chord_m", self.heading_min_chord_m, 0.0, 1000.0)?;
+        check_range("survey.heading_max_turn_deg", self.heading_max_turn_deg, 0.1, 180.0)?;
+        check_count("survey.heading_min_steps_count", self.heading_min_steps_count, 1, 1000)?;
+        check_range("survey.heading_max_field_deviation_ratio", self.heading_max_field_deviation_ratio, 0.0, 10.0)?;
+        check_count("survey.heading_min_steps_total", self.heading_min_steps_total, 1, 1_000_000)?;
+        check_range("survey.walkable_cell_m", self.walkable_cell_m, 0.05, 10.0)?;
+        check_range("survey.walkable_buffer_m", self.walkable_buffer_m, 0.0, 100.0)?;
         Ok(())
     }
 }

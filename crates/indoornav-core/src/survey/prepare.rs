@@ -6,6 +6,7 @@ use crate::attitude::{run_attitude, AttitudeTrack};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::magnetic::features::features_from_attitude;
+use crate::magnetic::heading::{device_heading_from_field_rad, CompassStep};
 use crate::magnetic::MagneticConfig;
 use crate::pdr::{HeadingTrack, PdrStream, StepModel};
 use crate::recording::Recording;
@@ -97,6 +98,44 @@ pub fn pdr_steps(
     steps.iter().map(|s| SurveyStep { t_s: s.event.t_s, heading_rad: s.heading_rad, length_m: s.length_m }).collect()
 }
 
+/// The steps of a survey walk as the site's compass sees them (`magnetic::heading`): each step's raw walking
+/// heading, the circular mean over the magnetometer readings of the step of where the field points in the
+/// attitude track's frame (the track's heading minus the compass heading of the device), and the mean total
+/// field. The survey's raw heading is the heading of `q_nav_device` itself, so that direction is the
+/// levelled field's.
+pub fn compass_steps(rec: &Recording, track: &AttitudeTrack, steps: &[SurveyStep]) -> Vec<CompassStep> {
+    let m = &rec.mag_ut;
+    let mut out = Vec::with_capacity(steps.len());
+    let mut j = 0;
+    let mut prev_t = f64::NEG_INFINITY;
+    for s in steps {
+        // The readings since the previous step (at most one second's worth).
+        let from = prev_t.max(s.t_s - 1.0);
+        while j < m.t_s.len() && m.t_s[j] <= from {
+            j += 1;
+        }
+        let (mut sd, mut cd, mut b, mut n) = (0.0, 0.0, 0.0, 0usize);
+        let mut k = j;
+        while k < m.t_s.len() && m.t_s[k] <= s.t_s {
+            if let Some(q) = track.q_nav_device_at(m.t_s[k], 0.5) {
+                if let Some(dev) = device_heading_from_field_rad(q, m.xyz[k]) {
+                    let d = crate::frames::heading_rad(&crate::frames::quat_from_wxyz(q)) - dev;
+                    sd += d.sin();
+                    cd += d.cos();
+                    let v = m.xyz[k];
+                    b += (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                    n += 1;
+                }
+            }
+            k += 1;
+        }
+        let (d_rad, field_ut) = if n > 0 { (sd.atan2(cd), b / n as f64) } else { (f64::NAN, f64::NAN) };
+        out.push(CompassStep { t_s: s.t_s, raw_heading_rad: s.heading_rad, d_rad, field_ut });
+        prev_t = s.t_s;
+    }
+    out
+}
+
 /// Surveys one raw recording end to end: attitude, PDR steps, magnetic features, then labelling and RPs
 /// ([`survey_walk`]). Errors: fewer than two truth points (checked first, naming the walk), no
 /// accelerometer or gyroscope, an attitude alignment that never completed.
@@ -123,6 +162,7 @@ pub fn survey_recording(rec: &Recording, config: &Config, model: Option<&StepMod
         (Some(m), st)
     };
     let mut w = survey_walk(rec, &steps, mag.as_ref(), config)?;
+    w.compass = compass_steps(rec, &track, &steps);
     w.notes.extend(track.notes.iter().map(|n| format!("attitude: {n}")));
     w.notes.push(format!("{} steps detected", steps.len()));
     if mag_stats.no_attitude + mag_stats.out_of_range + mag_stats.invalid > 0 {

@@ -3,7 +3,8 @@
 
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::recording::{FloorPlan, Recording, SiteFrame};
+use crate::magnetic::heading::CompassStep;
+use crate::recording::{FloorPlan, Recording, SiteFrame, TruthPoint};
 use crate::sitemap::{MagRp, SurveyWalk};
 use crate::survey::label::{label_walk, Labelling, SurveyStep};
 use crate::survey::magrps::mag_rps_for_segment;
@@ -51,6 +52,10 @@ pub struct WalkSurvey {
     /// Scans that fell outside every labelled segment (before the first or after the last truth point, or
     /// across a floor change) or heard no AP, and were not used.
     pub unlabelled_scans: usize,
+    /// The walk's steps as the site's compass learns from them (empty without a magnetometer).
+    pub compass: Vec<CompassStep>,
+    /// The walk's truth points.
+    pub truth: Vec<TruthPoint>,
     /// Diagnostics in plain words.
     pub notes: Vec<String>,
 }
@@ -151,6 +156,8 @@ pub fn survey_walk(
         ssids,
         freqs_mhz,
         unlabelled_scans: unlabelled,
+        compass: Vec::new(),
+        truth: rec.truth.clone(),
         notes,
     })
 }

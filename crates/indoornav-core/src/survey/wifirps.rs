@@ -10,8 +10,11 @@ use std::collections::{BTreeSet, HashMap};
 
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::magnetic::heading::HeadingCalibrationBuilder;
 use crate::sitemap::{ApFlag, ApRecord, MagPath, SiteMap, WifiRp};
 use crate::survey::walk::WalkSurvey;
+use crate::survey::SurveyConfig;
+use crate::walkable::{build_floor, PlanPolygon, WalkableSettings, WalkableSpace};
 use crate::wifi::aploc::{ap_importance_db, localize_site_map_aps};
 use crate::wifi::ApsConfig;
 
@@ -39,10 +42,12 @@ pub fn weighted_ap_count(rss_dbm: impl IntoIterator<Item = f64>) -> f64 {
 #[derive(Clone, Debug)]
 pub struct SiteMapBuilder {
     aps_cfg: ApsConfig,
+    survey_cfg: SurveyConfig,
     missing_rss_dbm: f64,
     map: SiteMap,
     ap_index: HashMap<String, u32>,
     floors: BTreeSet<i32>,
+    compass: HeadingCalibrationBuilder,
 }
 
 impl SiteMapBuilder {
@@ -55,11 +60,25 @@ impl SiteMapBuilder {
         };
         SiteMapBuilder {
             aps_cfg: config.aps.clone(),
+            survey_cfg: config.survey.clone(),
             missing_rss_dbm: config.wifi.missing_rss_dbm,
             map,
             ap_index: HashMap::new(),
             floors: BTreeSet::new(),
+            compass: HeadingCalibrationBuilder::default(),
         }
+    }
+
+    /// Adds the closed polygons of a floor plan (site frame), for the walkable space; the polygons of a
+    /// floor that already has some are not added again (every walk of a floor brings the same plan).
+    pub fn add_plan_polygons(&mut self, polygons: Vec<PlanPolygon>) {
+        let have: BTreeSet<i32> = self.map.plan_polygons.iter().map(|p| p.floor).collect();
+        self.map.plan_polygons.extend(polygons.into_iter().filter(|p| !have.contains(&p.floor)));
+    }
+
+    /// Whether the map has plan polygons for `floor`.
+    pub fn has_plan(&self, floor: i32) -> bool {
+        self.map.plan_polygons.iter().any(|p| p.floor == floor)
     }
 
     /// Number of walks added so far.
@@ -109,6 +128,7 @@ impl SiteMapBuilder {
         for seg in &w.labelling.segments {
             self.floors.insert(seg.floor);
         }
+        self.compass.add_walk(&w.compass, &w.truth, &self.survey_cfg.heading_settings());
         for (floor, rps) in w.mag_paths {
             self.map.mag_paths.push(MagPath { walk, floor, rps });
         }
@@ -182,10 +202,31 @@ impl SiteMapBuilder {
             ap.estimate = None;
             ap.flag = (ap.observations < self.aps_cfg.min_observations_count).then_some(ApFlag::TooFewObservations);
         }
+        self.floors.extend(self.map.plan_polygons.iter().map(|p| p.floor));
         self.map.floors = self.floors.into_iter().collect();
         if localize_aps {
             localize_site_map_aps(&mut self.map, &self.aps_cfg, self.missing_rss_dbm);
         }
+        let s = &self.survey_cfg;
+        self.map.heading = self.compass.finish(&s.heading_settings(), s.heading_min_steps_total);
+        self.map.walkable = walkable_space(&self.map, &s.walkable_settings());
         self.map
     }
+}
+
+/// The walkable space of every floor of `map`: its magnetic RPs (every surveyed position, 0.1 m apart) and
+/// its WiFi RPs, with its plan polygons. A floor with nothing to build from gets no raster.
+pub fn walkable_space(map: &SiteMap, s: &WalkableSettings) -> WalkableSpace {
+    let mut floors = Vec::new();
+    for &floor in &map.floors {
+        let mut pts: Vec<[f64; 2]> = Vec::new();
+        for p in map.mag_paths.iter().filter(|p| p.floor == floor) {
+            pts.extend(p.rps.iter().map(|r| [r.x_m, r.y_m]));
+        }
+        pts.extend(map.wifi_rps.iter().filter(|r| r.floor == floor).map(|r| [r.x_m, r.y_m]));
+        if let Ok(g) = build_floor(floor, &pts, &map.plan_polygons, s) {
+            floors.push(g);
+        }
+    }
+    WalkableSpace { floors }
 }

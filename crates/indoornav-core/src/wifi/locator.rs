@@ -319,6 +319,18 @@ impl WifiLocator {
         fix
     }
 
+    /// The `k` RPs nearest (Euclidean fingerprint distance, 2-2) to the last located scan as it was matched
+    /// for itself: the device offset removed, RSS below `wifi.min_rss_dbm` dropped, not averaged with the
+    /// earlier scans (a filter that weighs every scan on its own wants them independent). Empty before the
+    /// first scan, or when that scan had fewer than `wifi.min_aps_count` APs above the threshold.
+    pub fn candidates(&mut self, map: &RadioMap, k: usize, out: &mut Vec<Neighbour>) {
+        out.clear();
+        if self.last_t_s.is_none() || self.current.len() < self.cfg.min_aps_count {
+            return;
+        }
+        nearest_rps(map, &self.current, Metric::Euclidean, k, &mut self.knn, out);
+    }
+
     fn take_spare(&mut self) -> StoredScan {
         self.spare.pop().unwrap_or_default()
     }

@@ -7,8 +7,8 @@
 //! - [`profile`]: profile-based matching of the dead-reckoned history with MD-DTW (5.2.3, 5-16).
 //! - [`trilat`]: trilateration from the AP models with its DOP (level-1 criterion 6).
 //! - [`locator`]: the streaming, causal [`WifiLocator`] that runs one method scan by scan with the
-//!   preprocessing of fig. 5-1 and the history check (criterion 5); every fix carries a reason code
-//!   ([`reason`]).
+//!   preprocessing of fig. 5-1 and the history check (criterion 5); every fix carries a reason
+//!   (`crate::qc::Reason`).
 //! - [`aploc`]: AP position and path-loss parameters by iterative least squares (5-1..5-6) with
 //!   covariance, error ellipse and DOP; AP importance (5-7); predicted RSS.
 //! - [`synthetic`]: seeded synthetic sites with known truth.

@@ -1,6 +1,7 @@
 //! The engine's magnetic matching: a profile ready after a step is matched inside the strategy's search
-//! area (the whole map, the WiFi circle of 5.3, the DR/WiFi circle of 5.4), screened, and either output or
-//! offered to the estimator under its level-2 rule.
+//! area (the whole map, the WiFi circle of 5.3, the DR/WiFi circle of 5.4, the particle cloud's area),
+//! screened, and either output or offered to the estimator under its level-2 rule, or its candidates handed
+//! to an estimator that weighs hypotheses by them.
 
 use super::Engine;
 use crate::fusion::MmArea;
@@ -36,8 +37,10 @@ impl Engine {
             },
             Some(MmArea::FilterCircle) => match &self.estimator {
                 Some(e) => {
-                    let [x, y] = e.position_m();
-                    let r = dr_search_radius_m(e.cov_xy_m2(), &self.cfg.magnetic);
+                    let m = &self.cfg.magnetic;
+                    let ([x, y], r) = e
+                        .magnetic_search(m.min_search_radius_m, m.max_search_radius_m)
+                        .unwrap_or_else(|| (e.position_m(), dr_search_radius_m(e.cov_xy_m2(), &self.cfg.magnetic)));
                     self.diag.last_search_radius_m = r;
                     SearchArea::circle(x, y, r)
                 }
@@ -57,6 +60,26 @@ impl Engine {
 
     pub(super) fn use_match(&mut self, t_s: f64, m: &MagMatch) {
         let cost = m.best_cost_ut2;
+        // A match that found places (one, or several that fit about as well) weighs the hypotheses of an
+        // estimator that holds several; its own checks against mismatches are the likelihood's floor.
+        if matches!(m.outcome, Reason::Matched | Reason::Ambiguous) && !m.candidates.is_empty() {
+            if let Some(o) = self.estimator.as_mut().and_then(|e| e.observe_magnetic_match(m)) {
+                let xy = m.position_m.or(m.knn_position_m).unwrap_or([m.candidates[0].x_m, m.candidates[0].y_m]);
+                let rec = FixRecord {
+                    t_s,
+                    source: FixSource::Mm,
+                    x_m: xy[0],
+                    y_m: xy[1],
+                    sigma_m: self.cfg.particle.mm_position_sigma_m,
+                    used: true,
+                    reason: o.reason,
+                    innovation_m: o.innovation_m,
+                    cost,
+                };
+                self.record(rec);
+                return self.fix_used(t_s, EpochKind::Mm);
+            }
+        }
         let Some(xy) = m.position_m else {
             return self.record(FixRecord::without_position(t_s, FixSource::Mm, m.outcome, cost));
         };

@@ -16,7 +16,8 @@ use super::estimator::{Estimator, KalmanEstimator};
 use super::frontend::{Frontend, MagSample};
 use super::mag_pipe::MagPipe;
 use super::odometry::{time_share, Odometry};
-use super::plan::{OutputOf, Plan};
+use super::particle::ParticleFilter;
+use super::plan::{EstimatorKind, OutputOf, Plan};
 use super::prepared::PreparedMap;
 use super::reorder::{Event, Payload, Reorder};
 use super::start::{Start, StartPose, WifiStart};
@@ -27,6 +28,7 @@ use crate::error::{Error, Result};
 use crate::filter::FilterInit;
 use crate::pdr::{Step, StepModel};
 use crate::trajectory::{Epoch, EpochKind, FixRecord, FixSource, Trajectory};
+use crate::wifi::knn::Neighbour;
 use crate::wifi::{ProfileLink, WifiLocator};
 
 const MAX_PENDING_EVENTS: usize = 1 << 16;
@@ -53,6 +55,8 @@ pub struct Engine {
     floor_votes: [Option<i32>; 3],
     odometry: Odometry,
     links: Vec<ProfileLink>,
+    /// The last scan's nearest RPs (for an estimator that weighs hypotheses by them).
+    neighbours: Vec<Neighbour>,
     last_wifi_fix: Option<(f64, [f64; 2])>,
     last_wifi_scan_s: f64,
     last_good_mag_s: f64,
@@ -113,6 +117,9 @@ impl Engine {
         let first_floor = map.floors().first().copied().unwrap_or(0);
         let (start, floor, start_t_s) = match init {
             Some(p) => (Start::Pose(p), p.floor, p.t_s),
+            None if plan.runs_estimator && plan.estimator == EstimatorKind::Particle => {
+                (Start::FirstScan, first_floor, f64::NEG_INFINITY)
+            }
             None if plan.runs_estimator => (Start::Wifi(Box::default()), first_floor, f64::NEG_INFINITY),
             None => (Start::Done, first_floor, f64::NEG_INFINITY),
         };
@@ -134,6 +141,7 @@ impl Engine {
             floor_votes: [None; 3],
             odometry: Odometry::default(),
             links: Vec::new(),
+            neighbours: Vec::new(),
             last_wifi_fix: None,
             last_wifi_scan_s: f64::NEG_INFINITY,
             last_good_mag_s: f64::NEG_INFINITY,
@@ -372,8 +380,26 @@ impl Engine {
     /// pose (every strategy: the given start is where the output begins) and, from WiFi, by the strategies
     /// that output the estimator.
     fn start_estimator(&mut self, init: &FilterInit, kind: StartKind) -> bool {
-        let Ok(est) = KalmanEstimator::new(init, &self.cfg.filter) else { return false };
-        self.estimator = Some(Box::new(est));
+        let est: Box<dyn Estimator> = match self.plan.estimator {
+            EstimatorKind::Kalman => match KalmanEstimator::new(init, &self.cfg.filter) {
+                Ok(k) => Box::new(k),
+                Err(_) => return false,
+            },
+            EstimatorKind::Particle => {
+                match ParticleFilter::at_pose(init, &self.cfg.particle, &self.cfg.filter, self.map.walkable()) {
+                    Ok(p) => Box::new(p),
+                    Err(_) => return false,
+                }
+            }
+        };
+        self.started(est, init, kind);
+        true
+    }
+
+    /// Takes a started estimator: the output begins here (a known pose is output by every strategy; a start
+    /// from WiFi by the strategies that output the estimator).
+    fn started(&mut self, est: Box<dyn Estimator>, init: &FilterInit, kind: StartKind) {
+        self.estimator = Some(est);
         self.prev_heading_rad = init.heading_rad;
         self.start = Start::Done;
         self.start_t_s = init.t_s;
@@ -384,7 +410,6 @@ impl Engine {
         if kind == StartKind::KnownPose || self.plan.output == OutputOf::Estimator {
             self.emit_estimate(EpochKind::Start);
         }
-        true
     }
 
     fn try_start_pose(&mut self, t_s: f64) {

@@ -1,10 +1,14 @@
 //! The engine's WiFi: every scan located (5.2), its fix counted towards the start while there is none,
 //! then output or offered to the estimator under the fusion level 2 (5.4), with the re-fit after a
-//! divergence; and the floor from the accepted fixes.
+//! divergence; or, for an estimator that weighs hypotheses by whole scans (the particle filter), the scan's
+//! nearest RPs, from the first scan on; and the floor from the accepted fixes.
 
 use super::Engine;
+use crate::filter::FilterInit;
+use crate::fusion::particle::{ParticleFilter, WifiStartInput};
 use crate::fusion::plan::{OutputOf, WifiUse};
 use crate::fusion::start::{init_from_fit, Start};
+use crate::fusion::Estimator;
 use crate::fusion::{FusionConfig, StartKind};
 use crate::qc::Reason;
 use crate::trajectory::{Epoch, EpochKind, FixRecord};
@@ -13,7 +17,7 @@ use crate::wifi::{FixPosition, WifiFix};
 impl Engine {
     pub(super) fn on_wifi(&mut self, t_s: f64, scan: &[(u32, f64)]) {
         self.last_wifi_scan_s = t_s;
-        let starting = matches!(self.start, Start::Wifi(_));
+        let starting = matches!(self.start, Start::Wifi(_) | Start::FirstScan);
         if self.wifi.is_none() || (!self.plan.uses_wifi() && !starting) {
             return;
         }
@@ -29,11 +33,114 @@ impl Engine {
             self.last_wifi_fix = Some((t_s, [p.x_m, p.y_m]));
             self.vote_floor(p.floor);
         }
-        if starting {
+        if matches!(self.start, Start::FirstScan) {
+            self.start_from_scan(t_s, &fix);
+        } else if starting {
             self.wifi_before_start(t_s, &fix);
-        } else {
+        } else if !self.scan_into_estimator(t_s, &fix) {
             self.wifi_fix(t_s, &fix);
         }
+    }
+
+    /// A scan good enough to weigh hypotheses by: enough APs above the threshold and a best RP that
+    /// matches (level-1 criteria 1-3); the spread of the RPs and the history check are the particle
+    /// filter's own business (it holds several places at once).
+    fn scan_is_usable(fix: &WifiFix) -> bool {
+        fix.accepted || matches!(fix.reason, Reason::RpSpread | Reason::HistoryInconsistent)
+    }
+
+    /// The site-frame walking heading the compass gives now, with its standard deviation, when the map has
+    /// a compass and the recent field is undisturbed and steady.
+    fn compass_heading(&self, t_s: f64) -> Option<(f64, f64)> {
+        let cal = self.map.heading()?;
+        // A compass whose walks disagree by more than a radian says nothing a uniform heading would not
+        // (a site whose field is bent by the building itself).
+        if cal.walk_sigma_rad > 1.0 {
+            return None;
+        }
+        let r = self.front.compass(t_s)?;
+        // A steady field over the window (the readings agree) and of the site's usual strength.
+        if !(r.agreement_ratio >= 0.9 && cal.trusts_field(r.field_ut)) {
+            return None;
+        }
+        let min = crate::units::deg_to_rad(self.cfg.particle.init_min_heading_sigma_deg);
+        Some((self.front.raw_heading_rad() + cal.offset_rad(r.d_rad), cal.walk_sigma_rad.max(min)))
+    }
+
+    /// The scan's nearest RPs, when it is usable.
+    fn scan_input(&mut self, t_s: f64, fix: &WifiFix) -> bool {
+        self.neighbours.clear();
+        if !Self::scan_is_usable(fix) {
+            return false;
+        }
+        let k = self.cfg.particle.wifi_candidates_count;
+        if let Some(loc) = self.wifi.as_mut() {
+            loc.candidates(self.map.radio(), k, &mut self.neighbours);
+        }
+        let _ = t_s;
+        !self.neighbours.is_empty()
+    }
+
+    /// The particle filter's start from nothing: at the first usable scan once the attitude is aligned.
+    fn start_from_scan(&mut self, t_s: f64, fix: &WifiFix) {
+        let aligned = self.front.attitude().is_aligned() && self.front.aligned_at_s().is_some();
+        if !aligned || !self.scan_input(t_s, fix) {
+            let reason = if fix.accepted { Reason::BeforeStart } else { fix.reason };
+            return self.record(Self::wifi_record(fix, false, reason));
+        }
+        let heading = self.compass_heading(t_s);
+        let floor = fix.position.map_or(self.floor, |p| p.floor);
+        let input = WifiStartInput { t_s, radio: self.map.radio(), candidates: &self.neighbours, heading, floor };
+        let Ok(pf) = ParticleFilter::from_wifi(&input, &self.cfg.particle, &self.cfg.filter, self.map.walkable())
+        else {
+            return self.record(Self::wifi_record(fix, false, Reason::BeforeStart));
+        };
+        // The walking heading the steps are told in: the compass's, else the attitude track's own (the
+        // particles carry their headings; only the steps' output needs one).
+        let raw = self.front.raw_heading_rad();
+        self.front.set_heading_offset(heading.map_or(0.0, |h| h.0 - raw));
+        let [x_m, y_m] = pf.position_m();
+        let init = FilterInit {
+            t_s,
+            x_m,
+            y_m,
+            heading_rad: heading.map_or(raw, |h| h.0),
+            floor: pf.floor(),
+            position_sigma_m: None,
+            heading_sigma_rad: None,
+        };
+        self.record(Self::wifi_record(fix, true, Reason::Used));
+        self.started(Box::new(pf), &init, StartKind::Wifi);
+        self.last_fix_used_s = self.last_fix_used_s.max(t_s);
+    }
+
+    /// An estimator that weighs hypotheses by whole scans takes this one (true), or says it takes fixes
+    /// (false, and the caller offers the locator's fix).
+    fn scan_into_estimator(&mut self, t_s: f64, fix: &WifiFix) -> bool {
+        if self.plan.wifi != WifiUse::IntoEstimator
+            || self.estimator.as_ref().and_then(|e| e.particle_stats()).is_none()
+        {
+            return false;
+        }
+        if !self.scan_input(t_s, fix) {
+            let reason = if fix.accepted { Reason::NoMatchingRp } else { fix.reason };
+            self.record(Self::wifi_record(fix, false, reason));
+            return true;
+        }
+        let heading = self.compass_heading(t_s);
+        let input =
+            WifiStartInput { t_s, radio: self.map.radio(), candidates: &self.neighbours, heading, floor: self.floor };
+        let Some(est) = self.estimator.as_mut() else { return false };
+        match est.observe_wifi_scan(&input) {
+            Some(o) => {
+                let mut rec = Self::wifi_record(fix, true, o.reason);
+                rec.innovation_m = o.innovation_m;
+                self.record(rec);
+                self.fix_used(t_s, EpochKind::Wifi);
+            }
+            None => self.record(Self::wifi_record(fix, false, Reason::NoMatchingRp)),
+        }
+        true
     }
 
     /// The floor changes when three accepted WiFi fixes in a row agree on another one.

@@ -1,0 +1,684 @@
+//! Structure 3 (beyond the thesis): a map-aware particle filter that finds position and heading without a
+//! known start.
+//!
+//! Each particle is a hypothesis of position (east, north), walking heading in the site frame, relative
+//! step-length correction and floor. Steps move every particle with its own heading and length noise; the
+//! walkable space weighs them (a step into a wall of the plan all but kills a hypothesis, a step off the
+//! surveyed corridors costs less, so a walker who leaves them is followed, not lost); WiFi scans and
+//! magnetic matches weigh them by how well the place explains the measurement. The weights are resampled
+//! when they degenerate, and a share of fresh hypotheses is drawn from the WiFi scan when the cloud stops
+//! explaining the scans (the phone was carried somewhere else, or the start was wrong).
+//!
+//! - Start: from the first scan with enough APs, the particles are drawn around the scan's nearest RPs
+//!   (weighted by how well each matches), on walkable ground; the headings from the site's compass
+//!   (`magnetic::heading`) where the map has one and the field is trusted, with a share of uniform
+//!   headings; uniform otherwise. From a known pose, tightly around it.
+//! - WiFi likelihood: a mixture over the scan's nearest RPs, each weighted by its fingerprint distance
+//!   relative to the best one (a device offset shifts every distance alike), with an outlier floor.
+//! - Magnetic likelihood: a mixture over the matcher's candidates inside the cloud's area, each weighted by
+//!   its DTW cost, with an outlier floor.
+//! - Output: the weighted mean, or, when that falls off the walkable space, the dominant mode; the
+//!   covariance is the particles' spread about it, never below `particle.covariance_floor_m`.
+//!
+//! Deterministic: the generator is seeded from `particle.seed`. See `docs/algorithms/cold-start.md`.
+
+use serde::{Deserialize, Serialize};
+
+use super::estimator::Estimator;
+use crate::error::{Error, Result};
+use crate::filter::{FilterConfig, FilterInit, FixOutcome, PositionFix};
+use crate::magnetic::MagMatch;
+use crate::qc::{Level2, Reason};
+use crate::random::Rng;
+use crate::units::{deg_to_rad, wrap_pi};
+use crate::validate::{check_count, check_range};
+use crate::walkable::{Cell, WalkableSpace};
+use crate::wifi::knn::Neighbour;
+use crate::wifi::RadioMap;
+
+/// `[particle]`: the particle filter of structure 3.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleConfig {
+    /// Particles.
+    pub count: usize,
+    /// Seed of the generator (the filter is deterministic).
+    pub seed: u64,
+    /// Start from WiFi: particles are drawn this far around each candidate RP (standard deviation), m.
+    pub init_position_sigma_m: f64,
+    /// Start from WiFi: share of particles with a uniform heading when the compass gives one.
+    pub init_uniform_heading_ratio: f64,
+    /// The compass's heading uncertainty is never taken below this, deg.
+    pub init_min_heading_sigma_deg: f64,
+    /// Initial spread of the step-length correction (relative).
+    pub init_step_scale_sigma_ratio: f64,
+    /// Per-step noise of the step length (relative).
+    pub step_length_sigma_ratio: f64,
+    /// Per-step noise of the walking heading (a random walk), deg.
+    pub heading_step_sigma_deg: f64,
+    /// Per-step random walk of the step-length correction (relative).
+    pub step_scale_walk_sigma_ratio: f64,
+    /// Weight factor of a step that ends off the walkable space where only the survey is missing.
+    pub off_map_weight_ratio: f64,
+    /// Weight factor of a step that ends in a wall of the plan.
+    pub wall_weight_ratio: f64,
+    /// WiFi: the scan's nearest RPs in the likelihood.
+    pub wifi_candidates_count: usize,
+    /// WiFi: fingerprint distance (RMS per AP) over the best one at which a candidate's weight falls to
+    /// exp(-1/2), dB.
+    pub wifi_rms_sigma_db: f64,
+    /// WiFi: spatial spread of each candidate's mixture component, m.
+    pub wifi_position_sigma_m: f64,
+    /// WiFi: the likelihood never falls below this share of its peak (an outlier scan cannot kill the
+    /// truth).
+    pub wifi_outlier_ratio: f64,
+    /// Magnetic: DTW cost per profile point over the best one at which a candidate's weight falls to
+    /// exp(-1/2), uT^2.
+    pub mm_cost_sigma_ut2: f64,
+    /// Magnetic: spatial spread of each candidate's component, m.
+    pub mm_position_sigma_m: f64,
+    /// Magnetic: outlier floor, as for WiFi.
+    pub mm_outlier_ratio: f64,
+    /// Magnetic matching searches within this many standard deviations of the cloud (and at least
+    /// `magnetic.min_search_radius_m`), up to `magnetic.max_search_radius_m`.
+    pub mm_search_sigma: f64,
+    /// Resample when the effective sample size falls below this share of the particles.
+    pub resample_ess_ratio: f64,
+    /// Position jitter after resampling, m.
+    pub resample_jitter_m: f64,
+    /// Fresh particles from the scan: at most this share per scan.
+    pub inject_max_ratio: f64,
+    /// Smoothing rates of the short- and long-term mean WiFi likelihood that decide the injected share.
+    pub inject_fast_rate: f64,
+    /// See `inject_fast_rate`.
+    pub inject_slow_rate: f64,
+    /// The reported position covariance is never below this standard deviation per axis, m.
+    pub covariance_floor_m: f64,
+}
+
+impl ParticleConfig {
+    /// Range checks; errors name the dotted key.
+    pub fn validate(&self) -> Result<()> {
+        check_count("particle.count", self.count, 10, 1_000_000)?;
+        check_range("particle.init_position_sigma_m", self.init_position_sigma_m, 0.0, 100.0)?;
+        check_range("particle.init_uniform_heading_ratio", self.init_uniform_heading_ratio, 0.0, 1.0)?;
+        check_range("particle.init_min_heading_sigma_deg", self.init_min_heading_sigma_deg, 0.0, 180.0)?;
+        check_range("particle.init_step_scale_sigma_ratio", self.init_step_scale_sigma_ratio, 0.0, 1.0)?;
+        check_range("particle.step_length_sigma_ratio", self.step_length_sigma_ratio, 0.0, 1.0)?;
+        check_range("particle.heading_step_sigma_deg", self.heading_step_sigma_deg, 0.0, 90.0)?;
+        check_range("particle.step_scale_walk_sigma_ratio", self.step_scale_walk_sigma_ratio, 0.0, 0.5)?;
+        check_range("particle.off_map_weight_ratio", self.off_map_weight_ratio, 0.0, 1.0)?;
+        check_range("particle.wall_weight_ratio", self.wall_weight_ratio, 0.0, 1.0)?;
+        check_count("particle.wifi_candidates_count", self.wifi_candidates_count, 1, 1000)?;
+        check_range("particle.wifi_rms_sigma_db", self.wifi_rms_sigma_db, 0.01, 100.0)?;
+        check_range("particle.wifi_position_sigma_m", self.wifi_position_sigma_m, 0.1, 100.0)?;
+        check_range("particle.wifi_outlier_ratio", self.wifi_outlier_ratio, 0.0, 1.0)?;
+        check_range("particle.mm_cost_sigma_ut2", self.mm_cost_sigma_ut2, 1e-3, 1e6)?;
+        check_range("particle.mm_position_sigma_m", self.mm_position_sigma_m, 0.1, 100.0)?;
+        check_range("particle.mm_outlier_ratio", self.mm_outlier_ratio, 0.0, 1.0)?;
+        check_range("particle.mm_search_sigma", self.mm_search_sigma, 0.1, 100.0)?;
+        check_range("particle.resample_ess_ratio", self.resample_ess_ratio, 0.0, 1.0)?;
+        check_range("particle.resample_jitter_m", self.resample_jitter_m, 0.0, 10.0)?;
+        check_range("particle.inject_max_ratio", self.inject_max_ratio, 0.0, 1.0)?;
+        check_range("particle.inject_fast_rate", self.inject_fast_rate, 0.0, 1.0)?;
+        check_range("particle.inject_slow_rate", self.inject_slow_rate, 0.0, 1.0)?;
+        check_range("particle.covariance_floor_m", self.covariance_floor_m, 0.0, 100.0)?;
+        Ok(())
+    }
+}
+
+/// Where the particles start from WiFi: the scan's nearest RPs on the map, and the heading, when known.
+pub struct WifiStartInput<'a> {
+    /// Time of the scan, seconds.
+    pub t_s: f64,
+    /// The radio map the candidates index.
+    pub radio: &'a RadioMap,
+    /// The scan's nearest RPs, nearest first.
+    pub candidates: &'a [Neighbour],
+    /// Site-frame walking heading from the compass and its standard deviation, radians, when trusted.
+    pub heading: Option<(f64, f64)>,
+    /// Floor of the start when no candidate says otherwise.
+    pub floor: i32,
+}
+
+/// The particle filter. See the module documentation.
+pub struct ParticleFilter {
+    cfg: ParticleConfig,
+    filter_cfg: FilterConfig,
+    walkable: WalkableSpace,
+    rng: Rng,
+    t_s: f64,
+    x: Vec<f64>,
+    y: Vec<f64>,
+    psi: Vec<f64>,
+    k: Vec<f64>,
+    floor: Vec<i32>,
+    /// Normalised weights (sum 1).
+    w: Vec<f64>,
+    /// Likelihood scratch.
+    lik: Vec<f64>,
+    /// Short- and long-term mean WiFi likelihood (augmented MCL), 0 before the first scan.
+    w_fast: f64,
+    w_slow: f64,
+    /// The summary, refreshed after every change.
+    summary: Summary,
+    /// Counters for the diagnostics.
+    pub stats: ParticleStats,
+}
+
+/// What the filter did, for the diagnostics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct ParticleStats {
+    /// Resamplings.
+    pub resamples: u64,
+    /// Fresh particles drawn from scans after the start.
+    pub injected: u64,
+    /// WiFi scans that weighed the particles.
+    pub wifi_updates: u64,
+    /// Magnetic matches that weighed them.
+    pub mm_updates: u64,
+    /// Outputs that were the dominant mode because the mean fell off the walkable space.
+    pub mode_outputs: u64,
+    /// Times every particle had (nearly) zero weight and the weights were reset.
+    pub weight_resets: u64,
+}
+
+#[derive(Clone, Copy, Debug, Default)]
+struct Summary {
+    xy: [f64; 2],
+    cov: [[f64; 2]; 2],
+    heading_rad: f64,
+    k: f64,
+    floor: i32,
+}
+
+/// Effective sample size of normalised weights.
+fn ess(w: &[f64]) -> f64 {
+    1.0 / w.iter().map(|v| v * v).sum::<f64>().max(1e-300)
+}
+
+impl ParticleFilter {
+    fn empty(
+        cfg: &ParticleConfig,
+        filter: &FilterConfig,
+        walkable: &WalkableSpace,
+        t_s: f64,
+    ) -> Result<ParticleFilter> {
+        cfg.validate()?;
+        let n = cfg.count;
+        Ok(ParticleFilter {
+            cfg: cfg.clone(),
+            filter_cfg: filter.clone(),
+            walkable: walkable.clone(),
+            rng: Rng::new(cfg.seed),
+            t_s,
+            x: vec![0.0; n],
+            y: vec![0.0; n],
+            psi: vec![0.0; n],
+            k: vec![0.0; n],
+            floor: vec![0; n],
+            w: vec![1.0 / n as f64; n],
+            lik: vec![0.0; n],
+            w_fast: 0.0,
+            w_slow: 0.0,
+            summary: Summary::default(),
+            stats: ParticleStats::default(),
+        })
+    }
+
+    /// Every particle at a known pose, with its uncertainty (`filter`: the initial sigmas the pose leaves
+    /// open).
+    pub fn at_pose(
+        init: &FilterInit,
+        cfg: &ParticleConfig,
+        filter: &FilterConfig,
+        walkable: &WalkableSpace,
+    ) -> Result<ParticleFilter> {
+        if !init.is_finite() {
+            return Err(Error::invalid("particle filter start", format!("not finite: {init:?}")));
+        }
+        let mut pf = ParticleFilter::empty(cfg, filter, walkable, init.t_s)?;
+        let ps = init.position_sigma_m.unwrap_or(filter.init_position_sigma_m);
+        let hs = init.heading_sigma_rad.unwrap_or_else(|| deg_to_rad(filter.init_heading_sigma_deg));
+        for i in 0..pf.x.len() {
+            pf.x[i] = init.x_m + ps * pf.rng.normal();
+            pf.y[i] = init.y_m + ps * pf.rng.normal();
+            pf.psi[i] = init.heading_rad + hs * pf.rng.normal();
+            pf.k[i] = cfg.init_step_scale_sigma_ratio * pf.rng.normal();
+            pf.floor[i] = init.floor;
+        }
+        pf.summarise();
+        Ok(pf)
+    }
+
+    /// Particles drawn around a scan's nearest RPs. Errors: no candidate.
+    pub fn from_wifi(
+        start: &WifiStartInput<'_>,
+        cfg: &ParticleConfig,
+        filter: &FilterConfig,
+        walkable: &WalkableSpace,
+    ) -> Result<ParticleFilter> {
+        let weights = candidate_weights(start.candidates, cfg.wifi_rms_sigma_db);
+        if weights.is_empty() {
+            return Err(Error::insufficient("particle filter start", "the scan has no candidate RP"));
+        }
+        let mut pf = ParticleFilter::empty(cfg, filter, walkable, start.t_s)?;
+        let total: f64 = weights.iter().sum();
+        for i in 0..pf.x.len() {
+            pf.draw_from_candidates(i, start, &weights, total);
+        }
+        pf.summarise();
+        Ok(pf)
+    }
+
+    /// Redraws particle `i` around one candidate (chosen by weight) on walkable ground where it can.
+    fn draw_from_candidates(&mut self, i: usize, start: &WifiStartInput<'_>, weights: &[f64], total: f64) {
+        let mut u = self.rng.uniform() * total;
+        let mut c = 0;
+        while c + 1 < weights.len() && u >= weights[c] {
+            u -= weights[c];
+            c += 1;
+        }
+        let rp = start.candidates[c].rp as usize;
+        let [cx, cy] = start.radio.rp_xy(rp);
+        let floor = start.radio.rp_floor(rp);
+        let s = self.cfg.init_position_sigma_m;
+        // A few tries for walkable ground; keep the last draw otherwise (a map without walkable space).
+        let (mut px, mut py) = (cx, cy);
+        for _ in 0..8 {
+            px = cx + s * self.rng.normal();
+            py = cy + s * self.rng.normal();
+            if self.walkable.is_empty() || self.walkable.cell(floor, px, py).is_walkable() {
+                break;
+            }
+        }
+        self.x[i] = px;
+        self.y[i] = py;
+        self.floor[i] = floor;
+        let uniform = start.heading.is_none() || self.rng.uniform() < self.cfg.init_uniform_heading_ratio;
+        self.psi[i] = match start.heading {
+            Some((h, sigma)) if !uniform => h + sigma * self.rng.normal(),
+            _ => self.rng.range(-std::f64::consts::PI, std::f64::consts::PI),
+        };
+        self.k[i] = self.cfg.init_step_scale_sigma_ratio * self.rng.normal();
+    }
+
+    /// The particle count.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// True with no particle (never, once built).
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Particle states (east, north, heading, step correction, floor) and weights, for plots and tests.
+    pub fn particles(&self) -> impl Iterator<Item = ([f64; 2], f64, f64, i32, f64)> + '_ {
+        (0..self.x.len()).map(|i| ([self.x[i], self.y[i]], self.psi[i], self.k[i], self.floor[i], self.w[i]))
+    }
+
+    /// Effective sample size now.
+    pub fn effective_size(&self) -> f64 {
+        ess(&self.w)
+    }
+
+    /// The floor of the dominant hypothesis.
+    pub fn floor(&self) -> i32 {
+        self.summary.floor
+    }
+
+    /// Multiplies the weights by `self.lik` (each at least `floor_ratio` of the largest), renormalises, and
+    /// returns the weighted mean likelihood before (for the injection). A likelihood that is zero for every
+    /// particle leaves the weights as they were.
+    fn reweigh(&mut self, floor_ratio: f64) -> f64 {
+        let peak = self.lik.iter().cloned().fold(0.0, f64::max);
+        if !(peak > 0.0 && peak.is_finite()) {
+            return 0.0;
+        }
+        let floor = floor_ratio * peak;
+        let mut mean = 0.0;
+        let mut sum = 0.0;
+        for i in 0..self.w.len() {
+            let l = self.lik[i].max(floor);
+            mean += self.w[i] * l;
+            self.w[i] *= l;
+            sum += self.w[i];
+        }
+        self.normalise(sum);
+        mean / peak
+    }
+
+    fn normalise(&mut self, sum: f64) {
+        if sum > 0.0 && sum.is_finite() {
+            for v in &mut self.w {
+                *v /= sum;
+            }
+        } else {
+            // Every hypothesis ran out of weight (only walls around, say): start the weights afresh rather
+            // than divide by zero.
+            self.stats.weight_resets += 1;
+            let u = 1.0 / self.w.len() as f64;
+            self.w.iter_mut().for_each(|v| *v = u);
+        }
+    }
+
+    /// Systematic resampling when the effective size is low, with a small jitter so copies spread.
+    fn maybe_resample(&mut self) {
+        let n = self.w.len();
+        if ess(&self.w) >= self.cfg.resample_ess_ratio * n as f64 {
+            return;
+        }
+        self.stats.resamples += 1;
+        let step = 1.0 / n as f64;
+        let mut u = self.rng.uniform() * step;
+        let mut c = self.w[0];
+        let mut j = 0;
+        let mut idx = Vec::with_capacity(n);
+        for _ in 0..n {
+            while u > c && j + 1 < n {
+                j += 1;
+                c += self.w[j];
+            }
+            idx.push(j);
+            u += step;
+        }
+        let (x, y, psi, k, fl) = (self.x.clone(), self.y.clone(), self.psi.clone(), self.k.clone(), self.floor.clone());
+        let jit = self.cfg.resample_jitter_m;
+        for (i, &j) in idx.iter().enumerate() {
+            self.x[i] = x[j] + jit * self.rng.normal();
+            self.y[i] = y[j] + jit * self.rng.normal();
+            self.psi[i] = psi[j] + 0.5 * deg_to_rad(self.cfg.heading_step_sigma_deg) * self.rng.normal();
+            self.k[i] = k[j];
+            self.floor[i] = fl[j];
+            self.w[i] = step;
+        }
+    }
+
+    /// Recomputes the output: mean (or dominant mode off the walkable space), spread, heading, floor.
+    fn summarise(&mut self) {
+        let n = self.w.len();
+        // The floor with the most weight.
+        let mut floors: Vec<(i32, f64)> = Vec::new();
+        for i in 0..n {
+            match floors.iter_mut().find(|f| f.0 == self.floor[i]) {
+                Some(f) => f.1 += self.w[i],
+                None => floors.push((self.floor[i], self.w[i])),
+            }
+        }
+        let floor = floors.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map_or(0, |f| f.0);
+        let mean = |pf: &ParticleFilter, sel: &dyn Fn(usize) -> bool| -> Option<([f64; 2], f64)> {
+            let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
+            for i in 0..n {
+                if pf.floor[i] == floor && sel(i) {
+                    sx += pf.w[i] * pf.x[i];
+                    sy += pf.w[i] * pf.y[i];
+                    sw += pf.w[i];
+                }
+            }
+            (sw > 0.0).then(|| ([sx / sw, sy / sw], sw))
+        };
+        let Some((mut xy, _)) = mean(self, &|_| true) else { return };
+        let off = !self.walkable.is_empty()
+            && self.walkable.grid(floor).is_some()
+            && !self.walkable.cell(floor, xy[0], xy[1]).is_walkable();
+        if off {
+            // The mean lies between hypotheses (in a wall, across a corridor): report the heaviest particle's
+            // neighbourhood instead.
+            let best = (0..n).filter(|&i| self.floor[i] == floor).max_by(|&a, &b| self.w[a].total_cmp(&self.w[b]));
+            if let Some(b) = best {
+                let (bx, by) = (self.x[b], self.y[b]);
+                let r2 = (3.0 * self.cfg.wifi_position_sigma_m.min(3.0)).powi(2);
+                if let Some((m, _)) = mean(self, &|i| (self.x[i] - bx).powi(2) + (self.y[i] - by).powi(2) <= r2) {
+                    xy = m;
+                    self.stats.mode_outputs += 1;
+                }
+            }
+        }
+        let (mut cxx, mut cxy, mut cyy, mut sw) = (0.0, 0.0, 0.0, 0.0);
+        let (mut hs, mut hc, mut kk) = (0.0, 0.0, 0.0);
+        for i in 0..n {
+            let w = self.w[i];
+            kk += w * self.k[i];
+            hs += w * self.psi[i].sin();
+            hc += w * self.psi[i].cos();
+            if self.floor[i] != floor {
+                continue;
+            }
+            let (dx, dy) = (self.x[i] - xy[0], self.y[i] - xy[1]);
+            cxx += w * dx * dx;
+            cxy += w * dx * dy;
+            cyy += w * dy * dy;
+            sw += w;
+        }
+        let f2 = self.cfg.covariance_floor_m.powi(2);
+        let (cxx, cxy, cyy) = if sw > 0.0 { (cxx / sw, cxy / sw, cyy / sw) } else { (0.0, 0.0, 0.0) };
+        self.summary = Summary { xy, cov: [[cxx + f2, cxy], [cxy, cyy + f2]], heading_rad: hs.atan2(hc), k: kk, floor };
+    }
+
+    /// Weighs the particles by a WiFi scan: a mixture over its nearest RPs (see the module documentation).
+    /// Returns the outcome for the fix record, or `None` when the scan gave no candidate. Then, when the
+    /// cloud explains the scans worse than it used to, replaces a share of the particles by fresh ones from
+    /// the scan.
+    pub fn observe_wifi(&mut self, start: &WifiStartInput<'_>) -> Option<FixOutcome> {
+        let weights = candidate_weights(start.candidates, self.cfg.wifi_rms_sigma_db);
+        if weights.is_empty() {
+            return None;
+        }
+        let inv2s2 = 0.5 / self.cfg.wifi_position_sigma_m.powi(2);
+        let pos: Vec<([f64; 2], i32, f64)> = start
+            .candidates
+            .iter()
+            .zip(&weights)
+            .map(|(c, w)| (start.radio.rp_xy(c.rp as usize), start.radio.rp_floor(c.rp as usize), *w))
+            .collect();
+        for i in 0..self.x.len() {
+            let mut l = 0.0;
+            for &(p, f, w) in &pos {
+                if f == self.floor[i] {
+                    let d2 = (self.x[i] - p[0]).powi(2) + (self.y[i] - p[1]).powi(2);
+                    l += w * (-d2 * inv2s2).exp();
+                }
+            }
+            self.lik[i] = l;
+        }
+        let before = self.summary.xy;
+        let mean_lik = self.reweigh(self.cfg.wifi_outlier_ratio);
+        self.stats.wifi_updates += 1;
+        self.inject(start, &weights, mean_lik);
+        self.maybe_resample();
+        self.summarise();
+        let best = pos.iter().max_by(|a, b| a.2.total_cmp(&b.2)).map_or(before, |p| p.0);
+        Some(self.outcome(best, before))
+    }
+
+    /// Augmented Monte Carlo localisation: track the mean likelihood fast and slow; when the fast one drops
+    /// below the slow one, the cloud no longer explains the scans and a share of it is redrawn from this scan.
+    fn inject(&mut self, start: &WifiStartInput<'_>, weights: &[f64], mean_lik: f64) {
+        let (af, asl) = (self.cfg.inject_fast_rate, self.cfg.inject_slow_rate);
+        if self.w_slow == 0.0 {
+            self.w_fast = mean_lik;
+            self.w_slow = mean_lik;
+            return;
+        }
+        self.w_fast += af * (mean_lik - self.w_fast);
+        self.w_slow += asl * (mean_lik - self.w_slow);
+        let share = (1.0 - self.w_fast / self.w_slow.max(1e-300)).clamp(0.0, self.cfg.inject_max_ratio);
+        let count = (share * self.x.len() as f64).round() as usize;
+        if count == 0 {
+            return;
+        }
+        let total: f64 = weights.iter().sum();
+        let n = self.x.len();
+        // The lightest particles give way; the fresh ones get the mean weight.
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| self.w[a].total_cmp(&self.w[b]));
+        let mean_w = 1.0 / n as f64;
+        for &i in order.iter().take(count) {
+            self.draw_from_candidates(i, start, weights, total);
+            self.w[i] = mean_w;
+        }
+        let sum: f64 = self.w.iter().sum();
+        self.normalise(sum);
+        self.stats.injected += count as u64;
+    }
+
+    /// Weighs the particles by a magnetic match's candidates. `None` when it has none.
+    pub fn observe_magnetic(&mut self, m: &MagMatch) -> Option<FixOutcome> {
+        if m.candidates.is_empty() {
+            return None;
+        }
+        let n_pts = m.profile_points.max(1) as f64;
+        let best = m.candidates.iter().map(|c| c.cost_ut2).fold(f64::INFINITY, f64::min);
+        let s = self.cfg.mm_cost_sigma_ut2;
+        let comps: Vec<([f64; 2], i32, f64)> = m
+            .candidates
+            .iter()
+            .map(|c| ([c.x_m, c.y_m], c.floor, (-0.5 * ((c.cost_ut2 - best) / n_pts / s).powi(2)).exp()))
+            .collect();
+        let inv2s2 = 0.5 / self.cfg.mm_position_sigma_m.powi(2);
+        for i in 0..self.x.len() {
+            let mut l = 0.0;
+            for &(p, f, w) in &comps {
+                if f == self.floor[i] {
+                    l += w * (-((self.x[i] - p[0]).powi(2) + (self.y[i] - p[1]).powi(2)) * inv2s2).exp();
+                }
+            }
+            self.lik[i] = l;
+        }
+        let before = self.summary.xy;
+        self.reweigh(self.cfg.mm_outlier_ratio);
+        self.stats.mm_updates += 1;
+        self.maybe_resample();
+        self.summarise();
+        let target = m.position_m.or(m.knn_position_m).unwrap_or(comps[0].0);
+        Some(self.outcome(target, before))
+    }
+
+    /// Where magnetic matching should look: a circle about the output, `mm_search_sigma` standard
+    /// deviations of the cloud wide, clamped to `[min_m, max_m]`.
+    pub fn search_circle(&self, min_m: f64, max_m: f64) -> ([f64; 2], f64) {
+        let c = self.summary.cov;
+        let lmax = crate::qc::largest_variance_m2(c).max(0.0);
+        (self.summary.xy, (self.cfg.mm_search_sigma * lmax.sqrt()).clamp(min_m, max_m))
+    }
+
+    /// The record of an observation: the measurement's own position (`fix_xy`), the innovation as its
+    /// distance from the estimate before.
+    fn outcome(&self, fix_xy: [f64; 2], before: [f64; 2]) -> FixOutcome {
+        let (dx, dy) = (fix_xy[0] - before[0], fix_xy[1] - before[1]);
+        FixOutcome {
+            innovation_e_m: dx,
+            innovation_n_m: dy,
+            innovation_m: dx.hypot(dy),
+            nis: f64::NAN,
+            used: true,
+            reason: Reason::Used,
+            effective_sigma_m: f64::NAN,
+        }
+    }
+}
+
+/// Weight of each candidate RP from its fingerprint distance relative to the best (a device offset moves
+/// every distance alike).
+fn candidate_weights(candidates: &[Neighbour], sigma_db: f64) -> Vec<f64> {
+    let best = candidates.iter().map(|c| c.rms_db).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+    if !best.is_finite() {
+        return Vec::new();
+    }
+    candidates
+        .iter()
+        .map(|c| if c.rms_db.is_finite() { (-0.5 * ((c.rms_db - best) / sigma_db).powi(2)).exp() } else { 0.0 })
+        .collect()
+}
+
+impl Estimator for ParticleFilter {
+    fn t_s(&self) -> f64 {
+        self.t_s
+    }
+
+    fn position_m(&self) -> [f64; 2] {
+        self.summary.xy
+    }
+
+    fn heading_rad(&self) -> f64 {
+        self.summary.heading_rad
+    }
+
+    fn cov_xy_m2(&self) -> [[f64; 2]; 2] {
+        self.summary.cov
+    }
+
+    fn step_scale(&self) -> f64 {
+        self.summary.k
+    }
+
+    fn predict_step(&mut self, t_s: f64, length_m: f64, dheading_rad: f64) -> bool {
+        if !(t_s.is_finite() && length_m.is_finite() && dheading_rad.is_finite()) || length_m < 0.0 || t_s < self.t_s {
+            return false;
+        }
+        let sh = deg_to_rad(self.cfg.heading_step_sigma_deg);
+        let (sl, sk) = (self.cfg.step_length_sigma_ratio, self.cfg.step_scale_walk_sigma_ratio);
+        let (off, wall) = (self.cfg.off_map_weight_ratio, self.cfg.wall_weight_ratio);
+        let mut sum = 0.0;
+        for i in 0..self.x.len() {
+            self.psi[i] = wrap_pi(self.psi[i] + dheading_rad + sh * self.rng.normal());
+            self.k[i] += sk * self.rng.normal();
+            let l = (length_m * (1.0 + self.k[i]) * (1.0 + sl * self.rng.normal())).max(0.0);
+            let (s, c) = self.psi[i].sin_cos();
+            self.x[i] += l * s;
+            self.y[i] += l * c;
+            if let Some(g) = self.walkable.grid(self.floor[i]) {
+                self.w[i] *= match g.cell(self.x[i], self.y[i]) {
+                    Cell::Surveyed | Cell::PlanFree => 1.0,
+                    Cell::Wall => wall,
+                    Cell::Unknown if g.has_plan => wall,
+                    Cell::Unknown => off,
+                };
+            }
+            sum += self.w[i];
+        }
+        self.normalise(sum);
+        self.t_s = t_s;
+        self.maybe_resample();
+        self.summarise();
+        true
+    }
+
+    fn offer_fix(&mut self, rule: &Level2, fix: &PositionFix) -> (FixOutcome, PositionFix) {
+        // A plain position fix (a known position, say): a Gaussian likelihood with the fix's own sigma and
+        // the WiFi outlier floor; the level-2 rules are the Kalman filter's and do not apply.
+        let _ = rule;
+        let s = fix.sigma_m().max(0.1);
+        let inv2s2 = 0.5 / (s * s);
+        for i in 0..self.x.len() {
+            self.lik[i] = (-((self.x[i] - fix.x_m).powi(2) + (self.y[i] - fix.y_m).powi(2)) * inv2s2).exp();
+        }
+        let before = self.summary.xy;
+        self.reweigh(self.cfg.wifi_outlier_ratio);
+        self.maybe_resample();
+        self.summarise();
+        (self.outcome([fix.x_m, fix.y_m], before), *fix)
+    }
+
+    fn restart(&mut self, init: &FilterInit) -> Result<()> {
+        *self = ParticleFilter::at_pose(init, &self.cfg, &self.filter_cfg, &self.walkable)?;
+        Ok(())
+    }
+
+    fn observe_wifi_scan(&mut self, scan: &WifiStartInput<'_>) -> Option<FixOutcome> {
+        ParticleFilter::observe_wifi(self, scan)
+    }
+
+    fn observe_magnetic_match(&mut self, m: &MagMatch) -> Option<FixOutcome> {
+        ParticleFilter::observe_magnetic(self, m)
+    }
+
+    fn magnetic_search(&self, min_m: f64, max_m: f64) -> Option<([f64; 2], f64)> {
+        Some(self.search_circle(min_m, max_m))
+    }
+
+    fn particle_stats(&self) -> Option<ParticleStats> {
+        Some(self.stats)
+    }
+}
