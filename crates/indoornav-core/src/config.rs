@@ -57,6 +57,16 @@ pub struct ReaderConfig {
     pub ipin_origin_lat_deg: f64,
     /// WGS84 longitude of the configured IPIN origin, degrees.
     pub ipin_origin_lon_deg: f64,
+    /// A record may carry a time up to this much earlier than the latest record of its stream (lines written
+    /// out of order); further back is going back in time (a concatenated or restarted log), s.
+    pub max_time_back_s: f64,
+    /// A sensor stream stepping forward by more than this is a time jump unless the next sample goes on from
+    /// there (then it is a gap and both are kept), s.
+    pub max_sensor_step_s: f64,
+    /// The same for WiFi scans, BLE sightings and truth points, which may be silent for a long while, s.
+    pub max_event_step_s: f64,
+    /// A hole longer than this in a sensor stream is counted as a gap (nothing is dropped), s.
+    pub sensor_gap_s: f64,
 }
 
 impl ReaderConfig {
@@ -64,7 +74,11 @@ impl ReaderConfig {
         check_range("reader.wifi_stale_threshold_s", self.wifi_stale_threshold_s, 0.0, 600.0)?;
         check_range("reader.ipin_clock_offset_quantile_ratio", self.ipin_clock_offset_quantile_ratio, 0.0, 1.0)?;
         check_range("reader.ipin_origin_lat_deg", self.ipin_origin_lat_deg, -90.0, 90.0)?;
-        check_range("reader.ipin_origin_lon_deg", self.ipin_origin_lon_deg, -180.0, 180.0)
+        check_range("reader.ipin_origin_lon_deg", self.ipin_origin_lon_deg, -180.0, 180.0)?;
+        check_range("reader.max_time_back_s", self.max_time_back_s, 0.0, 3600.0)?;
+        check_range("reader.max_sensor_step_s", self.max_sensor_step_s, 0.1, 86_400.0)?;
+        check_range("reader.max_event_step_s", self.max_event_step_s, 1.0, 86_400.0)?;
+        check_range("reader.sensor_gap_s", self.sensor_gap_s, 0.01, 86_400.0)
     }
 }
 

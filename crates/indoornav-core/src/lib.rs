@@ -19,6 +19,7 @@ pub mod fusion;
 pub mod grid;
 pub mod magnetic;
 pub mod pdr;
+pub mod plausibility;
 pub mod recording;
 pub mod sitemap;
 pub mod stats;

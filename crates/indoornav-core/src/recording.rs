@@ -277,12 +277,36 @@ pub struct ReadStats {
     pub unknown_types: BTreeMap<String, u64>,
     /// Record types the reader recognised but deliberately does not keep (e.g. `LIGH`), with counts.
     pub ignored_types: BTreeMap<String, u64>,
+    /// What the plausibility checks ([`crate::plausibility`]) found, by stream (`accel`, `gyro`, `mag`,
+    /// `pressure`, `orientation`, `gyro_uncal`, `mag_uncal`, `wifi`, `ble`, `truth`) and reason code
+    /// (`spike`, `time_backwards`, ...). Samples with `saturated` and `gap` are kept; every other reason was
+    /// dropped.
+    pub plausibility: BTreeMap<String, BTreeMap<String, u64>>,
 }
 
 impl ReadStats {
     /// Total number of skipped lines.
     pub fn skipped_total(&self) -> u64 {
         self.skipped.values().sum()
+    }
+
+    /// Adds `n` to the count of `reason` in `stream`.
+    pub fn add_plausibility(&mut self, stream: &str, reason: crate::plausibility::Reason, n: u64) {
+        if n == 0 {
+            return;
+        }
+        let m = self.plausibility.entry(stream.to_string()).or_default();
+        *m.entry(reason.code().to_string()).or_insert(0) += n;
+    }
+
+    /// Samples dropped by the plausibility checks (every reason except `saturated` and `gap`).
+    pub fn plausibility_dropped(&self) -> u64 {
+        self.plausibility
+            .values()
+            .flat_map(|m| m.iter())
+            .filter(|(code, _)| crate::plausibility::Reason::from_code(code).map_or(true, |r| r.drops()))
+            .map(|(_, n)| *n)
+            .sum()
     }
 }
 
