@@ -34,7 +34,7 @@ pub(crate) fn sniff_text(head: &[u8]) -> Option<SourceFormat> {
 /// The format and whether the evidence is firm (a data line or a signature header line) rather than only
 /// comment lines in the format's style.
 fn sniff(head: &[u8]) -> Option<(SourceFormat, bool)> {
-    let text = String::from_utf8_lossy(head);
+    let text = String::from_utf8_lossy(source::strip_bom(head));
     let mut hint = None;
     let mut strangers = 0;
     for line in text.lines().take(200) {
@@ -96,7 +96,7 @@ pub fn detect_format(path: &Path) -> Result<SourceFormat, ReadError> {
         return Ok(SourceFormat::Canonical);
     }
     let head = source::head(path, SNIFF_BYTES)?;
-    if head.iter().all(|b| b.is_ascii_whitespace()) {
+    if source::strip_bom(&head).iter().all(|b| b.is_ascii_whitespace()) {
         return Err(ReadError::Empty { path: path.to_path_buf() });
     }
     sniff_text(&head).ok_or_else(|| ReadError::UnknownFormat {
@@ -175,5 +175,8 @@ mod tests {
         assert_eq!(sniff_text(b"\x89PNG\r\n\x1a\n"), None);
         assert_eq!(sniff_text(b"# A markdown title\n\nSome text.\n"), None);
         assert_eq!(sniff(b"% a comment only\n"), Some((SourceFormat::Ipin, false)));
+        // A byte-order mark does not hide the signature header line.
+        assert_eq!(sniff(b"\xef\xbb\xbf#\tstartTime:1\n"), Some((SourceFormat::Ilc2020, true)));
+        assert_eq!(sniff(b"\xef\xbb\xbf% LogFile created by GetSensorData\r\n"), Some((SourceFormat::Ipin, true)));
     }
 }

@@ -10,6 +10,7 @@
 //! decides the format.
 
 pub mod canonical;
+mod checks;
 pub mod detect;
 pub mod error;
 pub mod geo;
@@ -78,7 +79,7 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording, Read
         SourceFormat::Canonical => canonical::read(path, opts),
         SourceFormat::Ilc2020 | SourceFormat::Ipin => {
             let bytes = source::load(path)?;
-            if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+            if source::strip_bom(&bytes).iter().all(|b| b.is_ascii_whitespace()) {
                 return Err(ReadError::Empty { path: path.to_path_buf() });
             }
             if format == SourceFormat::Ilc2020 {
@@ -102,7 +103,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Recor
     } else {
         bytes
     };
-    if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+    if source::strip_bom(bytes).iter().all(|b| b.is_ascii_whitespace()) {
         return Err(ReadError::Empty { path: path.to_path_buf() });
     }
     let found = detect::sniff_text(&bytes[..bytes.len().min(16 * 1024)]);

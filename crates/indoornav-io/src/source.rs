@@ -124,12 +124,21 @@ pub(crate) struct Line<'a> {
     pub unterminated: bool,
 }
 
-/// Calls `f` for every line of `bytes` (split at `\n`, a trailing `\r` removed). Lines that are not UTF-8
-/// come as errors so the policy decides.
+/// The UTF-8 encoding of U+FEFF, the byte-order mark some editors put at the start of a text file.
+const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
+
+/// The bytes without a leading UTF-8 byte-order mark (it would otherwise hide the first line's content).
+pub(crate) fn strip_bom(bytes: &[u8]) -> &[u8] {
+    bytes.strip_prefix(UTF8_BOM).unwrap_or(bytes)
+}
+
+/// Calls `f` for every line of `bytes` (split at `\n`, a trailing `\r` removed, a leading byte-order mark
+/// ignored). Lines that are not UTF-8 come as errors so the policy decides.
 pub(crate) fn for_each_line<'a>(
     bytes: &'a [u8],
     mut f: impl FnMut(Line<'a>) -> Result<(), ReadError>,
 ) -> Result<u64, ReadError> {
+    let bytes = strip_bom(bytes);
     let mut no = 0u64;
     if let Ok(text) = std::str::from_utf8(bytes) {
         // Fast path: one validation for the whole buffer; slicing a str at an ASCII newline is free.
