@@ -95,3 +95,19 @@ def test_info_table_over_a_whole_dataset(shared_data, capsys, dataset):
     assert main(["info", str(shared_data / dataset)]) == 0
     out = capsys.readouterr().out
     assert f"{43 if dataset.startswith('ilc') else 20} recording(s)" in out
+
+
+@pytest.mark.shared_data
+def test_the_plausibility_checks_leave_every_real_log_as_it_was(shared_data):
+    """Issue 18: no real log in the shared data has a sample the plausibility checks drop or flag, and the step
+    detector's own defences (implausible samples, capped peaks, swing resets) never act on a real walk."""
+    from indoornav import io
+    from indoornav.pdr import detect_steps
+
+    logs = io.list_logs(shared_data)
+    assert len(logs) >= 400
+    for log in logs:
+        rec = io.read(log)
+        assert rec.stats["plausibility"] == {}, log
+        s = detect_steps(rec)["stats"]
+        assert (s["implausible_samples"], s["capped_peaks"], s["swing_resets"]) == (0, 0, 0), (log, s)

@@ -115,8 +115,10 @@ class Walk:
         # A small deterministic jitter, as real sensors never read a constant.
         jitter = 0.02 * np.sin(37.0 * t) * np.cos(11.0 * t)
         accel = np.stack([jitter, 0.5 * jitter, G_MPS2 + bounce + jitter], 1)
-        # Flat phone, rotation about the up axis only: the device z rate is minus the heading rate.
+        # Flat phone, rotation about the up axis only: the device z rate is minus the heading rate. A jitter far
+        # below any gyro bias on x: a stream repeating one exact sample for 5 s is a frozen sensor to the readers.
         gyro = np.zeros((len(t), 3))
+        gyro[:, 0] = 1e-5 * np.sin(29.0 * t)
         gyro[:, 2] = -np.gradient(psi, t)
         # The field in the navigation frame (east, north, up), rotated into the device frame.
         p = self.position(t)

@@ -13,6 +13,10 @@ use indoornav_core::recording::{
 };
 use toml::{Table, Value};
 
+use indoornav_core::config::ReaderConfig;
+use indoornav_core::plausibility::{TimeLimits, ValueLimits};
+
+use crate::checks::{self, judge_times, judge_values, retain_mask, tally};
 use crate::error::ReadError;
 use crate::source::{self, for_each_line, shown, LineError, Policy};
 use crate::ReadOptions;
@@ -108,6 +112,15 @@ fn stats_table(s: &ReadStats) -> Table {
         let sub: Table = map.iter().map(|(k, v)| (k.clone(), count(*v))).collect();
         t.insert(name.into(), Value::Table(sub));
     }
+    let checks: Table = s
+        .plausibility
+        .iter()
+        .map(|(stream, m)| {
+            let sub: Table = m.iter().map(|(k, v)| (k.clone(), count(*v))).collect();
+            (stream.clone(), Value::Table(sub))
+        })
+        .collect();
+    t.insert("plausibility".into(), Value::Table(checks));
     t
 }
 
@@ -412,7 +425,7 @@ impl Table2 {
         &self,
         strict: bool,
         stats: &mut ReadStats,
-        mut f: impl FnMut(&Table2, &[String]) -> Result<(), LineError>,
+        mut f: impl FnMut(&Table2, &[String], u64) -> Result<(), LineError>,
     ) -> Result<(), ReadError> {
         let policy = Policy { path: &self.path, strict };
         for (line, row) in &self.rows {
@@ -429,7 +442,7 @@ impl Table2 {
                 )?;
                 continue;
             }
-            if let Err(e) = f(self, row) {
+            if let Err(e) = f(self, row, line.no) {
                 policy.bad_line(
                     stats,
                     &source::Line { no: line.no, text: Ok(""), unterminated: line.unterminated },
@@ -446,22 +459,92 @@ fn sorted_count<V>(v: &mut [(f64, V)], stats: &mut ReadStats) {
     source::sort_by_time(v);
 }
 
+/// How the plausibility checks run on a canonical directory.
+struct Checks<'a> {
+    strict: bool,
+    /// False for a directory written by indoornav (its `meta.toml` carries the counts of the original read):
+    /// its values were checked and its gaps counted when it was first read, so neither is done again.
+    fresh: bool,
+    reader: &'a ReaderConfig,
+}
+
+impl Checks<'_> {
+    /// Time checks in file order on the rows that parsed (`lines[i]` is the line of `v[i]`): a time going back
+    /// or one wrong time far ahead is an error (strict) or dropped and counted.
+    fn times<V>(
+        &self,
+        t: &Table2,
+        stream: &str,
+        v: &mut Vec<(f64, V)>,
+        lines: &[u64],
+        limits: TimeLimits,
+        stats: &mut ReadStats,
+    ) -> Result<(), ReadError> {
+        let times: Vec<f64> = v.iter().map(|r| r.0).collect();
+        let what = t.path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default();
+        let (verdicts, fault) = judge_times(&what, &|_| "t_s".to_string(), &times, lines, limits.starting_at(0.0));
+        if let (true, Some(f)) = (self.strict, fault) {
+            return Err(f.into_error(&t.path));
+        }
+        retain_mask(v, &tally(stream, &verdicts, stats));
+        Ok(())
+    }
+
+    /// Counts the gaps of a time-sorted sensor stream (fresh directories only).
+    fn gaps<V>(&self, stream: &str, v: &[(f64, V)], stats: &mut ReadStats) {
+        if self.fresh {
+            let t: Vec<f64> = v.iter().map(|r| r.0).collect();
+            checks::count_gaps(stream, &t, self.reader.sensor_gap_s, stats);
+        }
+    }
+
+    fn sensor(&self) -> TimeLimits {
+        checks::sensor_limits(self.reader)
+    }
+
+    fn events(&self) -> TimeLimits {
+        checks::event_limits(self.reader)
+    }
+
+    /// Value checks of a time-sorted stream (fresh directories only).
+    fn values<V>(
+        &self,
+        stream: &str,
+        v: &mut Vec<(f64, V)>,
+        limits: ValueLimits,
+        value: impl Fn(&V) -> [f64; 3],
+        stats: &mut ReadStats,
+    ) {
+        if self.fresh {
+            let verdicts = judge_values(v.len(), limits, |i| (v[i].0, value(&v[i].1)));
+            retain_mask(v, &tally(stream, &verdicts, stats));
+        }
+    }
+}
+
 fn read_vec3(
     dir: &Path,
     name: &str,
     cols: [&str; 3],
-    strict: bool,
+    (stream, limits): (&str, ValueLimits),
+    ck: &Checks<'_>,
     stats: &mut ReadStats,
 ) -> Result<Vec3Series, ReadError> {
+    let strict = ck.strict;
     let mut req = vec!["t_s"];
     req.extend(cols);
     let Some(t) = load_table(dir, name, &req, &[], strict, stats)? else { return Ok(Vec3Series::default()) };
     let mut v: Vec<(f64, [f64; 3])> = Vec::with_capacity(t.rows.len());
-    t.each(strict, stats, |t, r| {
+    let mut lines = Vec::with_capacity(t.rows.len());
+    t.each(strict, stats, |t, r, line| {
         v.push((t.num(r, "t_s")?, [t.num(r, cols[0])?, t.num(r, cols[1])?, t.num(r, cols[2])?]));
+        lines.push(line);
         Ok(())
     })?;
+    ck.times(&t, stream, &mut v, &lines, ck.sensor(), stats)?;
     sorted_count(&mut v, stats);
+    ck.values(stream, &mut v, limits, |x| *x, stats);
+    ck.gaps(stream, &v, stats);
     Ok(Vec3Series { t_s: v.iter().map(|r| r.0).collect(), xyz: v.iter().map(|r| r.1).collect() })
 }
 
@@ -469,9 +552,11 @@ fn read_uncal(
     dir: &Path,
     name: &str,
     unit: &str,
-    strict: bool,
+    (stream, limits): (&str, ValueLimits),
+    ck: &Checks<'_>,
     stats: &mut ReadStats,
 ) -> Result<UncalibratedSeries, ReadError> {
+    let strict = ck.strict;
     let cols: Vec<String> =
         ["x", "y", "z", "bias_x", "bias_y", "bias_z"].iter().map(|c| format!("{c}_{unit}")).collect();
     let mut req = vec!["t_s"];
@@ -480,15 +565,20 @@ fn read_uncal(
         return Ok(UncalibratedSeries::default());
     };
     let mut v: Vec<(f64, [[f64; 3]; 2])> = Vec::with_capacity(t.rows.len());
-    t.each(strict, stats, |t, r| {
+    let mut lines = Vec::with_capacity(t.rows.len());
+    t.each(strict, stats, |t, r, line| {
         let mut x = [0.0; 6];
         for (slot, c) in x.iter_mut().zip(&cols) {
             *slot = t.num(r, c)?;
         }
         v.push((t.num(r, "t_s")?, [[x[0], x[1], x[2]], [x[3], x[4], x[5]]]));
+        lines.push(line);
         Ok(())
     })?;
+    ck.times(&t, stream, &mut v, &lines, ck.sensor(), stats)?;
     sorted_count(&mut v, stats);
+    ck.values(stream, &mut v, limits, |x| x[0], stats);
+    ck.gaps(stream, &v, stats);
     Ok(UncalibratedSeries {
         t_s: v.iter().map(|r| r.0).collect(),
         raw: v.iter().map(|r| r.1[0]).collect(),
@@ -509,7 +599,7 @@ fn meta_error(path: &Path, text: &str, key: &str, reason: String) -> ReadError {
 fn read_meta(dir: &Path, meta: &mut Metadata, stats: &mut ReadStats) -> Result<bool, ReadError> {
     let path = dir.join(META_FILE);
     let bytes = std::fs::read(&path).map_err(|e| ReadError::io(&path, &e))?;
-    let text = String::from_utf8(bytes).map_err(|_| ReadError::Malformed {
+    let text = String::from_utf8(source::strip_bom(&bytes).to_vec()).map_err(|_| ReadError::Malformed {
         path: path.clone(),
         line: 1,
         field: "file".into(),
@@ -608,6 +698,17 @@ fn read_meta(dir: &Path, meta: &mut Metadata, stats: &mut ReadStats) -> Result<b
                         _ => stats.records = map,
                     }
                 }
+                "plausibility" => {
+                    let Value::Table(streams) = v else { return Err(err(&dotted, "must be a table".into())) };
+                    for (stream, sub) in streams {
+                        let at = format!("{dotted}.{stream}");
+                        let Value::Table(sub) = sub else { return Err(err(&at, "must be a table".into())) };
+                        let m = stats.plausibility.entry(stream.clone()).or_default();
+                        for (code, c) in sub {
+                            m.insert(code.clone(), count(c, &format!("{at}.{code}"))?);
+                        }
+                    }
+                }
                 _ => return Err(err(&dotted, "unknown key".into())),
             }
         }
@@ -633,36 +734,48 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
     let mut here = ReadStats::default();
     let mut carried = ReadStats::default();
     let has_stats = read_meta(&dir, &mut rec.meta, &mut carried)?;
+    let ck = Checks { strict, fresh: !has_stats, reader: &opts.reader };
 
-    rec.accel_mps2 = read_vec3(&dir, "accel.csv", ["x_mps2", "y_mps2", "z_mps2"], strict, &mut here)?;
-    rec.gyro_rps = read_vec3(&dir, "gyro.csv", ["x_rps", "y_rps", "z_rps"], strict, &mut here)?;
-    rec.mag_ut = read_vec3(&dir, "mag.csv", ["x_ut", "y_ut", "z_ut"], strict, &mut here)?;
-    rec.gyro_uncal_rps = read_uncal(&dir, "gyro_uncal.csv", "rps", strict, &mut here)?;
-    rec.mag_uncal_ut = read_uncal(&dir, "mag_uncal.csv", "ut", strict, &mut here)?;
+    let h = &mut here;
+    rec.accel_mps2 =
+        read_vec3(&dir, "accel.csv", ["x_mps2", "y_mps2", "z_mps2"], ("accel", ValueLimits::accel()), &ck, h)?;
+    rec.gyro_rps = read_vec3(&dir, "gyro.csv", ["x_rps", "y_rps", "z_rps"], ("gyro", ValueLimits::gyro()), &ck, h)?;
+    rec.mag_ut = read_vec3(&dir, "mag.csv", ["x_ut", "y_ut", "z_ut"], ("mag", ValueLimits::mag()), &ck, h)?;
+    rec.gyro_uncal_rps = read_uncal(&dir, "gyro_uncal.csv", "rps", ("gyro_uncal", ValueLimits::gyro()), &ck, h)?;
+    rec.mag_uncal_ut = read_uncal(&dir, "mag_uncal.csv", "ut", ("mag_uncal", ValueLimits::mag()), &ck, h)?;
 
     if let Some(t) = load_table(&dir, "pressure.csv", &["t_s", "pressure_hpa"], &[], strict, &mut here)? {
         let mut v: Vec<(f64, f64)> = Vec::new();
-        t.each(strict, &mut here, |t, r| {
+        let mut lines = Vec::new();
+        t.each(strict, &mut here, |t, r, line| {
             v.push((t.num(r, "t_s")?, t.num(r, "pressure_hpa")?));
+            lines.push(line);
             Ok(())
         })?;
+        ck.times(&t, "pressure", &mut v, &lines, ck.sensor(), &mut here)?;
         sorted_count(&mut v, &mut here);
+        ck.values("pressure", &mut v, ValueLimits::pressure(), |p| [*p, 0.0, 0.0], &mut here);
+        ck.gaps("pressure", &v, &mut here);
         rec.pressure_hpa =
             ScalarSeries { t_s: v.iter().map(|r| r.0).collect(), value: v.iter().map(|r| r.1).collect() };
     }
 
     if let Some(t) = load_table(&dir, "orientation.csv", &["t_s", "qw", "qx", "qy", "qz"], &[], strict, &mut here)? {
         let mut v: Vec<(f64, [f64; 4])> = Vec::new();
-        t.each(strict, &mut here, |t, r| {
+        let mut lines = Vec::new();
+        t.each(strict, &mut here, |t, r, line| {
             let q = [t.num(r, "qw")?, t.num(r, "qx")?, t.num(r, "qy")?, t.num(r, "qz")?];
             let n = q.iter().map(|c| c * c).sum::<f64>().sqrt();
             if (n - 1.0).abs() > 1e-6 {
                 return Err(LineError::new("qw", format!("the quaternion has norm {n}, not 1"), "out_of_range"));
             }
             v.push((t.num(r, "t_s")?, q));
+            lines.push(line);
             Ok(())
         })?;
+        ck.times(&t, "orientation", &mut v, &lines, ck.sensor(), &mut here)?;
         sorted_count(&mut v, &mut here);
+        ck.gaps("orientation", &v, &mut here);
         rec.orientation_ref =
             QuatSeries { t_s: v.iter().map(|r| r.0).collect(), q_nav_device: v.iter().map(|r| r.1).collect() };
     }
@@ -670,7 +783,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
     // WiFi. The AP table (aps.csv) is optional; without it APs are numbered in order of appearance.
     let mut ap_index: HashMap<String, u32> = HashMap::new();
     if let Some(t) = load_table(&dir, "aps.csv", &["bssid"], &["ssid"], strict, &mut here)? {
-        t.each(strict, &mut here, |t, r| {
+        t.each(strict, &mut here, |t, r, _| {
             let b = t.get(r, "bssid").unwrap_or("").trim().to_ascii_lowercase();
             if b.is_empty() {
                 return Err(LineError::new("bssid", "empty", "missing_field"));
@@ -694,8 +807,9 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
     )? {
         // (scan key, t_s, ap, obs) per row; a scan is the rows with one `scan` value, or one t_s without it.
         let mut rows: Vec<(f64, (String, WifiObs))> = Vec::new();
+        let mut lines = Vec::new();
         let has_scan = t.columns.contains_key("scan");
-        t.each(strict, &mut here, |t, r| {
+        t.each(strict, &mut here, |t, r, line| {
             let ts = t.num(r, "t_s")?;
             let b = t.get(r, "bssid").unwrap_or("").trim().to_ascii_lowercase();
             if b.is_empty() {
@@ -724,8 +838,12 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
                 last_seen_s: t.opt_num(r, "last_seen_s")?,
             };
             rows.push((ts, (key, obs)));
+            lines.push(line);
             Ok(())
         })?;
+        ck.times(&t, "wifi", &mut rows, &lines, ck.events(), &mut here)?;
+        let verdicts = judge_values(rows.len(), ValueLimits::rss(), |i| (rows[i].0, [rows[i].1 .1.rss_dbm; 3]));
+        retain_mask(&mut rows, &tally("wifi", &verdicts, &mut here));
         let mut scans: Vec<(f64, WifiScan)> = Vec::new();
         let mut last_key: Option<String> = None;
         for (ts, (key, obs)) in rows {
@@ -751,7 +869,7 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
 
     let mut ble_index: HashMap<String, u32> = HashMap::new();
     if let Some(t) = load_table(&dir, "beacons.csv", &["id"], &[], strict, &mut here)? {
-        t.each(strict, &mut here, |t, r| {
+        t.each(strict, &mut here, |t, r, _| {
             let id = t.get(r, "id").unwrap_or("").to_string();
             if ble_index.contains_key(&id) {
                 return Err(LineError::new("id", format!("{} is listed twice", shown(&id)), "duplicate"));
@@ -763,7 +881,8 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
     }
     if let Some(t) = load_table(&dir, "ble.csv", &["t_s", "id", "rss_dbm"], &[], strict, &mut here)? {
         let mut v: Vec<(f64, BleObs)> = Vec::new();
-        t.each(strict, &mut here, |t, r| {
+        let mut lines = Vec::new();
+        t.each(strict, &mut here, |t, r, line| {
             let ts = t.num(r, "t_s")?;
             let rss = t.num(r, "rss_dbm")?;
             let id = t.get(r, "id").unwrap_or("").to_string();
@@ -777,15 +896,19 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
                 }
             };
             v.push((ts, BleObs { t_s: ts, beacon, rss_dbm: rss }));
+            lines.push(line);
             Ok(())
         })?;
+        ck.times(&t, "ble", &mut v, &lines, ck.events(), &mut here)?;
         sorted_count(&mut v, &mut here);
+        ck.values("ble", &mut v, ValueLimits::rss(), |b| [b.rss_dbm; 3], &mut here);
         rec.ble = v.into_iter().map(|r| r.1).collect();
     }
 
     if let Some(t) = load_table(&dir, "truth.csv", &["t_s", "x_m", "y_m"], &["floor"], strict, &mut here)? {
         let mut v: Vec<(f64, TruthPoint)> = Vec::new();
-        t.each(strict, &mut here, |t, r| {
+        let mut lines = Vec::new();
+        t.each(strict, &mut here, |t, r, line| {
             let ts = t.num(r, "t_s")?;
             let floor = match t.get(r, "floor") {
                 None => 0,
@@ -795,9 +918,12 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
                 })?,
             };
             v.push((ts, TruthPoint { t_s: ts, x_m: t.num(r, "x_m")?, y_m: t.num(r, "y_m")?, floor }));
+            lines.push(line);
             Ok(())
         })?;
+        ck.times(&t, "truth", &mut v, &lines, ck.events(), &mut here)?;
         sorted_count(&mut v, &mut here);
+        ck.values("truth", &mut v, ValueLimits::repeats_only(3), |p| [p.x_m, p.y_m, p.floor as f64], &mut here);
         rec.truth = v.into_iter().map(|r| r.1).collect();
     }
 
@@ -810,6 +936,11 @@ pub(crate) fn read(path: &Path, opts: &ReadOptions) -> Result<Recording, ReadErr
     stats.duplicate_wifi += here.duplicate_wifi;
     for (k, v) in here.skipped {
         *stats.skipped.entry(k).or_insert(0) += v;
+    }
+    for (stream, m) in here.plausibility {
+        for (code, n) in m {
+            *stats.plausibility.entry(stream.clone()).or_default().entry(code).or_insert(0) += n;
+        }
     }
     rec.stats = stats;
     rec.validate().map_err(|e| ReadError::Invalid { path: dir.clone(), source: e })?;

@@ -13,6 +13,9 @@ use indoornav_core::recording::{
     UncalibratedSeries, Vec3Series, WifiObs, WifiScan,
 };
 
+use indoornav_core::plausibility::ValueLimits;
+
+use crate::checks::{self, count_gaps, earliest, judge_times, judge_values, retain_mask, tally};
 use crate::error::ReadError;
 use crate::source::{self, bump, for_each_line, int, num, sort_by_time, LineError, Policy, TypeCounter};
 use crate::ReadOptions;
@@ -38,6 +41,9 @@ struct WifiRow<'a> {
     last_seen_ms: i64,
 }
 
+/// A BLE sighting: beacon id, RSS (dBm), and the record type it came from (for messages).
+type BleRow<'a> = (Cow<'a, str>, f64, &'a str);
+
 #[derive(Default)]
 struct Header {
     start_ms: Option<i64>,
@@ -58,9 +64,34 @@ struct Collected<'a> {
     gyro_uncal: Vec<(i64, [[f64; 3]; 2])>,
     mag_uncal: Vec<(i64, [[f64; 3]; 2])>,
     wifi: Vec<(i64, WifiRow<'a>)>,
-    ble: Vec<(i64, (Cow<'a, str>, f64))>,
+    ble: Vec<(i64, BleRow<'a>)>,
     truth: Vec<(i64, (f64, f64))>,
+    // The 1-based line of every record, per stream (indexed like STREAMS), in file order.
+    lines: [Vec<u64>; STREAMS.len()],
 }
+
+/// The streams a path file is read into, by name in the reader statistics, with the record type named in
+/// messages about their time.
+const STREAMS: [(&str, &str); 9] = [
+    ("accel", "TYPE_ACCELEROMETER"),
+    ("gyro", "TYPE_GYROSCOPE"),
+    ("mag", "TYPE_MAGNETIC_FIELD"),
+    ("orientation", "TYPE_ROTATION_VECTOR"),
+    ("gyro_uncal", "TYPE_GYROSCOPE_UNCALIBRATED"),
+    ("mag_uncal", "TYPE_MAGNETIC_FIELD_UNCALIBRATED"),
+    ("wifi", "TYPE_WIFI"),
+    ("ble", "TYPE_BEACON / TYPE_BLUE"),
+    ("truth", "TYPE_WAYPOINT"),
+];
+const ACCEL: usize = 0;
+const GYRO: usize = 1;
+const MAG: usize = 2;
+const ORIENT: usize = 3;
+const GYRO_UNCAL: usize = 4;
+const MAG_UNCAL: usize = 5;
+const WIFI: usize = 6;
+const BLE: usize = 7;
+const TRUTH: usize = 8;
 
 /// Splits at tabs into a fixed array; returns the number of fields (which may exceed the array).
 #[inline]
@@ -155,7 +186,8 @@ pub fn floor_number(name: &str) -> Option<i32> {
     None
 }
 
-fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a>) -> Result<i64, LineError> {
+/// Parses one kept record into its stream; returns its time and the stream (an index into STREAMS).
+fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a>) -> Result<(i64, usize), LineError> {
     let t = int(f[0], &|| format!("{ty}.time_ms"))?;
     const XYZ: &[&str] = &["x", "y", "z", "accuracy"];
     const UNCAL: &[&str] = &["x", "y", "z", "bias_x", "bias_y", "bias_z", "accuracy"];
@@ -163,14 +195,17 @@ fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a
         "TYPE_ACCELEROMETER" => {
             need(n, 5, ty, XYZ)?;
             c.accel.push((t, vec3(f, 2, ty, XYZ)?));
+            Ok((t, ACCEL))
         }
         "TYPE_GYROSCOPE" => {
             need(n, 5, ty, XYZ)?;
             c.gyro.push((t, vec3(f, 2, ty, XYZ)?));
+            Ok((t, GYRO))
         }
         "TYPE_MAGNETIC_FIELD" => {
             need(n, 5, ty, XYZ)?;
             c.mag.push((t, vec3(f, 2, ty, XYZ)?));
+            Ok((t, MAG))
         }
         "TYPE_ROTATION_VECTOR" => {
             const ROT: &[&str] = &["x", "y", "z", "w", "accuracy"];
@@ -182,6 +217,7 @@ fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a
             let q = rotation_vector_to_quat(v[0], v[1], v[2], w)
                 .map_err(|r| LineError::new(format!("{ty}.x"), r, "bad_rotation_vector"))?;
             c.rot.push((t, q));
+            Ok((t, ORIENT))
         }
         "TYPE_GYROSCOPE_UNCALIBRATED" | "TYPE_MAGNETIC_FIELD_UNCALIBRATED" => {
             need(n, 8, ty, UNCAL)?;
@@ -189,8 +225,10 @@ fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a
             let bias = vec3(f, 5, ty, UNCAL)?;
             if ty == "TYPE_GYROSCOPE_UNCALIBRATED" {
                 c.gyro_uncal.push((t, [raw, bias]));
+                Ok((t, GYRO_UNCAL))
             } else {
                 c.mag_uncal.push((t, [raw, bias]));
+                Ok((t, MAG_UNCAL))
             }
         }
         "TYPE_WIFI" => {
@@ -204,6 +242,7 @@ fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a
             let freq_mhz = num(f[5], &|| "TYPE_WIFI.freq_mhz".to_string())?;
             let last_seen_ms = int(f[6], &|| "TYPE_WIFI.last_seen_ms".to_string())?;
             c.wifi.push((t, WifiRow { ssid: f[2], bssid, rss_dbm, freq_mhz, last_seen_ms }));
+            Ok((t, WIFI))
         }
         "TYPE_BEACON" => {
             const B: &[&str] = &["uuid", "major", "minor", "tx_power", "rssi_dbm", "distance", "mac"];
@@ -212,7 +251,8 @@ fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a
             let minor = int(f[4], &|| "TYPE_BEACON.minor".to_string())?;
             let rss = num(f[6], &|| "TYPE_BEACON.rssi_dbm".to_string())?;
             let id = format!("{}:{major}:{minor}", f[2].trim().to_ascii_uppercase());
-            c.ble.push((t, (Cow::Owned(id), rss)));
+            c.ble.push((t, (Cow::Owned(id), rss, ty)));
+            Ok((t, BLE))
         }
         "TYPE_BLUE" => {
             const B: &[&str] = &["name", "mac", "rssi_dbm"];
@@ -227,7 +267,8 @@ fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a
             } else {
                 Cow::Borrowed(mac)
             };
-            c.ble.push((t, (id, rss)));
+            c.ble.push((t, (id, rss, ty)));
+            Ok((t, BLE))
         }
         "TYPE_WAYPOINT" => {
             const P: &[&str] = &["x_m", "y_m"];
@@ -235,10 +276,10 @@ fn parse_data<'a>(f: &[&'a str; 12], n: usize, ty: &'a str, c: &mut Collected<'a
             let x = num(f[2], &|| "TYPE_WAYPOINT.x_m".to_string())?;
             let y = num(f[3], &|| "TYPE_WAYPOINT.y_m".to_string())?;
             c.truth.push((t, (x, y)));
+            Ok((t, TRUTH))
         }
-        _ => return Err(LineError::new("type", format!("{} is not a kept record type", source::shown(ty)), "unknown")),
+        _ => Err(LineError::new("type", format!("{} is not a kept record type", source::shown(ty)), "unknown")),
     }
-    Ok(t)
 }
 
 fn is_kept(ty: &str) -> bool {
@@ -343,7 +384,8 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
         records.bump(ty);
         if is_kept(ty) {
             match parse_data(&fields, n, ty, &mut c) {
-                Ok(t) => {
+                Ok((t, stream)) => {
+                    c.lines[stream].push(line.no);
                     if last_t.is_some_and(|p| t < p) {
                         stats.out_of_order += 1;
                     }
@@ -398,31 +440,96 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     // In i128 so that no time in a file can overflow the subtraction.
     let ts = |ms: i64| (ms as i128 - start_ms as i128) as f64 / 1000.0;
 
+    // Time, in file order, per stream: a record going back in time (a concatenated or restarted log) or one
+    // wrong timestamp far ahead is an error in strict mode and dropped (counted) in lenient mode.
+    let sensor = checks::sensor_limits(&opts.reader);
+    let events = checks::event_limits(&opts.reader);
+    let mut fault = None;
+    let mut keep: [Vec<bool>; STREAMS.len()] = Default::default();
+    {
+        fn times<V>(v: &[(i64, V)], ts: &dyn Fn(i64) -> f64) -> Vec<f64> {
+            v.iter().map(|r| ts(r.0)).collect()
+        }
+        let times: [Vec<f64>; STREAMS.len()] = [
+            times(&c.accel, &ts),
+            times(&c.gyro, &ts),
+            times(&c.mag, &ts),
+            times(&c.rot, &ts),
+            times(&c.gyro_uncal, &ts),
+            times(&c.mag_uncal, &ts),
+            times(&c.wifi, &ts),
+            times(&c.ble, &ts),
+            times(&c.truth, &ts),
+        ];
+        for (k, (name, what)) in STREAMS.iter().enumerate() {
+            let lim = if matches!(k, WIFI | BLE | TRUTH) { events } else { sensor };
+            // The header's start time is the earliest plausible time.
+            let lim = if header.start_ms.is_some() { lim.starting_at(0.0) } else { lim };
+            let field = |i: usize| match k {
+                BLE => format!("{}.time_ms", c.ble[i].1 .2),
+                _ => format!("{what}.time_ms"),
+            };
+            let (verdicts, f) = judge_times(what, &field, &times[k], &c.lines[k], lim);
+            fault = earliest(fault, f);
+            keep[k] = tally(name, &verdicts, &mut stats);
+        }
+    }
+    if let (true, Some(f)) = (opts.strict, fault) {
+        return Err(f.into_error(path));
+    }
+    retain_mask(&mut c.accel, &keep[ACCEL]);
+    retain_mask(&mut c.gyro, &keep[GYRO]);
+    retain_mask(&mut c.mag, &keep[MAG]);
+    retain_mask(&mut c.rot, &keep[ORIENT]);
+    retain_mask(&mut c.gyro_uncal, &keep[GYRO_UNCAL]);
+    retain_mask(&mut c.mag_uncal, &keep[MAG_UNCAL]);
+    retain_mask(&mut c.wifi, &keep[WIFI]);
+    retain_mask(&mut c.ble, &keep[BLE]);
+    retain_mask(&mut c.truth, &keep[TRUTH]);
+
+    // Values, in time order: what no phone produces, spikes, frozen streams are dropped; saturation counted.
     let mut rec = Recording { stats: ReadStats::default(), ..Recording::default() };
-    let vec3_series = |v: &mut Vec<(i64, [f64; 3])>| {
+    let vec3_series = |v: &mut Vec<(i64, [f64; 3])>, name: &str, limits: ValueLimits, stats: &mut ReadStats| {
         sort_by_time(v);
+        let verdicts = judge_values(v.len(), limits, |i| (ts(v[i].0), v[i].1));
+        retain_mask(v, &tally(name, &verdicts, stats));
         Vec3Series { t_s: v.iter().map(|r| ts(r.0)).collect(), xyz: v.iter().map(|r| r.1).collect() }
     };
-    rec.accel_mps2 = vec3_series(&mut c.accel);
-    rec.gyro_rps = vec3_series(&mut c.gyro);
-    rec.mag_ut = vec3_series(&mut c.mag);
+    rec.accel_mps2 = vec3_series(&mut c.accel, "accel", ValueLimits::accel(), &mut stats);
+    rec.gyro_rps = vec3_series(&mut c.gyro, "gyro", ValueLimits::gyro(), &mut stats);
+    rec.mag_ut = vec3_series(&mut c.mag, "mag", ValueLimits::mag(), &mut stats);
     sort_by_time(&mut c.rot);
     rec.orientation_ref =
         QuatSeries { t_s: c.rot.iter().map(|r| ts(r.0)).collect(), q_nav_device: c.rot.iter().map(|r| r.1).collect() };
-    let uncal = |v: &mut Vec<(i64, [[f64; 3]; 2])>| {
+    let uncal = |v: &mut Vec<(i64, [[f64; 3]; 2])>, name: &str, limits: ValueLimits, stats: &mut ReadStats| {
         sort_by_time(v);
+        let verdicts = judge_values(v.len(), limits, |i| (ts(v[i].0), v[i].1[0]));
+        retain_mask(v, &tally(name, &verdicts, stats));
         UncalibratedSeries {
             t_s: v.iter().map(|r| ts(r.0)).collect(),
             raw: v.iter().map(|r| r.1[0]).collect(),
             bias: v.iter().map(|r| r.1[1]).collect(),
         }
     };
-    rec.gyro_uncal_rps = uncal(&mut c.gyro_uncal);
-    rec.mag_uncal_ut = uncal(&mut c.mag_uncal);
+    rec.gyro_uncal_rps = uncal(&mut c.gyro_uncal, "gyro_uncal", ValueLimits::gyro(), &mut stats);
+    rec.mag_uncal_ut = uncal(&mut c.mag_uncal, "mag_uncal", ValueLimits::mag(), &mut stats);
+    let gap_s = opts.reader.sensor_gap_s;
+    for (name, t) in [
+        ("accel", &rec.accel_mps2.t_s),
+        ("gyro", &rec.gyro_rps.t_s),
+        ("mag", &rec.mag_ut.t_s),
+        ("orientation", &rec.orientation_ref.t_s),
+        ("gyro_uncal", &rec.gyro_uncal_rps.t_s),
+        ("mag_uncal", &rec.mag_uncal_ut.t_s),
+    ] {
+        count_gaps(name, t, gap_s, &mut stats);
+    }
     rec.pressure_hpa = ScalarSeries::default();
 
     // WiFi: rows sharing a delivery time form one scan; stale rows dropped, duplicates keep the strongest.
     sort_by_time(&mut c.wifi);
+    let verdicts = judge_values(c.wifi.len(), ValueLimits::rss(), |i| (ts(c.wifi[i].0), [c.wifi[i].1.rss_dbm; 3]));
+    retain_mask(&mut c.wifi, &tally("wifi", &verdicts, &mut stats));
     let stale_ms = opts.reader.wifi_stale_threshold_s * 1000.0;
     let mut fast: HashMap<&str, u32> = HashMap::new();
     let mut by_lower: HashMap<String, u32> = HashMap::new();
@@ -470,8 +577,10 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     }
 
     sort_by_time(&mut c.ble);
+    let verdicts = judge_values(c.ble.len(), ValueLimits::rss(), |i| (ts(c.ble[i].0), [c.ble[i].1 .1; 3]));
+    retain_mask(&mut c.ble, &tally("ble", &verdicts, &mut stats));
     let mut ble_index: HashMap<String, u32> = HashMap::new();
-    for (t, (id, rss)) in c.ble {
+    for (t, (id, rss, _)) in c.ble {
         let beacon = match ble_index.get(id.as_ref()) {
             Some(b) => *b,
             None => {
@@ -493,6 +602,10 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     let floor_name = if header.floor_name.is_empty() { floor_dir_name } else { header.floor_name.clone() };
     let floor = floor_number(&floor_name).unwrap_or(0);
     sort_by_time(&mut c.truth);
+    let verdicts = judge_values(c.truth.len(), ValueLimits::repeats_only(2), |i| {
+        (ts(c.truth[i].0), [c.truth[i].1 .0, c.truth[i].1 .1, 0.0])
+    });
+    retain_mask(&mut c.truth, &tally("truth", &verdicts, &mut stats));
     rec.truth = c.truth.iter().map(|(t, (x, y))| TruthPoint { t_s: ts(*t), x_m: *x, y_m: *y, floor }).collect();
 
     let device = [header.brand.as_str(), header.model.as_str()]
@@ -608,6 +721,85 @@ mod tests {
         }
         let r = read(Path::new("a.txt"), mid.as_bytes(), &opts(false)).unwrap();
         assert_eq!(r.stats.skipped.get("truncated"), Some(&2));
+    }
+
+    #[test]
+    fn a_byte_order_mark_and_crlf_line_endings_read_identically() {
+        let clean = read(Path::new("a.txt"), SMALL.as_bytes(), &opts(true)).unwrap();
+        let bom = format!("\u{feff}{SMALL}");
+        let crlf = SMALL.replace('\n', "\r\n");
+        for text in [bom.clone(), crlf, format!("\u{feff}{}", SMALL.replace('\n', "\r\n"))] {
+            let r = read(Path::new("a.txt"), text.as_bytes(), &opts(true)).unwrap();
+            assert_eq!(r.stats.unknown_types, clean.stats.unknown_types, "the header is not a record type");
+            assert_eq!((r.meta.start_unix_ns, &r.meta.device), (clean.meta.start_unix_ns, &clean.meta.device));
+            assert_eq!(r.accel_mps2, clean.accel_mps2);
+            assert_eq!(r.wifi, clean.wifi);
+            assert_eq!(r.truth, clean.truth);
+        }
+        // A cut file with a byte-order mark is still recognised as cut.
+        let cut = &bom[..bom.find("#\tendTime").unwrap()];
+        assert!(matches!(read(Path::new("a.txt"), cut.as_bytes(), &opts(true)), Err(ReadError::Truncated { .. })));
+    }
+
+    /// A 20 s log: header, accelerometer and gyroscope at 50 Hz, a WiFi scan every 2 s, a waypoint every 5 s.
+    fn walk_20s() -> String {
+        let mut s = String::from("#\tstartTime:1000000\n#\tSiteID:s1\tFloorName:F2\n#\tBrand:ACME\tModel:X1\n");
+        for i in 0..1000 {
+            let t = 1_000_000 + 20 * i;
+            let z = 9.8 + (i as f64 * 0.25).sin();
+            s.push_str(&format!(
+                "{t}\tTYPE_ACCELEROMETER\t0.1\t0.2\t{z}\t3\n{t}\tTYPE_GYROSCOPE\t0.01\t0.02\t0.03\t3\n"
+            ));
+            if i % 100 == 50 {
+                s.push_str(&format!("{t}\tTYPE_WIFI\tnet\taa:bb:cc:dd:ee:01\t-50\t2412\t{t}\n"));
+            }
+            if i % 250 == 0 {
+                s.push_str(&format!("{t}\tTYPE_WAYPOINT\t{}\t2.0\n", i / 50));
+            }
+        }
+        s.push_str("#\tendTime:1020000\n");
+        s
+    }
+
+    #[test]
+    fn a_concatenated_log_is_an_error_naming_the_line_or_dropped_and_counted() {
+        let one = walk_20s();
+        let twice = format!("{one}{one}");
+        let first_of_copy_2 = one.lines().count() as u64 + 4;
+        match read(Path::new("a.txt"), twice.as_bytes(), &opts(true)) {
+            Err(ReadError::Malformed { line, field, reason, .. }) => {
+                assert_eq!((line, field.as_str()), (first_of_copy_2, "TYPE_ACCELEROMETER.time_ms"), "{reason}");
+                assert!(reason.contains("goes back 19.98 s"), "{reason}");
+            }
+            other => panic!("{other:?}"),
+        }
+        let once = read(Path::new("a.txt"), one.as_bytes(), &opts(false)).unwrap();
+        let r = read(Path::new("a.txt"), twice.as_bytes(), &opts(false)).unwrap();
+        assert_eq!(
+            (&r.accel_mps2, &r.gyro_rps, &r.wifi, &r.truth),
+            (&once.accel_mps2, &once.gyro_rps, &once.wifi, &once.truth)
+        );
+        assert!((r.duration_s() - once.duration_s()).abs() < 1e-12);
+        let back = |s: &str| r.stats.plausibility.get(s).and_then(|m| m.get("time_backwards")).copied();
+        assert_eq!(
+            (back("accel"), back("gyro"), back("wifi"), back("truth")),
+            (Some(1000), Some(1000), Some(10), Some(4))
+        );
+    }
+
+    #[test]
+    fn a_negative_or_far_future_timestamp_is_an_error_or_dropped() {
+        for (bad, field) in [("-1", "TYPE_ACCELEROMETER.time_ms"), ("11800000", "TYPE_ACCELEROMETER.time_ms")] {
+            let text = SMALL.replace("1000020\tTYPE_ACCELEROMETER", &format!("{bad}\tTYPE_ACCELEROMETER"));
+            match read(Path::new("a.txt"), text.as_bytes(), &opts(true)) {
+                Err(ReadError::Malformed { line: 6, field: f, .. }) => assert_eq!(f, field),
+                other => panic!("{bad}: {other:?}"),
+            }
+            let r = read(Path::new("a.txt"), text.as_bytes(), &opts(false)).unwrap();
+            assert_eq!(r.accel_mps2.t_s, vec![0.01, 0.03], "{bad}");
+            assert!((r.duration_s() - 1.99).abs() < 1e-9, "{bad}: {}", r.duration_s());
+            assert_eq!(r.stats.plausibility["accel"].values().sum::<u64>(), 1, "{bad}");
+        }
     }
 
     #[test]

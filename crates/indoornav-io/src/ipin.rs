@@ -13,6 +13,9 @@ use indoornav_core::recording::{
     WifiObs, WifiScan,
 };
 
+use indoornav_core::plausibility::ValueLimits;
+
+use crate::checks::{self, both, count_gaps, earliest, judge_times, judge_values, retain_mask, tally};
 use crate::error::ReadError;
 use crate::geo::LocalTangentPlane;
 use crate::ilc::rotation_vector_to_quat;
@@ -24,6 +27,18 @@ const IGNORED: &[&str] = &["LIGH", "SOUN", "PROX", "GNSS", "HUMI", "TEMP", "BLUE
 
 /// The sensor-timed streams.
 const INERTIAL: [&str; 5] = ["ACCE", "GYRO", "MAGN", "AHRS", "PRES"];
+
+/// Every kept record type with its stream name in the reader statistics; the first five are INERTIAL.
+const STREAMS: [(&str, &str); 8] = [
+    ("ACCE", "accel"),
+    ("GYRO", "gyro"),
+    ("MAGN", "mag"),
+    ("AHRS", "orientation"),
+    ("PRES", "pressure"),
+    ("WIFI", "wifi"),
+    ("BLE4", "ble"),
+    ("POSI", "truth"),
+];
 
 /// How many directories above the log are searched for a `.cal` georeference.
 const CAL_SEARCH_LEVELS: usize = 3;
@@ -68,6 +83,8 @@ struct Collected<'a> {
     ble: Vec<(f64, (&'a str, f64))>,
     posi: Vec<(f64, Landmark<'a>)>,
     gnss_unix_minus_app_s: Vec<f64>,
+    // The 1-based line of every kept record, per stream (indexed like STREAMS), in file order.
+    lines: [Vec<u64>; STREAMS.len()],
 }
 
 #[derive(Default)]
@@ -448,6 +465,9 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
         };
         match parse_data(&fields, n, kind, &mut c) {
             Ok((app, sensor)) => {
+                if let Some(k) = STREAMS.iter().position(|s| s.0 == kind) {
+                    c.lines[k].push(line.no);
+                }
                 let mut late = last_app.is_some_and(|p| app < p);
                 last_app = Some(app);
                 if let (Some(s), Some(k)) = (sensor, INERTIAL.iter().position(|t| *t == kind)) {
@@ -470,24 +490,89 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
         return Err(ReadError::Empty { path: path.to_path_buf() });
     }
 
+    // Time, in file order, per stream and clock: a record going back in time (a concatenated or restarted log)
+    // or one wrong timestamp far ahead is an error in strict mode and dropped (counted) in lenient mode. The app
+    // clock starts at 0 with the log; the sensor clock of the inertial streams has its own origin.
+    let sensor = checks::sensor_limits(&opts.reader);
+    let app_sensor = sensor.starting_at(0.0);
+    let events = checks::event_limits(&opts.reader).starting_at(0.0);
+    let mut fault = None;
+    let mut keep: [Vec<bool>; STREAMS.len()] = Default::default();
+    for (k, (ty, name)) in STREAMS.iter().enumerate() {
+        let lines = &c.lines[k];
+        let (app, sens): (Vec<f64>, Option<Vec<f64>>) = match k {
+            0..=2 => {
+                let s = [&c.accel, &c.gyro, &c.mag][k];
+                (s.iter().map(|r| r.app_s).collect(), Some(s.iter().map(|r| r.sensor_s).collect()))
+            }
+            3 => (c.ahrs.iter().map(|r| r.app_s).collect(), Some(c.ahrs.iter().map(|r| r.sensor_s).collect())),
+            4 => (c.pres.iter().map(|r| r.app_s).collect(), Some(c.pres.iter().map(|r| r.sensor_s).collect())),
+            5 => (c.wifi.iter().map(|r| r.0).collect(), None),
+            6 => (c.ble.iter().map(|r| r.0).collect(), None),
+            _ => (c.posi.iter().map(|r| r.0).collect(), None),
+        };
+        let app_field = |_: usize| format!("{ty}.app_timestamp_s");
+        let lim = if sens.is_some() { app_sensor } else { events };
+        let (mut verdicts, f) = judge_times(ty, &app_field, &app, lines, lim);
+        fault = earliest(fault, f);
+        if let Some(sens) = sens {
+            let sensor_field = |_: usize| format!("{ty}.sensor_timestamp_s");
+            let (v2, f) = judge_times(ty, &sensor_field, &sens, lines, sensor);
+            fault = earliest(fault, f);
+            for (a, b) in verdicts.iter_mut().zip(v2) {
+                *a = both(*a, b);
+            }
+        }
+        keep[k] = tally(name, &verdicts, &mut stats);
+    }
+    if let (true, Some(f)) = (opts.strict, fault) {
+        return Err(f.into_error(path));
+    }
+    retain_mask(&mut c.accel, &keep[0]);
+    retain_mask(&mut c.gyro, &keep[1]);
+    retain_mask(&mut c.mag, &keep[2]);
+    retain_mask(&mut c.ahrs, &keep[3]);
+    retain_mask(&mut c.pres, &keep[4]);
+    retain_mask(&mut c.wifi, &keep[5]);
+    retain_mask(&mut c.ble, &keep[6]);
+    retain_mask(&mut c.posi, &keep[7]);
+
+    // Values, in time order: what no phone produces, spikes, frozen streams are dropped; saturation counted.
     let q = opts.reader.ipin_clock_offset_quantile_ratio;
     let mut rec = Recording::default();
-    let vec3 = |s: &[Inertial<[f64; 3]>]| {
-        let v = on_app_clock(s, q);
+    let checked = |mut v: Vec<(f64, [f64; 3])>, name: &str, limits: ValueLimits, stats: &mut ReadStats| {
+        let verdicts = judge_values(v.len(), limits, |i| v[i]);
+        retain_mask(&mut v, &tally(name, &verdicts, stats));
+        v
+    };
+    let vec3 = |s: &[Inertial<[f64; 3]>], name: &str, limits: ValueLimits, stats: &mut ReadStats| {
+        let v = checked(on_app_clock(s, q), name, limits, stats);
         Vec3Series { t_s: v.iter().map(|r| r.0).collect(), xyz: v.iter().map(|r| r.1).collect() }
     };
-    rec.accel_mps2 = vec3(&c.accel);
-    rec.gyro_rps = vec3(&c.gyro);
-    rec.mag_ut = vec3(&c.mag);
+    rec.accel_mps2 = vec3(&c.accel, "accel", ValueLimits::accel(), &mut stats);
+    rec.gyro_rps = vec3(&c.gyro, "gyro", ValueLimits::gyro(), &mut stats);
+    rec.mag_ut = vec3(&c.mag, "mag", ValueLimits::mag(), &mut stats);
     let ahrs = on_app_clock(&c.ahrs, q);
     rec.orientation_ref =
         QuatSeries { t_s: ahrs.iter().map(|r| r.0).collect(), q_nav_device: ahrs.iter().map(|r| r.1).collect() };
-    let pres = on_app_clock(&c.pres, q);
+    let pres = on_app_clock(&c.pres, q).into_iter().map(|(t, p)| (t, [p, 0.0, 0.0])).collect();
+    let pres = checked(pres, "pressure", ValueLimits::pressure(), &mut stats);
     rec.pressure_hpa =
-        ScalarSeries { t_s: pres.iter().map(|r| r.0).collect(), value: pres.iter().map(|r| r.1).collect() };
+        ScalarSeries { t_s: pres.iter().map(|r| r.0).collect(), value: pres.iter().map(|r| r.1[0]).collect() };
+    for (name, t) in [
+        ("accel", &rec.accel_mps2.t_s),
+        ("gyro", &rec.gyro_rps.t_s),
+        ("mag", &rec.mag_ut.t_s),
+        ("orientation", &rec.orientation_ref.t_s),
+        ("pressure", &rec.pressure_hpa.t_s),
+    ] {
+        count_gaps(name, t, opts.reader.sensor_gap_s, &mut stats);
+    }
 
     // WiFi rows sharing an AppTimestamp are one scan.
     sort_by_time(&mut c.wifi);
+    let verdicts = judge_values(c.wifi.len(), ValueLimits::rss(), |i| (c.wifi[i].0, [c.wifi[i].1 .2; 3]));
+    retain_mask(&mut c.wifi, &tally("wifi", &verdicts, &mut stats));
     let mut ap_index: HashMap<String, u32> = HashMap::new();
     let mut i = 0;
     while i < c.wifi.len() {
@@ -524,6 +609,8 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     }
 
     sort_by_time(&mut c.ble);
+    let verdicts = judge_values(c.ble.len(), ValueLimits::rss(), |i| (c.ble[i].0, [c.ble[i].1 .1; 3]));
+    retain_mask(&mut c.ble, &tally("ble", &verdicts, &mut stats));
     let mut ble_index: HashMap<String, u32> = HashMap::new();
     for (t, (mac, rss)) in &c.ble {
         let id = mac.to_ascii_lowercase();
@@ -541,6 +628,11 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
 
     // The local frame's origin.
     sort_by_time(&mut c.posi);
+    let verdicts = judge_values(c.posi.len(), ValueLimits::repeats_only(3), |i| {
+        let (t, (lat, lon, floor, _)) = c.posi[i];
+        (t, [lat, lon, floor as f64])
+    });
+    retain_mask(&mut c.posi, &tally("truth", &verdicts, &mut stats));
     let mut origin: Option<(f64, f64, String)> = None;
     if opts.reader.use_ipin_cal_origin {
         if let Some(cal) = find_cal(path) {

@@ -37,6 +37,8 @@ fn every_shared_walk_reads_in_strict_mode() {
     for p in ilc.iter().chain(&ipin) {
         let r = read_recording(p, &opts).unwrap_or_else(|e| panic!("{e}"));
         assert!(r.stats.skipped.is_empty() && r.stats.unknown_types.is_empty(), "{p:?}: {:?}", r.stats);
+        // The plausibility checks find nothing in a real log (docs/formats/plausibility.md).
+        assert!(r.stats.plausibility.is_empty(), "{p:?}: {:?}", r.stats.plausibility);
         assert!(r.accel_mps2.len() > 400 && !r.truth.is_empty() && !r.wifi.is_empty(), "{p:?}");
         scans += r.wifi.len();
         truth += r.truth.len();

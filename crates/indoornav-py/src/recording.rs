@@ -228,7 +228,9 @@ impl PyRecording {
     }
 
     /// What the reader saw: `lines`, `out_of_order`, `stale_wifi`, `duplicate_wifi`, and by name `skipped`
-    /// (reason), `unknown_types`, `ignored_types` and `records` (every record type in the source).
+    /// (reason), `unknown_types`, `ignored_types` and `records` (every record type in the source), and
+    /// `plausibility`: {stream: {reason code: count}} of the plausibility checks (`saturated` and `gap` kept,
+    /// every other reason dropped).
     #[getter]
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = &self.inner.stats;
@@ -241,6 +243,7 @@ impl PyRecording {
         d.set_item("skipped", s.skipped.clone())?;
         d.set_item("unknown_types", s.unknown_types.clone())?;
         d.set_item("ignored_types", s.ignored_types.clone())?;
+        d.set_item("plausibility", s.plausibility.clone())?;
         Ok(d)
     }
 
