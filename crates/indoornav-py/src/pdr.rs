@@ -162,6 +162,9 @@ fn stats_dict<'py>(py: Python<'py>, s: &StepStats) -> PyResult<Bound<'py, PyDict
     let d = PyDict::new(py);
     d.set_item("samples", s.samples)?;
     d.set_item("skipped_samples", s.skipped_samples)?;
+    d.set_item("implausible_samples", s.implausible_samples)?;
+    d.set_item("swing_resets", s.swing_resets)?;
+    d.set_item("capped_peaks", s.capped_peaks)?;
     d.set_item("gaps", s.gaps)?;
     d.set_item("peaks", s.peaks)?;
     d.set_item("rejected_small", s.rejected_small)?;

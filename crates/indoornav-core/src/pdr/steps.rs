@@ -14,6 +14,14 @@
 //! Because a peak is only known after the signal falls and a merge partner may still come, a step is
 //! emitted with a delay of about `min_step_period_s`; [`StepDetector::finish`] flushes the last one.
 //!
+//! Robustness (issue 18): a sample no phone produces (a spike far from its neighbours, a value beyond any
+//! full-scale range) is dropped before it reaches the filters, by the same checks the readers use
+//! ([`crate::plausibility`]); one peak far above the typical swing (a shock, a knock) counts towards it as at
+//! most ten typical swings; and should the typical swing still be driven so high that the hysteresis no longer
+//! turns on walking steps, it recovers on its own: after two step periods without a turn, while the signal
+//! moves like walking but by less than half the hysteresis height, the typical swing is reset to what the
+//! signal does now. None of the three acts on the real walks in the shared data.
+//!
 //! A bout counts only once it reaches `min_bout_steps` steps: until then its steps are held, and a bout that
 //! ends shorter is dropped. Someone standing, shuffling or turning on the spot makes a few isolated peaks
 //! above the swing floor; walking makes a regular run of them. The held steps come out in order once the
@@ -22,6 +30,7 @@
 use std::collections::VecDeque;
 
 use super::PdrConfig;
+use crate::plausibility::{ValueCheck, ValueLimits, Verdict};
 use crate::recording::Vec3Series;
 
 /// One detected step.
@@ -48,6 +57,15 @@ pub struct StepStats {
     pub samples: u64,
     /// Samples skipped: non-finite values or a time before the previous sample.
     pub skipped_samples: u64,
+    /// Samples dropped as implausible before the filters: beyond any phone's range or a one-sample spike
+    /// ([`crate::plausibility`]).
+    pub implausible_samples: u64,
+    /// Times the typical swing was reset because the hysteresis had not turned for two step periods while the
+    /// signal moved like walking (after shocks drove the threshold above walking steps).
+    pub swing_resets: u64,
+    /// Peaks whose swing was capped before it updated the typical swing (far above the typical swing: a
+    /// shock, not a step).
+    pub capped_peaks: u64,
     /// Gaps in the stream longer than `max_step_period_s` (the filters restart after each).
     pub gaps: u64,
     /// Peaks that passed the swing threshold.
@@ -67,6 +85,23 @@ pub struct StepStats {
     /// Steps of those bouts (not emitted).
     pub short_bout_steps: u64,
 }
+
+/// A peak's swing counts towards the typical swing as at most this many typical swings, ...
+const SWING_CAP_RATIO: f64 = 10.0;
+/// ... and never less than this many swing floors times the ratio (32 m/s^2 with the defaults): on the real
+/// walks a first hard step after standing swings up to 15 m/s^2 above a typical swing of 1 m/s^2 left by
+/// fidgeting, and no peak comes near the cap.
+const SWING_CAP_FLOORS: f64 = 4.0;
+/// Step periods (`max_step_period_s`) without a hysteresis turn before the typical swing may be reset.
+/// Two: on the real walks, standing with a typical swing of 5-9 m/s^2 left from walking or handling stalls the
+/// hysteresis for longer than one period while the phone moves by 0.8-1.5 m/s^2.
+const STALL_STEP_PERIODS: f64 = 2.0;
+/// The reset needs a signal moving by at least this many swing floors (`min_swing_mps2`) in the last step
+/// period: walking does (2-6 m/s^2 on the real walks); most stalls of the real walks move by at most 1.5 m/s^2.
+const STALL_SWING_FLOORS: f64 = 2.0;
+/// ... and a hysteresis height at least this many times what the signal moved: such a signal can never turn
+/// it. The stalls of the real walks move by 0.6-1.0 times the height (standing after hard steps).
+const STALL_HEIGHT_RATIO: f64 = 2.0;
 
 #[derive(Clone, Copy, Debug)]
 struct Peak {
@@ -92,6 +127,10 @@ pub struct StepDetector {
     last_valley: f64,
     typical_swing: f64,
     typical_t_s: Option<f64>,
+    // When the hysteresis last turned (a peak or a valley confirmed), or the filters restarted.
+    last_turn_t_s: f64,
+    // Plausibility of the raw samples: drops what no phone produces before it reaches the filters.
+    guard: ValueCheck,
     pending: Option<Peak>,
     last_step_t_s: Option<f64>,
     // Steps of the current bout while it is shorter than `min_bout_steps` (empty once it has reached it).
@@ -120,6 +159,13 @@ impl StepDetector {
             last_valley: 0.0,
             typical_swing: 0.0,
             typical_t_s: None,
+            last_turn_t_s: 0.0,
+            // Range and spike only: a frozen or repeated sample cannot make a step, so it passes as before.
+            guard: ValueCheck::new(ValueLimits {
+                frozen_s: f64::INFINITY,
+                drop_repeats: false,
+                ..ValueLimits::accel()
+            }),
             pending: None,
             last_step_t_s: None,
             bout_held: Vec::new(),
@@ -147,6 +193,7 @@ impl StepDetector {
         self.cand_peak_t_s = t_s;
         self.cand_valley = f64::INFINITY;
         self.last_valley = 0.0;
+        self.last_turn_t_s = t_s;
     }
 
     /// Pushes one accelerometer sample (specific force, m/s^2, any frame). Returns a step when one is
@@ -204,13 +251,18 @@ impl StepDetector {
             self.stats.skipped_samples += 1;
             return None;
         }
+        if self.last_t_s.is_some_and(|last| t_s < last) {
+            self.stats.skipped_samples += 1;
+            return None;
+        }
+        // A single sample of 1e5 m/s^2 would otherwise set the swing estimate for minutes.
+        if let Verdict::Drop(_) = self.guard.check(t_s, accel_mps2) {
+            self.stats.implausible_samples += 1;
+            return None;
+        }
         let mut out = None;
         match self.last_t_s {
             None => self.restart(t_s, mag),
-            Some(last) if t_s < last => {
-                self.stats.skipped_samples += 1;
-                return None;
-            }
             Some(last) => {
                 let dt = t_s - last;
                 if dt > self.cfg.max_step_period_s {
@@ -246,6 +298,7 @@ impl StepDetector {
                     Peak { t_s: self.cand_peak_t_s, value: self.cand_peak, swing: self.cand_peak - self.last_valley };
                 self.rising = false;
                 self.cand_valley = s;
+                self.last_turn_t_s = t_s;
                 if let Some(e) = self.offer_peak(peak) {
                     out = Some(e);
                 }
@@ -257,6 +310,10 @@ impl StepDetector {
             self.rising = true;
             self.cand_peak = s;
             self.cand_peak_t_s = t_s;
+            self.last_turn_t_s = t_s;
+        }
+        if t_s - self.last_turn_t_s > STALL_STEP_PERIODS * self.cfg.max_step_period_s {
+            self.recover_swing(t_s, h);
         }
 
         // The pending step is final once no peak that could still be confirmed can fall within
@@ -272,6 +329,28 @@ impl StepDetector {
         out
     }
 
+    /// The hysteresis has not turned for `STALL_STEP_PERIODS` step periods. If the filtered magnitude still
+    /// moved like walking in the last step period (by `STALL_SWING_FLOORS` swing floors or more) but by less
+    /// than the hysteresis height `h`, the height (from the typical swing) is what stops it: walking steps
+    /// cannot pass it. Reset the typical swing to the swing the signal has now. Standing still, fidgeting and
+    /// turning on the spot move less and change nothing.
+    fn recover_swing(&mut self, t_s: f64, h: f64) {
+        let from = t_s - self.cfg.max_step_period_s;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for &(_, m) in self.buffer.iter().rev().take_while(|(t, _)| *t >= from) {
+            lo = lo.min(m);
+            hi = hi.max(m);
+        }
+        let range = hi - lo;
+        if range >= STALL_SWING_FLOORS * self.cfg.min_swing_mps2 && STALL_HEIGHT_RATIO * range < h {
+            self.typical_swing = range;
+            self.typical_t_s = Some(t_s);
+            self.stats.swing_resets += 1;
+        }
+        // Look again after another step period.
+        self.last_turn_t_s = t_s;
+    }
+
     fn offer_peak(&mut self, peak: Peak) -> Option<StepEvent> {
         let threshold = self.swing_threshold();
         // Every peak above the fixed floor updates the typical swing, weighted by the time since the last
@@ -282,7 +361,17 @@ impl StepDetector {
                 None => 1.0,
                 Some(t) => 1.0 - (-(peak.t_s - t).max(0.0) / self.cfg.swing_window_s).exp(),
             };
-            self.typical_swing += w * (peak.swing - self.typical_swing);
+            // One peak far above the typical swing (a shock, a knock) may not set the threshold for what
+            // follows: it counts as at most SWING_CAP_RATIO typical swings. The first peak has nothing to
+            // compare with and sets the typical swing alone.
+            let cap = match self.typical_t_s {
+                None => f64::INFINITY,
+                Some(_) => SWING_CAP_RATIO * self.typical_swing.max(SWING_CAP_FLOORS * self.cfg.min_swing_mps2),
+            };
+            if peak.swing > cap {
+                self.stats.capped_peaks += 1;
+            }
+            self.typical_swing += w * (peak.swing.min(cap) - self.typical_swing);
             self.typical_t_s = Some(peak.t_s);
         }
         if peak.swing < threshold {
@@ -580,6 +669,62 @@ pub(crate) mod tests {
         assert!(out.windows(2).all(|w| w[1].1.t_s > w[0].1.t_s && w[1].0 > w[0].0));
         // The first step waits for the fourth: it comes out after the fourth peak.
         assert!(out[0].0 > truth[3], "released at {} s", out[0].0);
+    }
+
+    #[test]
+    fn one_huge_sample_does_not_stop_step_detection() {
+        // Issue 18, defect 1: one accelerometer sample of 1e5 m/s^2 used to set the swing estimate so high that
+        // no later step passed the hysteresis. The detector must drop it and count every later step.
+        let truth = regular_steps(1.0, 0.55, 100);
+        let clean = synth_accel(&truth, 60.0, 50.0, Carry::InFront, 41);
+        let (clean_steps, _) = detect_steps(&clean, &cfg());
+        assert_eq!(clean_steps.len(), 100);
+        for (spike, k) in [(1e5, 500), (-1e5, 500), (150.0, 500), (1e5, 2000)] {
+            let mut acc = clean.clone();
+            acc.xyz[k][2] = spike;
+            let (steps, stats) = detect_steps(&acc, &cfg());
+            assert_eq!(steps.len(), 100, "spike {spike} at sample {k}: {stats:?}");
+            assert_eq!(stats.implausible_samples, 1, "spike {spike}");
+            // The same steps, at most one sample (20 ms) apart where the dropped sample was.
+            assert!(steps.iter().zip(&clean_steps).all(|(a, b)| (a.t_s - b.t_s).abs() < 0.021), "spike {spike}");
+        }
+    }
+
+    #[test]
+    fn the_swing_estimate_recovers_after_a_violent_shock() {
+        // A real shock (the phone knocked against a door frame): 0.2 s at 15 g, ten samples, so not one
+        // implausible sample. It may cost the steps around it, not the rest of the walk.
+        let truth = regular_steps(1.0, 0.55, 100);
+        let mut acc = synth_accel(&truth, 60.0, 50.0, Carry::InFront, 43);
+        for x in acc.xyz.iter_mut().skip(600).take(10) {
+            x[2] += 150.0;
+        }
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        let after = steps.iter().filter(|s| s.t_s > 16.0).count();
+        let truth_after = truth.iter().filter(|t| **t > 16.0).count();
+        assert!(
+            after + 2 >= truth_after && after <= truth_after,
+            "{after} of {truth_after} after the shock: {stats:?}"
+        );
+        assert_eq!(stats.capped_peaks, 1, "{stats:?}");
+    }
+
+    #[test]
+    fn the_swing_estimate_recovers_after_seconds_of_violent_shaking() {
+        // 3 s of shaking at +-12 g and 3 Hz (the phone tumbling in a bag), then walking: each shaking peak
+        // is capped, but together they lift the typical swing far above walking steps. With no turn of the
+        // hysteresis for two step periods while the walk moves, the typical swing is reset and steps count.
+        let truth = regular_steps(16.0, 0.55, 60);
+        let mut acc = synth_accel(&truth, 50.0, 50.0, Carry::InFront, 47);
+        for (t, x) in acc.t_s.iter().zip(acc.xyz.iter_mut()) {
+            if (10.0..13.0).contains(t) {
+                x[2] += 120.0 * (std::f64::consts::TAU * 3.0 * t).sin();
+            }
+        }
+        let (steps, stats) = detect_steps(&acc, &cfg());
+        let walked = steps.iter().filter(|s| s.t_s > 15.0).count();
+        assert!(walked + 4 >= 60 && walked <= 60, "{walked} of 60 steps after the shaking: {stats:?}");
+        assert!(stats.swing_resets >= 1, "{stats:?}");
     }
 
     #[test]
