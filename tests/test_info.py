@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+import re
 
 from indoornav.cli import main
 
 KEYS = {"path", "format", "device", "duration_s", "rates_hz", "wifi_scans", "aps", "scan_period_s", "truth_points",
-        "out_of_order", "stale_wifi", "skipped", "unknown_types"}
+        "out_of_order", "stale_wifi", "skipped", "unknown_types", "plausibility", "warnings"}
 
 
 def test_info_over_the_shipped_sample(sample_data, capsys):
@@ -99,3 +100,80 @@ def test_garbage_files_give_exit_code_2_and_one_line_never_a_traceback(tmp_path,
             assert err.count("\n") == 1 and err.startswith(str(p)) and "Traceback" not in err
 
     run()
+
+
+def _walk_text(sample_data):
+    """The held-out Microsoft walk of the demo (25.6 s), as text."""
+    import gzip
+
+    logs = sorted((sample_data / "ilc2020-site2-F2").rglob("*.txt.gz"))
+    return gzip.decompress(logs[-1].read_bytes()).decode("utf-8")
+
+
+def _info_json(path, capsys, *extra):
+    assert main(["info", "--json", *extra, str(path)]) == 0
+    (r,) = json.loads(capsys.readouterr().out)["recordings"]
+    return r
+
+
+def test_a_byte_order_mark_and_crlf_read_identically_and_a_cut_file_stays_cut(sample_data, tmp_path, capsys):
+    # Issue 18, defect 6: a byte-order mark hid the header (startTime counted as an unknown type, a cut file not
+    # recognised as cut).
+    text = _walk_text(sample_data)
+    clean = tmp_path / "clean.txt"
+    clean.write_text(text, encoding="utf-8")
+    ref = _info_json(clean, capsys)
+    for name, variant in [("bom", "\ufeff" + text), ("crlf", text.replace("\n", "\r\n")),
+                          ("both", "\ufeff" + text.replace("\n", "\r\n"))]:  # fmt: skip
+        p = tmp_path / f"{name}.txt"
+        p.write_bytes(variant.encode("utf-8"))
+        got = _info_json(p, capsys)
+        assert {**got, "path": ""} == {**ref, "path": ""}, name
+    cut = tmp_path / "cut.txt"
+    cut.write_bytes(("\ufeff" + text[: len(text) // 2]).encode("utf-8"))
+    assert main(["info", str(cut)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{cut}:") and "truncated" in err and err.count("\n") == 1
+
+
+def test_a_concatenated_walk_and_a_negative_timestamp_are_errors_or_warnings(sample_data, tmp_path, capsys):
+    # Issue 18, defect 7: a walk concatenated with itself read as one walk at many times the sample rate, a
+    # negative timestamp gave a duration of 3.1e9 s; both without a warning.
+    text = _walk_text(sample_data)
+    clean = tmp_path / "clean.txt"
+    clean.write_text(text, encoding="utf-8")
+    ref = _info_json(clean, capsys)
+    lines = text.split("\n")
+    n_header = sum(1 for ln in lines if ln.startswith("#") and "endTime" not in ln)
+    twice = tmp_path / "twice.txt"
+    twice.write_text(text + text, encoding="utf-8")
+    assert main(["info", str(twice)]) == 2
+    err = capsys.readouterr().err
+    # One line naming file, line and field: a record at the start of the second copy, whose stream goes back
+    # by about the walk's length.
+    m = re.match(rf"{re.escape(str(twice))}:(\d+): (TYPE_\w+)\.time_ms: time goes back (\d+\.\d+) s", err)
+    assert m and err.count("\n") == 1, err
+    copy2 = len(lines) + n_header
+    line, ty, back = int(m[1]), m[2], float(m[3])
+    assert copy2 <= line < copy2 + 10 and (text + text).split("\n")[line - 1].split("\t")[1] == ty
+    assert 20.0 < back < 26.0
+    got = _info_json(twice, capsys, "--lenient")
+    assert got["duration_s"] == ref["duration_s"] and got["rates_hz"] == ref["rates_hz"]
+    assert got["plausibility"]["accel"]["time_backwards"] == ref_count(text, "TYPE_ACCELEROMETER")
+    assert any("time goes back" in w for w in got["warnings"])
+    assert main(["info", "--lenient", str(twice)]) == 0
+    assert "WARNING  accel:" in capsys.readouterr().out
+
+    k = next(i for i, ln in enumerate(lines) if "\tTYPE_GYROSCOPE\t" in ln)
+    neg = list(lines)
+    neg[k] = "-1" + neg[k][neg[k].index("\t"):]
+    p = tmp_path / "negative.txt"
+    p.write_text("\n".join(neg), encoding="utf-8")
+    assert main(["info", str(p)]) == 2
+    assert capsys.readouterr().err.startswith(f"{p}:{k + 1}: TYPE_GYROSCOPE.time_ms: time is ")
+    got = _info_json(p, capsys, "--lenient")
+    assert got["duration_s"] == ref["duration_s"] and got["plausibility"] == {"gyro": {"time_backwards": 1}}
+
+
+def ref_count(text, ty):
+    return sum(1 for ln in text.split("\n") if f"\t{ty}\t" in ln)

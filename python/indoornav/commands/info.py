@@ -2,8 +2,10 @@
 
 Per recording: format, device, duration, the rate of each sensor stream, WiFi scans, distinct APs and the
 median scan period, truth points, and what the reader counted (lines out of order, stale WiFi entries,
-skipped lines by reason, unknown record types). Strict by default: the first malformed line ends the
-command with exit code 2 and one line ``file:line: field: reason``.
+skipped lines by reason, unknown record types, and what the plausibility checks found per stream and reason,
+with a warning for each kind of damage). Strict by default: the first malformed line, or a time going back
+(a concatenated or restarted log), ends the command with exit code 2 and one line ``file:line: field:
+reason``; ``--lenient`` drops and counts instead.
 """
 
 from __future__ import annotations
@@ -85,7 +87,34 @@ def summary(rec: Recording, path: Optional[str] = None) -> dict[str, Any]:
         "stale_wifi": int(stats["stale_wifi"]),
         "skipped": dict(stats["skipped"]),
         "unknown_types": dict(stats["unknown_types"]),
+        "plausibility": {k: dict(v) for k, v in stats["plausibility"].items()},
+        "warnings": warnings(stats["plausibility"]),
     }
+
+
+# What each plausibility reason means in a warning (docs/formats/plausibility.md); `saturated` and `gap`
+# samples are kept, the others dropped.
+REASON_TEXT = {
+    "not_finite": "dropped: not a finite number",
+    "out_of_range": "dropped: a value no phone sensor produces",
+    "spike": "dropped: a one-sample spike",
+    "saturated": "kept: an axis at the sensor's full scale",
+    "repeated": "dropped: a line written twice",
+    "frozen": "dropped: the sensor kept repeating one sample (frozen)",
+    "time_backwards": "dropped: time goes back (a concatenated or restarted log?)",
+    "time_jump": "dropped: a wrong timestamp far ahead",
+    "gap": "kept: a gap in the stream longer than reader.sensor_gap_s",
+}
+
+
+def warnings(plausibility: dict[str, dict[str, int]]) -> list[str]:
+    """One line per stream and reason the plausibility checks counted."""
+    out = []
+    for stream, counts in sorted(plausibility.items()):
+        for reason, n in sorted(counts.items()):
+            what = "gap" if reason == "gap" else "sample"
+            out.append(f"{stream}: {n} {what}{'s' if n != 1 else ''} {REASON_TEXT.get(reason, reason)}")
+    return out
 
 
 def _start(ns: int) -> str:
@@ -115,8 +144,16 @@ def table(rec: Recording, s: dict[str, Any]) -> str:
         f"  reader   {s['out_of_order']} records out of order (sorted); skipped: {_counts(s['skipped'])}; "
         f"unknown types: {_counts(s['unknown_types'])}",
         f"           ignored types: {_counts(stats['ignored_types'])}",
+        f"  checks   {_checks(s['plausibility'])}",
     ]
+    lines += [f"  WARNING  {w}" for w in s["warnings"]]
     return "\n".join(lines)
+
+
+def _checks(plausibility: dict[str, dict[str, int]]) -> str:
+    if not plausibility:
+        return "every sample plausible"
+    return "; ".join(f"{stream}: {_counts(c)}" for stream, c in sorted(plausibility.items()))
 
 
 def error_line(e: ReadError) -> str:
