@@ -39,7 +39,8 @@ def test_models_are_stored_per_device_and_read_back(sample_data, tmp_path, capsy
 def test_a_device_without_enough_truth_segments_is_listed_not_fitted(tmp_path, capsys):
     d = Walk([(0.0, 0.0), (0.0, 9.0)]).write_canonical(tmp_path / "short")
     out = tmp_path / "models"
-    assert main(["fit-steps", str(d), "--out", str(out)]) == 1
+    # No device gets a model: an empty result is an error (exit 2), listed with the reason.
+    assert main(["fit-steps", str(d), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "not fitted: synthetic phone:" in err
     assert list(out.iterdir()) == []

@@ -3,6 +3,8 @@
 Each subcommand lives in ``indoornav/commands/<name>.py`` with two functions: ``add_parser(subparsers)``
 and ``run(args) -> int``. Errors of the engine and the readers are printed as one line naming the file,
 line and field, never as a traceback; the exit code says what happened (0 ok, 1 partial failure, 2 error).
+Every command checks its output paths before it starts work (``commands/_outputs.py``: one line per bad
+path) and writes its results atomically; an empty result is an error, never an empty file.
 """
 
 from __future__ import annotations
@@ -50,10 +52,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
+    from .commands._outputs import OutputPathError
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args._run(args) or 0)
+    except OutputPathError as e:
+        for line in e.problems:
+            print(f"indoornav {args.command}: error: {line}", file=sys.stderr)
+        return EXIT_ERROR
     except IndoornavError as e:
         print(f"indoornav {args.command}: error: {e}", file=sys.stderr)
         return EXIT_ERROR
@@ -62,6 +70,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 130
     except BrokenPipeError:  # e.g. `indoornav config | head`
         return EXIT_OK
+    except OSError as e:
+        # The last line of defence: an output that failed after its checks (a full disk, a folder removed
+        # meanwhile) is one line, never a traceback.
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        print(f"indoornav {args.command}: error: {where}{e.strerror or e}", file=sys.stderr)
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -31,6 +31,7 @@ from .._core import IndoornavError, ReadError
 from ..attitude import BIAS_PRIORS, GYRO_SOURCES, attitude, bias_at, convergence_time_s, flag_mask
 from ..config import load_config
 from ..io import FORMATS, list_logs, read
+from . import _outputs
 
 #: Walks drawn in one plot at most (the rest are listed, not drawn).
 MAX_PANELS = 12
@@ -155,6 +156,12 @@ def run(args: argparse.Namespace) -> int:
     logs: list[str] = []
     for p in args.paths:
         logs.extend(list_logs(p))
+    inputs = logs + [args.config] if args.config else logs
+    json_out = args.json if args.json and args.json != "-" else None
+    _outputs.check(
+        ("--json", json_out, json_out and _outputs.file_problem(json_out, inputs)),
+        ("--plot", args.plot, args.plot and _outputs.file_problem(args.plot, inputs)),
+    )
     quiet = args.json == "-"
     # An injected bias turns the stream into a raw gyro, whatever the OS did to it.
     prior = None if args.bias_prior == "auto" and not any(inj_rps) else args.bias_prior
@@ -182,15 +189,14 @@ def run(args: argparse.Namespace) -> int:
                 f"converged {'-' if conv is None else f'{conv:.1f} s'}" + (f"\n  note: {notes}" if notes else ""),
                 flush=True,
             )
+    _outputs.require(bool(rows), f"no walk could be calibrated ({failed} failed); nothing written")
     if args.json:
         text = json.dumps({"walks": rows}, indent=2)
         if args.json == "-":
             print(text)
         else:
-            with open(args.json, "w", encoding="utf-8") as f:
-                f.write(text + "\n")
+            _outputs.write_text(args.json, text + "\n")
     if args.plot and drawn:
-        plot(drawn, args.plot, args.tolerance_dps)
-    if not rows:
-        return 2
+        with _outputs.atomic_path(args.plot) as tmp:
+            plot(drawn, str(tmp), args.tolerance_dps)
     return 1 if failed else 0

@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from .. import datasets
 from .._core import InputError
 from .. import strategies as strat
 from ..config import load_config
 from ..evaluate import PROTOCOLS, evaluate, table_markdown, to_json
+from . import _outputs
 
 EXIT_OK, EXIT_PARTIAL = 0, 1
 
@@ -50,6 +50,11 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 0:
         raise strat.StrategyError(f"--jobs must be 0 (one per CPU) or more, not {args.jobs}")
     names = strat.resolve(args.strategies)
+    inputs = [args.dataset] + ([args.config] if args.config else [])
+    _outputs.check(
+        ("--json", args.json, args.json and _outputs.file_problem(args.json, inputs)),
+        ("--report", args.report, args.report and _outputs.folder_problem(args.report, inputs)),
+    )
     config = load_config(args.config)
     ds = datasets.discover(args.dataset)
     ev = evaluate(
@@ -59,8 +64,7 @@ def run(args: argparse.Namespace) -> int:
     print(table_markdown(result), end="")
     try:
         if args.json:
-            Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-            Path(args.json).write_text(json.dumps(result, indent=1) + "\n", encoding="utf-8")
+            _outputs.write_text(args.json, json.dumps(result, indent=1) + "\n")
         if args.report:
             from ..report import write_report
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-from pathlib import Path
 
 from ..config import load_config
 from ..wifi import SINGLE_SCAN_METHODS, fingerprint_eval
+from . import _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -36,6 +36,8 @@ def _fmt(v: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    inputs = [args.train, args.test] + ([args.config] if args.config else [])
+    _outputs.check(("--json", args.json, args.json and _outputs.file_problem(args.json, inputs)))
     config = load_config(args.config)
     res = fingerprint_eval(args.train, args.test, args.method, config)
     s = res.summary
@@ -45,8 +47,9 @@ def run(args: argparse.Namespace) -> int:
     others = {k: v for k, v in sorted(res.reasons.items()) if k != "accepted"}
     if others:
         print("  not located: " + ", ".join(f"{k} {v}" for k, v in others.items()))
+    _outputs.require(res.located > 0, f"no test row could be located; {args.json or 'nothing'} not written")
     if args.json:
-        # NaN is not JSON: write null for statistics of an empty set.
+        # NaN is not JSON: write null for statistics that have no value.
         clean = {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in s.items()}
-        Path(args.json).write_text(json.dumps(clean, indent=2) + "\n", encoding="utf-8")
-    return 0 if res.located > 0 else 1
+        _outputs.write_text(args.json, json.dumps(clean, indent=2) + "\n")
+    return 0

@@ -5,7 +5,8 @@ or ``indoornav.StepModel.from_toml`` from Python.
 
 Each file is written atomically (a temporary file in DIR renamed over the target), so an interrupted run
 never leaves a half-written model. A device whose walks give too few usable truth segments is listed with the
-reason and gets no file; the exit code is then 1. ``--json`` writes::
+reason and gets no file; the exit code is then 1, or 2 (an error, no JSON written) when no device gets a
+model. The output folder and the JSON path are checked before any walk is read. ``--json`` writes::
 
     {"models": [{"device", "file", "law", "params": {...}, "fit": {"walks_count", "segments_count",
                  "residual_percent", ...}}], "not_fitted": [{"device", "reason"}]}
@@ -26,6 +27,7 @@ from .._core import InputError, InsufficientDataError
 from ..config import load_config
 from ..io import list_logs, read
 from ..pdr import StepModel, fit_step_model, step_segments
+from . import _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -62,6 +64,12 @@ def write_model(model: StepModel, path: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     logs = [log for p in args.paths for log in list_logs(p)]
+    inputs = logs + [args.config] if args.config else logs
+    json_out = args.json if args.json and args.json != "-" else None
+    _outputs.check(
+        ("--out", args.out, _outputs.folder_problem(args.out, inputs)),
+        ("--json", json_out, json_out and _outputs.file_problem(json_out, inputs)),
+    )
     recs = [read(p, config=config) for p in logs]
     out_dir = Path(args.out)
     try:
@@ -97,10 +105,11 @@ def run(args: argparse.Namespace) -> int:
         )
     for nf in not_fitted:
         print(f"not fitted: {nf['device']}: {nf['reason']}", file=sys.stderr)
+    _outputs.require(bool(models), "no device has enough truth segments for a model; nothing written")
     if args.json:
         text = json.dumps({"models": models, "not_fitted": not_fitted}, indent=2) + "\n"
         if args.json == "-":
             sys.stdout.write(text)
         else:
-            Path(args.json).write_text(text, encoding="utf-8")
+            _outputs.write_text(args.json, text)
     return 1 if not_fitted else 0

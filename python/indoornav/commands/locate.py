@@ -23,6 +23,7 @@ from ..config import load_config
 from ..evaluate.runner import default_reader
 from ..evaluate.scoring import score
 from ..trajectory import Trajectory
+from . import _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -133,6 +134,8 @@ def run(args: argparse.Namespace) -> int:
     suffix = out.suffix.lower()
     if suffix not in (".csv", ".geojson", ".json"):
         raise strat.StrategyError(f"--out {out}: the suffix must be .csv or .geojson")
+    inputs = [p for p in (args.log, args.site_map, args.config, args.step_model) if p and p != "-"]
+    _outputs.check(("--out", args.out, _outputs.file_problem(out, inputs)))
     info = strat.info(args.strategy)
     if not info.available:
         strat.resolve(args.strategy)  # raises with the list of available strategies
@@ -153,11 +156,13 @@ def run(args: argparse.Namespace) -> int:
         raise
     except Exception as e:  # a strategy's own bug: one line with its class, as evaluate reports it
         raise strat.StrategyError(f"strategy {args.strategy!r} failed: {type(e).__name__}: {e}") from None
+    _outputs.require(len(traj) > 0, f"strategy {args.strategy!r} gave no position for {args.log}; {out} not written")
     try:
-        if suffix == ".csv":
-            write_csv(traj, out)
-        else:
-            out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
+        with _outputs.atomic_path(out) as tmp:
+            if suffix == ".csv":
+                write_csv(traj, tmp)
+            else:
+                tmp.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
     except OSError as e:
         raise InputError(f"cannot write {out}: {e.strerror or e}") from None
     # The truth points of the given start pose are not scored, as in indoornav evaluate.

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 
+from . import _outputs
+
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("map-plot", help="plot a site map (magnetic intensity, weighted AP count, APs, quality) as PNGs")
@@ -22,8 +24,10 @@ def run(args: argparse.Namespace) -> int:
     from ..mapplots import find_floor_image, save_map_plots
     from ..survey import load_site_map
 
+    _outputs.check(("--out", args.out, _outputs.folder_problem(args.out, [args.map])))
     site = load_site_map(args.map)
     written = save_map_plots(site, args.out, search_dirs=args.image_dir, dpi=args.dpi)
+    _outputs.require(bool(written), f"the site map {args.map} has nothing to draw; no plot written")
     if site.floor_plan and find_floor_image(site, args.image_dir) is None:
         print(f"note: floor-plan image {site.floor_plan['image_path']} not found; plots drawn without it (use --image-dir)")
     for p in written:

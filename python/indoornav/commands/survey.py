@@ -1,7 +1,9 @@
 """``indoornav survey LOG... --out SITE.db [--config FILE]``: build a site map from survey walks.
 
 Each LOG is a log file or a folder of logs. Walks are read and labelled one at a time, with a progress bar on
-stderr; the map is written atomically (an interrupted run leaves no partial file at SITE.db).
+stderr; the map is written atomically (an interrupted run leaves no partial file at SITE.db). SITE.db may
+name a new file or an existing indoornav site map, never another file and never one of the inputs; the
+output paths are checked before any walk is read.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import time
 from typing import Any, Optional
 
 from ..config import load_config
+from . import _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -23,7 +26,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Label survey walks (walk-survey, thesis 4.2.1) and build the site map file.",
     )
     p.add_argument("logs", nargs="+", metavar="LOG", help="survey log files or folders of logs")
-    p.add_argument("--out", required=True, metavar="SITE.db", help="site-map file to write (replaced atomically)")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="SITE.db",
+        help="site-map file to write (a new file, or an existing site map replaced atomically)",
+    )
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
     p.add_argument("--no-ap-localization", action="store_true", help="keep AP statistics only, do not localise APs")
     p.add_argument("--report", metavar="FILE.json", help="write the per-walk labelling report (residual per link) as JSON")
@@ -92,6 +100,11 @@ def run(args: argparse.Namespace) -> int:
     if not logs:
         print("indoornav survey: error: no log files given", file=sys.stderr)
         return 2
+    inputs = logs + [args.config] if args.config else logs
+    _outputs.check(
+        ("--out", args.out, _outputs.file_problem(args.out, inputs, site_map=True)),
+        ("--report", args.report, args.report and _outputs.file_problem(args.report, inputs)),
+    )
     bar = ProgressBar(len(logs), enabled=not args.quiet)
     reports: list[dict[str, Any]] = []
     skipped: list[tuple[str, str]] = []
@@ -106,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
             skip_bad_walks=args.skip_bad_walks,
             skipped=skipped,
         )
+        _outputs.require(len(site.walks) > 0, f"no walk could be used; {args.out} not written")
         bar.update(len(logs), "writing " + args.out)
         save_site_map(site, args.out)
     finally:
@@ -128,8 +142,7 @@ def run(args: argparse.Namespace) -> int:
     if args.report:
         from ..survey import _jsonable
 
-        with open(args.report, "w", encoding="utf-8") as f:
-            json.dump(_jsonable(reports), f, indent=1)
+        _outputs.write_text(args.report, json.dumps(_jsonable(reports), indent=1))
     for path, reason in skipped:
         print(f"indoornav survey: skipped {path}: {reason}", file=sys.stderr)
     return 1 if skipped else 0
