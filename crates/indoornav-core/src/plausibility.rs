@@ -364,9 +364,11 @@ impl TimeCheck {
             return TimeVerdict::Keep;
         };
         if let Some(r) = self.replay {
-            // Back on the stream's own time line: past its latest, or far from the replayed one and within the
-            // reorder tolerance of the latest. Otherwise the sample continues the replayed time line.
-            let own = t_s > latest || (t_s - r > lim.max_back_s && latest - t_s <= lim.max_back_s);
+            // Back on the stream's own time line: past its latest; or, while the replayed time line is still
+            // far behind (one bad time, not a second copy catching up), far from it and within the reorder
+            // tolerance of the latest. Otherwise the sample continues the replayed time line.
+            let own = t_s > latest
+                || (latest - r > 2.0 * lim.max_back_s && t_s - r > lim.max_back_s && latest - t_s <= lim.max_back_s);
             if !own {
                 self.replay = Some(r.max(t_s));
                 self.held = held;
@@ -444,6 +446,11 @@ impl ValueCheck {
         self.filled = (self.filled + 1).min(SPIKE_WINDOW);
     }
 
+    /// True when `x` is within `floor` of every value in the window (then also of their median).
+    fn near_window(&self, x: f64, floor: f64) -> bool {
+        self.window[..self.filled].iter().all(|w| (x - w).abs() <= floor)
+    }
+
     /// Median and MAD of the window.
     fn centre(&self) -> (f64, f64) {
         let mut w = self.window;
@@ -480,9 +487,12 @@ impl ValueCheck {
         }
         let norm = if d == 1 { v[0] } else { v[..d].iter().map(|c| c * c).sum::<f64>().sqrt() };
         if lim.spike_floor.is_finite() && self.filled >= SPIKE_MIN_SAMPLES {
-            let (med, mad) = self.centre();
-            let dev = (norm - med).abs();
-            if dev > lim.spike_floor.max(lim.spike_sigmas * MAD_TO_SIGMA * mad) {
+            // Within the floor of every sample in the window, it is within the floor of their median: no sort.
+            let spike = !self.near_window(norm, lim.spike_floor) && {
+                let (med, mad) = self.centre();
+                (norm - med).abs() > lim.spike_floor.max(lim.spike_sigmas * MAD_TO_SIGMA * mad)
+            };
+            if spike {
                 match self.spike_norm {
                     // Two outliers in a row that agree: the level changed. Start the window afresh.
                     Some(prev) if (norm - prev).abs() <= 0.5 * lim.spike_floor => {
@@ -760,6 +770,17 @@ mod tests {
             tc.check(t);
         }
         assert_eq!(tc.check(10.04), TimeVerdict::Keep);
+    }
+
+    #[test]
+    fn a_second_copy_of_a_sparse_stream_is_dropped_to_its_last_record() {
+        // Waypoints 5-8 s apart, written twice: every record of the second copy goes, its last one too (it
+        // comes more than the tolerance after the one before it, at the first copy's latest time).
+        let times = [0.0, 4.8, 12.9, 18.3, 25.2];
+        let mut tc = TimeCheck::new(TimeLimits::events(5.0, 3600.0).starting_at(0.0));
+        assert!(times.iter().all(|t| tc.check(*t) == TimeVerdict::Keep));
+        assert!(times.iter().all(|t| tc.check(*t) == TimeVerdict::Backwards));
+        assert_eq!(tc.check(30.0), TimeVerdict::Keep);
     }
 
     #[test]

@@ -70,9 +70,14 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
-def file_problem(path: PathLike, inputs: Iterable[PathLike] = (), site_map: bool = False) -> Optional[str]:
-    """Why ``path`` cannot take an output file, or None. ``inputs`` are files the command reads (never to be
-    replaced); with ``site_map`` an existing file must be an indoornav site map to be replaced."""
+def file_problem(
+    path: Optional[PathLike], inputs: Iterable[PathLike] = (), site_map: bool = False
+) -> Optional[str]:
+    """Why ``path`` cannot take an output file, or None (also for no path). ``inputs`` are files the command
+    reads (never to be replaced); with ``site_map`` an existing file must be an indoornav site map to be
+    replaced."""
+    if path is None:
+        return None
     p = Path(path)
     if str(path) == "":
         return "empty path"
@@ -90,8 +95,10 @@ def file_problem(path: PathLike, inputs: Iterable[PathLike] = (), site_map: bool
     return _folder_problem(parent)
 
 
-def folder_problem(path: PathLike, inputs: Iterable[PathLike] = ()) -> Optional[str]:
-    """Why ``path`` cannot be (or become) a folder for output files, or None."""
+def folder_problem(path: Optional[PathLike], inputs: Iterable[PathLike] = ()) -> Optional[str]:
+    """Why ``path`` cannot be (or become) a folder for output files, or None (also for no path)."""
+    if path is None:
+        return None
     p = Path(path)
     if str(path) == "":
         return "empty path"

@@ -159,8 +159,8 @@ def run(args: argparse.Namespace) -> int:
     inputs = logs + [args.config] if args.config else logs
     json_out = args.json if args.json and args.json != "-" else None
     _outputs.check(
-        ("--json", json_out, json_out and _outputs.file_problem(json_out, inputs)),
-        ("--plot", args.plot, args.plot and _outputs.file_problem(args.plot, inputs)),
+        ("--json", json_out, _outputs.file_problem(json_out, inputs)),
+        ("--plot", args.plot, _outputs.file_problem(args.plot, inputs)),
     )
     quiet = args.json == "-"
     # An injected bias turns the stream into a raw gyro, whatever the OS did to it.

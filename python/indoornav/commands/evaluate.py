@@ -52,8 +52,8 @@ def run(args: argparse.Namespace) -> int:
     names = strat.resolve(args.strategies)
     inputs = [args.dataset] + ([args.config] if args.config else [])
     _outputs.check(
-        ("--json", args.json, args.json and _outputs.file_problem(args.json, inputs)),
-        ("--report", args.report, args.report and _outputs.folder_problem(args.report, inputs)),
+        ("--json", args.json, _outputs.file_problem(args.json, inputs)),
+        ("--report", args.report, _outputs.folder_problem(args.report, inputs)),
     )
     config = load_config(args.config)
     ds = datasets.discover(args.dataset)

@@ -37,7 +37,7 @@ def _fmt(v: float) -> str:
 
 def run(args: argparse.Namespace) -> int:
     inputs = [args.train, args.test] + ([args.config] if args.config else [])
-    _outputs.check(("--json", args.json, args.json and _outputs.file_problem(args.json, inputs)))
+    _outputs.check(("--json", args.json, _outputs.file_problem(args.json, inputs)))
     config = load_config(args.config)
     res = fingerprint_eval(args.train, args.test, args.method, config)
     s = res.summary

@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     json_out = args.json if args.json and args.json != "-" else None
     _outputs.check(
         ("--out", args.out, _outputs.folder_problem(args.out, inputs)),
-        ("--json", json_out, json_out and _outputs.file_problem(json_out, inputs)),
+        ("--json", json_out, _outputs.file_problem(json_out, inputs)),
     )
     recs = [read(p, config=config) for p in logs]
     out_dir = Path(args.out)

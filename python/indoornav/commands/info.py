@@ -92,18 +92,18 @@ def summary(rec: Recording, path: Optional[str] = None) -> dict[str, Any]:
     }
 
 
-# What each plausibility reason means in a warning (docs/formats/plausibility.md); `saturated` and `gap`
-# samples are kept, the others dropped.
+# What each plausibility reason means in a warning (docs/formats/plausibility.md): the noun counted and what
+# happened to it; `saturated` and `gap` samples are kept, the others dropped.
 REASON_TEXT = {
-    "not_finite": "dropped: not a finite number",
-    "out_of_range": "dropped: a value no phone sensor produces",
-    "spike": "dropped: a one-sample spike",
-    "saturated": "kept: an axis at the sensor's full scale",
-    "repeated": "dropped: a line written twice",
-    "frozen": "dropped: the sensor kept repeating one sample (frozen)",
-    "time_backwards": "dropped: time goes back (a concatenated or restarted log?)",
-    "time_jump": "dropped: a wrong timestamp far ahead",
-    "gap": "kept: a gap in the stream longer than reader.sensor_gap_s",
+    "not_finite": ("sample", "dropped: not a finite number"),
+    "out_of_range": ("sample", "dropped: a value no phone sensor produces"),
+    "spike": ("sample", "dropped: a one-sample spike"),
+    "saturated": ("sample", "at the sensor's full scale (kept)"),
+    "repeated": ("sample", "dropped: a line written twice"),
+    "frozen": ("sample", "dropped: the sensor kept repeating one sample"),
+    "time_backwards": ("record", "dropped: time goes back (a concatenated or restarted log?)"),
+    "time_jump": ("record", "dropped: a wrong timestamp far ahead"),
+    "gap": ("gap", "longer than reader.sensor_gap_s (nothing dropped)"),
 }
 
 
@@ -112,8 +112,8 @@ def warnings(plausibility: dict[str, dict[str, int]]) -> list[str]:
     out = []
     for stream, counts in sorted(plausibility.items()):
         for reason, n in sorted(counts.items()):
-            what = "gap" if reason == "gap" else "sample"
-            out.append(f"{stream}: {n} {what}{'s' if n != 1 else ''} {REASON_TEXT.get(reason, reason)}")
+            noun, text = REASON_TEXT.get(reason, ("sample", reason))
+            out.append(f"{stream}: {n} {noun}{'' if n == 1 else 's'} {text}")
     return out
 
 

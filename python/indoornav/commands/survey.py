@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     inputs = logs + [args.config] if args.config else logs
     _outputs.check(
         ("--out", args.out, _outputs.file_problem(args.out, inputs, site_map=True)),
-        ("--report", args.report, args.report and _outputs.file_problem(args.report, inputs)),
+        ("--report", args.report, _outputs.file_problem(args.report, inputs)),
     )
     bar = ProgressBar(len(logs), enabled=not args.quiet)
     reports: list[dict[str, Any]] = []
