@@ -11,10 +11,11 @@ from __future__ import annotations
 import csv
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Mapping, Union
 
 import numpy as np
+
+from ._files import atomic_path
 
 #: Columns of a trajectory CSV, in order (docs/formats/trajectory.md).
 CSV_COLUMNS = (
@@ -88,19 +89,12 @@ class Trajectory:
         return rows
 
     def to_csv(self, path: Union[str, os.PathLike]) -> None:
-        """Writes the epochs as CSV (:data:`CSV_COLUMNS`, one row per epoch), atomically: a temporary file in
-        the same folder, renamed into place, so a failed write leaves no partial file."""
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-        try:
-            with open(tmp, "w", newline="", encoding="utf-8") as f:
-                w = csv.writer(f, lineterminator="\n")
-                w.writerow(CSV_COLUMNS)
-                w.writerows(self.csv_rows())
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
+        """Writes the epochs as CSV (:data:`CSV_COLUMNS`, one row per epoch), atomically: a failed write
+        leaves no partial file."""
+        with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            w.writerow(CSV_COLUMNS)
+            w.writerows(self.csv_rows())
 
     def validate(self) -> None:
         """Raises ``ValueError`` when the arrays disagree in length, times go backwards or values are not finite."""

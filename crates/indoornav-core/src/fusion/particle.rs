@@ -41,9 +41,9 @@ use crate::wifi::RadioMap;
 #[serde(deny_unknown_fields)]
 pub struct ParticleConfig {
     /// Particles.
-    pub count: usize,
+    pub particles_count: usize,
     /// Seed of the generator (the filter is deterministic).
-    pub seed: u64,
+    pub rng_seed: u64,
     /// Start from WiFi: particles are drawn this far around each candidate RP (standard deviation), m.
     pub init_position_sigma_m: f64,
     /// Start from WiFi: share of particles with a uniform heading when the compass gives one.
@@ -89,9 +89,9 @@ pub struct ParticleConfig {
     /// Fresh particles from the scan: at most this share per scan.
     pub inject_max_ratio: f64,
     /// Smoothing rates of the short- and long-term mean WiFi likelihood that decide the injected share.
-    pub inject_fast_rate: f64,
-    /// See `inject_fast_rate`.
-    pub inject_slow_rate: f64,
+    pub inject_fast_ratio: f64,
+    /// See `inject_fast_ratio`.
+    pub inject_slow_ratio: f64,
     /// The reported position covariance is never below this standard deviation per axis, m.
     pub covariance_floor_m: f64,
 }
@@ -99,7 +99,7 @@ pub struct ParticleConfig {
 impl ParticleConfig {
     /// Range checks; errors name the dotted key.
     pub fn validate(&self) -> Result<()> {
-        check_count("particle.count", self.count, 10, 1_000_000)?;
+        check_count("particle.particles_count", self.particles_count, 10, 1_000_000)?;
         check_range("particle.init_position_sigma_m", self.init_position_sigma_m, 0.0, 100.0)?;
         check_range("particle.init_uniform_heading_ratio", self.init_uniform_heading_ratio, 0.0, 1.0)?;
         check_range("particle.init_min_heading_sigma_deg", self.init_min_heading_sigma_deg, 0.0, 180.0)?;
@@ -120,8 +120,8 @@ impl ParticleConfig {
         check_range("particle.resample_ess_ratio", self.resample_ess_ratio, 0.0, 1.0)?;
         check_range("particle.resample_jitter_m", self.resample_jitter_m, 0.0, 10.0)?;
         check_range("particle.inject_max_ratio", self.inject_max_ratio, 0.0, 1.0)?;
-        check_range("particle.inject_fast_rate", self.inject_fast_rate, 0.0, 1.0)?;
-        check_range("particle.inject_slow_rate", self.inject_slow_rate, 0.0, 1.0)?;
+        check_range("particle.inject_fast_ratio", self.inject_fast_ratio, 0.0, 1.0)?;
+        check_range("particle.inject_slow_ratio", self.inject_slow_ratio, 0.0, 1.0)?;
         check_range("particle.covariance_floor_m", self.covariance_floor_m, 0.0, 100.0)?;
         Ok(())
     }
@@ -205,12 +205,12 @@ impl ParticleFilter {
         t_s: f64,
     ) -> Result<ParticleFilter> {
         cfg.validate()?;
-        let n = cfg.count;
+        let n = cfg.particles_count;
         Ok(ParticleFilter {
             cfg: cfg.clone(),
             filter_cfg: filter.clone(),
             walkable: walkable.clone(),
-            rng: Rng::new(cfg.seed),
+            rng: Rng::new(cfg.rng_seed),
             t_s,
             x: vec![0.0; n],
             y: vec![0.0; n],
@@ -495,7 +495,7 @@ impl ParticleFilter {
     /// Augmented Monte Carlo localisation: track the mean likelihood fast and slow; when the fast one drops
     /// below the slow one, the cloud no longer explains the scans and a share of it is redrawn from this scan.
     fn inject(&mut self, start: &WifiStartInput<'_>, weights: &[f64], mean_lik: f64) {
-        let (af, asl) = (self.cfg.inject_fast_rate, self.cfg.inject_slow_rate);
+        let (af, asl) = (self.cfg.inject_fast_ratio, self.cfg.inject_slow_ratio);
         if self.w_slow == 0.0 {
             self.w_fast = mean_lik;
             self.w_slow = mean_lik;

@@ -66,7 +66,7 @@ pub struct SurveyConfig {
     /// Compass: steps whose field differs from the median by more than this share of it are left out.
     pub heading_max_field_deviation_ratio: f64,
     /// Compass: fewest steps in all for a calibration.
-    pub heading_min_steps_total: usize,
+    pub heading_min_total_steps: usize,
     /// Walkable space: raster cell, metres.
     pub walkable_cell_m: f64,
     /// Walkable space: surveyed positions make the cells within this distance walkable, metres.
@@ -106,7 +106,7 @@ impl SurveyConfig {
         check_range("survey.heading_max_turn_deg", self.heading_max_turn_deg, 0.1, 180.0)?;
         check_count("survey.heading_min_steps_count", self.heading_min_steps_count, 1, 1000)?;
         check_range("survey.heading_max_field_deviation_ratio", self.heading_max_field_deviation_ratio, 0.0, 10.0)?;
-        check_count("survey.heading_min_steps_total", self.heading_min_steps_total, 1, 1_000_000)?;
+        check_count("survey.heading_min_total_steps", self.heading_min_total_steps, 1, 1_000_000)?;
         check_range("survey.walkable_cell_m", self.walkable_cell_m, 0.05, 10.0)?;
         check_range("survey.walkable_buffer_m", self.walkable_buffer_m, 0.0, 100.0)?;
         Ok(())

@@ -208,7 +208,7 @@ impl SiteMapBuilder {
             localize_site_map_aps(&mut self.map, &self.aps_cfg, self.missing_rss_dbm);
         }
         let s = &self.survey_cfg;
-        self.map.heading = self.compass.finish(&s.heading_settings(), s.heading_min_steps_total);
+        self.map.heading = self.compass.finish(&s.heading_settings(), s.heading_min_total_steps);
         self.map.walkable = walkable_space(&self.map, &s.walkable_settings());
         self.map
     }
