@@ -149,7 +149,8 @@ def test_cross_device_reports_each_direction_and_the_worse(shared_data, doubles,
     ]
     assert cd["worse"]["rms_m"] == max(d["rms_m"] for d in cd["directions"])
     assert sum(d["n"] for d in cd["directions"]) == result["strategies"]["fake"]["overall"]["n"]
-    assert all(w["notes"] == ["init wifi"] for w in result["strategies"]["fake"]["per_walk"])
+    # The old name of the start from nothing is an alias: the strategy is told `none`.
+    assert all(w["notes"] == ["init none"] for w in result["strategies"]["fake"]["per_walk"])
     assert result["strategies"]["fake"]["overall"]["n"] == 280  # --init wifi: every landmark is scored
     off = result["strategies"]["offset"]
     assert off["overall"]["mean_m"] == pytest.approx(5.0) and off["general"]["rms_m"] == pytest.approx(5.0)

@@ -27,16 +27,18 @@ from .trajectory import Trajectory
 @dataclass(frozen=True)
 class Init:
     """How a strategy is initialised: ``truth`` (the first truth point's time, position and floor, as the
-    competitions give it) or ``wifi`` (the strategy finds its own start from WiFi alone)."""
+    competitions give it) or ``none`` (nothing of the truth: the strategy finds its own start from WiFi, the
+    compass and the map; ``wifi`` is its old name and means the same)."""
 
     kind: str
 
-    KINDS = ("truth", "wifi")
+    KINDS = ("truth", "none", "wifi")
 
     @classmethod
     def for_recording(cls, kind: str, recording: Any) -> "Init":
         if kind not in cls.KINDS:
             raise StrategyError(f"unknown initialisation {kind!r}; known: {', '.join(cls.KINDS)}")
+        kind = "none" if kind == "wifi" else kind
         if kind == "truth" and len(recording.truth_t_s) == 0:
             raise InsufficientDataError(f"{recording.path}: --init truth needs a truth point, the log has none")
         return cls(kind)

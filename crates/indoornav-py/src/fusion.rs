@@ -83,6 +83,13 @@ impl PyPreparedMap {
         self.inner.site().to_string()
     }
 
+    /// The WiFi likelihood's width on this site (learned from its survey, leave one walk out), a dict, or
+    /// None.
+    #[getter]
+    fn likelihood_calibration<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyAny>>> {
+        self.inner.likelihood_calibration().map(|c| to_py(py, c)).transpose()
+    }
+
     /// What the map cannot do, in plain words.
     #[getter]
     fn notes(&self) -> Vec<String> {
@@ -203,10 +210,11 @@ fn locate<'py>(
             if let Ok(name) = v.extract::<String>() {
                 match name.as_str() {
                     "truth" => Init::Truth,
-                    "wifi" => Init::Wifi,
+                    // `wifi` is the name the start from nothing had before (`--init wifi`).
+                    "none" | "wifi" => Init::Nothing,
                     other => {
                         return Err(StrategyError::new_err(format!(
-                            "unknown initialisation {other:?}; known: truth, wifi, or a start-pose dict"
+                            "unknown initialisation {other:?}; known: truth, none (alias wifi), or a start-pose dict"
                         )))
                     }
                 }

@@ -521,6 +521,14 @@ impl PyWifiLocator {
         fix_to_dict(py, &fix)
     }
 
+    /// The last scan's RMS fingerprint distance to every RP of the map, dB (what the particle filter's WiFi
+    /// likelihood reads); empty before the first usable scan.
+    fn distances_to_rps<'py>(&mut self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let mut out = Vec::new();
+        self.inner.distances_to_rps(&self.map, &mut out);
+        PyArray1::from_vec(py, out)
+    }
+
     /// Forgets earlier scans and fixes.
     fn reset(&mut self) {
         self.inner.reset();

@@ -317,6 +317,7 @@ def evaluate(
     """
     if init not in strat.Init.KINDS:
         raise strat.StrategyError(f"unknown initialisation {init!r}; known: {', '.join(strat.Init.KINDS)}")
+    init = "none" if init == "wifi" else init  # the old name of the start from nothing
     specs = []
     for name in strategy_names:
         s = strat.info(name)

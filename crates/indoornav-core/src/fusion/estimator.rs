@@ -52,6 +52,11 @@ pub trait Estimator: Send + Sync {
         None
     }
 
+    /// Whether a magnetic match now would be of use (false spares the matching).
+    fn wants_magnetic_match(&self) -> bool {
+        true
+    }
+
     /// What a particle filter did (resamplings, injections), for the diagnostics.
     fn particle_stats(&self) -> Option<ParticleStats> {
         None

@@ -9,12 +9,13 @@
 //! when they degenerate, and a share of fresh hypotheses is drawn from the WiFi scan when the cloud stops
 //! explaining the scans (the phone was carried somewhere else, or the start was wrong).
 //!
-//! - Start: from the first scan with enough APs, the particles are drawn around the scan's nearest RPs
-//!   (weighted by how well each matches), on walkable ground; the headings from the site's compass
+//! - Start: from the first scan with enough APs, the particles are drawn around the RPs that match it
+//!   (each in proportion to its likelihood), on walkable ground; the headings from the site's compass
 //!   (`magnetic::heading`) where the map has one and the field is trusted, with a share of uniform
 //!   headings; uniform otherwise. From a known pose, tightly around it.
-//! - WiFi likelihood: a mixture over the scan's nearest RPs, each weighted by its fingerprint distance
-//!   relative to the best one (a device offset shifts every distance alike), with an outlier floor.
+//! - WiFi likelihood (`wifi::calibration`): each particle reads the scan's fingerprint distance to the RP
+//!   nearest to it, against the best distance anywhere, with the site's calibrated width and an outlier
+//!   floor; a particle with no RP near it gets `wifi_unmapped_ratio`.
 //! - Magnetic likelihood: a mixture over the matcher's candidates inside the cloud's area, each weighted by
 //!   its DTW cost, with an outlier floor.
 //! - Output: the weighted mean, or, when that falls off the walkable space, the dominant mode; the
@@ -33,7 +34,6 @@ use crate::random::Rng;
 use crate::units::{deg_to_rad, wrap_pi};
 use crate::validate::{check_count, check_range};
 use crate::walkable::{Cell, WalkableSpace};
-use crate::wifi::knn::Neighbour;
 use crate::wifi::RadioMap;
 
 /// `[particle]`: the particle filter of structure 3.
@@ -62,13 +62,13 @@ pub struct ParticleConfig {
     pub off_map_weight_ratio: f64,
     /// Weight factor of a step that ends in a wall of the plan.
     pub wall_weight_ratio: f64,
-    /// WiFi: the scan's nearest RPs in the likelihood.
-    pub wifi_candidates_count: usize,
-    /// WiFi: fingerprint distance (RMS per AP) over the best one at which a candidate's weight falls to
-    /// exp(-1/2), dB.
-    pub wifi_rms_sigma_db: f64,
-    /// WiFi: spatial spread of each candidate's mixture component, m.
-    pub wifi_position_sigma_m: f64,
+    /// WiFi: width of the likelihood in fingerprint distance (RMS per AP) over the best: the site's own
+    /// figure (`wifi::calibration`), never below this, dB.
+    pub wifi_min_rms_sigma_db: f64,
+    /// WiFi: a particle reads the likelihood off the RP nearest to it within this distance, m.
+    pub wifi_rp_radius_m: f64,
+    /// WiFi: likelihood (relative to the best place's) of a particle with no RP within the radius.
+    pub wifi_unmapped_ratio: f64,
     /// WiFi: the likelihood never falls below this share of its peak (an outlier scan cannot kill the
     /// truth).
     pub wifi_outlier_ratio: f64,
@@ -82,16 +82,20 @@ pub struct ParticleConfig {
     /// Magnetic matching searches within this many standard deviations of the cloud (and at least
     /// `magnetic.min_search_radius_m`), up to `magnetic.max_search_radius_m`.
     pub mm_search_sigma: f64,
+    /// Magnetic matching refines a cloud, it does not find one: it runs only while the cloud's standard
+    /// deviation (major axis) is below this, m.
+    pub mm_max_cloud_sigma_m: f64,
     /// Resample when the effective sample size falls below this share of the particles.
     pub resample_ess_ratio: f64,
     /// Position jitter after resampling, m.
     pub resample_jitter_m: f64,
     /// Fresh particles from the scan: at most this share per scan.
     pub inject_max_ratio: f64,
-    /// Smoothing rates of the short- and long-term mean WiFi likelihood that decide the injected share.
+    /// Smoothing rate of the running mean WiFi likelihood of the cloud that decides the injected share.
     pub inject_fast_ratio: f64,
-    /// See `inject_fast_ratio`.
-    pub inject_slow_ratio: f64,
+    /// Injection starts when that running mean falls below this share of the likelihood a cloud at the
+    /// true place sees (the site's calibration).
+    pub inject_below_expected_ratio: f64,
     /// The reported position covariance is never below this standard deviation per axis, m.
     pub covariance_floor_m: f64,
 }
@@ -109,36 +113,57 @@ impl ParticleConfig {
         check_range("particle.step_scale_walk_sigma_ratio", self.step_scale_walk_sigma_ratio, 0.0, 0.5)?;
         check_range("particle.off_map_weight_ratio", self.off_map_weight_ratio, 0.0, 1.0)?;
         check_range("particle.wall_weight_ratio", self.wall_weight_ratio, 0.0, 1.0)?;
-        check_count("particle.wifi_candidates_count", self.wifi_candidates_count, 1, 1000)?;
-        check_range("particle.wifi_rms_sigma_db", self.wifi_rms_sigma_db, 0.01, 100.0)?;
-        check_range("particle.wifi_position_sigma_m", self.wifi_position_sigma_m, 0.1, 100.0)?;
+        check_range("particle.wifi_min_rms_sigma_db", self.wifi_min_rms_sigma_db, 0.01, 100.0)?;
+        check_range("particle.wifi_rp_radius_m", self.wifi_rp_radius_m, 0.1, 100.0)?;
+        check_range("particle.wifi_unmapped_ratio", self.wifi_unmapped_ratio, 0.0, 1.0)?;
         check_range("particle.wifi_outlier_ratio", self.wifi_outlier_ratio, 0.0, 1.0)?;
         check_range("particle.mm_cost_sigma_ut2", self.mm_cost_sigma_ut2, 1e-3, 1e6)?;
         check_range("particle.mm_position_sigma_m", self.mm_position_sigma_m, 0.1, 100.0)?;
         check_range("particle.mm_outlier_ratio", self.mm_outlier_ratio, 0.0, 1.0)?;
         check_range("particle.mm_search_sigma", self.mm_search_sigma, 0.1, 100.0)?;
+        check_range("particle.mm_max_cloud_sigma_m", self.mm_max_cloud_sigma_m, 0.0, 1000.0)?;
         check_range("particle.resample_ess_ratio", self.resample_ess_ratio, 0.0, 1.0)?;
         check_range("particle.resample_jitter_m", self.resample_jitter_m, 0.0, 10.0)?;
         check_range("particle.inject_max_ratio", self.inject_max_ratio, 0.0, 1.0)?;
         check_range("particle.inject_fast_ratio", self.inject_fast_ratio, 0.0, 1.0)?;
-        check_range("particle.inject_slow_ratio", self.inject_slow_ratio, 0.0, 1.0)?;
+        check_range("particle.inject_below_expected_ratio", self.inject_below_expected_ratio, 0.0, 1.0)?;
         check_range("particle.covariance_floor_m", self.covariance_floor_m, 0.0, 100.0)?;
         Ok(())
     }
 }
 
-/// Where the particles start from WiFi: the scan's nearest RPs on the map, and the heading, when known.
+/// One WiFi scan as the particle filter weighs it: its fingerprint distance to every RP of the map, and
+/// the heading from the compass, when known (for the particles drawn from the scan).
 pub struct WifiStartInput<'a> {
     /// Time of the scan, seconds.
     pub t_s: f64,
-    /// The radio map the candidates index.
+    /// The radio map.
     pub radio: &'a RadioMap,
-    /// The scan's nearest RPs, nearest first.
-    pub candidates: &'a [Neighbour],
+    /// RMS fingerprint distance of the scan to each RP (`wifi::calibration::rms_to_all`), dB.
+    pub rms_db: &'a [f64],
+    /// Width of the likelihood in fingerprint distance over the best, dB (the site's calibration).
+    pub rms_sigma_db: f64,
+    /// Mean likelihood a cloud at the true place sees (the site's calibration): the reference that tells
+    /// a lost cloud.
+    pub expected_likelihood: f64,
     /// Site-frame walking heading from the compass and its standard deviation, radians, when trusted.
     pub heading: Option<(f64, f64)>,
-    /// Floor of the start when no candidate says otherwise.
+    /// Floor of the start when no RP says otherwise.
     pub floor: i32,
+}
+
+impl WifiStartInput<'_> {
+    /// The best (smallest) distance, dB (infinite without RPs).
+    fn best_db(&self) -> f64 {
+        self.rms_db.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min)
+    }
+
+    /// The likelihood of each RP relative to the best one.
+    fn rp_weights(&self) -> Vec<f64> {
+        let best = self.best_db();
+        let s = self.rms_sigma_db;
+        self.rms_db.iter().map(|d| if d.is_finite() { (-0.5 * ((d - best) / s).powi(2)).exp() } else { 0.0 }).collect()
+    }
 }
 
 /// The particle filter. See the module documentation.
@@ -157,9 +182,8 @@ pub struct ParticleFilter {
     w: Vec<f64>,
     /// Likelihood scratch.
     lik: Vec<f64>,
-    /// Short- and long-term mean WiFi likelihood (augmented MCL), 0 before the first scan.
-    w_fast: f64,
-    w_slow: f64,
+    /// Running mean WiFi likelihood of the cloud (augmented MCL), `None` before the first scan.
+    w_fast: Option<f64>,
     /// The summary, refreshed after every change.
     summary: Summary,
     /// Counters for the diagnostics.
@@ -219,8 +243,7 @@ impl ParticleFilter {
             floor: vec![0; n],
             w: vec![1.0 / n as f64; n],
             lik: vec![0.0; n],
-            w_fast: 0.0,
-            w_slow: 0.0,
+            w_fast: None,
             summary: Summary::default(),
             stats: ParticleStats::default(),
         })
@@ -251,35 +274,35 @@ impl ParticleFilter {
         Ok(pf)
     }
 
-    /// Particles drawn around a scan's nearest RPs. Errors: no candidate.
+    /// Particles drawn around the RPs that match a scan. Errors: no RP matches at all.
     pub fn from_wifi(
         start: &WifiStartInput<'_>,
         cfg: &ParticleConfig,
         filter: &FilterConfig,
         walkable: &WalkableSpace,
     ) -> Result<ParticleFilter> {
-        let weights = candidate_weights(start.candidates, cfg.wifi_rms_sigma_db);
-        if weights.is_empty() {
-            return Err(Error::insufficient("particle filter start", "the scan has no candidate RP"));
+        let weights = start.rp_weights();
+        if !(weights.iter().sum::<f64>() > 0.0) {
+            return Err(Error::insufficient("particle filter start", "no RP of the map matches the scan"));
         }
         let mut pf = ParticleFilter::empty(cfg, filter, walkable, start.t_s)?;
         let total: f64 = weights.iter().sum();
         for i in 0..pf.x.len() {
-            pf.draw_from_candidates(i, start, &weights, total);
+            pf.draw_from_rps(i, start, &weights, total);
         }
         pf.summarise();
         Ok(pf)
     }
 
-    /// Redraws particle `i` around one candidate (chosen by weight) on walkable ground where it can.
-    fn draw_from_candidates(&mut self, i: usize, start: &WifiStartInput<'_>, weights: &[f64], total: f64) {
+    /// Redraws particle `i` around one RP (chosen by weight) on walkable ground where it can.
+    fn draw_from_rps(&mut self, i: usize, start: &WifiStartInput<'_>, weights: &[f64], total: f64) {
         let mut u = self.rng.uniform() * total;
         let mut c = 0;
         while c + 1 < weights.len() && u >= weights[c] {
             u -= weights[c];
             c += 1;
         }
-        let rp = start.candidates[c].rp as usize;
+        let rp = c;
         let [cx, cy] = start.radio.rp_xy(rp);
         let floor = start.radio.rp_floor(rp);
         let s = self.cfg.init_position_sigma_m;
@@ -301,6 +324,18 @@ impl ParticleFilter {
             _ => self.rng.range(-std::f64::consts::PI, std::f64::consts::PI),
         };
         self.k[i] = self.cfg.init_step_scale_sigma_ratio * self.rng.normal();
+    }
+
+    /// A particle index drawn with probability equal to its weight.
+    fn draw_by_weight(&mut self) -> usize {
+        let mut u = self.rng.uniform();
+        for (i, w) in self.w.iter().enumerate() {
+            if u < *w {
+                return i;
+            }
+            u -= w;
+        }
+        self.w.len() - 1
     }
 
     /// The particle count.
@@ -329,8 +364,9 @@ impl ParticleFilter {
     }
 
     /// Multiplies the weights by `self.lik` (each at least `floor_ratio` of the largest), renormalises, and
-    /// returns the weighted mean likelihood before (for the injection). A likelihood that is zero for every
-    /// particle leaves the weights as they were.
+    /// returns the weighted mean likelihood before (for the injection; the likelihoods are relative to the
+    /// best-matching place, so 1 is a perfect fit). A likelihood that is zero for every particle leaves the
+    /// weights as they were.
     fn reweigh(&mut self, floor_ratio: f64) -> f64 {
         let peak = self.lik.iter().cloned().fold(0.0, f64::max);
         if !(peak > 0.0 && peak.is_finite()) {
@@ -340,13 +376,12 @@ impl ParticleFilter {
         let mut mean = 0.0;
         let mut sum = 0.0;
         for i in 0..self.w.len() {
-            let l = self.lik[i].max(floor);
-            mean += self.w[i] * l;
-            self.w[i] *= l;
+            mean += self.w[i] * self.lik[i];
+            self.w[i] *= self.lik[i].max(floor);
             sum += self.w[i];
         }
         self.normalise(sum);
-        mean / peak
+        mean
     }
 
     fn normalise(&mut self, sum: f64) {
@@ -419,20 +454,16 @@ impl ParticleFilter {
             (sw > 0.0).then(|| ([sx / sw, sy / sw], sw))
         };
         let Some((mut xy, _)) = mean(self, &|_| true) else { return };
-        let off = !self.walkable.is_empty()
-            && self.walkable.grid(floor).is_some()
-            && !self.walkable.cell(floor, xy[0], xy[1]).is_walkable();
-        if off {
-            // The mean lies between hypotheses (in a wall, across a corridor): report the heaviest particle's
-            // neighbourhood instead.
-            let best = (0..n).filter(|&i| self.floor[i] == floor).max_by(|&a, &b| self.w[a].total_cmp(&self.w[b]));
-            if let Some(b) = best {
-                let (bx, by) = (self.x[b], self.y[b]);
-                let r2 = (3.0 * self.cfg.wifi_position_sigma_m.min(3.0)).powi(2);
-                if let Some((m, _)) = mean(self, &|i| (self.x[i] - bx).powi(2) + (self.y[i] - by).powi(2) <= r2) {
-                    xy = m;
-                    self.stats.mode_outputs += 1;
-                }
+        // The dominant mode: the heaviest 5 m x 5 m neighbourhood (3 x 3 cells of 2.5 m), and the weighted
+        // mean of the particles within 5 m of its centre.
+        let (cx, cy, share) = self.dominant_cell(floor, 2.5);
+        let off = self.walkable.grid(floor).is_some() && !self.walkable.cell(floor, xy[0], xy[1]).is_walkable();
+        // The mean stands for the cloud when it is on walkable ground and the mode holds most of the weight;
+        // otherwise (between hypotheses, in a wall) the mode is the answer.
+        if off || share < 0.8 {
+            if let Some((m, _)) = mean(self, &|i| (self.x[i] - cx).powi(2) + (self.y[i] - cy).powi(2) <= 25.0) {
+                xy = m;
+                self.stats.mode_outputs += 1;
             }
         }
         let (mut cxx, mut cxy, mut cyy, mut sw) = (0.0, 0.0, 0.0, 0.0);
@@ -456,31 +487,55 @@ impl ParticleFilter {
         self.summary = Summary { xy, cov: [[cxx + f2, cxy], [cxy, cyy + f2]], heading_rad: hs.atan2(hc), k: kk, floor };
     }
 
-    /// Weighs the particles by a WiFi scan: a mixture over its nearest RPs (see the module documentation).
-    /// Returns the outcome for the fix record, or `None` when the scan gave no candidate. Then, when the
-    /// cloud explains the scans worse than it used to, replaces a share of the particles by fresh ones from
-    /// the scan.
-    pub fn observe_wifi(&mut self, start: &WifiStartInput<'_>) -> Option<FixOutcome> {
-        let weights = candidate_weights(start.candidates, self.cfg.wifi_rms_sigma_db);
-        if weights.is_empty() {
-            return None;
-        }
-        let inv2s2 = 0.5 / self.cfg.wifi_position_sigma_m.powi(2);
-        let pos: Vec<([f64; 2], i32, f64)> = start
-            .candidates
-            .iter()
-            .zip(&weights)
-            .map(|(c, w)| (start.radio.rp_xy(c.rp as usize), start.radio.rp_floor(c.rp as usize), *w))
-            .collect();
+    /// Centre of the heaviest 3 x 3 block of `cell_m` cells on `floor`, and the share of the floor's weight
+    /// within `2 cell_m` of it.
+    fn dominant_cell(&self, floor: i32, cell_m: f64) -> (f64, f64, f64) {
+        let mut cells: std::collections::HashMap<(i64, i64), f64> = std::collections::HashMap::new();
+        let mut total = 0.0;
         for i in 0..self.x.len() {
-            let mut l = 0.0;
-            for &(p, f, w) in &pos {
-                if f == self.floor[i] {
-                    let d2 = (self.x[i] - p[0]).powi(2) + (self.y[i] - p[1]).powi(2);
-                    l += w * (-d2 * inv2s2).exp();
+            if self.floor[i] == floor {
+                let key = ((self.x[i] / cell_m).floor() as i64, (self.y[i] / cell_m).floor() as i64);
+                *cells.entry(key).or_default() += self.w[i];
+                total += self.w[i];
+            }
+        }
+        let block = |k: &(i64, i64)| -> f64 {
+            let mut s = 0.0;
+            for dx in -1..=1 {
+                for dy in -1..=1 {
+                    s += cells.get(&(k.0 + dx, k.1 + dy)).copied().unwrap_or(0.0);
                 }
             }
-            self.lik[i] = l;
+            s
+        };
+        // Ties go to the lower cell so the answer does not depend on the map's iteration order.
+        let best = cells
+            .keys()
+            .map(|k| (block(k), *k))
+            .max_by(|a, b| a.0.total_cmp(&b.0).then(b.1.cmp(&a.1)))
+            .map_or((0.0, (0, 0)), |b| b);
+        let (c0, c1) = ((best.1 .0 as f64 + 0.5) * cell_m, (best.1 .1 as f64 + 0.5) * cell_m);
+        (c0, c1, if total > 0.0 { best.0 / total } else { 0.0 })
+    }
+
+    /// Weighs the particles by a WiFi scan: each reads the likelihood off the RP nearest to it (see the
+    /// module documentation). Returns the outcome for the fix record, or `None` when no RP matches. Then,
+    /// when the cloud explains the scans worse than it used to, replaces a share of the particles by fresh
+    /// ones from the scan.
+    pub fn observe_wifi(&mut self, start: &WifiStartInput<'_>) -> Option<FixOutcome> {
+        let weights = start.rp_weights();
+        if !(weights.iter().sum::<f64>() > 0.0) {
+            return None;
+        }
+        let (radius, unmapped) = (self.cfg.wifi_rp_radius_m, self.cfg.wifi_unmapped_ratio);
+        for i in 0..self.x.len() {
+            let mut near: Option<(f64, usize)> = None;
+            start.radio.for_each_rp_within(self.x[i], self.y[i], self.floor[i], radius, |rp, d2| {
+                if near.is_none_or(|(b, _)| d2 < b) {
+                    near = Some((d2, rp));
+                }
+            });
+            self.lik[i] = near.map_or(unmapped, |(_, rp)| weights[rp]);
         }
         let before = self.summary.xy;
         let mean_lik = self.reweigh(self.cfg.wifi_outlier_ratio);
@@ -488,34 +543,51 @@ impl ParticleFilter {
         self.inject(start, &weights, mean_lik);
         self.maybe_resample();
         self.summarise();
-        let best = pos.iter().max_by(|a, b| a.2.total_cmp(&b.2)).map_or(before, |p| p.0);
-        Some(self.outcome(best, before))
+        let best = (0..weights.len()).max_by(|&a, &b| weights[a].total_cmp(&weights[b]));
+        Some(self.outcome(best.map_or(before, |rp| start.radio.rp_xy(rp)), before))
     }
 
-    /// Augmented Monte Carlo localisation: track the mean likelihood fast and slow; when the fast one drops
-    /// below the slow one, the cloud no longer explains the scans and a share of it is redrawn from this scan.
+    /// Augmented Monte Carlo localisation: a running mean of the cloud's likelihood; when it falls well
+    /// below what a cloud at the true place sees on this site, the cloud no longer explains the scans and a
+    /// share of it is redrawn from this scan. The reference is the site's calibration, not the cloud's own
+    /// past (a cloud that started in the wrong place would never look worse than it always did).
     fn inject(&mut self, start: &WifiStartInput<'_>, weights: &[f64], mean_lik: f64) {
-        let (af, asl) = (self.cfg.inject_fast_ratio, self.cfg.inject_slow_ratio);
-        if self.w_slow == 0.0 {
-            self.w_fast = mean_lik;
-            self.w_slow = mean_lik;
+        let fast = match self.w_fast {
+            None => mean_lik,
+            Some(f) => f + self.cfg.inject_fast_ratio * (mean_lik - f),
+        };
+        self.w_fast = Some(fast);
+        let reference = self.cfg.inject_below_expected_ratio * start.expected_likelihood;
+        if !(reference > 0.0) {
             return;
         }
-        self.w_fast += af * (mean_lik - self.w_fast);
-        self.w_slow += asl * (mean_lik - self.w_slow);
-        let share = (1.0 - self.w_fast / self.w_slow.max(1e-300)).clamp(0.0, self.cfg.inject_max_ratio);
+        let share = (1.0 - fast / reference).clamp(0.0, self.cfg.inject_max_ratio);
         let count = (share * self.x.len() as f64).round() as usize;
         if count == 0 {
             return;
         }
         let total: f64 = weights.iter().sum();
         let n = self.x.len();
-        // The lightest particles give way; the fresh ones get the mean weight.
+        // The lightest particles give way; the fresh ones get the mean weight. A lost cloud has usually lost
+        // its place, not its heading (it walks the user's path, shifted): most fresh particles take the
+        // heading and step correction of a particle of the cloud (drawn by weight); the rest are drawn as
+        // at the start, in case the heading is what went wrong.
         let mut order: Vec<usize> = (0..n).collect();
         order.sort_by(|&a, &b| self.w[a].total_cmp(&self.w[b]));
+        let mut donors = Vec::with_capacity(count);
+        for _ in 0..count {
+            let j = self.draw_by_weight();
+            donors.push((self.psi[j], self.k[j]));
+        }
         let mean_w = 1.0 / n as f64;
-        for &i in order.iter().take(count) {
-            self.draw_from_candidates(i, start, weights, total);
+        let heading_sigma = deg_to_rad(self.cfg.heading_step_sigma_deg);
+        for (&i, &(psi, k)) in order.iter().take(count).zip(&donors) {
+            let keep_heading = self.rng.uniform() >= self.cfg.init_uniform_heading_ratio;
+            self.draw_from_rps(i, start, weights, total);
+            if keep_heading {
+                self.psi[i] = psi + heading_sigma * self.rng.normal();
+                self.k[i] = k;
+            }
             self.w[i] = mean_w;
         }
         let sum: f64 = self.w.iter().sum();
@@ -525,7 +597,7 @@ impl ParticleFilter {
 
     /// Weighs the particles by a magnetic match's candidates. `None` when it has none.
     pub fn observe_magnetic(&mut self, m: &MagMatch) -> Option<FixOutcome> {
-        if m.candidates.is_empty() {
+        if m.candidates.is_empty() || !self.is_compact() {
             return None;
         }
         let n_pts = m.profile_points.max(1) as f64;
@@ -555,6 +627,11 @@ impl ParticleFilter {
         Some(self.outcome(target, before))
     }
 
+    /// Whether the cloud is tight enough for magnetic matching to refine it (`mm_max_cloud_sigma_m`).
+    pub fn is_compact(&self) -> bool {
+        crate::qc::largest_variance_m2(self.summary.cov).sqrt() <= self.cfg.mm_max_cloud_sigma_m
+    }
+
     /// Where magnetic matching should look: a circle about the output, `mm_search_sigma` standard
     /// deviations of the cloud wide, clamped to `[min_m, max_m]`.
     pub fn search_circle(&self, min_m: f64, max_m: f64) -> ([f64; 2], f64) {
@@ -577,19 +654,6 @@ impl ParticleFilter {
             effective_sigma_m: f64::NAN,
         }
     }
-}
-
-/// Weight of each candidate RP from its fingerprint distance relative to the best (a device offset moves
-/// every distance alike).
-fn candidate_weights(candidates: &[Neighbour], sigma_db: f64) -> Vec<f64> {
-    let best = candidates.iter().map(|c| c.rms_db).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-    if !best.is_finite() {
-        return Vec::new();
-    }
-    candidates
-        .iter()
-        .map(|c| if c.rms_db.is_finite() { (-0.5 * ((c.rms_db - best) / sigma_db).powi(2)).exp() } else { 0.0 })
-        .collect()
 }
 
 impl Estimator for ParticleFilter {
@@ -676,6 +740,10 @@ impl Estimator for ParticleFilter {
 
     fn magnetic_search(&self, min_m: f64, max_m: f64) -> Option<([f64; 2], f64)> {
         Some(self.search_circle(min_m, max_m))
+    }
+
+    fn wants_magnetic_match(&self) -> bool {
+        self.is_compact()
     }
 
     fn particle_stats(&self) -> Option<ParticleStats> {

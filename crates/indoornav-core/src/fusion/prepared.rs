@@ -2,12 +2,14 @@
 //! magnetic index (paths resampled in both directions with a grid), the walkable space and the site's
 //! compass, built once per site map and shared, read-only, by every walk positioned against it.
 
+use super::particle::ParticleConfig;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::magnetic::heading::HeadingCalibration;
 use crate::magnetic::{MagIndex, MagneticConfig, SearchArea};
 use crate::sitemap::SiteMap;
 use crate::walkable::WalkableSpace;
+use crate::wifi::calibration::{calibrate_likelihood, LikelihoodCalibration};
 use crate::wifi::{RadioMap, WifiConfig, UNKNOWN_AP};
 
 /// The radio map and the magnetic index of one site map.
@@ -18,9 +20,11 @@ pub struct PreparedMap {
     floors: Vec<i32>,
     walkable: WalkableSpace,
     heading: Option<HeadingCalibration>,
+    likelihood: Option<LikelihoodCalibration>,
     site: String,
     wifi_cfg: WifiConfig,
     mag_cfg: MagneticConfig,
+    particle_cfg: ParticleConfig,
     notes: Vec<String>,
 }
 
@@ -30,6 +34,14 @@ impl PreparedMap {
     pub fn new(site: &SiteMap, cfg: &Config) -> Result<PreparedMap> {
         let radio = RadioMap::from_site_map(site, &cfg.wifi)?;
         let mag = MagIndex::build(site, &cfg.magnetic)?;
+        let walk_of_rp: Vec<u32> = site.wifi_rps.iter().map(|r| r.walk).collect();
+        let likelihood = calibrate_likelihood(
+            &radio,
+            &walk_of_rp,
+            cfg.particle.wifi_rp_radius_m,
+            cfg.particle.wifi_unmapped_ratio,
+            800,
+        );
         let mut floors = site.floors.clone();
         floors.extend(site.wifi_rps.iter().map(|r| r.floor));
         floors.extend(site.mag_paths.iter().map(|p| p.floor));
@@ -48,9 +60,11 @@ impl PreparedMap {
             floors,
             walkable: site.walkable.clone(),
             heading: site.heading,
+            likelihood,
             site: site.site.clone(),
             wifi_cfg: cfg.wifi.clone(),
             mag_cfg: cfg.magnetic.clone(),
+            particle_cfg: cfg.particle.clone(),
             notes,
         })
     }
@@ -80,6 +94,11 @@ impl PreparedMap {
         self.heading.as_ref()
     }
 
+    /// The WiFi likelihood's width on this site, learned from its survey (leave one walk out).
+    pub fn likelihood_calibration(&self) -> Option<&LikelihoodCalibration> {
+        self.likelihood.as_ref()
+    }
+
     /// Site name of the map.
     pub fn site(&self) -> &str {
         &self.site
@@ -105,8 +124,8 @@ impl PreparedMap {
         self.radio.index_names(bssids)
     }
 
-    /// Refuses an engine configuration whose `[wifi]` or `[magnetic]` section differs from the one the map
-    /// was prepared with.
+    /// Refuses an engine configuration whose `[wifi]`, `[magnetic]` or `[particle]` section differs from the
+    /// one the map was prepared with.
     pub fn check_config(&self, cfg: &Config) -> Result<()> {
         if cfg.wifi != self.wifi_cfg {
             return Err(Error::invalid(
@@ -118,6 +137,12 @@ impl PreparedMap {
             return Err(Error::invalid(
                 "prepared map",
                 "it was prepared with another [magnetic] configuration than the engine's; prepare it again",
+            ));
+        }
+        if cfg.particle != self.particle_cfg {
+            return Err(Error::invalid(
+                "prepared map",
+                "it was prepared with another [particle] configuration than the engine's; prepare it again",
             ));
         }
         Ok(())

@@ -23,8 +23,8 @@ use crate::trajectory::Trajectory;
 pub enum Init {
     /// The known start pose from the recording's truth ([`truth_start_pose`]; `--init truth`).
     Truth,
-    /// From WiFi alone, no truth used (`--init wifi`).
-    Wifi,
+    /// From nothing: no truth used (`--init none`; the start comes from WiFi, the compass and the map).
+    Nothing,
     /// An explicit pose.
     Pose(StartPose),
 }
@@ -268,7 +268,7 @@ pub fn run_with_output(
             }
             None => Err(e),
         })?),
-        Init::Pose(_) | Init::Wifi => None,
+        Init::Pose(_) | Init::Nothing => None,
     };
     let pose = match init {
         Init::Pose(p) => Some(*p),

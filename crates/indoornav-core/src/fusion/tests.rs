@@ -129,7 +129,7 @@ fn every_strategy_runs_and_structure_2_is_best_from_the_known_start() {
 #[test]
 fn structure_2_starts_from_wifi_alone_and_then_tracks() {
     let (c, w, model) = standard();
-    let (t, d) = run_ok(&c, &w, Strategy::Structure2, Init::Wifi, &model);
+    let (t, d) = run_ok(&c, &w, Strategy::Structure2, Init::Nothing, &model);
     assert_eq!(d.start, StartKind::Wifi);
     let fit = d.heading_fit.expect("a heading fit");
     let start = d.started_at_s.unwrap();
@@ -494,8 +494,8 @@ fn moving_the_truth_points_the_known_start_does_not_use_changes_nothing() {
         // And without any truth (the WiFi start), no truth point matters at all.
         let mut none = w.recording.clone();
         none.truth.iter_mut().for_each(|p| p.x_m += 50.0);
-        let a = run(&c.map, &w.recording, s, &c.cfg, &Init::Wifi, Some(&model)).unwrap();
-        let b = run(&c.map, &none, s, &c.cfg, &Init::Wifi, Some(&model)).unwrap();
+        let a = run(&c.map, &w.recording, s, &c.cfg, &Init::Nothing, Some(&model)).unwrap();
+        let b = run(&c.map, &none, s, &c.cfg, &Init::Nothing, Some(&model)).unwrap();
         assert_eq!(format!("{a:?}"), format!("{b:?}"), "{}: the WiFi start reads the truth", s.name());
     }
 }

@@ -319,16 +319,16 @@ impl WifiLocator {
         fix
     }
 
-    /// The `k` RPs nearest (Euclidean fingerprint distance, 2-2) to the last located scan as it was matched
-    /// for itself: the device offset removed, RSS below `wifi.min_rss_dbm` dropped, not averaged with the
+    /// The RMS fingerprint distance (2-2) of the last located scan to every RP, as it was matched for
+    /// itself: the device offset removed, RSS below `wifi.min_rss_dbm` dropped, not averaged with the
     /// earlier scans (a filter that weighs every scan on its own wants them independent). Empty before the
     /// first scan, or when that scan had fewer than `wifi.min_aps_count` APs above the threshold.
-    pub fn candidates(&mut self, map: &RadioMap, k: usize, out: &mut Vec<Neighbour>) {
+    pub fn distances_to_rps(&mut self, map: &RadioMap, out: &mut Vec<f64>) {
         out.clear();
         if self.last_t_s.is_none() || self.current.len() < self.cfg.min_aps_count {
             return;
         }
-        nearest_rps(map, &self.current, Metric::Euclidean, k, &mut self.knn, out);
+        super::calibration::rms_to_all(map, &self.current, &mut self.knn.pass, out);
     }
 
     fn take_spare(&mut self) -> StoredScan {

@@ -16,6 +16,7 @@
 //! See `docs/algorithms/wifi-fingerprinting.md` and `docs/algorithms/ap-localization.md`.
 
 pub mod aploc;
+pub mod calibration;
 pub mod config;
 pub mod knn;
 pub mod locator;

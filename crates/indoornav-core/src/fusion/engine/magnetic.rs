@@ -15,6 +15,9 @@ impl Engine {
         if !pipe.step(t_s, length_m, heading_rad) {
             return;
         }
+        if self.estimator.as_ref().is_some_and(|e| !e.wants_magnetic_match()) {
+            return;
+        }
         let area = match self.search_area(t_s) {
             Ok(a) => a,
             Err(why) => return self.record(FixRecord::without_position(t_s, FixSource::Mm, why, f64::NAN)),

@@ -28,7 +28,6 @@ use crate::error::{Error, Result};
 use crate::filter::FilterInit;
 use crate::pdr::{Step, StepModel};
 use crate::trajectory::{Epoch, EpochKind, FixRecord, FixSource, Trajectory};
-use crate::wifi::knn::Neighbour;
 use crate::wifi::{ProfileLink, WifiLocator};
 
 const MAX_PENDING_EVENTS: usize = 1 << 16;
@@ -55,8 +54,8 @@ pub struct Engine {
     floor_votes: [Option<i32>; 3],
     odometry: Odometry,
     links: Vec<ProfileLink>,
-    /// The last scan's nearest RPs (for an estimator that weighs hypotheses by them).
-    neighbours: Vec<Neighbour>,
+    /// The last scan's fingerprint distance to every RP (for an estimator that weighs hypotheses by them).
+    rp_rms_db: Vec<f64>,
     last_wifi_fix: Option<(f64, [f64; 2])>,
     last_wifi_scan_s: f64,
     last_good_mag_s: f64,
@@ -141,7 +140,7 @@ impl Engine {
             floor_votes: [None; 3],
             odometry: Odometry::default(),
             links: Vec::new(),
-            neighbours: Vec::new(),
+            rp_rms_db: Vec::new(),
             last_wifi_fix: None,
             last_wifi_scan_s: f64::NEG_INFINITY,
             last_good_mag_s: f64::NEG_INFINITY,
@@ -512,13 +511,23 @@ impl Engine {
             self.diag.recoveries += 1;
         }
         if self.plan.output == OutputOf::Estimator {
-            self.emit_estimate(kind);
+            self.emit_estimate_at(kind, t_s);
         }
     }
 
     /// Outputs the estimator's state on the current floor.
     fn emit_estimate(&mut self, kind: EpochKind) {
-        if let Some(e) = self.estimator.as_ref().map(|e| e.epoch(self.floor, kind)) {
+        self.emit_estimate_at(kind, f64::NEG_INFINITY);
+    }
+
+    /// Outputs the estimator's state after a measurement at `t_s`: the epoch carries the measurement's
+    /// time when it is later than the last step (someone standing still keeps being corrected, and the
+    /// corrections must not all pile up at the time of the last step).
+    fn emit_estimate_at(&mut self, kind: EpochKind, t_s: f64) {
+        if let Some(mut e) = self.estimator.as_ref().map(|e| e.epoch(self.floor, kind)) {
+            if t_s > e.t_s {
+                e.t_s = t_s;
+            }
             self.emit(e);
         }
     }

@@ -67,30 +67,47 @@ impl Engine {
         Some((self.front.raw_heading_rad() + cal.offset_rad(r.d_rad), cal.walk_sigma_rad.max(min)))
     }
 
-    /// The scan's nearest RPs, when it is usable.
-    fn scan_input(&mut self, t_s: f64, fix: &WifiFix) -> bool {
-        self.neighbours.clear();
+    /// Width of the WiFi likelihood (the site's calibration, never below the configured floor, dB) and the
+    /// mean likelihood a cloud at the true place sees (the calibration's, else that of a half-normal
+    /// spread over a fully mapped floor).
+    fn likelihood_shape(&self) -> (f64, f64) {
+        let floor = self.cfg.particle.wifi_min_rms_sigma_db;
+        self.map
+            .likelihood_calibration()
+            .map_or((floor, 0.75), |c| (c.rms_sigma_db.max(floor), c.true_place_likelihood_mean))
+    }
+
+    /// The scan's distances to every RP, when it is usable.
+    fn scan_input(&mut self, fix: &WifiFix) -> bool {
+        self.rp_rms_db.clear();
         if !Self::scan_is_usable(fix) {
             return false;
         }
-        let k = self.cfg.particle.wifi_candidates_count;
         if let Some(loc) = self.wifi.as_mut() {
-            loc.candidates(self.map.radio(), k, &mut self.neighbours);
+            loc.distances_to_rps(self.map.radio(), &mut self.rp_rms_db);
         }
-        let _ = t_s;
-        !self.neighbours.is_empty()
+        !self.rp_rms_db.is_empty()
     }
 
     /// The particle filter's start from nothing: at the first usable scan once the attitude is aligned.
     fn start_from_scan(&mut self, t_s: f64, fix: &WifiFix) {
         let aligned = self.front.attitude().is_aligned() && self.front.aligned_at_s().is_some();
-        if !aligned || !self.scan_input(t_s, fix) {
+        if !aligned || !self.scan_input(fix) {
             let reason = if fix.accepted { Reason::BeforeStart } else { fix.reason };
             return self.record(Self::wifi_record(fix, false, reason));
         }
         let heading = self.compass_heading(t_s);
         let floor = fix.position.map_or(self.floor, |p| p.floor);
-        let input = WifiStartInput { t_s, radio: self.map.radio(), candidates: &self.neighbours, heading, floor };
+        let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
+        let input = WifiStartInput {
+            t_s,
+            radio: self.map.radio(),
+            rms_db: &self.rp_rms_db,
+            rms_sigma_db,
+            expected_likelihood,
+            heading,
+            floor,
+        };
         let Ok(pf) = ParticleFilter::from_wifi(&input, &self.cfg.particle, &self.cfg.filter, self.map.walkable())
         else {
             return self.record(Self::wifi_record(fix, false, Reason::BeforeStart));
@@ -122,14 +139,22 @@ impl Engine {
         {
             return false;
         }
-        if !self.scan_input(t_s, fix) {
+        if !self.scan_input(fix) {
             let reason = if fix.accepted { Reason::NoMatchingRp } else { fix.reason };
             self.record(Self::wifi_record(fix, false, reason));
             return true;
         }
         let heading = self.compass_heading(t_s);
-        let input =
-            WifiStartInput { t_s, radio: self.map.radio(), candidates: &self.neighbours, heading, floor: self.floor };
+        let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
+        let input = WifiStartInput {
+            t_s,
+            radio: self.map.radio(),
+            rms_db: &self.rp_rms_db,
+            rms_sigma_db,
+            expected_likelihood,
+            heading,
+            floor: self.floor,
+        };
         let Some(est) = self.estimator.as_mut() else { return false };
         match est.observe_wifi_scan(&input) {
             Some(o) => {
