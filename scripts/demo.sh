@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on the real sample shipped in data/: installs the package, builds a site map from survey walks,
-# positions a held-out walk with structure 2, runs every strategy under leave-one-walk-out (Microsoft sample)
+# positions a held-out walk from nothing with pf and with structure 2, runs every strategy under leave-one-walk-out (Microsoft sample)
 # and by repetition folds (IPIN sample), prints the tables (thesis table 5-2 layout) and writes the HTML
 # reports. A few minutes on 2 cores. Outputs go to out/demo/ (or $1).
 set -euo pipefail
@@ -28,10 +28,12 @@ echo "== site map from ${#LOGS[@]} survey walks (the last walk is held out)"
 indoornav survey "${LOGS[@]}" --out "$OUT/ilc-site.db" --quiet
 indoornav map-info "$OUT/ilc-site.db"
 
-echo "== the held-out walk positioned by structure 2 (dr+wifi+mm@dr+wifi), known start and WiFi start"
-indoornav locate "$OUT/ilc-site.db" "$HELD_OUT" --strategy dr+wifi+mm@dr+wifi --out "$OUT/held-out-h.geojson"
-indoornav locate "$OUT/ilc-site.db" "$HELD_OUT" --strategy dr+wifi+mm@dr+wifi --init wifi \
-    --out "$OUT/held-out-h-wifi-start.csv"
+echo "== the held-out walk positioned from nothing (the default: pf, the map-aware particle filter, no start given)"
+indoornav locate "$OUT/ilc-site.db" "$HELD_OUT" --out "$OUT/held-out-pf.csv"
+echo "== ... beside structure 2 (dr+wifi+mm@dr+wifi) handed the known start, and from nothing"
+indoornav locate "$OUT/ilc-site.db" "$HELD_OUT" --strategy dr+wifi+mm@dr+wifi --init truth --out "$OUT/held-out-h.geojson"
+indoornav locate "$OUT/ilc-site.db" "$HELD_OUT" --strategy dr+wifi+mm@dr+wifi --init none \
+    --out "$OUT/held-out-h-no-start.csv"
 
 echo "== every strategy, leave-one-walk-out on the Microsoft sample (a site map per fold from the other walks)"
 indoornav evaluate data/ilc2020-site2-F2 --protocol loo --strategies all \
@@ -43,4 +45,4 @@ indoornav evaluate data/ipin2023-floor0 --protocol folds --strategies all \
 
 echo
 echo "HTML reports: $OUT/ilc-loo/index.html and $OUT/ipin-folds/index.html"
-echo "Site map: $OUT/ilc-site.db; held-out walk: $OUT/held-out-h.geojson, $OUT/held-out-h-wifi-start.csv"
+echo "Site map: $OUT/ilc-site.db; held-out walk: $OUT/held-out-pf.csv, $OUT/held-out-h.geojson, $OUT/held-out-h-no-start.csv"

@@ -239,8 +239,9 @@ def test_no_logs_and_inapplicable_protocol_are_errors(tmp_path, doubles, capsys)
 
 def test_locate_writes_csv_and_geojson(tmp_path, doubles, capsys):
     log = D.write_ilc_log(tmp_path / "w.txt", waypoints=((0, 0, 0), (4, 4, 0), (8, 4, 4)))
-    assert main(["locate", "-", str(log), "--strategy", "offset", "--out", str(tmp_path / "t.csv")]) == 0
-    assert "at 2 of 2 truth points: mean 5.00 m" in capsys.readouterr().err  # the start is not scored
+    args = ["locate", "-", str(log), "--strategy", "offset", "--init", "truth", "--out", str(tmp_path / "t.csv")]
+    assert main(args) == 0
+    assert "at 2 of 2 truth points: mean 5.00 m" in capsys.readouterr().err  # the given start is not scored
     rows = list(csv.DictReader((tmp_path / "t.csv").open()))
     assert tuple(rows[0]) == CSV_COLUMNS
     assert CSV_COLUMNS[:3] == ("kind", "t_s", "unix_time_s") and CSV_COLUMNS[-1] == "cov_nn_m2"

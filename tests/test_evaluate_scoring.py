@@ -219,3 +219,52 @@ def test_fix_share_compares_with_truth_interpolated_at_the_fix_time():
 
 def test_fix_summary_without_fixes_is_empty():
     assert fix_summary([]) == {}
+
+
+# --- honesty of the covariance and convergence ----------------------------------------------------------------
+
+
+def test_within_95_ellipse_by_mahalanobis_distance_hand_cases():
+    # Covariance diag(4, 1) m^2: an error of (4.8, 0) m gives d^2 = 5.76 (inside), (0, 2.5) m gives 6.25
+    # (outside), (3, 1.5) m gives 2.25 + 2.25 = 4.5 (inside).
+    t = np.array([0.0, 10.0])
+    tr = traj(t, [0.0, 0.0], [0.0, 0.0])
+    tr.cov_xy_m2 = np.tile(np.diag([4.0, 1.0]), (2, 1, 1))
+    s = score(tr, [1.0, 2.0, 3.0], [[4.8, 0.0], [0.0, 2.5], [3.0, 1.5]])
+    assert list(s.in_ellipse_95) == [True, False, True]
+    assert s.stats()["within_95_ellipse"] == pytest.approx(2 / 3)
+
+
+def test_within_95_ellipse_of_a_gaussian_cloud_is_near_0_95():
+    rng = np.random.default_rng(20261220)
+    cov = np.array([[9.0, 2.0], [2.0, 1.0]])
+    n = 4000
+    err = rng.multivariate_normal([0.0, 0.0], cov, size=n)
+    t = np.arange(n, dtype=float)
+    tr = traj(t, np.zeros(n), np.zeros(n))
+    tr.cov_xy_m2 = np.tile(cov, (n, 1, 1))
+    share = score(tr, t, err).stats()["within_95_ellipse"]
+    assert 0.94 < share < 0.96
+
+
+def test_a_singular_covariance_counts_as_outside():
+    tr = traj([0.0, 1.0], [0.0, 0.0], [0.0, 0.0])
+    tr.cov_xy_m2 = np.zeros((2, 2, 2))
+    s = score(tr, [0.5], [[0.0, 0.0]])
+    assert s.covered[0] and not s.in_ellipse_95[0]
+
+
+def test_settled_time_and_first_estimate():
+    tr = traj([2.0, 60.0], [0.0, 0.0], [0.0, 0.0])
+    truth_t = [0.0, 5.0, 15.0, 25.0, 35.0]
+    # Errors 8 (not covered: before the first epoch), 8, 6, 3, 1 m.
+    s = score(tr, truth_t, [[8.0, 0.0], [8.0, 0.0], [6.0, 0.0], [3.0, 0.0], [1.0, 0.0]])
+    st = s.stats()
+    assert st["first_estimate_s"] == 2.0
+    assert st["settled_after_s"] == 25.0
+    assert s.stays_under_after(10.0) is False
+    assert s.stays_under_after(20.0) is True
+    assert s.stays_under_after(40.0) is None
+    # A walk whose last error is large never settles.
+    late = score(tr, [10.0, 20.0], [[1.0, 0.0], [7.0, 0.0]])
+    assert late.settled_after_s() is None

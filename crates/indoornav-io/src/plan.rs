@@ -6,8 +6,8 @@
 //! plan frame (the frame of the waypoints and of `floor_image.png`) is that outline's bounding box turned
 //! into metres: `x = (lon - lon_min) * pi / 180 * a * cos(lat_mid)` and `y = (lat - lat_min) * pi / 180 * a`
 //! with `a` = 6378137 m (WGS84's equatorial radius) and `lat_mid` the box's mid latitude. Checked on the
-//! shared floors: the box comes out at the `floor_info.json` size to 1e-7, and every waypoint of every walk
-//! lies inside the outline and outside every shop (docs/formats/ilc.md).
+//! shared floors: the box comes out at the `floor_info.json` size to within 0.3 mm, every waypoint lies
+//! inside the outline, and 11 of 2,805 lie inside a shop (walkers went in; docs/formats/ilc.md).
 
 use std::path::Path;
 

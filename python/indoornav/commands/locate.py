@@ -1,4 +1,4 @@
-"""``indoornav locate SITE.db LOG --strategy NAME [--init truth|wifi] [--step-model FILE] --out TRAJ.csv|.geojson``:
+"""``indoornav locate SITE.db LOG [--strategy NAME] [--init none|truth] [--step-model FILE] --out TRAJ.csv|.geojson``:
 runs one strategy on one log and writes its trajectory; when the log has truth points, prints the errors at
 them (leaving out those of the given start pose, as ``indoornav evaluate`` does).
 
@@ -29,8 +29,19 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("locate", help="run one strategy on one log and write the trajectory (CSV or GeoJSON)")
     p.add_argument("site_map", metavar="SITE.db", help="site map file ('-' for strategies that need none)")
     p.add_argument("log", metavar="LOG", help="the log to position")
-    p.add_argument("--strategy", required=True, metavar="NAME", help=f"one of: {', '.join(strat.known())}")
-    p.add_argument("--init", choices=list(strat.Init.KINDS), default="truth", help="initialisation (default truth)")
+    p.add_argument(
+        "--strategy",
+        default="pf",
+        metavar="NAME",
+        help=f"one of: {', '.join(strat.known())} (default pf: the map-aware particle filter, which needs no start)",
+    )
+    p.add_argument(
+        "--init",
+        choices=list(strat.Init.KINDS),
+        default="none",
+        help="start: none (from the log alone, the default; 'wifi' is its old name) or truth (the log's first "
+        "truth point and heading, for comparisons)",
+    )
     p.add_argument("--out", required=True, metavar="TRAJ.csv|.geojson", help="output file; format from the suffix")
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
     p.add_argument(

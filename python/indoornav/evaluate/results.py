@@ -20,13 +20,15 @@ from .. import strategies as strat
 from ..config import config_as_dict
 from .._core import Config
 from .runner import Evaluation, WalkRun
+from .scoring import SETTLED_AFTER_S
 from .stats import METRIC_KEYS, general_row, stats
 
 TABLE_ROWS = (("mean_m", "Mean"), ("rms_m", "RMS"), ("p75_m", "p75"), ("p80_m", "p80"))
 
 
 def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
-    errors, n_truth, hits, covered = [], 0, 0, 0
+    errors, n_truth, hits, covered, in_ellipse = [], 0, 0, 0, 0
+    settled: dict[float, list[bool]] = {a: [] for a in SETTLED_AFTER_S}
     for w in walks:
         if w.error is not None and w.n_truth == 0:
             continue  # unreadable walk: unknown truth, listed under failures
@@ -37,9 +39,19 @@ def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
             c = r.score.covered
             covered += int(np.count_nonzero(c))
             hits += int(np.count_nonzero(r.score.floor_hit[c]))
+            in_ellipse += r.score.within_95_ellipse_count
+            for after_s, verdicts in settled.items():
+                v = r.score.stays_under_after(after_s)
+                if v is not None:
+                    verdicts.append(v)
     e = np.concatenate(errors) if errors else np.zeros(0)
     out: dict[str, Any] = stats(e, n_truth)
     out["floor_hit_rate"] = hits / covered if covered else None
+    # Honesty of the reported covariance: the share of scored truth points inside the estimate's 95 % ellipse.
+    out["within_95_ellipse"] = in_ellipse / covered if covered else None
+    # Convergence: among the walks with truth that late, the share whose error stays under SETTLED_M from
+    # that time after the log's start on.
+    out["settled_share"] = {f"{a:g}s": (sum(v) / len(v) if v else None) for a, v in settled.items()}
     return out
 
 
@@ -63,7 +75,7 @@ def _walk_entry(w: WalkRun, name: str) -> dict[str, Any]:
 
 
 def _fixes(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
-    from .scoring import fix_summary
+    from .scoring import SETTLED_AFTER_S, fix_summary
 
     return fix_summary([w.runs[name].fixes for w in walks if name in w.runs and w.runs[name].fixes is not None])
 

@@ -27,6 +27,16 @@ from .stats import stats
 #: A fix further than this from the truth-interpolated position counts in ``share_over_10m``.
 FAR_FIX_M = 10.0
 
+#: Chi-square quantile of 2 degrees of freedom at 0.95: a truth point is inside the 95 % error ellipse of the
+#: estimate when its squared Mahalanobis distance under the reported covariance is at most this.
+CHI2_2DOF_95 = 5.991464547107979
+
+#: The error under which a walk counts as settled (``settled_after_s``, ``settled_share``), m.
+SETTLED_M = 5.0
+
+#: The times after the start of a walk at which ``settled_share`` is reported, s.
+SETTLED_AFTER_S = (10.0, 20.0, 30.0)
+
 
 def _last_of_equal_times(t_s: np.ndarray) -> np.ndarray:
     """Mask keeping the last sample of every run of equal times (t_s non-decreasing)."""
@@ -78,6 +88,32 @@ class WalkScore:
     covered: np.ndarray  # (n,) bool
     error_m: np.ndarray  # (n,), NaN where not covered
     floor_hit: np.ndarray  # (n,) bool, False where not covered
+    # (n,) bool: the truth point lies inside the 95 % ellipse of the estimate's covariance (False where not
+    # covered or where the covariance is not positive definite).
+    in_ellipse_95: Optional[np.ndarray] = None
+    # Time of the trajectory's first epoch, s (None: no epoch).
+    first_estimate_s: Optional[float] = None
+
+    @property
+    def within_95_ellipse_count(self) -> int:
+        return 0 if self.in_ellipse_95 is None else int(np.count_nonzero(self.in_ellipse_95[self.covered]))
+
+    def settled_after_s(self, threshold_m: float = SETTLED_M) -> Optional[float]:
+        """The earliest truth time from which every scored error stays under ``threshold_m`` (None: the last
+        scored error is not under it, or nothing is scored)."""
+        t, e = self.truth_t_s[self.covered], self.error_m[self.covered]
+        if e.size == 0 or not e[-1] < threshold_m:
+            return None
+        bad = np.flatnonzero(~(e < threshold_m))
+        return float(t[0] if bad.size == 0 else t[bad[-1] + 1])
+
+    def stays_under_after(self, after_s: float, threshold_m: float = SETTLED_M) -> Optional[bool]:
+        """Whether every scored error at truth times from ``after_s`` on is under ``threshold_m`` (None: no
+        scored point that late, the walk says nothing)."""
+        late = self.covered & (self.truth_t_s >= after_s)
+        if not np.any(late):
+            return None
+        return bool(np.all(self.error_m[late] < threshold_m))
 
     @property
     def n_truth(self) -> int:
@@ -96,6 +132,10 @@ class WalkScore:
     def stats(self) -> dict[str, Any]:
         out = stats(self.errors, self.n_truth)
         out["floor_hit_rate"] = self.floor_hit_rate
+        n = int(np.count_nonzero(self.covered))
+        out["within_95_ellipse"] = self.within_95_ellipse_count / n if n and self.in_ellipse_95 is not None else None
+        out["first_estimate_s"] = self.first_estimate_s
+        out["settled_after_s"] = self.settled_after_s()
         return out
 
 
@@ -122,7 +162,30 @@ def score(traj: Trajectory, truth_t_s, truth_xy_m, truth_floor=None) -> WalkScor
         floor_hit = covered & (est_floor == fl)
     else:
         floor_hit = np.zeros(t.shape, dtype=bool)
-    return WalkScore(t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit)
+    in_ellipse = _inside_ellipse_95(traj, t, np.column_stack([ex - xy[:, 0], ey - xy[:, 1]]), covered)
+    first = float(traj.t_s[0]) if len(traj.t_s) else None
+    return WalkScore(t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit, in_ellipse, first)
+
+
+def _inside_ellipse_95(traj: Trajectory, t: np.ndarray, err_xy: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """Per truth point: inside the 95 % ellipse of the covariance interpolated (element by element, which keeps
+    it positive semi-definite) at the truth time like the position."""
+    inside = np.zeros(t.shape, dtype=bool)
+    if not len(traj.t_s) or not np.any(covered):
+        return inside
+    cov = np.asarray(traj.cov_xy_m2, dtype=float).reshape(-1, 4)
+    comps = []
+    for j in (0, 1, 3):
+        c, _, _ = interpolate_positions(traj.t_s, cov[:, j], cov[:, j], t, hold_after=True)
+        comps.append(c)
+    cxx, cxy, cyy = comps
+    det = cxx * cyy - cxy * cxy
+    ok = covered & np.isfinite(det) & (det > 0) & (cxx > 0)
+    ex, ey = err_xy[:, 0], err_xy[:, 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d2 = (cyy * ex * ex - 2 * cxy * ex * ey + cxx * ey * ey) / det
+    inside[ok] = d2[ok] <= CHI2_2DOF_95
+    return inside
 
 
 def score_recording(traj: Trajectory, recording: Any) -> WalkScore:

@@ -13,13 +13,16 @@
 //!   (each in proportion to its likelihood), on walkable ground; the headings from the site's compass
 //!   (`magnetic::heading`) where the map has one and the field is trusted, with a share of uniform
 //!   headings; uniform otherwise. From a known pose, tightly around it.
-//! - WiFi likelihood (`wifi::calibration`): each particle reads the scan's fingerprint distance to the RP
-//!   nearest to it, against the best distance anywhere, with the site's calibrated width and an outlier
-//!   floor; a particle with no RP near it gets `wifi_unmapped_ratio`.
+//! - WiFi likelihood (`wifi::calibration`): each RP among the scan's `wifi_candidates_count` best matches
+//!   gets exp(-1/2 ((d - d_best) / sigma)^2) from its fingerprint distance d, with the site's calibrated
+//!   width; every other RP gets zero. A particle reads a Gaussian kernel average of the RPs within
+//!   `wifi_rp_radius_m` of it, with `wifi_unmapped_ratio` entering at the kernel's weight at the radius (so
+//!   an unmapped place is neither confirmed nor refuted), and never less than an outlier floor.
 //! - Magnetic likelihood: a mixture over the matcher's candidates inside the cloud's area, each weighted by
 //!   its DTW cost, with an outlier floor.
-//! - Output: the weighted mean, or, when that falls off the walkable space, the dominant mode; the
-//!   covariance is the particles' spread about it, never below `particle.covariance_floor_m`.
+//! - Output: the weighted geometric median of the cloud (least expected distance to the user), or, when
+//!   that falls off the walkable space, the dominant mode; the covariance is the particles' spread about
+//!   it, never below `particle.covariance_floor_m`.
 //!
 //! Deterministic: the generator is seeded from `particle.seed`. See `docs/algorithms/cold-start.md`.
 
@@ -65,7 +68,9 @@ pub struct ParticleConfig {
     /// WiFi: width of the likelihood in fingerprint distance (RMS per AP) over the best: the site's own
     /// figure (`wifi::calibration`), never below this, dB.
     pub wifi_min_rms_sigma_db: f64,
-    /// WiFi: a particle reads the likelihood off the RP nearest to it within this distance, m.
+    /// WiFi: only the RPs that match a scan best count (the rest read as unmatched): the candidates.
+    pub wifi_candidates_count: usize,
+    /// WiFi: a particle reads a kernel average (sigma half this) of the RPs within this distance, m.
     pub wifi_rp_radius_m: f64,
     /// WiFi: likelihood (relative to the best place's) of a particle with no RP within the radius.
     pub wifi_unmapped_ratio: f64,
@@ -124,6 +129,7 @@ impl ParticleConfig {
         check_range("particle.mm_max_cloud_sigma_m", self.mm_max_cloud_sigma_m, 0.0, 1000.0)?;
         check_range("particle.resample_ess_ratio", self.resample_ess_ratio, 0.0, 1.0)?;
         check_range("particle.resample_jitter_m", self.resample_jitter_m, 0.0, 10.0)?;
+        check_count("particle.wifi_candidates_count", self.wifi_candidates_count, 1, 100_000)?;
         check_range("particle.inject_max_ratio", self.inject_max_ratio, 0.0, 1.0)?;
         check_range("particle.inject_fast_ratio", self.inject_fast_ratio, 0.0, 1.0)?;
         check_range("particle.inject_below_expected_ratio", self.inject_below_expected_ratio, 0.0, 1.0)?;
@@ -216,6 +222,18 @@ struct Summary {
     floor: i32,
 }
 
+/// Zeroes every weight but the `count` largest (ties keep the lower index).
+fn keep_strongest(w: &mut [f64], count: usize) {
+    if w.len() <= count {
+        return;
+    }
+    let mut order: Vec<usize> = (0..w.len()).collect();
+    order.sort_by(|&a, &b| w[b].total_cmp(&w[a]).then(a.cmp(&b)));
+    for &i in &order[count..] {
+        w[i] = 0.0;
+    }
+}
+
 /// Effective sample size of normalised weights.
 fn ess(w: &[f64]) -> f64 {
     1.0 / w.iter().map(|v| v * v).sum::<f64>().max(1e-300)
@@ -281,7 +299,8 @@ impl ParticleFilter {
         filter: &FilterConfig,
         walkable: &WalkableSpace,
     ) -> Result<ParticleFilter> {
-        let weights = start.rp_weights();
+        let mut weights = start.rp_weights();
+        keep_strongest(&mut weights, cfg.wifi_candidates_count);
         if !(weights.iter().sum::<f64>() > 0.0) {
             return Err(Error::insufficient("particle filter start", "no RP of the map matches the scan"));
         }
@@ -453,14 +472,33 @@ impl ParticleFilter {
             }
             (sw > 0.0).then(|| ([sx / sw, sy / sw], sw))
         };
-        let Some((mut xy, _)) = mean(self, &|_| true) else { return };
+        let Some((mean_xy, _)) = mean(self, &|_| true) else { return };
+        // The weighted geometric median (a few Weiszfeld iterations from the mean): the point with the
+        // least expected distance to the user, so a cloud split between two places is answered between
+        // them in proportion, not by a gamble on one, and a few stray particles do not drag it.
+        let mut xy = mean_xy;
+        for _ in 0..8 {
+            let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
+            for i in 0..n {
+                if self.floor[i] == floor {
+                    let d = ((self.x[i] - xy[0]).powi(2) + (self.y[i] - xy[1]).powi(2)).sqrt().max(0.05);
+                    let w = self.w[i] / d;
+                    sx += w * self.x[i];
+                    sy += w * self.y[i];
+                    sw += w;
+                }
+            }
+            if sw > 0.0 {
+                xy = [sx / sw, sy / sw];
+            }
+        }
         // The dominant mode: the heaviest 5 m x 5 m neighbourhood (3 x 3 cells of 2.5 m), and the weighted
         // mean of the particles within 5 m of its centre.
-        let (cx, cy, share) = self.dominant_cell(floor, 2.5);
+        let (cx, cy, _) = self.dominant_cell(floor, 2.5);
         let off = self.walkable.grid(floor).is_some() && !self.walkable.cell(floor, xy[0], xy[1]).is_walkable();
         // The mean stands for the cloud when it is on walkable ground and the mode holds most of the weight;
         // otherwise (between hypotheses, in a wall) the mode is the answer.
-        if off || share < 0.8 {
+        if off {
             if let Some((m, _)) = mean(self, &|i| (self.x[i] - cx).powi(2) + (self.y[i] - cy).powi(2) <= 25.0) {
                 xy = m;
                 self.stats.mode_outputs += 1;
@@ -523,19 +561,26 @@ impl ParticleFilter {
     /// when the cloud explains the scans worse than it used to, replaces a share of the particles by fresh
     /// ones from the scan.
     pub fn observe_wifi(&mut self, start: &WifiStartInput<'_>) -> Option<FixOutcome> {
-        let weights = start.rp_weights();
+        let mut weights = start.rp_weights();
+        keep_strongest(&mut weights, self.cfg.wifi_candidates_count);
         if !(weights.iter().sum::<f64>() > 0.0) {
             return None;
         }
         let (radius, unmapped) = (self.cfg.wifi_rp_radius_m, self.cfg.wifi_unmapped_ratio);
+        // A kernel average of the RPs' likelihoods around the particle (Gaussian in distance, sigma half the
+        // radius): one RP's fingerprint is noisy, its neighbours' together much less so. The unmapped value
+        // enters with the kernel's weight at the radius, so the likelihood fades to it towards the edge of
+        // the surveyed area instead of jumping.
+        let two_s2 = 2.0 * (0.5 * radius).powi(2);
+        let edge = (-radius * radius / two_s2).exp();
         for i in 0..self.x.len() {
-            let mut near: Option<(f64, usize)> = None;
+            let (mut num, mut den) = (edge * unmapped, edge);
             start.radio.for_each_rp_within(self.x[i], self.y[i], self.floor[i], radius, |rp, d2| {
-                if near.is_none_or(|(b, _)| d2 < b) {
-                    near = Some((d2, rp));
-                }
+                let k = (-d2 / two_s2).exp();
+                num += k * weights[rp];
+                den += k;
             });
-            self.lik[i] = near.map_or(unmapped, |(_, rp)| weights[rp]);
+            self.lik[i] = num / den;
         }
         let before = self.summary.xy;
         let mean_lik = self.reweigh(self.cfg.wifi_outlier_ratio);
@@ -748,5 +793,163 @@ impl Estimator for ParticleFilter {
 
     fn particle_stats(&self) -> Option<ParticleStats> {
         Some(self.stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! Seeded synthetic cases with known truth: a 60 m x 20 m hall of RPs every 2 m, and scans whose RMS
+    //! distance to each RP grows with the RP's distance from the true place, plus noise. They exercise the
+    //! filter itself (start, tracking, recovery, invariants), not the fingerprint matching.
+    use super::*;
+    use crate::config::Config;
+    use crate::wifi::RadioPoint;
+
+    struct Hall {
+        radio: RadioMap,
+        cfg: Config,
+    }
+
+    fn hall() -> Hall {
+        let cfg = Config::default();
+        let mut points = Vec::new();
+        for ix in 0..=30 {
+            for iy in 0..=10 {
+                points.push(RadioPoint {
+                    x_m: 2.0 * ix as f64,
+                    y_m: 2.0 * iy as f64,
+                    floor: 0,
+                    building: 0,
+                    rss: vec![(0, -60.0 - ix as f64), (1, -60.0 - iy as f64)],
+                });
+            }
+        }
+        let radio = RadioMap::new(vec!["a".into(), "b".into()], &points, &cfg.wifi).unwrap();
+        Hall { radio, cfg }
+    }
+
+    /// The scan's RMS distance to every RP: 2 dB plus 0.5 dB per metre from the truth, plus 1.5 dB noise.
+    fn distances(radio: &RadioMap, truth: [f64; 2], rng: &mut Rng) -> Vec<f64> {
+        (0..radio.rp_count())
+            .map(|rp| {
+                let [x, y] = radio.rp_xy(rp);
+                (2.0 + 0.5 * (x - truth[0]).hypot(y - truth[1]) + 1.5 * rng.normal()).max(0.0)
+            })
+            .collect()
+    }
+
+    fn input<'a>(h: &'a Hall, rms: &'a [f64], t_s: f64) -> WifiStartInput<'a> {
+        WifiStartInput {
+            t_s,
+            radio: &h.radio,
+            rms_db: rms,
+            rms_sigma_db: 2.5,
+            expected_likelihood: 0.75,
+            heading: None,
+            floor: 0,
+        }
+    }
+
+    /// Walks east and west along y = 10 m at 0.7 m a step, two steps a second, a scan every 4 steps; from
+    /// step `kidnap_at` on, the truth is carried 30 m along the hall (the filter is not told). Returns the
+    /// filter and the error after every scan.
+    fn walk(steps: usize, kidnap_at: Option<usize>) -> (ParticleFilter, Vec<f64>) {
+        let h = hall();
+        let mut rng = Rng::new(7);
+        let mut truth = [5.0, 10.0];
+        let mut heading = std::f64::consts::FRAC_PI_2; // east
+        let rms = distances(&h.radio, truth, &mut rng);
+        let walkable = WalkableSpace::default();
+        let mut pf = ParticleFilter::from_wifi(&input(&h, &rms, 0.0), &h.cfg.particle, &h.cfg.filter, &walkable)
+            .expect("a scan that matches RPs starts the filter");
+        let mut errors = Vec::new();
+        for step in 1..=steps {
+            let t_s = 0.5 * step as f64;
+            let mut dheading = 0.0;
+            if (heading > 0.0 && truth[0] > 55.0) || (heading < 0.0 && truth[0] < 5.0) {
+                heading = -heading; // turn at the end of the hall
+                dheading = if heading > 0.0 { std::f64::consts::PI } else { -std::f64::consts::PI };
+            }
+            truth[0] += 0.7 * heading.sin();
+            if kidnap_at == Some(step) {
+                truth[0] = if truth[0] < 30.0 { truth[0] + 30.0 } else { truth[0] - 30.0 };
+            }
+            assert!(pf.predict_step(t_s, 0.7, dheading));
+            if step % 4 == 0 {
+                let rms = distances(&h.radio, truth, &mut rng);
+                pf.observe_wifi(&input(&h, &rms, t_s)).expect("the scan weighs the cloud");
+                let p = pf.position_m();
+                errors.push((p[0] - truth[0]).hypot(p[1] - truth[1]));
+            }
+        }
+        (pf, errors)
+    }
+
+    #[test]
+    fn from_a_first_scan_the_cloud_finds_position_and_heading() {
+        let (pf, errors) = walk(120, None);
+        let settled = &errors[errors.len() / 2..];
+        let worst = settled.iter().cloned().fold(0.0, f64::max);
+        assert!(worst < 3.0, "errors after the first half {settled:?}");
+        // The heading (east or west along the hall) is found too: the walk ends going one way.
+        let h = pf.heading_rad().abs();
+        assert!((h - std::f64::consts::FRAC_PI_2).abs() < 0.35, "heading {h}");
+    }
+
+    #[test]
+    fn a_kidnapped_cloud_recovers_from_the_scans() {
+        let (pf, errors) = walk(200, Some(100));
+        // Before the jump the filter tracks; right after it the error is about the jump; 50 steps (about 12
+        // scans) later the cloud has been redrawn where the scans say.
+        assert!(errors[20] < 3.0, "before the jump {:?}", &errors[..25]);
+        assert!(errors[25] > 15.0, "the jump shows {:?}", &errors[24..28]);
+        let end = &errors[errors.len() - 5..];
+        assert!(end.iter().all(|&e| e < 4.0), "after recovery {end:?}");
+        assert!(pf.stats.injected > 0, "recovery came from fresh particles");
+    }
+
+    #[test]
+    fn the_estimate_is_finite_and_its_covariance_symmetric_and_positive() {
+        let (pf, _) = walk(60, None);
+        let p = pf.position_m();
+        let c = pf.cov_xy_m2();
+        assert!(p.iter().all(|v| v.is_finite()) && pf.heading_rad().is_finite());
+        assert_eq!(c[0][1], c[1][0]);
+        let f2 = pf.cfg.covariance_floor_m.powi(2);
+        assert!(c[0][0] >= f2 && c[1][1] >= f2 && c[0][0] * c[1][1] - c[0][1] * c[1][0] > 0.0);
+        let sum: f64 = pf.w.iter().sum();
+        assert!((sum - 1.0).abs() < 1e-9 && pf.w.iter().all(|&w| w >= 0.0));
+    }
+
+    #[test]
+    fn the_filter_is_deterministic_for_its_seed() {
+        let (a, ea) = walk(40, None);
+        let (b, eb) = walk(40, None);
+        assert_eq!(ea, eb);
+        assert_eq!(a.position_m(), b.position_m());
+    }
+
+    #[test]
+    fn a_known_pose_starts_tight_and_a_refused_step_changes_nothing() {
+        let cfg = Config::default();
+        let init = FilterInit {
+            position_sigma_m: Some(0.5),
+            heading_sigma_rad: Some(0.05),
+            ..FilterInit::pose(1.0, 3.0, 4.0, 0.5, 0)
+        };
+        let mut pf = ParticleFilter::at_pose(&init, &cfg.particle, &cfg.filter, &WalkableSpace::default()).unwrap();
+        let p = pf.position_m();
+        assert!((p[0] - 3.0).hypot(p[1] - 4.0) < 0.1);
+        let before = (pf.position_m(), pf.cov_xy_m2());
+        assert!(!pf.predict_step(0.5, 0.7, 0.0), "a step before the state's time is refused");
+        assert!(!pf.predict_step(2.0, f64::NAN, 0.0));
+        assert_eq!((pf.position_m(), pf.cov_xy_m2()), before);
+    }
+
+    #[test]
+    fn only_the_best_candidates_keep_weight() {
+        let mut w = vec![0.1, 0.9, 0.5, 0.9, 0.2];
+        keep_strongest(&mut w, 2);
+        assert_eq!(w, vec![0.0, 0.9, 0.0, 0.9, 0.0]);
     }
 }

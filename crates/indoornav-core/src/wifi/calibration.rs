@@ -1,10 +1,9 @@
 //! A WiFi likelihood over the whole radio map, calibrated on the site's own survey.
 //!
-//! For a scan and a place x, the likelihood is read off the RP nearest to x: the scan's fingerprint
-//! distance to that RP (RMS per AP, 2-2) compared with the distance to the best-matching RP anywhere,
-//! `exp(-1/2 ((d(x) - d_best) / sigma)^2)`. Comparing with the best keeps it blind to a device offset (it
-//! moves every distance alike); reading it off the nearest RP needs no candidate list, so a scan that fits
-//! two places equally keeps both.
+//! For a scan and an RP, the likelihood compares the scan's fingerprint distance to that RP (RMS per AP,
+//! 2-2) with its distance to the best-matching RP anywhere: `exp(-1/2 ((d - d_best) / sigma)^2)`. Comparing
+//! with the best keeps it blind to a device offset (it moves every distance alike). The particle filter
+//! reads it at a place as a kernel average over the RPs around it (`fusion::particle`).
 //!
 //! The width `sigma` is the site's: every survey scan is taken as a query against the RPs of the *other*
 //! walks (leave one walk out), and how much worse than the best the RP nearest to its labelled position
@@ -106,8 +105,7 @@ pub fn calibrate_likelihood(
     // For a half-normal spread the median is 0.6745 sigma.
     let rms_sigma_db = (median_in_place(&mut excess)? / 0.6745).max(0.1);
     let mapped_sum: f64 = excess.iter().map(|e| (-0.5 * (e / rms_sigma_db).powi(2)).exp()).sum();
-    let true_place_likelihood_mean =
-        (mapped_sum + unmapped as f64 * unmapped_ratio) / (excess.len() + unmapped) as f64;
+    let true_place_likelihood_mean = (mapped_sum + unmapped as f64 * unmapped_ratio) / (excess.len() + unmapped) as f64;
     Some(LikelihoodCalibration {
         rms_sigma_db,
         best_error_median_m: median_in_place(&mut bests)?,
