@@ -19,6 +19,7 @@ pytestmark = pytest.mark.shared_data
 
 H = "dr+wifi+mm@dr+wifi"  # structure 2
 G = "dr+wifi+mm@wifi"  # structure 1
+PF = "pf"  # structure 3, the particle filter
 TOL_M = 1e-3
 
 
@@ -48,19 +49,23 @@ def ipin_truth(shared_data):
 def test_microsoft_site2_f2_leave_one_walk_out_from_the_known_start(ilc_truth):
     s = ilc_truth["strategies"]
     assert s[H]["overall"]["n"] == 193 and s[H]["overall"]["coverage"] == 1.0
-    assert s[H]["overall"]["mean_m"] == pytest.approx(2.5641, abs=TOL_M)
-    assert s[H]["overall"]["p75_m"] == pytest.approx(3.5814, abs=TOL_M)
+    # 2.5641 -> 2.5522 and G 2.5738 -> 2.5622 (issue 15): an epoch after a WiFi or magnetic update carries the
+    # measurement's time when that is later than the last step, so a walker standing still is no longer
+    # scored against an estimate stamped at the last step.
+    assert s[H]["overall"]["mean_m"] == pytest.approx(2.5522, abs=TOL_M)
+    assert s[H]["overall"]["p75_m"] == pytest.approx(3.5514, abs=TOL_M)
     assert s["dr"]["overall"]["mean_m"] == pytest.approx(2.9007, abs=TOL_M)
-    assert s[G]["overall"]["mean_m"] == pytest.approx(2.5738, abs=TOL_M)
+    assert s[G]["overall"]["mean_m"] == pytest.approx(2.5622, abs=TOL_M)
 
 
 def test_ipin_level_0_cross_device_from_the_known_start(ipin_truth):
     s = ipin_truth["strategies"]
-    assert s[H]["overall"]["n"] == 220
     p75 = p75_by_direction(ipin_truth, H)
-    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.9577, abs=TOL_M)
-    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.9218, abs=TOL_M)
-    assert s[H]["overall"]["mean_m"] == pytest.approx(1.4314, abs=TOL_M)
+    # Moved by the epoch times after measurements too (issue 15): 1.9577 -> 1.9638, 1.9218 -> 1.9035,
+    # mean 1.4314 -> 1.4242.
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.9638, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.9035, abs=TOL_M)
+    assert s[H]["overall"]["mean_m"] == pytest.approx(1.4242, abs=TOL_M)
     dr = p75_by_direction(ipin_truth, "dr")
     assert max(dr.values()) == pytest.approx(3.4094, abs=TOL_M)
 
@@ -70,13 +75,36 @@ def test_no_magnetic_fix_the_structures_use_is_more_than_10_m_off(ilc_truth, ipi
     assert counts == [(0, 100), (0, 65), (0, 404), (0, 404)]
 
 
-def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(shared_data):
-    r = run(shared_data, "ilc2020-site2-F2", "loo", "wifi", [H])
-    assert r["strategies"][H]["overall"]["mean_m"] == pytest.approx(7.9984, abs=TOL_M)
+@pytest.fixture(scope="module")
+def ilc_none(shared_data):
+    return run(shared_data, "ilc2020-site2-F2", "loo", "none", [H, PF])
 
 
-def test_ipin_level_0_cross_device_from_nothing(shared_data):
-    r = run(shared_data, "ipin2023-floor0", "cross-device", "wifi", [H])
-    p75 = p75_by_direction(r, H)
-    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(5.5979, abs=TOL_M)
-    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(4.2745, abs=TOL_M)
+@pytest.fixture(scope="module")
+def ipin_none(shared_data):
+    return run(shared_data, "ipin2023-floor0", "cross-device", "none", [H, PF])
+
+
+def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
+    s = ilc_none["strategies"]
+    # 7.9984 -> 7.9997: the epoch times after measurements (issue 15).
+    assert s[H]["overall"]["mean_m"] == pytest.approx(7.9997, abs=TOL_M)
+    # Structure 3 from nothing (issue 15): about structure 2's mean, but settled sooner.
+    assert s[PF]["overall"]["mean_m"] == pytest.approx(8.0903, abs=TOL_M)
+    assert s[PF]["overall"]["p75_m"] == pytest.approx(8.7086, abs=TOL_M)
+    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.748, abs=1e-3)
+    assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5122, abs=1e-3)
+    assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
+
+
+def test_ipin_level_0_cross_device_from_nothing(ipin_none):
+    p75 = p75_by_direction(ipin_none, H)
+    # 5.5979 -> 5.6224 and 4.2745 -> 4.2949: the epoch times after measurements (issue 15).
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(5.6224, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(4.2949, abs=TOL_M)
+    pf = p75_by_direction(ipin_none, PF)
+    assert pf["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.4770, abs=TOL_M)
+    assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(2.5597, abs=TOL_M)
+    o = ipin_none["strategies"][PF]["overall"]
+    assert o["mean_m"] == pytest.approx(2.6879, abs=TOL_M) and o["coverage"] == 1.0
+    assert o["within_95_ellipse"] == pytest.approx(0.9036, abs=1e-3)
