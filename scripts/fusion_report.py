@@ -28,12 +28,13 @@ def main(argv=None) -> int:
     print("configuration; the site map of every fold is surveyed from its training walks only). Errors in metres")
     print("at the truth points; with `--init truth` the given start point is not scored. The fixes columns are the\n")
     print("harness's: fixes used and offered, and the share more than 10 m from the truth-interpolated position among")
-    print("all offered fixes with a position inside the truth span (used or rejected).\n")
+    print("all offered fixes with a position inside the truth span (used or rejected). `$INDOORNAV_SHARED_DATA` is")
+    print("the full public datasets (`docs/datasets.md`); `data/` holds a subset of each that runs the same commands.\n")
     for f in files:
         d = json.loads(f.read_text())
         print(f"## {d['dataset']}, `{d['protocol']}`, `--init {d['init']}`\n")
         print(
-            f"`indoornav evaluate /work/shared/data/{d['dataset']} --protocol {d['protocol']} --init {d['init']} "
+            f"`indoornav evaluate $INDOORNAV_SHARED_DATA/{d['dataset']} --protocol {d['protocol']} --init {d['init']} "
             f"--strategies all --json {f.name}` ({d['elapsed_s']:.0f} s, {len(d['folds'])} folds)\n"
         )
         cd = d["protocol"] == "cross-device"

@@ -238,7 +238,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     import sys
 
     args = sys.argv[1:] if argv is None else argv
-    root = Path(args[0]) if args else Path("../shared/data/rtt-canteen")
+    root = Path(args[0]) if args else Path("data/rtt-canteen")
     logs = load_logs(root)
     for title, every, phones in (
         ("all rows, both phones", 1, ("M1", "M2")),

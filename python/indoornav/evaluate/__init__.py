@@ -2,7 +2,7 @@
 and the JSON and tables of the result. See docs/evaluation.md.
 
 >>> from indoornav import datasets, evaluate
->>> ds = datasets.discover("../shared/data/ipin2023-floor0")           # doctest: +SKIP
+>>> ds = datasets.discover("data/ipin2023-floor0")           # doctest: +SKIP
 >>> ev = evaluate.evaluate(ds, "folds", ["dr"], init="truth", jobs=2)   # doctest: +SKIP
 >>> print(evaluate.table_markdown(evaluate.to_json(ev)))                 # doctest: +SKIP
 """
