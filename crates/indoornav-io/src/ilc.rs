@@ -342,7 +342,9 @@ fn floor_plan(path: &Path, policy: &Policy<'_>, stats: &mut ReadStats) -> Result
             }
         };
         let image = dir.join("floor_image.png");
-        let image_path = if image.is_file() { image.display().to_string() } else { String::new() };
+        // Absolute, so a site map built from the walk finds the plan from any folder.
+        let image_path =
+            if image.is_file() { image.canonicalize().unwrap_or(image).display().to_string() } else { String::new() };
         return Ok(Some(FloorPlan { image_path, x_min_m: 0.0, y_min_m: 0.0, width_m: dims[0], height_m: dims[1] }));
     }
     Ok(None)

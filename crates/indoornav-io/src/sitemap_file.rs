@@ -381,6 +381,65 @@ impl From<rusqlite::Error> for WriteFail {
     }
 }
 
+/// The folder of a map file (`.` for a bare file name).
+fn folder_of(file: &Path) -> &Path {
+    match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// `target` relative to the folder `base` (both absolute and canonical), or None when they share no root
+/// (another drive on Windows).
+fn relative_to(target: &Path, base: &Path) -> Option<PathBuf> {
+    let t: Vec<_> = target.components().collect();
+    let b: Vec<_> = base.components().collect();
+    let common = t.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    if common == 0 {
+        return None;
+    }
+    let mut rel = PathBuf::new();
+    for _ in common..b.len() {
+        rel.push("..");
+    }
+    for c in &t[common..] {
+        rel.push(c.as_os_str());
+    }
+    Some(rel)
+}
+
+/// How the floor-plan image path is stored in a map written at `map_file`: relative to the map's folder, so
+/// the map and its plan can move together and the map opens from any working directory. A relative
+/// `image` is taken relative to the working directory (as the readers give it); an image that cannot be
+/// found, or that shares no root with the map, is stored as it is.
+fn plan_path_to_store(image: &str, map_file: &Path) -> String {
+    if image.is_empty() {
+        return String::new();
+    }
+    let Ok(abs) = Path::new(image).canonicalize() else { return image.to_string() };
+    let Ok(dir) = folder_of(map_file).canonicalize() else { return abs.display().to_string() };
+    match relative_to(&abs, &dir) {
+        Some(rel) => rel.display().to_string(),
+        None => abs.display().to_string(),
+    }
+}
+
+/// The floor-plan image path of a map read from `map_file`: a stored relative path that names a file
+/// next to the map (maps from this version on) becomes that file's absolute path; any other stored value
+/// is returned as it is (absolute paths, and maps written before paths were stored relative to the map,
+/// whose paths are relative to the folder the survey ran in).
+fn plan_path_as_read(stored: &str, map_file: &Path) -> String {
+    let p = Path::new(stored);
+    if stored.is_empty() || p.is_absolute() {
+        return stored.to_string();
+    }
+    let candidate = folder_of(map_file).join(p);
+    if candidate.is_file() {
+        return candidate.canonicalize().unwrap_or(candidate).display().to_string();
+    }
+    stored.to_string()
+}
+
 fn write_into(tmp: &Path, map: &SiteMap, progress: &mut dyn FnMut(f64) -> bool) -> Result<(), WriteFail> {
     let mut conn =
         Connection::open_with_flags(tmp, OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_NO_MUTEX)?;
@@ -436,7 +495,7 @@ fn write_into(tmp: &Path, map: &SiteMap, progress: &mut dyn FnMut(f64) -> bool) 
     if let Some(fp) = &map.floor_plan {
         tx.execute(
             "INSERT INTO floor_plan (id, image_path, x_min_m, y_min_m, width_m, height_m) VALUES (0, ?1, ?2, ?3, ?4, ?5)",
-            params![fp.image_path, fp.x_min_m, fp.y_min_m, fp.width_m, fp.height_m],
+            params![plan_path_to_store(&fp.image_path, tmp), fp.x_min_m, fp.y_min_m, fp.width_m, fp.height_m],
         )?;
     }
     {
@@ -753,7 +812,7 @@ fn read_v1(path: &Path, conn: &Connection) -> Result<SiteMap, SiteMapError> {
     map.floor_plan = conn
         .query_row("SELECT image_path, x_min_m, y_min_m, width_m, height_m FROM floor_plan WHERE id = 0", [], |r| {
             Ok(FloorPlan {
-                image_path: r.get(0)?,
+                image_path: plan_path_as_read(&r.get::<_, String>(0)?, path),
                 x_min_m: r.get(1)?,
                 y_min_m: r.get(2)?,
                 width_m: r.get(3)?,
@@ -948,6 +1007,36 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn the_plan_path_is_stored_relative_to_the_map_and_resolved_from_anywhere() {
+        let root = std::env::temp_dir().join(format!("indoornav-plan-{}", std::process::id()));
+        let plans = root.join("plans");
+        let maps = root.join("maps").join("deep");
+        std::fs::create_dir_all(&plans).unwrap();
+        std::fs::create_dir_all(&maps).unwrap();
+        let image = plans.join("floor.png");
+        std::fs::write(&image, b"png").unwrap();
+        let image = image.canonicalize().unwrap();
+        let mut map = sample_map();
+        map.floor_plan.as_mut().unwrap().image_path = image.display().to_string();
+        let db = maps.join("site.db");
+        write_site_map(&db, &map).unwrap();
+        let conn = Connection::open(&db).unwrap();
+        let stored: String = conn.query_row("SELECT image_path FROM floor_plan", [], |r| r.get(0)).unwrap();
+        assert_eq!(Path::new(&stored), Path::new("../../plans/floor.png"));
+        assert_eq!(read_site_map(&db).unwrap().floor_plan.unwrap().image_path, image.display().to_string());
+        // Moving the map and the plan together keeps the plan found.
+        let moved = std::env::temp_dir().join(format!("indoornav-plan-moved-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&moved);
+        std::fs::rename(&root, &moved).unwrap();
+        let back = read_site_map(&moved.join("maps/deep/site.db")).unwrap();
+        let want = moved.join("plans/floor.png").canonicalize().unwrap();
+        assert_eq!(back.floor_plan.unwrap().image_path, want.display().to_string());
+        // A stored path that names no file next to the map (an older map) is kept as it was stored.
+        assert_eq!(plan_path_as_read("data/floor.png", &moved.join("maps/deep/site.db")), "data/floor.png");
+        std::fs::remove_dir_all(&moved).unwrap();
     }
 
     fn sample_map() -> SiteMap {
