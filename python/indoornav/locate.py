@@ -28,7 +28,6 @@ from __future__ import annotations
 from typing import Any, Optional, Union
 
 from . import _core
-from ._callable_module import make_callable
 from ._core import Config, Engine, PreparedMap, Recording, SiteMap, StepModel
 from .trajectory import Trajectory
 
@@ -80,6 +79,11 @@ def locate(
     :class:`indoornav.InsufficientDataError` when the recording lacks what the strategy needs (no
     accelerometer or gyroscope for steps, no truth point with ``init="truth"``, no WiFi RPs in the map for a
     WiFi strategy or the WiFi start)."""
+    if not isinstance(strategy, str):
+        raise _core.StrategyError(
+            f"strategy must be a strategy name (str) such as 'dr+wifi', not {type(strategy).__name__} {strategy!r}; "
+            f"known: {', '.join(s[0] for s in strategies())}"
+        )
     prepared = prepare(site_map, config)
     d = _core.locate(prepared, recording, strategy, config, _init_arg(init), step_model)
     traj = Trajectory.from_dict(d)
@@ -88,5 +92,3 @@ def locate(
     traj.steps = d["steps"]  # type: ignore[attr-defined]
     return traj
 
-
-make_callable(__name__, locate)

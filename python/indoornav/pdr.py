@@ -33,7 +33,6 @@ from typing import Any, Optional, Sequence, Union
 import numpy as np
 
 from . import _core
-from ._callable_module import make_callable
 from ._core import Config, PositionFilter, Recording, StepModel
 
 __all__ = [
@@ -260,5 +259,3 @@ def _plausible_mask(segs: Segments, config: Config) -> np.ndarray:
     """The rule the fit applies to segments (enough steps and distance, implied step length in bounds)."""
     return np.asarray(_core.plausible_segments(segs, config), dtype=bool)
 
-
-make_callable(__name__, pdr)

@@ -13,12 +13,14 @@ whether it needs a site map, so the harness builds maps only when some selected 
 from __future__ import annotations
 
 import functools
+import importlib
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Optional, Protocol, Sequence
 
 from . import _core
-from . import locate as locate_module
-from . import pdr as pdr_module
+# The modules, not the package's functions of the same names (indoornav.locate and indoornav.pdr).
+locate_module = importlib.import_module(".locate", __package__)
+pdr_module = importlib.import_module(".pdr", __package__)
 from . import survey
 from ._core import InsufficientDataError, StrategyError
 from .trajectory import Trajectory

@@ -3,7 +3,9 @@
 A :class:`Trajectory` holds one row per epoch (time, what made it, position, floor, heading, 2x2 position
 covariance) and one row per position fix offered to the filter (source, position, sigma, used or rejected and
 why, innovation, match cost). Every strategy of the engine returns one; the evaluation harness scores them.
-:meth:`Trajectory.to_csv` writes the epochs in the CSV layout of ``indoornav locate --out FILE.csv``.
+:meth:`Trajectory.to_csv` writes the epochs in the CSV layout of ``indoornav locate --out FILE.csv``,
+:meth:`Trajectory.to_geojson` makes RFC 7946 GeoJSON in WGS84 and :meth:`Trajectory.to_dataframe` a pandas
+DataFrame (:mod:`indoornav.export` has the same as functions).
 """
 
 from __future__ import annotations
@@ -11,11 +13,16 @@ from __future__ import annotations
 import csv
 import os
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Union
+from typing import TYPE_CHECKING, Any, Mapping, Union
 
 import numpy as np
 
 from ._files import atomic_path
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas
+
+    from .geo import Georef
 
 #: Columns of a trajectory CSV, in order (docs/formats/trajectory.md).
 CSV_COLUMNS = (
@@ -95,6 +102,20 @@ class Trajectory:
             w = csv.writer(f, lineterminator="\n")
             w.writerow(CSV_COLUMNS)
             w.writerows(self.csv_rows())
+
+    def to_geojson(self, georef: "Georef") -> dict[str, Any]:
+        """The trajectory as an RFC 7946 FeatureCollection in WGS84 (:func:`indoornav.export.to_geojson`);
+        ``georef`` from :func:`indoornav.geo.georef_for`."""
+        from .export import to_geojson
+
+        return to_geojson(self, georef)
+
+    def to_dataframe(self) -> "pandas.DataFrame":
+        """The epochs as a pandas DataFrame with the CSV's columns (:func:`indoornav.export.to_dataframe`;
+        pandas is optional and imported only here)."""
+        from .export import to_dataframe
+
+        return to_dataframe(self)
 
     def validate(self) -> None:
         """Raises ``ValueError`` when the arrays disagree in length, times go backwards or values are not finite."""
