@@ -119,6 +119,24 @@ def write_ilc_log(path, device=("OPPO", "PBCM10"), waypoints=((0.0, 10.0, 10.0),
     return path
 
 
+def write_ilc_floor_geojson(folder, lon0_deg=120.0, lat0_deg=30.0, width_m=80.0, height_m=60.0) -> Path:
+    """A Microsoft floor's ``geojson_map.json`` (the outline: a box with its south-west corner at lon0, lat0
+    and the given size in metres, in the competition's plan frame) and the matching ``floor_info.json``."""
+    import json
+    import math
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    m_per_deg_lat = 6_378_137.0 * math.pi / 180.0
+    lat1 = lat0_deg + height_m / m_per_deg_lat
+    lon1 = lon0_deg + width_m / (m_per_deg_lat * math.cos(math.radians(0.5 * (lat0_deg + lat1))))
+    ring = [[lon0_deg, lat0_deg], [lon1, lat0_deg], [lon1, lat1], [lon0_deg, lat1], [lon0_deg, lat0_deg]]
+    outline = {"type": "Feature", "properties": {"floor": "F1"}, "geometry": {"type": "MultiPolygon", "coordinates": [[ring]]}}
+    (folder / "geojson_map.json").write_text(json.dumps({"type": "FeatureCollection", "features": [outline]}))
+    (folder / "floor_info.json").write_text(json.dumps({"map_info": {"width": width_m, "height": height_m}}))
+    return folder / "geojson_map.json"
+
+
 def write_ipin_log(path, model="SM-A520F", landmarks=((61.0, 49.4613, 11.1109, 0), (70.0, 49.4612, 11.1110, 0))):
     """A minimal IPIN GetSensorData logfile with POSI landmarks (app time s, lat, lon, floor)."""
     path = Path(path)

@@ -249,14 +249,19 @@ def test_locate_writes_csv_and_geojson(tmp_path, doubles, capsys):
     assert float(rows[0]["x_m"]) == pytest.approx(3.0) and float(rows[0]["y_m"]) == pytest.approx(4.0)
     assert len(rows) == 9  # 1 Hz over 8 s with the truth times (all on the grid here)
 
+    # GeoJSON is WGS84: the floor's geojson_map.json next to the log places the plan frame on the globe.
+    D.write_ilc_floor_geojson(tmp_path, lon0_deg=120.0, lat0_deg=30.0)
     assert main(["locate", "-", str(log), "--strategy", "fake", "--out", str(tmp_path / "t.geojson")]) == 0
     g = json.loads((tmp_path / "t.geojson").read_text())
-    assert g["type"] == "FeatureCollection"
+    assert g["type"] == "FeatureCollection" and g["indoornav"]["georef"]["kind"] == "ilc-plan"
     track = g["features"][0]
     assert track["geometry"]["type"] == "LineString" and len(track["geometry"]["coordinates"]) == 9
     fixes = [f for f in g["features"] if f["properties"]["kind"] == "fix"]
     assert len(fixes) == 8 and {f["properties"]["source"] for f in fixes} == {"wifi"}
-    assert np.all(np.isfinite(np.array(track["geometry"]["coordinates"], dtype=float)))
+    lonlat = np.array(track["geometry"]["coordinates"], dtype=float)
+    assert np.all(np.isfinite(lonlat))
+    # A few metres from the box's south-west corner: 1e-4 deg is about 10 m.
+    assert np.all(np.abs(lonlat - [120.0, 30.0]) < 2e-4), lonlat
 
 
 def test_locate_errors(tmp_path, doubles, capsys):

@@ -45,6 +45,11 @@ def read(
     return _core.read_recording(os.fspath(path), format=format, strict=strict, config=_config(config))
 
 
+def read_lenient(path: PathLike) -> Recording:
+    """:func:`read` with ``strict=False`` (a module-level function, so worker processes can be given it)."""
+    return read(path, strict=False)
+
+
 def list_logs(path: PathLike) -> list[str]:
     """The logs at ``path``: the file itself, or every log found under a directory (recursively, by content,
     sorted). A directory without logs raises :class:`indoornav.ReadError`."""

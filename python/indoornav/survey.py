@@ -42,12 +42,12 @@ __all__ = [
 ]
 
 
-def _as_recording(item: Union[Recording, PathLike], config: Optional[Config]) -> Recording:
+def _as_recording(item: Union[Recording, PathLike], config: Optional[Config], strict: bool = True) -> Recording:
     if isinstance(item, Recording):
         return item
     from . import io as _io  # the readers; imported lazily so this module loads without them
 
-    return _io.read(os.fspath(item), config=config)
+    return _io.read(os.fspath(item), config=config, strict=strict)
 
 
 def build_site_map(
@@ -58,6 +58,7 @@ def build_site_map(
     reports: Optional[list[dict[str, Any]]] = None,
     skip_bad_walks: bool = False,
     skipped: Optional[list[tuple[str, str]]] = None,
+    strict: bool = True,
 ) -> SiteMap:
     """Builds a site map from survey walks (``Recording`` objects or log paths, read one at a time).
 
@@ -66,7 +67,8 @@ def build_site_map(
     :class:`indoornav.InsufficientDataError` for a walk with fewer than two truth points (naming it),
     :class:`indoornav.ReadError` for a log that cannot be read and :class:`indoornav.InputError` for walks
     from different sites or frames; with ``skip_bad_walks`` such a walk is left out instead and
-    ``(walk, reason)`` appended to ``skipped``.
+    ``(walk, reason)`` appended to ``skipped``. ``strict=False`` reads log paths leniently (malformed lines
+    skipped and counted, as ``--lenient``).
     """
     try:
         total: Optional[int] = len(recordings)  # type: ignore[arg-type]
@@ -76,7 +78,7 @@ def build_site_map(
     for done, item in enumerate(recordings, start=1):
         label = item.path if isinstance(item, Recording) else os.fspath(item)
         try:
-            report = builder.add_recording(_as_recording(item, config))
+            report = builder.add_recording(_as_recording(item, config, strict))
         except _core.IndoornavError as e:
             if not skip_bad_walks:
                 raise

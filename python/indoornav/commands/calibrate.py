@@ -20,7 +20,6 @@ magenta, quasi-static updates in green), one panel per walk, as in figs. 3-6 and
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from typing import Any, Optional
@@ -31,7 +30,7 @@ from .._core import IndoornavError, ReadError
 from ..attitude import BIAS_PRIORS, GYRO_SOURCES, attitude, bias_at, convergence_time_s, flag_mask
 from ..config import load_config
 from ..io import FORMATS, list_logs, read
-from . import _outputs
+from . import _cli, _outputs
 
 #: Walks drawn in one plot at most (the rest are listed, not drawn).
 MAX_PANELS = 12
@@ -49,7 +48,17 @@ def _triple(text: str) -> tuple[float, float, float]:
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("calibrate", help="estimate gyro biases on walks (thesis ch. 3): table, JSON, bias plot")
+    p = sub.add_parser(
+        "calibrate",
+        help="estimate gyro biases on walks (thesis ch. 3): table, JSON, bias plot",
+        description="Estimate each walk's gyro biases in the background of natural motion and print the final "
+        "estimate, its standard deviation, the estimate at 60 s and the convergence time.",
+        **_cli.examples(
+            "indoornav calibrate walk.txt",
+            "indoornav calibrate logs/ --inject-gyro-bias-dps 3,-3,3 --json cal.json --plot cal.png",
+            "indoornav calibrate walk.txt --json - | python3 -m json.tool   # the table goes to stderr",
+        ),
+    )
     p.add_argument("paths", nargs="+", metavar="LOG", help="log files or directories (searched recursively)")
     p.add_argument(
         "--inject-gyro-bias-dps",
@@ -58,7 +67,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="X,Y,Z",
         help="add this constant bias (deg/s, device axes) to the raw gyro first, e.g. 3,-3,3",
     )
-    p.add_argument("--json", metavar="OUT", help="write the per-walk results as JSON ('-' for stdout)")
+    _cli.add_json(p, "the per-walk results")
+    _cli.add_lenient(p)
     p.add_argument("--plot", metavar="OUT.png", help="draw the bias estimates over time with update availability")
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
     p.add_argument("--format", choices=FORMATS, help="read every file as this format (default: detect)")
@@ -157,19 +167,19 @@ def run(args: argparse.Namespace) -> int:
     for p in args.paths:
         logs.extend(list_logs(p))
     inputs = logs + [args.config] if args.config else logs
-    json_out = args.json if args.json and args.json != "-" else None
+    json_out = _cli.json_file(args)
     _outputs.check(
         ("--json", json_out, _outputs.file_problem(json_out, inputs)),
         ("--plot", args.plot, _outputs.file_problem(args.plot, inputs)),
     )
-    quiet = args.json == "-"
+    text = _cli.text_stream(args)
     # An injected bias turns the stream into a raw gyro, whatever the OS did to it.
     prior = None if args.bias_prior == "auto" and not any(inj_rps) else args.bias_prior
     if prior == "auto":
         prior = "raw"
     for log in logs:
         try:
-            rec = read(log, format=args.format, config=config)
+            rec = read(log, format=args.format, strict=not args.lenient, config=config)
             if any(inj_rps):
                 rec = rec.with_gyro_bias(inj_rps)
             res = attitude(rec, config, gyro=args.gyro, bias_prior=prior)
@@ -180,22 +190,17 @@ def run(args: argparse.Namespace) -> int:
         row = walk_result(log, rec, res, args.inject_gyro_bias_dps, args.tolerance_dps)
         rows.append(row)
         drawn.append((log, res, row))
-        if not quiet:
-            conv = row["converged_after_s"]
-            notes = "; ".join(res["notes"])
-            print(
-                f"{log}\n  {rec.device or '?'}  {float(res['t_s'][-1]):.1f} s  bias {_fmt(row['gyro_bias_dps'])} "
-                f"+- {_fmt(row['gyro_bias_std_dps'], 5)} deg/s  at 60 s {_fmt(row['gyro_bias_at_60s_dps'])}  "
-                f"converged {'-' if conv is None else f'{conv:.1f} s'}" + (f"\n  note: {notes}" if notes else ""),
-                flush=True,
-            )
+        conv = row["converged_after_s"]
+        notes = "; ".join(res["notes"])
+        print(
+            f"{log}\n  {rec.device or '?'}  {float(res['t_s'][-1]):.1f} s  bias {_fmt(row['gyro_bias_dps'])} "
+            f"+- {_fmt(row['gyro_bias_std_dps'], 5)} deg/s  at 60 s {_fmt(row['gyro_bias_at_60s_dps'])}  "
+            f"converged {'-' if conv is None else f'{conv:.1f} s'}" + (f"\n  note: {notes}" if notes else ""),
+            file=text,
+            flush=True,
+        )
     _outputs.require(bool(rows), f"no walk could be calibrated ({failed} failed); nothing written")
-    if args.json:
-        text = json.dumps({"walks": rows}, indent=2)
-        if args.json == "-":
-            print(text)
-        else:
-            _outputs.write_text(args.json, text + "\n")
+    _cli.emit_json(args, {"walks": rows})
     if args.plot and drawn:
         with _outputs.atomic_path(args.plot) as tmp:
             plot(drawn, str(tmp), args.tolerance_dps)

@@ -15,7 +15,6 @@ model. The output folder and the JSON path are checked before any walk is read. 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import re
 import sys
@@ -27,15 +26,25 @@ from .._core import InputError, InsufficientDataError
 from ..config import load_config
 from ..io import list_logs, read
 from ..pdr import StepModel, fit_step_model, step_segments
-from . import _outputs
+from . import _cli, _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("fit-steps", help="fit and store a step-length model per device from walks with truth points")
+    p = sub.add_parser(
+        "fit-steps",
+        help="fit and store a step-length model per device from walks with truth points",
+        description="Fit a step-length model per device from walks with truth points and store each as "
+        "DIR/<device>.toml, for 'indoornav locate --step-model'.",
+        **_cli.examples(
+            "indoornav fit-steps logs/ --out models/",
+            "indoornav fit-steps logs/ --out models/ --law weinberg --json -   # the table goes to stderr",
+        ),
+    )
     p.add_argument("paths", nargs="+", metavar="LOG", help="log files or directories (searched recursively)")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the <device>.toml model files")
     p.add_argument("--law", choices=["linear", "weinberg"], default="linear", help="step-length law (default linear)")
-    p.add_argument("--json", metavar="OUT", help="write the fitted models as JSON ('-' for stdout)")
+    _cli.add_json(p, "the fitted models")
+    _cli.add_lenient(p)
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
     return p
 
@@ -65,12 +74,12 @@ def run(args: argparse.Namespace) -> int:
     config = load_config(args.config)
     logs = [log for p in args.paths for log in list_logs(p)]
     inputs = logs + [args.config] if args.config else logs
-    json_out = args.json if args.json and args.json != "-" else None
+    json_out = _cli.json_file(args)
     _outputs.check(
         ("--out", args.out, _outputs.folder_problem(args.out, inputs)),
         ("--json", json_out, _outputs.file_problem(json_out, inputs)),
     )
-    recs = [read(p, config=config) for p in logs]
+    recs = [read(p, strict=not args.lenient, config=config) for p in logs]
     out_dir = Path(args.out)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -96,20 +105,17 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"cannot write {path}: {e.strerror or e}") from None
         models.append({"device": device, "file": str(path), "law": args.law, "params": model.params, "fit": model.fit})
 
-    print(f"{'device':<24} {'walks':>5} {'segments':>8} {'residual':>9}  file")
+    text = _cli.text_stream(args)  # stderr when the JSON goes to stdout
+    print(f"{'device':<24} {'walks':>5} {'segments':>8} {'residual':>9}  file", file=text)
     for m in models:
         fit = m["fit"] or {}
         print(
             f"{m['device']:<24} {fit.get('walks_count', 0):>5} {fit.get('segments_count', 0):>8} "
-            f"{fit.get('residual_percent', float('nan')):>8.1f}%  {m['file']}"
+            f"{fit.get('residual_percent', float('nan')):>8.1f}%  {m['file']}",
+            file=text,
         )
     for nf in not_fitted:
         print(f"not fitted: {nf['device']}: {nf['reason']}", file=sys.stderr)
     _outputs.require(bool(models), "no device has enough truth segments for a model; nothing written")
-    if args.json:
-        text = json.dumps({"models": models, "not_fitted": not_fitted}, indent=2) + "\n"
-        if args.json == "-":
-            sys.stdout.write(text)
-        else:
-            _outputs.write_text(args.json, text)
+    _cli.emit_json(args, {"models": models, "not_fitted": not_fitted})
     return 1 if not_fitted else 0

@@ -1,4 +1,4 @@
-"""``indoornav info PATH... [--json] [--lenient] [--config FILE] [--format NAME]``: what is in each log.
+"""``indoornav info PATH... [--json [FILE|-]] [--lenient] [--config FILE] [--format NAME]``: what is in each log.
 
 Per recording: format, device, duration, the rate of each sensor stream, WiFi scans, distinct APs and the
 median scan period, truth points, and what the reader counted (lines out of order, stale WiFi entries,
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import os
 import sys
 from typing import Any, Optional
@@ -20,9 +19,10 @@ from typing import Any, Optional
 import numpy as np
 
 from .. import _core
-from .._core import ReadError, Recording
+from .._core import InputError, ReadError, Recording
 from ..config import load_config
 from ..io import FORMATS, list_logs, read
+from . import _cli, _outputs
 
 # (name in the output, time attribute) of every sensor stream whose rate is reported.
 STREAMS = [
@@ -37,10 +37,20 @@ STREAMS = [
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("info", help="summarise logs: streams, rates, WiFi, truth, and what the reader skipped")
-    p.add_argument("paths", nargs="+", metavar="PATH", help="log files or directories (searched recursively)")
-    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.add_argument("--lenient", action="store_true", help="skip and count malformed lines instead of stopping")
+    p = sub.add_parser(
+        "info",
+        help="summarise logs: streams, rates, WiFi, truth, and what the reader skipped",
+        description="Summarise every log at the given paths: streams and rates, WiFi scans, truth points, the site "
+        "frame's origin, and what the reader skipped or found implausible.",
+        **_cli.examples(
+            "indoornav info data/",
+            "indoornav info walk.txt --json -          # JSON on stdout (a bare --json too)",
+            "indoornav info logs/ --lenient --json info.json",
+        ),
+    )
+    p.add_argument("paths", nargs="*", metavar="PATH", help="log files or directories (searched recursively)")
+    _cli.add_json(p, "the summaries", bare_means_stdout=True)
+    _cli.add_lenient(p)
     p.add_argument("--config", metavar="FILE", help="TOML file overriding some defaults")
     p.add_argument("--format", choices=FORMATS, help="read every file as this format (default: detect)")
     return p
@@ -164,6 +174,11 @@ def error_line(e: ReadError) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    _cli.take_bare_json_input(args, "paths")
+    if not args.paths:
+        raise InputError("no PATH given: name log files or folders (indoornav info --help)")
+    json_out = _cli.json_file(args)
+    _outputs.check(("--json", json_out, _outputs.file_problem(json_out, args.paths)))
     config = load_config(args.config)
     out = []
     try:
@@ -178,8 +193,7 @@ def run(args: argparse.Namespace) -> int:
         print(error_line(e), file=sys.stderr)
         return 2
     if args.json:
-        json.dump({"recordings": out}, sys.stdout, indent=2, ensure_ascii=False)
-        print()
+        _cli.emit_json(args, {"recordings": out})
     else:
         total = sum(s["duration_s"] for s in out)
         print(f"{len(out)} recording(s), {total / 60:.1f} min in total (indoornav {_core.__version__})")

@@ -1,6 +1,8 @@
-"""``indoornav locate SITE.db LOG --strategy NAME [--init truth|wifi] [--step-model FILE] --out TRAJ.csv|.geojson``:
-runs one strategy on one log and writes its trajectory; when the log has truth points, prints the errors at
-them (leaving out those of the given start pose, as ``indoornav evaluate`` does).
+"""``indoornav locate SITE.db LOG --strategy NAME [--init truth|wifi] [--step-model FILE] --out TRAJ.csv|.geojson
+[--json FILE|-] [--lenient]``: runs one strategy on one log and writes its trajectory; when the log has truth
+points, prints the errors at them (leaving out those of the given start pose, as ``indoornav evaluate`` does).
+``.geojson`` is RFC 7946 (WGS84 from the site's georeference, :mod:`indoornav.geo`); a site without one is
+refused with a pointer to CSV. ``--json`` writes the run's summary.
 
 ``SITE.db`` is the site map; strategies that need none (``dr``) accept ``-`` in its place. ``--step-model``
 uses a step-length model stored by ``indoornav fit-steps`` instead of the default Weinberg model.
@@ -9,24 +11,35 @@ uses a step-length model stored by ``indoornav fit-steps`` instead of the defaul
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import sys
 from pathlib import Path
-from typing import Any
+from typing import Any, Optional
 
-import numpy as np
-
+from .. import export
+from .. import io as nav_io
 from .. import strategies as strat
 from .._core import IndoornavError, InputError
 from ..config import load_config
-from ..evaluate.runner import default_reader
 from ..evaluate.scoring import score
+from ..geo import Georef, NoGeoreferenceError, georef_for
 from ..trajectory import Trajectory
-from . import _outputs
+from . import _cli, _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("locate", help="run one strategy on one log and write the trajectory (CSV or GeoJSON)")
+    p = sub.add_parser(
+        "locate",
+        help="run one strategy on one log and write the trajectory (CSV or GeoJSON)",
+        description="Run one strategy on one log and write its trajectory: CSV in site-local metres, or RFC 7946 "
+        "GeoJSON in WGS84 (needs the site's georeference). With truth points in the log, the errors at them are "
+        "printed (the start pose's own point is not scored).",
+        **_cli.examples(
+            "indoornav locate site.db walk.txt --strategy dr+wifi+mm@dr+wifi --out walk.csv",
+            "indoornav locate site.db walk.txt --strategy dr+wifi --init wifi --out walk.geojson --json -",
+            "indoornav locate - walk.txt --strategy dr --out walk.csv   # dr needs no site map",
+        ),
+    )
     p.add_argument("site_map", metavar="SITE.db", help="site map file ('-' for strategies that need none)")
     p.add_argument("log", metavar="LOG", help="the log to position")
     p.add_argument("--strategy", required=True, metavar="NAME", help=f"one of: {', '.join(strat.known())}")
@@ -38,6 +51,8 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="FILE",
         help="step-length model to use (a <device>.toml written by 'indoornav fit-steps'); default: Weinberg",
     )
+    _cli.add_json(p, "the run's summary (epochs, fixes, errors at the truth points)")
+    _cli.add_lenient(p)
     return p
 
 
@@ -55,52 +70,12 @@ def load_step_model(path: str) -> Any:
         raise InputError(f"--step-model {path}: {e}") from None
 
 
-def _num(v: Any) -> Any:
-    v = float(v)
-    return v if np.isfinite(v) else None
-
-
-def to_geojson(traj: Trajectory) -> dict[str, Any]:
-    """A FeatureCollection: the track as a LineString and every fix as a Point with its outcome. Coordinates
-    are site-frame metres (east, north), not WGS84: see the ``indoornav_frame`` member."""
-    feats: list[dict[str, Any]] = [
-        {
-            "type": "Feature",
-            "geometry": {
-                "type": "LineString",
-                "coordinates": [[_num(x), _num(y)] for x, y in zip(traj.x_m, traj.y_m)],
-            },
-            "properties": {
-                "kind": "track",
-                "strategy": traj.strategy,
-                "t_s": [_num(t) for t in traj.t_s],
-                "floor": [int(f) for f in traj.floor],
-                "heading_rad": [_num(h) for h in traj.heading_rad],
-                "notes": list(traj.notes),
-            },
-        }
-    ]
-    for k in range(len(traj.fix_t_s)):
-        feats.append(
-            {
-                "type": "Feature",
-                "geometry": {"type": "Point", "coordinates": [_num(traj.fix_x_m[k]), _num(traj.fix_y_m[k])]},
-                "properties": {
-                    "kind": "fix",
-                    "t_s": _num(traj.fix_t_s[k]),
-                    "source": traj.fix_source[k],
-                    "used": bool(traj.fix_used[k]),
-                    "reason": traj.fix_reason[k] if k < len(traj.fix_reason) else "",
-                    "sigma_m": _num(traj.fix_sigma_m[k]) if k < len(traj.fix_sigma_m) else None,
-                    "innovation_m": _num(traj.fix_innovation_m[k]) if k < len(traj.fix_innovation_m) else None,
-                },
-            }
-        )
-    return {
-        "type": "FeatureCollection",
-        "indoornav_frame": "site-local east-north metres (not WGS84)",
-        "features": feats,
-    }
+def to_geojson(traj: Trajectory, georef: Optional[Georef] = None) -> dict[str, Any]:
+    """RFC 7946 GeoJSON of ``traj`` (:func:`indoornav.export.to_geojson`); ``georef`` is required (kept
+    optional in the signature only to name the problem when it is missing)."""
+    if georef is None:
+        raise NoGeoreferenceError("GeoJSON needs the site's georeference: pass indoornav.geo.georef_for(site_map, rec)")
+    return export.to_geojson(traj, georef)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -109,7 +84,11 @@ def run(args: argparse.Namespace) -> int:
     if suffix not in (".csv", ".geojson", ".json"):
         raise strat.StrategyError(f"--out {out}: the suffix must be .csv or .geojson")
     inputs = [p for p in (args.log, args.site_map, args.config, args.step_model) if p and p != "-"]
-    _outputs.check(("--out", args.out, _outputs.file_problem(out, inputs)))
+    json_out = _cli.json_file(args)
+    _outputs.check(
+        ("--out", args.out, _outputs.file_problem(out, inputs)),
+        ("--json", json_out, _outputs.file_problem(json_out, inputs)),
+    )
     info = strat.info(args.strategy)
     config = load_config(args.config)
     site_map = None
@@ -117,7 +96,13 @@ def run(args: argparse.Namespace) -> int:
         if args.site_map == "-":
             raise strat.StrategyError(f"strategy {args.strategy!r} needs a site map; '-' gives none")
         site_map = strat.open_site_map(args.site_map)
-    rec = default_reader(Path(args.log))
+    rec = nav_io.read(args.log, strict=not args.lenient, config=config)
+    # GeoJSON is WGS84: a site without a georeference is refused before any work, pointing to CSV. A given
+    # site map places the site on the globe even for a strategy that does not position with it (dr).
+    georef = None
+    if suffix != ".csv":
+        given = site_map if site_map is not None or args.site_map == "-" else strat.open_site_map(args.site_map)
+        georef = georef_for(given, rec)
     init = strat.Init.for_recording(args.init, rec)
     if args.step_model:
         models = strat.StepModels.given(load_step_model(args.step_model), args.step_model)
@@ -132,18 +117,35 @@ def run(args: argparse.Namespace) -> int:
     # Absolute times from the log's start, whoever made the trajectory.
     traj.start_unix_ns = traj.start_unix_ns or int(rec.start_unix_ns)
     try:
-        if suffix == ".csv":
+        if georef is None:
             traj.to_csv(out)
         else:
-            _outputs.write_text(out, json.dumps(to_geojson(traj)) + "\n")
+            export.write_geojson(traj, out, georef)
     except OSError as e:
         raise InputError(f"cannot write {out}: {e.strerror or e}") from None
     # The truth points of the given start pose are not scored, as in indoornav evaluate.
     k = strat.scored_from(rec, args.init, config)
     n_truth = max(0, len(rec.truth_t_s) - k)
+    summary: dict[str, Any] = {
+        "strategy": args.strategy,
+        "log": args.log,
+        "init": args.init,
+        "out": str(out),
+        "epochs": len(traj),
+        "fixes": int(len(traj.fix_t_s)),
+        "fixes_used": int(sum(bool(u) for u in traj.fix_used)),
+        "truth_points": n_truth,
+        "georef": georef.describe() if georef is not None else None,
+        "errors": None,
+    }
     msg = f"{args.strategy}: {len(traj)} epochs, {len(traj.fix_t_s)} fixes -> {out}"
     if n_truth:
         s = score(traj, rec.truth_t_s[k:], rec.truth_xy_m[k:], rec.truth_floor[k:]).stats()
+        summary["errors"] = {
+            key: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for key, v in s.items()
+            if isinstance(v, (int, float))
+        }
         if s["n"]:
             msg += (
                 f"; at {s['n']} of {n_truth} truth points: mean {s['mean_m']:.2f} m, p75 {s['p75_m']:.2f} m, "
@@ -152,4 +154,5 @@ def run(args: argparse.Namespace) -> int:
         else:
             msg += f"; no estimate at any of the {n_truth} truth points"
     print(msg, file=sys.stderr)
+    _cli.emit_json(args, summary)
     return 0

@@ -1,18 +1,28 @@
-"""``indoornav map-info SITE.db [--json] [--quality]``: what a site map holds and how good it is."""
+"""``indoornav map-info SITE.db [--json [FILE|-]] [--quality]``: what a site map holds and how good it is."""
 
 from __future__ import annotations
 
 import argparse
-import json
 from typing import Any
 
+from .._core import InputError
 from ..config import load_config
+from . import _cli, _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("map-info", help="describe a site-map file: counts, frame, config, version, survey quality")
-    p.add_argument("map", metavar="SITE.db", help="site-map file")
-    p.add_argument("--json", action="store_true", help="print everything as JSON (includes the survey-quality report)")
+    p = sub.add_parser(
+        "map-info",
+        help="describe a site-map file: counts, frame, config, version, survey quality",
+        description="Describe a site map: what it holds (walks, RPs, APs), its frame and floor plan, the "
+        "configuration and software it was built with, and (--quality) how good the survey is.",
+        **_cli.examples(
+            "indoornav map-info site.db --quality",
+            "indoornav map-info site.db --json - | python3 -m json.tool   # a bare --json prints JSON too",
+        ),
+    )
+    p.add_argument("map", metavar="SITE.db", nargs="?", help="site-map file")
+    _cli.add_json(p, "everything, with the survey-quality report,", bare_means_stdout=True)
     p.add_argument("--quality", action="store_true", help="also print the survey-quality report as text")
     p.add_argument("--cells", action="store_true", help="with --json: list every thin cell and hull corner")
     p.add_argument("--config", metavar="FILE", help="TOML file with the quality settings ([survey] quality_*)")
@@ -84,11 +94,16 @@ def _print_text(s: dict[str, Any], quality: bool) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..survey import load_site_map, map_statistics
 
+    _cli.take_bare_json_input(args, "map")
+    if not args.map:
+        raise InputError("no SITE.db given (indoornav map-info --help)")
+    json_out = _cli.json_file(args)
+    _outputs.check(("--json", json_out, _outputs.file_problem(json_out, [args.map])))
     site = load_site_map(args.map)
     config = load_config(args.config) if args.config else None
     stats = map_statistics(site, args.map, config=config, quality=args.json or args.quality, cells=args.cells)
     if args.json:
-        print(json.dumps(stats, indent=1))
+        _cli.emit_json(args, stats, indent=1)
     else:
         _print_text(stats, args.quality)
     return 0

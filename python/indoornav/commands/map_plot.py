@@ -4,12 +4,22 @@ estimates with ellipses (fig. 5-13) and survey quality, drawn over the floor pla
 from __future__ import annotations
 
 import argparse
+import sys
 
-from . import _outputs
+from . import _cli, _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("map-plot", help="plot a site map (magnetic intensity, weighted AP count, APs, quality) as PNGs")
+    p = sub.add_parser(
+        "map-plot",
+        help="plot a site map (magnetic intensity, weighted AP count, APs, quality) as PNGs",
+        description="Draw a site map's magnetic intensity, weighted AP count, AP estimates and survey quality "
+        "over its floor plan (found next to the map file, then in --image-dir folders).",
+        **_cli.examples(
+            "indoornav map-plot site.db --out plots/",
+            "indoornav map-plot site.db --out plots/ --image-dir ~/plans --dpi 150",
+        ),
+    )
     p.add_argument("map", metavar="SITE.db", help="site-map file")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the PNG files (created if needed)")
     p.add_argument("--image-dir", action="append", default=[], metavar="DIR", help="where to look for the floor-plan image")
@@ -29,7 +39,11 @@ def run(args: argparse.Namespace) -> int:
     written = save_map_plots(site, args.out, search_dirs=args.image_dir, dpi=args.dpi)
     _outputs.require(bool(written), f"the site map {args.map} has nothing to draw; no plot written")
     if site.floor_plan and find_floor_image(site, args.image_dir) is None:
-        print(f"note: floor-plan image {site.floor_plan['image_path']} not found; plots drawn without it (use --image-dir)")
+        print(
+            f"indoornav map-plot: note: floor-plan image {site.floor_plan['image_path']} not found; plots drawn "
+            "without it (use --image-dir)",
+            file=sys.stderr,
+        )
     for p in written:
         print(p)
     return 0

@@ -1,4 +1,4 @@
-"""``indoornav survey LOG... --out SITE.db [--config FILE]``: build a site map from survey walks.
+"""``indoornav survey LOG... --out SITE.db [--config FILE] [--report FILE.json] [--no-progress] [--lenient]``: build a site map from survey walks.
 
 Each LOG is a log file or a folder of logs. Walks are read and labelled one at a time, with a progress bar on
 stderr; the map is written atomically (an interrupted run leaves no partial file at SITE.db). SITE.db may
@@ -13,10 +13,11 @@ import json
 import os
 import sys
 import time
-from typing import Any, Optional
+from typing import Any
 
+from .._progress import Progress
 from ..config import load_config
-from . import _outputs
+from . import _cli, _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -24,6 +25,10 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "survey",
         help="build a site map (WiFi + magnetic RPs, APs) from survey walks with truth points",
         description="Label survey walks (walk-survey, thesis 4.2.1) and build the site map file.",
+        **_cli.examples(
+            "indoornav survey walks/ --out site.db",
+            "indoornav survey w1.txt w2.txt w3.txt --out site.db --report survey.json --skip-bad-walks --no-progress",
+        ),
     )
     p.add_argument("logs", nargs="+", metavar="LOG", help="survey log files or folders of logs")
     p.add_argument(
@@ -40,44 +45,9 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="store_true",
         help="leave out walks that cannot be read or labelled (listed on stderr; exit code 1) instead of stopping",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _cli.add_progress(p)
+    _cli.add_lenient(p)
     return p
-
-
-class ProgressBar:
-    """A one-line progress bar on stderr (a plain line per step when stderr is not a terminal)."""
-
-    def __init__(self, total: Optional[int], enabled: bool = True, width: int = 30) -> None:
-        self.total = total
-        self.enabled = enabled
-        self.width = width
-        self.tty = sys.stderr.isatty()
-        self.start = time.monotonic()
-
-    def update(self, done: int, label: str) -> None:
-        if not self.enabled:
-            return
-        elapsed = time.monotonic() - self.start
-        if self.total:
-            frac = min(1.0, done / self.total)
-            filled = int(round(frac * self.width))
-            bar = "#" * filled + "-" * (self.width - filled)
-            text = f"[{bar}] {done}/{self.total} {elapsed:5.1f} s  {label}"
-        else:
-            text = f"{done} walks {elapsed:5.1f} s  {label}"
-        if self.tty:
-            sys.stderr.write("\r" + text[:120].ljust(120))
-        else:
-            sys.stderr.write(text + "\n")
-        sys.stderr.flush()
-
-    def close(self, message: str = "") -> None:
-        if self.enabled:
-            if self.tty:
-                sys.stderr.write("\r" + " " * 120 + "\r")
-            if message:
-                sys.stderr.write(message + "\n")
-            sys.stderr.flush()
 
 
 def _expand(paths: list[str]) -> list[str]:
@@ -105,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         ("--out", args.out, _outputs.file_problem(args.out, inputs, site_map=True)),
         ("--report", args.report, _outputs.file_problem(args.report, inputs)),
     )
-    bar = ProgressBar(len(logs), enabled=not args.quiet)
+    bar = Progress(len(logs), "survey", enabled=not args.no_progress)
     reports: list[dict[str, Any]] = []
     skipped: list[tuple[str, str]] = []
     t0 = time.monotonic()
@@ -113,14 +83,14 @@ def run(args: argparse.Namespace) -> int:
         site = build_site_map(
             logs,
             config=config,
-            progress=lambda done, total, name: bar.update(done, name),
+            progress=lambda done, total, name: bar.update(done, note=name),
             localize_aps=not args.no_ap_localization,
             reports=reports,
             skip_bad_walks=args.skip_bad_walks,
             skipped=skipped,
+            strict=not args.lenient,
         )
         _outputs.require(len(site.walks) > 0, f"no walk could be used; {args.out} not written")
-        bar.update(len(logs), "writing " + args.out)
         save_site_map(site, args.out)
     finally:
         bar.close()

@@ -27,6 +27,7 @@ import numpy as np
 from .. import io as nav_io
 from .. import strategies as strat
 from .._core import Config, IndoornavError, InputError
+from .._progress import Progress  # the commands' one progress bar
 from ..datasets import Dataset, Walk
 from ..trajectory import Trajectory
 from .protocols import Fold, ProtocolError, make_folds
@@ -236,38 +237,6 @@ def _died(task: _Task) -> tuple[int, WalkRun]:
     run.error = "the worker process running this walk died"
     run.runs = {s.name: StrategyRun(s.name, error=run.error) for s in task.strategies}
     return task.index, run
-
-
-class Progress:
-    """A progress bar on stderr (a redrawn line on a terminal, a line per 10 % otherwise)."""
-
-    def __init__(self, total: int, label: str, stream: Optional[TextIO] = None, enabled: bool = True):
-        self.total, self.label = total, label
-        self.stream = stream if stream is not None else sys.stderr
-        self.enabled = enabled and total > 0
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.start = time.monotonic()
-        self.last_decile = -1
-
-    def update(self, done: int, failed: int = 0) -> None:
-        if not self.enabled:
-            return
-        frac = done / self.total
-        elapsed = time.monotonic() - self.start
-        eta = elapsed / done * (self.total - done) if done else 0.0
-        width = 30
-        bar = "#" * int(round(frac * width))
-        fail = f", {failed} failed" if failed else ""
-        line = f"{self.label} [{bar:<{width}}] {done}/{self.total} walks{fail}, {elapsed:.0f} s, eta {eta:.0f} s"
-        if self.tty:
-            self.stream.write("\r" + line + ("\n" if done == self.total else ""))
-            self.stream.flush()
-        else:
-            decile = int(frac * 10)
-            if decile != self.last_decile or done == self.total:
-                self.last_decile = decile
-                self.stream.write(line + "\n")
-                self.stream.flush()
 
 
 @dataclass
