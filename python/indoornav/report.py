@@ -35,6 +35,7 @@ body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:1.5
  padding:0 1em;color:#222;line-height:1.4}
 h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ddd}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}
+.wide{overflow-x:auto;max-width:100%}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right;white-space:nowrap}td.wrap{white-space:normal}th{background:#f3f3f3}
 td.l,th.l{text-align:left}tr.group td{border-top:2px solid #888}
 .fail{color:#b00}.muted{color:#777}img{max-width:100%}pre{background:#f7f7f7;padding:.6em;overflow:auto;
@@ -103,8 +104,8 @@ def _summary_table(result: dict[str, Any]) -> str:
             cls = ' class="group"' if i == 0 else ""
             rows.append(f'<tr{cls}>{g}<td class="l">{_e(label)}</td>{"".join(cells)}</tr>')
     return (
-        '<table id="summary"><thead><tr><th class="l">group</th><th class="l">statistic</th>'
-        f'{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
+        '<div class="wide"><table id="summary"><thead><tr><th class="l">group</th><th class="l">statistic</th>'
+        f'{head}</tr></thead><tbody>{"".join(rows)}</tbody></table></div>'
         '<p class="muted">Metres. Per device and overall: errors of all walks pooled. General: the RMS of the '
         "per-device values (thesis 3.4.2, table 3-5). Coverage: truth points with an estimate.</p>"
     )
@@ -212,9 +213,9 @@ def _per_walk_table(result: dict[str, Any]) -> str:
             f'<td class="l">{_e(w["device"])}</td><td>{w["n_truth"]}</td>{"".join(cells)}</tr>'
         )
     return (
-        '<h2>Per walk</h2><table id="per-walk"><thead><tr><th class="l" rowspan="2">walk</th>'
+        '<h2>Per walk</h2><div class="wide"><table id="per-walk"><thead><tr><th class="l" rowspan="2">walk</th>'
         f'<th class="l" rowspan="2">device</th><th rowspan="2">truth points</th>{head}</tr><tr>{sub}</tr></thead>'
-        f'<tbody>{"".join(rows)}</tbody></table>'
+        f'<tbody>{"".join(rows)}</tbody></table></div>'
     )
 
 
@@ -345,7 +346,7 @@ def render(
     ev: Evaluation,
     result: dict[str, Any],
     *,
-    dpi: int = 64,
+    dpi: int = 72,
     max_walk_figures: Optional[int] = None,
     jobs: int = 1,
 ) -> str:
@@ -400,7 +401,7 @@ def write_report(
     result: dict[str, Any],
     out_dir: Union[str, Path],
     *,
-    dpi: int = 64,
+    dpi: int = 72,
     max_walk_figures: Optional[int] = None,
     jobs: int = 1,
 ) -> Path:
