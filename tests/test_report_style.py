@@ -5,6 +5,7 @@ overflowing, and ``evaluate --floor-plan IMAGE --plan-extent-m ...`` for sites w
 from __future__ import annotations
 
 import io
+import re
 
 import numpy as np
 import pytest
@@ -117,3 +118,21 @@ def test_evaluate_draws_a_given_floor_plan_and_the_tables_scroll(tmp_path, monke
     finally:
         S._REGISTRY.clear()
         S._REGISTRY.update(saved)
+
+
+def test_the_summary_table_of_every_strategy_is_split_to_fit_the_page():
+    from indoornav.report import MAX_TABLE_STRATEGIES, _summary_table
+
+    names = [n for n, _, _ in strategies()]
+    stats = {"mean_m": 1.0, "rms_m": 1.5, "p75_m": 2.0, "p80_m": 2.5, "coverage": 1.0}
+    result = {
+        "devices": ["phone"],
+        "strategies": {n: {"per_device": {"phone": stats}, "overall": stats, "general": stats} for n in names},
+    }
+    html = _summary_table(result)
+    tables = re.findall(r'<table id="(summary[-0-9]*)">(.*?)</table>', html, re.S)
+    assert [t for t, _ in tables][0] == "summary" and len(tables) == -(-len(names) // MAX_TABLE_STRATEGIES)
+    columns = [body.split("</thead>")[0].count("<th>") for _, body in tables]
+    assert sum(columns) == len(names) and max(columns) <= MAX_TABLE_STRATEGIES and max(columns) - min(columns) <= 1
+    for _, body in tables:  # every part has the full set of rows
+        assert body.count("<tr") == tables[0][1].count("<tr")

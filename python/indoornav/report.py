@@ -86,8 +86,21 @@ def _column(name: str) -> str:
     return strat.info(name).column if name in strat.known() else name
 
 
-def _summary_table(result: dict[str, Any]) -> str:
-    names = list(result["strategies"])
+#: Most strategy columns one table of the report holds; more are split into tables of equal size, so a run
+#: of every strategy fits the page instead of running off its right edge.
+MAX_TABLE_STRATEGIES = 6
+
+
+def _chunks(names: list[str], most: int) -> list[list[str]]:
+    """``names`` in consecutive groups of equal size (differing by at most one), none larger than ``most``."""
+    if not names:
+        return [[]]
+    n = -(-len(names) // most)
+    size = -(-len(names) // n)
+    return [names[k : k + size] for k in range(0, len(names), size)]
+
+
+def _summary_block(result: dict[str, Any], names: list[str], table_id: str) -> str:
     head = "".join(f"<th>{_e(_column(n))}</th>" for n in names)
     rows = []
     groups = [(d, "per_device") for d in result["devices"]] + [("Overall", "overall"), ("General", "general")]
@@ -104,9 +117,20 @@ def _summary_table(result: dict[str, Any]) -> str:
             cls = ' class="group"' if i == 0 else ""
             rows.append(f'<tr{cls}>{g}<td class="l">{_e(label)}</td>{"".join(cells)}</tr>')
     return (
-        '<div class="wide"><table id="summary"><thead><tr><th class="l">group</th><th class="l">statistic</th>'
+        f'<div class="wide"><table id="{table_id}"><thead><tr><th class="l">group</th><th class="l">statistic</th>'
         f'{head}</tr></thead><tbody>{"".join(rows)}</tbody></table></div>'
-        '<p class="muted">Metres. Per device and overall: errors of all walks pooled. General: the RMS of the '
+    )
+
+
+def _summary_table(result: dict[str, Any]) -> str:
+    """The table like thesis 5-2; with more than :data:`MAX_TABLE_STRATEGIES` strategies, several tables of
+    the same rows (the first keeps the id ``summary``)."""
+    parts = _chunks(list(result["strategies"]), MAX_TABLE_STRATEGIES)
+    tables = "".join(
+        _summary_block(result, names, "summary" if k == 0 else f"summary-{k + 1}") for k, names in enumerate(parts)
+    )
+    return (
+        tables + '<p class="muted">Metres. Per device and overall: errors of all walks pooled. General: the RMS of the '
         "per-device values (thesis 3.4.2, table 3-5). Coverage: truth points with an estimate.</p>"
     )
 
@@ -380,7 +404,7 @@ each truth time).</p>
 {status}
 <h2>Position errors</h2>
 {_summary_table(result)}
-{_img(cdf, "CDF of position errors", 80)}
+{_img(cdf, "CDF of position errors", 100)}
 {_cross_device(result)}
 {_fixes(result)}
 {_failures(result)}
