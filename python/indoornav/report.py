@@ -35,6 +35,7 @@ body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,sans-serif;margin:1.5
  padding:0 1em;color:#222;line-height:1.4}
 h1{font-size:1.5em}h2{font-size:1.2em;margin-top:1.6em;border-bottom:1px solid #ddd}
 table{border-collapse:collapse;margin:.6em 0;font-size:.9em}
+.wide{overflow-x:auto;max-width:100%}
 th,td{border:1px solid #ccc;padding:.2em .5em;text-align:right;white-space:nowrap}td.wrap{white-space:normal}th{background:#f3f3f3}
 td.l,th.l{text-align:left}tr.group td{border-top:2px solid #888}
 .fail{color:#b00}.muted{color:#777}img{max-width:100%}pre{background:#f7f7f7;padding:.6em;overflow:auto;
@@ -85,8 +86,21 @@ def _column(name: str) -> str:
     return strat.info(name).column if name in strat.known() else name
 
 
-def _summary_table(result: dict[str, Any]) -> str:
-    names = list(result["strategies"])
+#: Most strategy columns one table of the report holds; more are split into tables of equal size, so a run
+#: of every strategy fits the page instead of running off its right edge.
+MAX_TABLE_STRATEGIES = 6
+
+
+def _chunks(names: list[str], most: int) -> list[list[str]]:
+    """``names`` in consecutive groups of equal size (differing by at most one), none larger than ``most``."""
+    if not names:
+        return [[]]
+    n = -(-len(names) // most)
+    size = -(-len(names) // n)
+    return [names[k : k + size] for k in range(0, len(names), size)]
+
+
+def _summary_block(result: dict[str, Any], names: list[str], table_id: str) -> str:
     head = "".join(f"<th>{_e(_column(n))}</th>" for n in names)
     rows = []
     groups = [(d, "per_device") for d in result["devices"]] + [("Overall", "overall"), ("General", "general")]
@@ -103,9 +117,20 @@ def _summary_table(result: dict[str, Any]) -> str:
             cls = ' class="group"' if i == 0 else ""
             rows.append(f'<tr{cls}>{g}<td class="l">{_e(label)}</td>{"".join(cells)}</tr>')
     return (
-        '<table id="summary"><thead><tr><th class="l">group</th><th class="l">statistic</th>'
-        f'{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
-        '<p class="muted">Metres. Per device and overall: errors of all walks pooled. General: the RMS of the '
+        f'<div class="wide"><table id="{table_id}"><thead><tr><th class="l">group</th><th class="l">statistic</th>'
+        f'{head}</tr></thead><tbody>{"".join(rows)}</tbody></table></div>'
+    )
+
+
+def _summary_table(result: dict[str, Any]) -> str:
+    """The table like thesis 5-2; with more than :data:`MAX_TABLE_STRATEGIES` strategies, several tables of
+    the same rows (the first keeps the id ``summary``)."""
+    parts = _chunks(list(result["strategies"]), MAX_TABLE_STRATEGIES)
+    tables = "".join(
+        _summary_block(result, names, "summary" if k == 0 else f"summary-{k + 1}") for k, names in enumerate(parts)
+    )
+    return (
+        tables + '<p class="muted">Metres. Per device and overall: errors of all walks pooled. General: the RMS of the '
         "per-device values (thesis 3.4.2, table 3-5). Coverage: truth points with an estimate.</p>"
     )
 
@@ -212,9 +237,9 @@ def _per_walk_table(result: dict[str, Any]) -> str:
             f'<td class="l">{_e(w["device"])}</td><td>{w["n_truth"]}</td>{"".join(cells)}</tr>'
         )
     return (
-        '<h2>Per walk</h2><table id="per-walk"><thead><tr><th class="l" rowspan="2">walk</th>'
+        '<h2>Per walk</h2><div class="wide"><table id="per-walk"><thead><tr><th class="l" rowspan="2">walk</th>'
         f'<th class="l" rowspan="2">device</th><th rowspan="2">truth points</th>{head}</tr><tr>{sub}</tr></thead>'
-        f'<tbody>{"".join(rows)}</tbody></table>'
+        f'<tbody>{"".join(rows)}</tbody></table></div>'
     )
 
 
@@ -345,7 +370,7 @@ def render(
     ev: Evaluation,
     result: dict[str, Any],
     *,
-    dpi: int = 64,
+    dpi: int = 72,
     max_walk_figures: Optional[int] = None,
     jobs: int = 1,
 ) -> str:
@@ -379,7 +404,7 @@ each truth time).</p>
 {status}
 <h2>Position errors</h2>
 {_summary_table(result)}
-{_img(cdf, "CDF of position errors", 80)}
+{_img(cdf, "CDF of position errors", 100)}
 {_cross_device(result)}
 {_fixes(result)}
 {_failures(result)}
@@ -400,7 +425,7 @@ def write_report(
     result: dict[str, Any],
     out_dir: Union[str, Path],
     *,
-    dpi: int = 64,
+    dpi: int = 72,
     max_walk_figures: Optional[int] = None,
     jobs: int = 1,
 ) -> Path:
