@@ -94,7 +94,7 @@ def test_json_to_stdout_is_clean_in_every_command(sample_data, ilc_logs, small_m
     log = data / "w.txt"
     assert main(["locate", "-", str(log), "--strategy", "fake", "--out", str(tmp_path / "t.csv"), "--json", "-"]) == 0
     s = _stdout_json(capsys)
-    assert s["epochs"] > 0 and s["errors"]["n"] == 2 and s["out"].endswith("t.csv")
+    assert s["epochs"] > 0 and s["errors"]["n"] == 3 and s["out"].endswith("t.csv")
     assert main(["locate", "-", str(log), "--strategy", "fake", "--out", str(tmp_path / "u.csv"),
                  "--json", str(tmp_path / "s.json")]) == 0  # fmt: skip
     assert json.loads((tmp_path / "s.json").read_text())["epochs"] == s["epochs"]

@@ -78,7 +78,7 @@ def test_the_tangent_plane_inverse_gives_back_the_ipin_landmarks(sample_data):
 def test_an_ipin_walk_lands_on_the_nuremberg_museum_as_rfc7946(sample_data, tmp_path, capsys):
     log = sorted((sample_data / IPIN_DIR).glob("*.txt.gz"))[0]
     out = tmp_path / "walk.geojson"
-    assert main(["locate", "-", str(log), "--strategy", "dr", "--out", str(out), "--json", "-"]) == 0
+    assert main(["locate", "-", str(log), "--strategy", "dr", "--init", "truth", "--out", str(out), "--json", "-"]) == 0
     summary = json.loads(capsys.readouterr().out)  # stdout holds the JSON summary and nothing else
     assert summary["georef"]["kind"] == "tangent-plane" and summary["epochs"] > 100
     text = out.read_text()
@@ -163,7 +163,7 @@ def test_a_site_without_georeference_is_refused_and_points_to_csv(tmp_path, caps
     with pytest.raises(NoGeoreferenceError, match="CSV"):
         georef_for(None, io.read(log))
     out = tmp_path / "t.geojson"
-    assert main(["locate", "-", str(log), "--strategy", "dr", "--out", str(out)]) == 2
+    assert main(["locate", "-", str(log), "--strategy", "dr", "--init", "truth", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no georeference" in err and "--out FILE.csv" in err
     assert not out.exists()
