@@ -492,13 +492,12 @@ impl ParticleFilter {
                 xy = [sx / sw, sy / sw];
             }
         }
-        // The dominant mode: the heaviest 5 m x 5 m neighbourhood (3 x 3 cells of 2.5 m), and the weighted
-        // mean of the particles within 5 m of its centre.
-        let (cx, cy, _) = self.dominant_cell(floor, 2.5);
         let off = self.walkable.grid(floor).is_some() && !self.walkable.cell(floor, xy[0], xy[1]).is_walkable();
-        // The mean stands for the cloud when it is on walkable ground and the mode holds most of the weight;
-        // otherwise (between hypotheses, in a wall) the mode is the answer.
+        // The median stands for the cloud when it is on walkable ground; in a wall (between hypotheses) the
+        // dominant mode is the answer: the heaviest 5 m x 5 m neighbourhood (3 x 3 cells of 2.5 m), and the
+        // weighted mean of the particles within 5 m of its centre.
         if off {
+            let (cx, cy, _) = self.dominant_cell(floor, 2.5);
             if let Some((m, _)) = mean(self, &|i| (self.x[i] - cx).powi(2) + (self.y[i] - cy).powi(2) <= 25.0) {
                 xy = m;
                 self.stats.mode_outputs += 1;
