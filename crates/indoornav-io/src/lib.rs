@@ -27,7 +27,7 @@ pub use error::ReadError;
 pub use indoornav_core::config::ReaderConfig;
 pub use indoornav_core::recording::SourceFormat;
 use indoornav_core::Recording;
-pub use sitemap_file::{read_site_map, write_site_map, SiteMapError};
+pub use sitemap_file::{read_site_map, read_site_map_bytes, write_site_map, SiteMapError};
 
 /// How to read a log.
 #[derive(Clone, Debug, PartialEq)]

@@ -513,10 +513,15 @@ fn check_magic(path: &Path) -> Result<(), SiteMapError> {
             Err(e) => return Err(io_err(path, &e)),
         }
     }
-    if got == 0 {
+    check_head(path, &head[..got])
+}
+
+/// The first bytes of a site map: empty, or not the SQLite header.
+fn check_head(path: &Path, head: &[u8]) -> Result<(), SiteMapError> {
+    if head.is_empty() {
         return Err(SiteMapError::NotASiteMap { path: path.to_path_buf(), reason: "the file is empty".into() });
     }
-    if got < head.len() || &head != SQLITE_MAGIC {
+    if head.len() < SQLITE_MAGIC.len() || &head[..SQLITE_MAGIC.len()] != SQLITE_MAGIC {
         return Err(SiteMapError::NotASiteMap {
             path: path.to_path_buf(),
             reason: "not an SQLite database (wrong file header)".into(),
@@ -530,6 +535,21 @@ pub fn read_site_map(path: &Path) -> Result<SiteMap, SiteMapError> {
     check_magic(path)?;
     let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX)
         .map_err(|e| corrupt(path, format!("SQLite cannot open it: {e}")))?;
+    read_checked(path, &conn)
+}
+
+/// Reads a site map held in memory (the bytes of a file written by [`write_site_map`], e.g. an app's bundled
+/// asset), without a temporary file. `name` only names it in errors.
+pub fn read_site_map_bytes(name: &Path, bytes: &[u8]) -> Result<SiteMap, SiteMapError> {
+    check_head(name, &bytes[..bytes.len().min(SQLITE_MAGIC.len())])?;
+    let mut conn = Connection::open_in_memory().map_err(|e| corrupt(name, format!("SQLite: {e}")))?;
+    conn.deserialize_read_exact(rusqlite::MAIN_DB, bytes, bytes.len(), true)
+        .map_err(|e| corrupt(name, format!("SQLite cannot open it: {e}")))?;
+    read_checked(name, &conn)
+}
+
+/// The application id, the schema version and the integrity of an open site map, then its content.
+fn read_checked(path: &Path, conn: &Connection) -> Result<SiteMap, SiteMapError> {
     let sql = |e: rusqlite::Error| corrupt(path, format!("SQLite: {e}"));
     let app_id: i64 = conn.pragma_query_value(None, "application_id", |r| r.get(0)).map_err(sql)?;
     let version: i64 = conn.pragma_query_value(None, "user_version", |r| r.get(0)).map_err(sql)?;
@@ -549,7 +569,7 @@ pub fn read_site_map(path: &Path) -> Result<SiteMap, SiteMapError> {
     if check != "ok" {
         return Err(corrupt(path, format!("integrity check failed: {check}")));
     }
-    read_v1(path, &conn)
+    read_v1(path, conn)
 }
 
 fn read_v1(path: &Path, conn: &Connection) -> Result<SiteMap, SiteMapError> {
