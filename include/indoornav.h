@@ -72,8 +72,8 @@
 // not UTF-8, a `struct_size` smaller than the first version of the struct.
 #define INDOORNAV_ERR_INVALID_ARGUMENT -3
 
-// The event came more than `fusion.reorder_window_s` (1 s) behind the newest event of the engine: it was
-// dropped (and counted in the diagnostics as late).
+// The event is older than events the engine has processed already (events wait `fusion.reorder_window_s`,
+// 1 s, for late ones; this one came later than that): it was dropped, and counted as late.
 #define INDOORNAV_ERR_OUT_OF_ORDER -4
 
 // The operating system refused: a missing file, no permission.

@@ -138,6 +138,13 @@ impl EngineObj {
         Ok(INDOORNAV_OK)
     }
 
+    /// Counts an event refused before the engine saw it.
+    pub fn refuse(&mut self, why: Failure) -> Res<i32> {
+        self.live()?;
+        self.refused += 1;
+        Err(why)
+    }
+
     /// Checks the time and the values, pushes, and tells a late (dropped) event apart.
     fn push_with(&mut self, t_s: f64, values: &[f64], push: impl FnOnce(&mut Engine)) -> Res<i32> {
         let checked = finite("t_s", t_s).and_then(|_| values.iter().try_for_each(|v| finite("a value", *v)));
@@ -157,8 +164,8 @@ impl EngineObj {
             return Err(Failure::new(
                 INDOORNAV_ERR_OUT_OF_ORDER,
                 format!(
-                    "the event at t_s = {t_s} came more than fusion.reorder_window_s = {} s after newer events \
-                     and was dropped",
+                    "the event at t_s = {t_s} is older than events already processed (events wait \
+                     fusion.reorder_window_s = {} s for late ones; this one came later): dropped",
                     self.window_s
                 ),
             ));
@@ -218,10 +225,7 @@ impl EngineObj {
             }
         }
         let r = match bad {
-            Some(f) => {
-                self.refused += 1;
-                Err(f)
-            }
+            Some(f) => self.refuse(f),
             None => self.push_with(t_s, &[], |e| e.push_wifi(t_s, &scan)),
         };
         self.scan = scan;

@@ -350,23 +350,25 @@ pub unsafe extern "C" fn indoornav_engine_push_wifi(
     entry_size: usize,
 ) -> i32 {
     guard("indoornav_engine_push_wifi", || {
-        if count > 0 && entries.is_null() {
-            return Err(Failure::invalid("entries is NULL"));
-        }
-        if count > 0 && entry_size < std::mem::size_of::<indoornav_wifi_entry>() {
-            return Err(Failure::invalid(format!(
-                "entry_size is {entry_size}; pass sizeof(indoornav_wifi_entry) = {}",
-                std::mem::size_of::<indoornav_wifi_entry>()
-            )));
-        }
-        let items = (0..count).map(|k| {
-            // SAFETY: entry k lies within the caller's array (`count` entries of `entry_size` bytes) and is
-            // aligned as the caller's array is.
-            let e = unsafe { entries.cast::<u8>().add(k * entry_size).cast::<indoornav_wifi_entry>().read() };
-            // SAFETY: the caller's contract for `bssid`.
-            unsafe { text("bssid", e.bssid) }.map(|b| (b, e.rss_dbm))
-        });
-        with_engine(engine, |e| e.push_wifi(t_s, items))
+        with_engine(engine, |e| {
+            if count > 0 && entries.is_null() {
+                return e.refuse(Failure::invalid("entries is NULL"));
+            }
+            let size = std::mem::size_of::<indoornav_wifi_entry>();
+            if count > 0 && entry_size < size {
+                return e.refuse(Failure::invalid(format!(
+                    "entry_size is {entry_size}; pass sizeof(indoornav_wifi_entry) = {size}"
+                )));
+            }
+            let items = (0..count).map(|k| {
+                // SAFETY: entry k lies within the caller's array (`count` entries of `entry_size` bytes) and
+                // is aligned as the caller's array is.
+                let w = unsafe { entries.cast::<u8>().add(k * entry_size).cast::<indoornav_wifi_entry>().read() };
+                // SAFETY: the caller's contract for `bssid`.
+                unsafe { text("bssid", w.bssid) }.map(|b| (b, w.rss_dbm))
+            });
+            e.push_wifi(t_s, items)
+        })
     })
 }
 

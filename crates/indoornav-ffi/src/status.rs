@@ -22,8 +22,8 @@ pub const INDOORNAV_ERR_INVALID_HANDLE: i32 = -2;
 /// An argument is wrong: a NULL pointer where a value is needed, a value that is not finite, text that is
 /// not UTF-8, a `struct_size` smaller than the first version of the struct.
 pub const INDOORNAV_ERR_INVALID_ARGUMENT: i32 = -3;
-/// The event came more than `fusion.reorder_window_s` (1 s) behind the newest event of the engine: it was
-/// dropped (and counted in the diagnostics as late).
+/// The event is older than events the engine has processed already (events wait `fusion.reorder_window_s`,
+/// 1 s, for late ones; this one came later than that): it was dropped, and counted as late.
 pub const INDOORNAV_ERR_OUT_OF_ORDER: i32 = -4;
 /// The operating system refused: a missing file, no permission.
 pub const INDOORNAV_ERR_IO: i32 = -5;

@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# replay-via.sh c|java SITE.db|- LOG STRATEGY [CONFIG.toml]
+#
+# Replays LOG through the C interface (examples/c/replay.c) or the Java binding (bindings/java, Replay) and
+# prints the trajectory CSV on stdout, row for row as `indoornav locate SITE.db LOG --strategy STRATEGY
+# --out FILE.csv` writes it (known start, default step model). Builds what it needs first: the native
+# library (cargo, profile $INDOORNAV_FFI_PROFILE, default release), then the example (gcc; javac and the JNI
+# glue for java) into $CARGO_TARGET_DIR/ffi-examples, rebuilding only what changed.
+set -euo pipefail
+here="$(cd "$(dirname "$0")/.." && pwd)"
+if [ $# -lt 4 ] || [ $# -gt 5 ] || { [ "$1" != c ] && [ "$1" != java ]; }; then
+    echo "usage: $0 c|java SITE.db|- LOG STRATEGY [CONFIG.toml]" >&2
+    exit 2
+fi
+via="$1"
+shift
+target="${CARGO_TARGET_DIR:-$here/target}"
+profile="${INDOORNAV_FFI_PROFILE:-release}"
+case "$profile" in
+    dev | test) libdir="$target/debug" ;;
+    *) libdir="$target/$profile" ;;
+esac
+out="$target/ffi-examples"
+mkdir -p "$out"
+
+(cd "$here" && cargo build --quiet --locked -p indoornav-ffi --profile "$profile" >&2)
+lib="$libdir/libindoornav_ffi.so"
+[ -f "$lib" ] || { echo "replay-via: $lib was not built" >&2; exit 2; }
+
+# True when $1 is missing or older than any of the other files.
+stale() {
+    local t="$1"
+    shift
+    [ -e "$t" ] || return 0
+    local f
+    for f in "$@"; do [ "$f" -nt "$t" ] && return 0; done
+    return 1
+}
+
+CFLAGS=(-std=c11 -O2 -Wall -Wextra -Werror -ffp-contract=off -I"$here/include")
+case "$via" in
+c)
+    exe="$out/replay"
+    if stale "$exe" "$here/examples/c/replay.c" "$here/include/indoornav.h" "$lib"; then
+        gcc "${CFLAGS[@]}" "$here/examples/c/replay.c" -L"$libdir" -lindoornav_ffi -Wl,-rpath,"$libdir" -lm -o "$exe"
+    fi
+    exec "$exe" "$@"
+    ;;
+java)
+    javac_path="$(command -v javac)" || { echo "replay-via: javac not found" >&2; exit 2; }
+    jdk="${JAVA_HOME:-$(dirname "$(dirname "$(readlink -f "$javac_path")")")}"
+    jni="$out/libindoornav_jni.so"
+    if stale "$jni" "$here/bindings/java/jni/indoornav_jni.c" "$here/include/indoornav.h" "$lib"; then
+        gcc "${CFLAGS[@]}" -pedantic -fPIC -shared -I"$jdk/include" -I"$jdk/include/linux" \
+            "$here/bindings/java/jni/indoornav_jni.c" -L"$libdir" -lindoornav_ffi -Wl,-rpath,"$libdir" -o "$jni"
+    fi
+    sources=("$here"/bindings/java/src/org/indoornav/*.java "$here/bindings/java/examples/Replay.java")
+    if stale "$out/classes/Replay.class" "${sources[@]}"; then
+        rm -rf "$out/classes"
+        javac -Xlint:all -Werror -d "$out/classes" "${sources[@]}"
+    fi
+    exec java -Djava.library.path="$out:$libdir" -cp "$out/classes" Replay "$@"
+    ;;
+esac
