@@ -147,7 +147,10 @@ impl EngineObj {
 
     /// Checks the time and the values, pushes, and tells a late (dropped) event apart.
     fn push_with(&mut self, t_s: f64, values: &[f64], push: impl FnOnce(&mut Engine)) -> Res<i32> {
-        let checked = finite("t_s", t_s).and_then(|_| values.iter().try_for_each(|v| finite("a value", *v)));
+        let checked = finite("t_s", t_s).and_then(|_| match values.iter().position(|v| !v.is_finite()) {
+            Some(i) => finite(&format!("value {} of {}", i + 1, values.len()), values[i]),
+            None => Ok(()),
+        });
         let engine = self.live()?;
         if let Err(e) = checked {
             self.refused += 1;
