@@ -3,11 +3,14 @@
 //! wrong kind is an error code, never undefined behaviour. Numbers are not reused (a counter; on 32-bit
 //! targets it would wrap after 4 billion handles).
 //!
-//! The registry is read-locked only for the lookup; the object is shared out as an `Arc`, so freeing a
-//! handle while another thread is inside a call on it is safe (the object lives until that call returns).
-//! Engines and logs sit behind their own mutex: calls on one handle are serialised, calls on different
-//! handles run in parallel.
+//! Engines and logs sit behind their own mutex (a `Shared`): calls on one handle are serialised, calls on
+//! different handles run in parallel. Freeing takes the object out of the registry and then, under its
+//! mutex, drops its content: a call in progress on another thread finishes first, later calls find it
+//! empty. Pushes are the hot path (one per sensor sample), so each thread remembers the last engine and the
+//! last log it used and reaches them without the registry's lock; the remembered shell costs a few bytes
+//! once freed. Site maps are shared out as an `Arc` (engines keep theirs).
 
+use std::cell::RefCell;
 use std::collections::HashMap;
 use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -18,11 +21,14 @@ use crate::log::LogObj;
 use crate::map::MapObj;
 use crate::status::{Failure, Res, INDOORNAV_ERR_INVALID_HANDLE, INDOORNAV_ERR_NULL_HANDLE, INDOORNAV_ERR_PANIC};
 
+/// An engine or a log: `None` once freed.
+pub(crate) type Shared<T> = Arc<Mutex<Option<T>>>;
+
 /// What a handle refers to.
 pub(crate) enum Object {
     Map(Arc<MapObj>),
-    Engine(Arc<Mutex<EngineObj>>),
-    Log(Arc<Mutex<LogObj>>),
+    Engine(Shared<EngineObj>),
+    Log(Shared<LogObj>),
 }
 
 impl Object {
@@ -111,17 +117,27 @@ fn wrong(id: usize, want: Kind, got: Kind) -> Failure {
     Failure::new(INDOORNAV_ERR_INVALID_HANDLE, format!("handle {id:#x} is {}, not {}", got.name(), want.name()))
 }
 
-/// Unregisters the object of a handle. Freeing NULL is not an error (`Ok(None)`).
-pub(crate) fn remove(id: usize, want: Kind) -> Res<Option<Object>> {
+/// Unregisters the object of a handle and drops it (after a call in progress on it). Freeing NULL is not an
+/// error.
+pub(crate) fn remove(id: usize, want: Kind) -> Res<()> {
     if id == 0 {
-        return Ok(None);
+        return Ok(());
     }
-    let mut t = write_table();
-    match t.get(&id).map(Object::kind) {
-        None => Err(missing(id, want)),
-        Some(k) if k != want => Err(wrong(id, want, k)),
-        Some(_) => Ok(t.remove(&id)),
+    let obj = {
+        let mut t = write_table();
+        match t.get(&id).map(Object::kind) {
+            None => return Err(missing(id, want)),
+            Some(k) if k != want => return Err(wrong(id, want, k)),
+            Some(_) => t.remove(&id),
+        }
+    };
+    // Outside the registry's lock: waiting for a long call on this handle must not stall the others.
+    match obj {
+        Some(Object::Engine(e)) => drop(e.lock().unwrap_or_else(|p| p.into_inner()).take()),
+        Some(Object::Log(l)) => drop(l.lock().unwrap_or_else(|p| p.into_inner()).take()),
+        Some(Object::Map(_)) | None => {}
     }
+    Ok(())
 }
 
 pub(crate) fn map(id: usize) -> Res<Arc<MapObj>> {
@@ -132,20 +148,85 @@ pub(crate) fn map(id: usize) -> Res<Arc<MapObj>> {
     }
 }
 
-pub(crate) fn engine(id: usize) -> Res<Arc<Mutex<EngineObj>>> {
-    match read_table().get(&id) {
-        Some(Object::Engine(e)) => Ok(e.clone()),
-        Some(o) => Err(wrong(id, Kind::Engine, o.kind())),
-        None => Err(missing(id, Kind::Engine)),
+/// A remembered handle and its object.
+type Remembered<T> = Option<(usize, Shared<T>)>;
+
+/// The engine and the log this thread used last.
+#[derive(Default)]
+struct Recent {
+    engine: Remembered<EngineObj>,
+    log: Remembered<LogObj>,
+}
+
+thread_local! {
+    static RECENT: RefCell<Recent> = RefCell::new(Recent::default());
+}
+
+/// Runs `f` on the locked content of a shared object; a freed one is an invalid handle.
+fn run<T, R>(id: usize, kind: Kind, m: &Mutex<Option<T>>, f: impl FnOnce(&mut T) -> Res<R>) -> Res<R> {
+    match lock(m)?.as_mut() {
+        Some(obj) => f(obj),
+        None => Err(missing(id, kind)),
     }
 }
 
-pub(crate) fn log(id: usize) -> Res<Arc<Mutex<LogObj>>> {
-    match read_table().get(&id) {
-        Some(Object::Log(l)) => Ok(l.clone()),
-        Some(o) => Err(wrong(id, Kind::Log, o.kind())),
-        None => Err(missing(id, Kind::Log)),
+/// Runs `f` on the locked object of handle `id`: this thread's remembered one when it is that handle, else
+/// the registry's (then remembered). `f` must not create, free or look up handles.
+fn with_shared<T, R>(
+    id: usize,
+    kind: Kind,
+    slot: fn(&mut Recent) -> &mut Remembered<T>,
+    of: fn(&Object) -> Option<&Shared<T>>,
+    f: impl FnOnce(&mut T) -> Res<R>,
+) -> Res<R> {
+    let mut f = Some(f);
+    // The fast path borrows the remembered object for the call: no registry lock, no reference count.
+    let hit = RECENT.try_with(|r| {
+        let mut r = r.try_borrow_mut().ok()?;
+        match slot(&mut r) {
+            Some((k, m)) if *k == id => f.take().map(|f| run(id, kind, m, f)),
+            _ => None,
+        }
+    });
+    if let Ok(Some(res)) = hit {
+        return res;
     }
+    let Some(f) = f else { return Err(Failure::new(INDOORNAV_ERR_PANIC, "handle lookup: the call was lost")) };
+    let m = match read_table().get(&id) {
+        Some(o) => match of(o) {
+            Some(m) => m.clone(),
+            None => return Err(wrong(id, kind, o.kind())),
+        },
+        None => return Err(missing(id, kind)),
+    };
+    let _ = RECENT.try_with(|r| {
+        if let Ok(mut r) = r.try_borrow_mut() {
+            *slot(&mut r) = Some((id, m.clone()));
+        }
+    });
+    run(id, kind, &m, f)
+}
+
+/// Runs `f` on the engine of a handle, locked. `f` must not create, free or look up handles.
+pub(crate) fn with_engine<R>(id: usize, f: impl FnOnce(&mut EngineObj) -> Res<R>) -> Res<R> {
+    fn of(o: &Object) -> Option<&Shared<EngineObj>> {
+        match o {
+            Object::Engine(e) => Some(e),
+            _ => None,
+        }
+    }
+    with_shared(id, Kind::Engine, |r| &mut r.engine, of, f)
+}
+
+/// As [`with_engine`], for a log.
+pub(crate) fn with_log<R>(id: usize, f: impl FnOnce(&mut LogObj) -> Res<R>) -> Res<R> {
+    fn of(o: &Object) -> Option<&Shared<LogObj>> {
+        match o {
+            Object::Log(l) => Some(l),
+            _ => None,
+        }
+    }
+    with_shared(id, Kind::Log, |r| &mut r.log, of, f)
 }
 
 /// Locks an engine or log. A panic inside an earlier call on the same handle poisons it: its state may be

@@ -29,7 +29,7 @@ use indoornav_core::fusion::{Engine, Strategy};
 use indoornav_core::Config;
 
 use crate::engine::{c_start_pose, start_pose, EngineObj};
-use crate::handles::{lock, Object};
+use crate::handles::Object;
 use crate::log::LogObj;
 use crate::map::{MapObj, Prepared};
 pub use crate::status::*;
@@ -90,9 +90,11 @@ unsafe fn opt_text<'a>(what: &str, p: *const c_char) -> Res<Option<&'a str>> {
 }
 
 fn config_of(toml: Option<&str>) -> Res<Config> {
+    // The defaults are parsed from the embedded TOML: once per process, not per engine.
+    static DEFAULTS: std::sync::LazyLock<Config> = std::sync::LazyLock::new(Config::default);
     let cfg = match toml {
         Some(t) => Config::from_toml_str(t, "<config>")?,
-        None => Config::default(),
+        None => DEFAULTS.clone(),
     };
     cfg.validate()?;
     Ok(cfg)
@@ -112,15 +114,11 @@ unsafe fn clear_out<T>(what: &str, out: *mut *mut T) -> Res<()> {
 }
 
 fn with_engine(h: *mut indoornav_engine, f: impl FnOnce(&mut EngineObj) -> Res<i32>) -> Res<i32> {
-    let e = handles::engine(id(h))?;
-    let mut g = lock(&e)?;
-    f(&mut g)
+    handles::with_engine(id(h), f)
 }
 
 fn with_log(h: *mut indoornav_log, f: impl FnOnce(&mut LogObj) -> Res<i32>) -> Res<i32> {
-    let l = handles::log(id(h))?;
-    let mut g = lock(&l)?;
-    f(&mut g)
+    handles::with_log(id(h), f)
 }
 
 // --- versions and errors --------------------------------------------------------------------------------------
@@ -280,7 +278,7 @@ pub unsafe extern "C" fn indoornav_engine_new(
             if map.is_null() { Arc::new(Prepared::empty(&cfg)?) } else { handles::map(id(map))?.prepared(&cfg)? };
         let engine = Engine::new(prepared.map.clone(), strategy, &cfg, pose, None)?;
         let obj = EngineObj::new(engine, prepared, cfg.fusion.reorder_window_s, cfg.fusion.dr_only_after_s);
-        let h = handles::insert(Object::Engine(Arc::new(Mutex::new(obj))));
+        let h = handles::insert(Object::Engine(Arc::new(Mutex::new(Some(obj)))));
         // SAFETY: checked non-NULL above.
         unsafe { out.write(handle(h)) };
         Ok(INDOORNAV_OK)
@@ -542,7 +540,7 @@ pub unsafe extern "C" fn indoornav_log_open(
         let path = unsafe { text("path", path)? };
         let cfg = config_of(unsafe { opt_text("config_toml", config_toml)? })?;
         let l = LogObj::open(Path::new(path), cfg)?;
-        let h = handles::insert(Object::Log(Arc::new(Mutex::new(l))));
+        let h = handles::insert(Object::Log(Arc::new(Mutex::new(Some(l)))));
         // SAFETY: checked non-NULL above.
         unsafe { out.write(handle(h)) };
         Ok(INDOORNAV_OK)

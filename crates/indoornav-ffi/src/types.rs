@@ -403,12 +403,16 @@ pub(crate) unsafe fn write_out<T: Versioned>(what: &str, out: *mut T, value: &T)
     // SAFETY: `out` is aligned and valid for at least the struct_size field (the caller's contract).
     let size = unsafe { out.cast::<u32>().read() };
     let n = checked_size::<T>(what, size)?;
-    // SAFETY: the caller's struct is at least `size >= n` bytes long, ours is at least `n` bytes; they
-    // cannot overlap (ours is a local). The copy is untyped, so padding bytes copy as they are.
-    unsafe {
-        std::ptr::copy_nonoverlapping((value as *const T).cast::<u8>(), out.cast::<u8>(), n);
-        out.cast::<u32>().write(n as u32);
+    if n == std::mem::size_of::<T>() {
+        // SAFETY: the caller's struct is this version (the common case): a typed write of the whole value.
+        unsafe { out.write(*value) };
+    } else {
+        // SAFETY: the caller's struct is at least `size >= n` bytes long, ours is at least `n` bytes; they
+        // cannot overlap (ours is a local). The copy is untyped, so padding bytes copy as they are.
+        unsafe { std::ptr::copy_nonoverlapping((value as *const T).cast::<u8>(), out.cast::<u8>(), n) };
     }
+    // SAFETY: as above; `struct_size` is the first field.
+    unsafe { out.cast::<u32>().write(n as u32) };
     Ok(())
 }
 
