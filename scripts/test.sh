@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Runs every check CI runs: formatting, clippy with warnings as errors, the Rust tests, then builds and
-# installs the Python package and runs pytest. Safe to run on a fresh machine: it installs what it needs
-# from the registries first.
+# Runs every check CI runs: formatting, clippy with warnings as errors, the Rust tests, the C header against
+# the code, then builds and installs the Python package and runs pytest (which also builds and runs the C and
+# Java embedding examples: tests/test_embedding.py, with gcc and a JDK). Safe to run on a fresh machine: it
+# installs what it needs from the registries first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 . scripts/python_env.sh
@@ -26,6 +27,9 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 echo "== cargo test"
 cargo test --workspace --locked
+# The C header must be what cbindgen makes of crates/indoornav-ffi (installs the pinned cbindgen once).
+echo "== include/indoornav.h"
+scripts/gen_header.sh --check
 echo "== pip install .[test,compare]"
 python3 -m pip install --quiet ".[test,compare]"
 echo "== pytest"
