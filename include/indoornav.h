@@ -453,7 +453,7 @@ typedef struct indoornav_event {
   double t_s;
   // x, y, z of a vector sample; the pressure (hPa) or the BLE RSS (dBm) in `values[0]`.
   double values[3];
-  // The entries of a WiFi scan (NULL otherwise). Valid until the next call on the log or its free.
+  // The entries of a WiFi scan (NULL otherwise). Valid while the log lives.
   const struct indoornav_wifi_entry *wifi;
   // Number of entries in `wifi`.
   size_t wifi_count;
@@ -665,7 +665,8 @@ int32_t indoornav_log_open(const char *path,
 int32_t indoornav_log_get_info(struct indoornav_log *log, struct indoornav_log_info *out);
 
 // The known start the competitions give (`indoornav locate --init truth`): the first truth point and the
-// walking heading along the chord to the first truth point `pdr.init_baseline_m` away. Errors:
+// walking heading along the chord to the first truth point `pdr.init_baseline_m` away (found by the
+// engine's front end over the start of the log, as the batch replay does: a few ms). Errors:
 // `INDOORNAV_ERR_INSUFFICIENT_DATA` (no truth points, or an attitude that never aligns).
 //
 // # Safety
@@ -673,13 +674,12 @@ int32_t indoornav_log_get_info(struct indoornav_log *log, struct indoornav_log_i
 int32_t indoornav_log_start_pose(struct indoornav_log *log,
                                  struct indoornav_start_pose *out);
 
-// The next event: `INDOORNAV_OK`, or `INDOORNAV_DONE` at the end. A WiFi event's entries stay valid until
-// the next call on the log or its free.
+// The next event: `INDOORNAV_OK`, or `INDOORNAV_DONE` at the end. A WiFi event's entries and a BLE
+// event's beacon id stay valid while the log lives.
 //
 // # Safety
 // `out` points to an `indoornav_event` whose `struct_size` is set.
-int32_t indoornav_log_next(struct indoornav_log *log,
-                           struct indoornav_event *out);
+int32_t indoornav_log_next(struct indoornav_log *log, struct indoornav_event *out);
 
 // Starts the stream again from the first event.
 int32_t indoornav_log_rewind(struct indoornav_log *log);

@@ -1,10 +1,10 @@
 /*
- * Replay speed through the C interface: the whole walk pushed event by event (as examples/c/replay.c does,
- * epochs read every 1000 events), REPEATS times; prints the fastest and the median CPU time of one replay
- * (the process's CPU clock, so other load on a shared machine counts less than in wall time).
- * The log is read, and its known start computed, once before the timing: what is timed is what an app's
- * walk costs (engine creation, every push, the reads, finish, free). scripts/bench_ffi.sh compares it
- * with the same loop in Rust.
+ * Replay speed through the C interface: the known start (indoornav_log_start_pose), then the whole walk
+ * pushed event by event (as examples/c/replay.c does, epochs read every 1000 events), REPEATS times;
+ * prints the fastest and the median CPU time of one replay (the process's CPU clock, so other load on a
+ * shared machine counts less than in wall time): with the known start, as fusion::run_with_output does
+ * it, and without (the stream alone: engine creation, every push, the reads, finish, free). The log is
+ * read once before the timing. scripts/bench_ffi.sh compares both with Rust.
  *
  *   bench SITE.db LOG STRATEGY REPEATS
  */
@@ -34,11 +34,14 @@ static int by_value(const void *a, const void *b) {
 }
 
 /* One replay of the whole log; the number of epochs read. */
-static long replay_once(indoornav_site_map *map, indoornav_log *log, const char *strategy,
-                        const indoornav_start_pose *start, int32_t gyro_prior) {
+static long replay_once(indoornav_site_map *map, indoornav_log *log, const char *strategy, int32_t gyro_prior,
+                        double *stream_s) {
     indoornav_engine *engine = NULL;
+    indoornav_start_pose start = {.struct_size = sizeof start};
+    check(indoornav_log_start_pose(log, &start), "start_pose");
+    double t0 = now_s();
     check(indoornav_log_rewind(log), "rewind");
-    check(indoornav_engine_new(map, strategy, NULL, start, &engine), "engine_new");
+    check(indoornav_engine_new(map, strategy, NULL, &start, &engine), "engine_new");
     check(indoornav_engine_set_gyro_prior(engine, gyro_prior), "set_gyro_prior");
     indoornav_event ev;
     indoornav_epoch ep;
@@ -70,6 +73,7 @@ static long replay_once(indoornav_site_map *map, indoornav_log *log, const char 
     for (ep.struct_size = sizeof ep; indoornav_engine_next_epoch(engine, &ep) == INDOORNAV_OK; ep.struct_size = sizeof ep)
         epochs++;
     check(indoornav_engine_free(engine), "free");
+    *stream_s = now_s() - t0;
     return epochs;
 }
 
@@ -86,20 +90,24 @@ int main(int argc, char **argv) {
     check(indoornav_log_open(argv[2], NULL, &log), "log_open");
     indoornav_log_info info = {.struct_size = sizeof info};
     check(indoornav_log_get_info(log, &info), "log_info");
-    indoornav_start_pose start = {.struct_size = sizeof start};
-    check(indoornav_log_start_pose(log, &start), "start_pose");
     /* A first replay prepares the map for the configuration (kept by the map handle) and warms the caches. */
-    long epochs = replay_once(map, log, argv[3], &start, info.gyro_prior);
-    double *times = malloc(sizeof(double) * (size_t)repeats);
+    double stream;
+    long epochs = replay_once(map, log, argv[3], info.gyro_prior, &stream);
+    double *total = malloc(sizeof(double) * (size_t)repeats);
+    double *streams = malloc(sizeof(double) * (size_t)repeats);
     for (int r = 0; r < repeats; r++) {
         double t0 = now_s();
-        replay_once(map, log, argv[3], &start, info.gyro_prior);
-        times[r] = now_s() - t0;
+        replay_once(map, log, argv[3], info.gyro_prior, &streams[r]);
+        total[r] = now_s() - t0;
     }
-    qsort(times, (size_t)repeats, sizeof times[0], by_value);
+    qsort(total, (size_t)repeats, sizeof total[0], by_value);
+    qsort(streams, (size_t)repeats, sizeof streams[0], by_value);
     printf("c_abi strategy=%s events=%llu epochs=%ld min_ms=%.3f median_ms=%.3f\n", argv[3],
-           (unsigned long long)info.event_count, epochs, 1e3 * times[0], 1e3 * times[repeats / 2]);
-    free(times);
+           (unsigned long long)info.event_count, epochs, 1e3 * total[0], 1e3 * total[repeats / 2]);
+    printf("c_abi_stream strategy=%s min_ms=%.3f median_ms=%.3f\n", argv[3], 1e3 * streams[0],
+           1e3 * streams[repeats / 2]);
+    free(total);
+    free(streams);
     check(indoornav_log_free(log), "log_free");
     check(indoornav_site_map_free(map), "site_map_free");
     return 0;

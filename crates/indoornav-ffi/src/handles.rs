@@ -163,6 +163,7 @@ thread_local! {
 }
 
 /// Runs `f` on the locked content of a shared object; a freed one is an invalid handle.
+#[inline]
 fn run<T, R>(id: usize, kind: Kind, m: &Mutex<Option<T>>, f: impl FnOnce(&mut T) -> Res<R>) -> Res<R> {
     match lock(m)?.as_mut() {
         Some(obj) => f(obj),
@@ -172,6 +173,7 @@ fn run<T, R>(id: usize, kind: Kind, m: &Mutex<Option<T>>, f: impl FnOnce(&mut T)
 
 /// Runs `f` on the locked object of handle `id`: this thread's remembered one when it is that handle, else
 /// the registry's (then remembered). `f` must not create, free or look up handles.
+#[inline]
 fn with_shared<T, R>(
     id: usize,
     kind: Kind,
@@ -231,6 +233,7 @@ pub(crate) fn with_log<R>(id: usize, f: impl FnOnce(&mut LogObj) -> Res<R>) -> R
 
 /// Locks an engine or log. A panic inside an earlier call on the same handle poisons it: its state may be
 /// half-updated, so it refuses further calls.
+#[inline]
 pub(crate) fn lock<T>(m: &Mutex<T>) -> Res<MutexGuard<'_, T>> {
     m.lock().map_err(|_| {
         Failure::new(INDOORNAV_ERR_PANIC, "an earlier call on this handle failed inside the library; free the handle")

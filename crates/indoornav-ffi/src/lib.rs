@@ -563,7 +563,8 @@ pub unsafe extern "C" fn indoornav_log_get_info(log: *mut indoornav_log, out: *m
 }
 
 /// The known start the competitions give (`indoornav locate --init truth`): the first truth point and the
-/// walking heading along the chord to the first truth point `pdr.init_baseline_m` away. Errors:
+/// walking heading along the chord to the first truth point `pdr.init_baseline_m` away (found by the
+/// engine's front end over the start of the log, as the batch replay does: a few ms). Errors:
 /// `INDOORNAV_ERR_INSUFFICIENT_DATA` (no truth points, or an attitude that never aligns).
 ///
 /// # Safety
@@ -582,8 +583,8 @@ pub unsafe extern "C" fn indoornav_log_start_pose(log: *mut indoornav_log, out: 
     })
 }
 
-/// The next event: `INDOORNAV_OK`, or `INDOORNAV_DONE` at the end. A WiFi event's entries stay valid until
-/// the next call on the log or its free.
+/// The next event: `INDOORNAV_OK`, or `INDOORNAV_DONE` at the end. A WiFi event's entries and a BLE
+/// event's beacon id stay valid while the log lives.
 ///
 /// # Safety
 /// `out` points to an `indoornav_event` whose `struct_size` is set.
@@ -595,7 +596,7 @@ pub unsafe extern "C" fn indoornav_log_next(log: *mut indoornav_log, out: *mut i
             unsafe { check_out("out", out)? };
             match l.next_event() {
                 // SAFETY: the caller's contract.
-                Some(ev) => unsafe { write_out("out", out, &ev).map(|_| INDOORNAV_OK) },
+                Some(ev) => unsafe { write_out("out", out, ev).map(|_| INDOORNAV_OK) },
                 None => Ok(INDOORNAV_DONE),
             }
         })

@@ -2,6 +2,9 @@
 //! pushes (`fusion::RecordingEvents`), WiFi entries with their BSSIDs as text so the caller goes through
 //! the same BSSID lookup as an app; plus what the batch replay knows besides the events (the known start
 //! of `--init truth`, the gyro kind, the absolute start time).
+//!
+//! Every event is made once, at open (about 100 bytes per sample: 5 MB for a 4-minute walk), so handing
+//! one out is a copy: a replay measures the engine and the push calls, not the stream.
 
 use std::ffi::CString;
 use std::path::Path;
@@ -14,67 +17,93 @@ use indoornav_io::{read_recording, ReadOptions};
 use crate::status::{Failure, Res, INDOORNAV_ERR_FORMAT};
 use crate::types::*;
 
-/// Which stream an event comes from, and its index in that stream.
-#[derive(Clone, Copy)]
-enum Slot {
-    Gyro(u32),
-    Accel(u32),
-    Mag(u32),
-    Wifi(u32),
-    Pressure(u32),
-    Ble(u32),
-}
-
 pub(crate) struct LogObj {
     rec: Recording,
     cfg: Config,
-    order: Vec<Slot>,
+    events: Vec<indoornav_event>,
     next: usize,
-    bssids: Vec<CString>,
-    ble_ids: Vec<CString>,
+    /// Owners of what the events point to: every scan's entries one after the other, whose BSSIDs point
+    /// into `_bssids`; the beacon ids.
+    _entries: Vec<indoornav_wifi_entry>,
+    _bssids: Vec<CString>,
+    _ble_ids: Vec<CString>,
     device: CString,
     format: CString,
-    /// The entries of the newest WiFi event handed out (their BSSIDs point into `bssids`).
-    entries: Vec<indoornav_wifi_entry>,
-    start: Option<Result<StartPose, (i32, String)>>,
 }
 
-// SAFETY: the raw pointers in `entries` point into this object's own `bssids`, which never change after
-// construction; moving the object to another thread moves those strings with it (heap storage, so the
-// addresses stay valid), and the registry's mutex keeps two threads from using it at once.
+// SAFETY: the raw pointers in `events` and `_entries` point into this object's own `_entries`, `_bssids`
+// and `_ble_ids`, which never change after construction (heap storage: moving the object keeps the addresses);
+// the registry's mutex keeps two threads from using the object at once.
 unsafe impl Send for LogObj {}
+
+fn event(kind: i32, t_s: f64, values: [f64; 3]) -> indoornav_event {
+    indoornav_event {
+        struct_size: 0,
+        kind,
+        t_s,
+        values,
+        wifi: std::ptr::null(),
+        wifi_count: 0,
+        ble_id: std::ptr::null(),
+    }
+}
 
 impl LogObj {
     pub fn open(path: &Path, cfg: Config) -> Res<LogObj> {
         let opts = ReadOptions { strict: true, format: None, reader: cfg.reader.clone() };
         let rec = read_recording(path, &opts)?;
         rec.validate().map_err(|e| Failure::new(INDOORNAV_ERR_FORMAT, format!("{}: {e}", path.display())))?;
-        // The order of the batch replay, kept as stream indices (each stream's samples come in order).
-        let mut order = Vec::new();
-        let mut n = [0u32; 6];
-        for (_, ev) in RecordingEvents::new(&rec) {
-            let (k, slot): (usize, fn(u32) -> Slot) = match ev {
-                ReplayEvent::Gyro(_) => (0, Slot::Gyro),
-                ReplayEvent::Accel(_) => (1, Slot::Accel),
-                ReplayEvent::Mag(_) => (2, Slot::Mag),
-                ReplayEvent::Wifi(_) => (3, Slot::Wifi),
-                ReplayEvent::Pressure(_) => (4, Slot::Pressure),
-                ReplayEvent::Ble(_) => (5, Slot::Ble),
-            };
-            order.push(slot(n[k]));
-            n[k] += 1;
+        let bssids: Vec<CString> = rec.bssids.iter().map(|b| c_string(b)).collect();
+        let ble_ids: Vec<CString> = rec.ble_ids.iter().map(|b| c_string(b)).collect();
+        // All entries first (so the vector never moves again), then the events pointing into it.
+        let mut entries = Vec::with_capacity(rec.wifi.iter().map(|s| s.obs.len()).sum());
+        let mut first = Vec::with_capacity(rec.wifi.len());
+        for scan in &rec.wifi {
+            first.push(entries.len());
+            // `validate` checked every AP index against `bssids`.
+            entries.extend(scan.obs.iter().map(|o| indoornav_wifi_entry {
+                bssid: bssids[o.ap as usize].as_ptr(),
+                rss_dbm: o.rss_dbm,
+                frequency_mhz: o.freq_mhz,
+                t_s: o.last_seen_s.unwrap_or(f64::NAN),
+            }));
+        }
+        let mut events = Vec::new();
+        let mut scans = 0;
+        for (t, ev) in RecordingEvents::new(&rec) {
+            events.push(match ev {
+                ReplayEvent::Gyro(v) => event(INDOORNAV_EVENT_GYRO, t, v),
+                ReplayEvent::Accel(v) => event(INDOORNAV_EVENT_ACCEL, t, v),
+                ReplayEvent::Mag(v) => event(INDOORNAV_EVENT_MAG, t, v),
+                ReplayEvent::Pressure(p) => event(INDOORNAV_EVENT_PRESSURE, t, [p, 0.0, 0.0]),
+                ReplayEvent::Wifi(scan) => {
+                    // The scans come in their order: this is scan number `scans`.
+                    let mut e = event(INDOORNAV_EVENT_WIFI, t, [0.0; 3]);
+                    e.wifi_count = scan.obs.len();
+                    if e.wifi_count > 0 {
+                        e.wifi = entries[first[scans]..].as_ptr();
+                    }
+                    scans += 1;
+                    e
+                }
+                ReplayEvent::Ble(b) => {
+                    let mut e = event(INDOORNAV_EVENT_BLE, t, [b.rss_dbm, 0.0, 0.0]);
+                    // `validate` checked every beacon index against `ble_ids`.
+                    e.ble_id = ble_ids[b.beacon as usize].as_ptr();
+                    e
+                }
+            });
         }
         Ok(LogObj {
-            bssids: rec.bssids.iter().map(|b| c_string(b)).collect(),
-            ble_ids: rec.ble_ids.iter().map(|b| c_string(b)).collect(),
             device: c_string(&rec.meta.device),
             format: c_string(rec.meta.source_format.name()),
             rec,
             cfg,
-            order,
+            events,
             next: 0,
-            entries: Vec::new(),
-            start: None,
+            _entries: entries,
+            _bssids: bssids,
+            _ble_ids: ble_ids,
         })
     }
 
@@ -87,23 +116,16 @@ impl LogObj {
             },
             start_unix_ns: self.rec.meta.start_unix_ns,
             duration_s: self.rec.duration_s(),
-            event_count: self.order.len() as u64,
+            event_count: self.events.len() as u64,
             truth_points: self.rec.truth.len() as u64,
             device: self.device.as_ptr(),
             format: self.format.as_ptr(),
         }
     }
 
-    /// The known start of `--init truth` (computed once).
-    pub fn start_pose(&mut self) -> Res<StartPose> {
-        let (rec, cfg) = (&self.rec, &self.cfg);
-        let r = self.start.get_or_insert_with(|| {
-            truth_start_pose(rec, cfg, None).map(|k| k.pose).map_err(|e| {
-                let f = Failure::from(e);
-                (f.code, f.message)
-            })
-        });
-        r.clone().map_err(|(code, message)| Failure::new(code, message))
+    /// The known start of `--init truth` (the engine's front end over the start of the log: a few ms).
+    pub fn start_pose(&self) -> Res<StartPose> {
+        Ok(truth_start_pose(&self.rec, &self.cfg, None)?.pose)
     }
 
     /// Back to the first event.
@@ -112,55 +134,9 @@ impl LogObj {
     }
 
     /// The next event, or `None` at the end.
-    pub fn next_event(&mut self) -> Option<indoornav_event> {
-        let slot = *self.order.get(self.next)?;
+    pub fn next_event(&mut self) -> Option<&indoornav_event> {
+        let e = self.events.get(self.next)?;
         self.next += 1;
-        let r = &self.rec;
-        let mut ev = indoornav_event {
-            struct_size: 0,
-            kind: 0,
-            t_s: 0.0,
-            values: [0.0; 3],
-            wifi: std::ptr::null(),
-            wifi_count: 0,
-            ble_id: std::ptr::null(),
-        };
-        let vec3 = |ev: &mut indoornav_event, kind, t: &[f64], v: &[[f64; 3]], i: u32| {
-            ev.kind = kind;
-            ev.t_s = t[i as usize];
-            ev.values = v[i as usize];
-        };
-        match slot {
-            Slot::Gyro(i) => vec3(&mut ev, INDOORNAV_EVENT_GYRO, &r.gyro_rps.t_s, &r.gyro_rps.xyz, i),
-            Slot::Accel(i) => vec3(&mut ev, INDOORNAV_EVENT_ACCEL, &r.accel_mps2.t_s, &r.accel_mps2.xyz, i),
-            Slot::Mag(i) => vec3(&mut ev, INDOORNAV_EVENT_MAG, &r.mag_ut.t_s, &r.mag_ut.xyz, i),
-            Slot::Pressure(i) => {
-                ev.kind = INDOORNAV_EVENT_PRESSURE;
-                ev.t_s = r.pressure_hpa.t_s[i as usize];
-                ev.values[0] = r.pressure_hpa.value[i as usize];
-            }
-            Slot::Wifi(i) => {
-                let scan = &r.wifi[i as usize];
-                self.entries.clear();
-                self.entries.extend(scan.obs.iter().map(|o| indoornav_wifi_entry {
-                    bssid: self.bssids[o.ap as usize].as_ptr(),
-                    rss_dbm: o.rss_dbm,
-                    frequency_mhz: o.freq_mhz,
-                    t_s: o.last_seen_s.unwrap_or(f64::NAN),
-                }));
-                ev.kind = INDOORNAV_EVENT_WIFI;
-                ev.t_s = scan.t_s;
-                ev.wifi = if self.entries.is_empty() { std::ptr::null() } else { self.entries.as_ptr() };
-                ev.wifi_count = self.entries.len();
-            }
-            Slot::Ble(i) => {
-                let b = &r.ble[i as usize];
-                ev.kind = INDOORNAV_EVENT_BLE;
-                ev.t_s = b.t_s;
-                ev.values[0] = b.rss_dbm;
-                ev.ble_id = self.ble_ids[b.beacon as usize].as_ptr();
-            }
-        }
-        Some(ev)
+        Some(e)
     }
 }

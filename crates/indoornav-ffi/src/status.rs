@@ -125,6 +125,7 @@ fn panic_text(payload: &(dyn Any + Send)) -> String {
 
 /// Runs an exported function's body: its status code, or the failure's code with the message stored for
 /// the thread; a panic becomes [`INDOORNAV_ERR_PANIC`].
+#[inline]
 pub(crate) fn guard(func: &'static str, body: impl FnOnce() -> Res<i32>) -> i32 {
     match catch_unwind(AssertUnwindSafe(body)) {
         Ok(Ok(code)) => code,

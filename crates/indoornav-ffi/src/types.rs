@@ -308,7 +308,7 @@ pub struct indoornav_event {
     pub t_s: f64,
     /// x, y, z of a vector sample; the pressure (hPa) or the BLE RSS (dBm) in `values[0]`.
     pub values: [f64; 3],
-    /// The entries of a WiFi scan (NULL otherwise). Valid until the next call on the log or its free.
+    /// The entries of a WiFi scan (NULL otherwise). Valid while the log lives.
     pub wifi: *const indoornav_wifi_entry,
     /// Number of entries in `wifi`.
     pub wifi_count: usize,

@@ -120,7 +120,7 @@ fn push(engine: *mut indoornav_engine, ev: &indoornav_event) -> i32 {
         INDOORNAV_EVENT_ACCEL => indoornav_engine_push_accel(engine, ev.t_s, v[0], v[1], v[2]),
         INDOORNAV_EVENT_MAG => indoornav_engine_push_mag(engine, ev.t_s, v[0], v[1], v[2]),
         INDOORNAV_EVENT_PRESSURE => indoornav_engine_push_pressure(engine, ev.t_s, v[0]),
-        // SAFETY: the log's entries stay valid until the next call on the log.
+        // SAFETY: the log's entries stay valid while the log lives.
         INDOORNAV_EVENT_WIFI => unsafe {
             indoornav_engine_push_wifi(
                 engine,
