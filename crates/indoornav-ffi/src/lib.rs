@@ -13,6 +13,8 @@
 //! - structs passed by pointer start with `struct_size` and only ever grow at the end.
 
 #![allow(non_camel_case_types)]
+// Every unsafe block says why it is sound.
+#![warn(clippy::undocumented_unsafe_blocks)]
 
 mod engine;
 mod handles;
@@ -264,14 +266,17 @@ pub unsafe extern "C" fn indoornav_engine_new(
     out: *mut *mut indoornav_engine,
 ) -> i32 {
     guard("indoornav_engine_new", || {
-        // SAFETY: the caller's contract (each call below).
+        // SAFETY: `out` is NULL or writable (the caller's contract).
         unsafe { clear_out("out", out)? };
+        // SAFETY: `strategy` is NULL or a NUL-terminated string (the caller's contract).
         let strategy = Strategy::from_name(unsafe { text("strategy", strategy)? })?;
+        // SAFETY: `config_toml` is NULL or a NUL-terminated string (the caller's contract).
         let cfg = config_of(unsafe { opt_text("config_toml", config_toml)? })?;
         let pose = if start.is_null() {
             None
         } else {
             let defaults = c_start_pose(&indoornav_core::fusion::StartPose::pose(f64::NAN, 0.0, 0.0, 0.0, 0));
+            // SAFETY: non-NULL, and an `indoornav_start_pose` with its `struct_size` set (the caller's contract).
             Some(start_pose(&unsafe { read_in("start", start, defaults)? }))
         };
         let prepared =
@@ -535,9 +540,11 @@ pub unsafe extern "C" fn indoornav_log_open(
     out: *mut *mut indoornav_log,
 ) -> i32 {
     guard("indoornav_log_open", || {
-        // SAFETY: the caller's contract (each call below).
+        // SAFETY: `out` is NULL or writable (the caller's contract).
         unsafe { clear_out("out", out)? };
+        // SAFETY: `path` is NULL or a NUL-terminated string (the caller's contract).
         let path = unsafe { text("path", path)? };
+        // SAFETY: `config_toml` is NULL or a NUL-terminated string (the caller's contract).
         let cfg = config_of(unsafe { opt_text("config_toml", config_toml)? })?;
         let l = LogObj::open(Path::new(path), cfg)?;
         let h = handles::insert(Object::Log(Arc::new(Mutex::new(Some(l)))));
