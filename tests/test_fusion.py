@@ -31,6 +31,7 @@ DESIGN_TABLE = {
     "dr+mm1": "ch. 4",
     "dr+mm2": "ch. 4",
     "dr+mm3": "ch. 4",
+    "pf": "S3",
 }
 
 

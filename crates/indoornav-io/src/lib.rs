@@ -10,11 +10,13 @@
 //! decides the format.
 
 pub mod canonical;
+mod checks;
 pub mod detect;
 pub mod error;
 pub mod geo;
 pub mod ilc;
 pub mod ipin;
+pub mod plan;
 pub mod sitemap_file;
 mod source;
 pub mod uji;
@@ -27,6 +29,7 @@ pub use error::ReadError;
 pub use indoornav_core::config::ReaderConfig;
 pub use indoornav_core::recording::SourceFormat;
 use indoornav_core::Recording;
+pub use plan::{plan_polygons_for, read_ilc_plan_polygons};
 pub use sitemap_file::{read_site_map, read_site_map_bytes, write_site_map, SiteMapError};
 
 /// How to read a log.
@@ -78,7 +81,7 @@ pub fn read_recording(path: &Path, opts: &ReadOptions) -> Result<Recording, Read
         SourceFormat::Canonical => canonical::read(path, opts),
         SourceFormat::Ilc2020 | SourceFormat::Ipin => {
             let bytes = source::load(path)?;
-            if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+            if source::strip_bom(&bytes).iter().all(|b| b.is_ascii_whitespace()) {
                 return Err(ReadError::Empty { path: path.to_path_buf() });
             }
             if format == SourceFormat::Ilc2020 {
@@ -102,7 +105,7 @@ pub fn read_bytes(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Recor
     } else {
         bytes
     };
-    if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+    if source::strip_bom(bytes).iter().all(|b| b.is_ascii_whitespace()) {
         return Err(ReadError::Empty { path: path.to_path_buf() });
     }
     let found = detect::sniff_text(&bytes[..bytes.len().min(16 * 1024)]);

@@ -22,6 +22,7 @@ from ..config import load_config
 from ..evaluate.runner import default_reader
 from ..evaluate.scoring import score
 from ..trajectory import Trajectory
+from . import _outputs
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -107,6 +108,8 @@ def run(args: argparse.Namespace) -> int:
     suffix = out.suffix.lower()
     if suffix not in (".csv", ".geojson", ".json"):
         raise strat.StrategyError(f"--out {out}: the suffix must be .csv or .geojson")
+    inputs = [p for p in (args.log, args.site_map, args.config, args.step_model) if p and p != "-"]
+    _outputs.check(("--out", args.out, _outputs.file_problem(out, inputs)))
     info = strat.info(args.strategy)
     config = load_config(args.config)
     site_map = None
@@ -125,13 +128,14 @@ def run(args: argparse.Namespace) -> int:
         raise
     except Exception as e:  # a strategy's own bug: one line with its class, as evaluate reports it
         raise strat.StrategyError(f"strategy {args.strategy!r} failed: {type(e).__name__}: {e}") from None
+    _outputs.require(len(traj) > 0, f"strategy {args.strategy!r} gave no position for {args.log}; {out} not written")
     # Absolute times from the log's start, whoever made the trajectory.
     traj.start_unix_ns = traj.start_unix_ns or int(rec.start_unix_ns)
     try:
         if suffix == ".csv":
             traj.to_csv(out)
         else:
-            out.write_text(json.dumps(to_geojson(traj)) + "\n", encoding="utf-8")
+            _outputs.write_text(out, json.dumps(to_geojson(traj)) + "\n")
     except OSError as e:
         raise InputError(f"cannot write {out}: {e.strerror or e}") from None
     # The truth points of the given start pose are not scored, as in indoornav evaluate.

@@ -319,6 +319,18 @@ impl WifiLocator {
         fix
     }
 
+    /// The RMS fingerprint distance (2-2) of the last located scan to every RP, as it was matched for
+    /// itself: the device offset removed, RSS below `wifi.min_rss_dbm` dropped, not averaged with the
+    /// earlier scans (a filter that weighs every scan on its own wants them independent). Empty before the
+    /// first scan, or when that scan had fewer than `wifi.min_aps_count` APs above the threshold.
+    pub fn distances_to_rps(&mut self, map: &RadioMap, out: &mut Vec<f64>) {
+        out.clear();
+        if self.last_t_s.is_none() || self.current.len() < self.cfg.min_aps_count {
+            return;
+        }
+        super::calibration::rms_to_all(map, &self.current, &mut self.knn.pass, out);
+    }
+
     fn take_spare(&mut self) -> StoredScan {
         self.spare.pop().unwrap_or_default()
     }
