@@ -6,7 +6,7 @@ use std::ffi::CString;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
 
-use indoornav_core::fusion::PreparedMap;
+use indoornav_core::fusion::{ParticleConfig, PreparedMap};
 use indoornav_core::magnetic::MagneticConfig;
 use indoornav_core::sitemap::SiteMap;
 use indoornav_core::wifi::WifiConfig;
@@ -15,11 +15,12 @@ use indoornav_core::Config;
 use crate::status::Res;
 use crate::types::{c_string, indoornav_site_map_info};
 
-/// A map prepared for one `[wifi]` and `[magnetic]` configuration, with its BSSID lookup.
+/// A map prepared for one `[wifi]`, `[magnetic]` and `[particle]` configuration, with its BSSID lookup.
 pub(crate) struct Prepared {
     pub map: Arc<PreparedMap>,
     wifi: WifiConfig,
     magnetic: MagneticConfig,
+    particle: ParticleConfig,
     /// BSSID -> AP index of the radio map (the first AP of that name, as `PreparedMap::ap_index`).
     pub aps: HashMap<String, u32>,
 }
@@ -30,7 +31,13 @@ impl Prepared {
         for (i, name) in map.radio().ap_names().iter().enumerate() {
             aps.entry(name.clone()).or_insert(i as u32);
         }
-        Prepared { map: Arc::new(map), wifi: cfg.wifi.clone(), magnetic: cfg.magnetic.clone(), aps }
+        Prepared {
+            map: Arc::new(map),
+            wifi: cfg.wifi.clone(),
+            magnetic: cfg.magnetic.clone(),
+            particle: cfg.particle.clone(),
+            aps,
+        }
     }
 
     /// No map at all (strategies that need none, `dr` from a known start).
@@ -58,12 +65,13 @@ impl MapObj {
         MapObj { name: c_string(&site.site), site, prepared: Mutex::new(Vec::new()) }
     }
 
-    /// The map prepared for `cfg`: made once per distinct `[wifi]` / `[magnetic]` section.
+    /// The map prepared for `cfg`: made once per distinct `[wifi]` / `[magnetic]` / `[particle]` sections
+    /// (the engine refuses a map prepared with other ones).
     pub fn prepared(&self, cfg: &Config) -> Res<Arc<Prepared>> {
         // Preparing never panics with the lock held in a way that leaves the list inconsistent (a push is
         // the only change), so a poisoned lock is taken as it is.
         let mut cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(p) = cache.iter().find(|p| p.wifi == cfg.wifi && p.magnetic == cfg.magnetic) {
+        if let Some(p) = cache.iter().find(|p| p.wifi == cfg.wifi && p.magnetic == cfg.magnetic && p.particle == cfg.particle) {
             return Ok(p.clone());
         }
         let p = Arc::new(Prepared::new(PreparedMap::new(&self.site, cfg)?, cfg));

@@ -202,22 +202,34 @@ fn a_replay_through_the_c_abi_equals_the_batch_replay_bit_for_bit() {
     let cfg = Config::default();
     let rec = indoornav_io::read_recording(&fx.log_path, &Default::default()).unwrap();
     let prepared = Arc::new(PreparedMap::new(&fx.building.map, &cfg).unwrap());
-    for strategy in ["dr", "dr+wifi+mm@dr+wifi", "wifi"] {
-        let batch = run_with_output(&prepared, &rec, Strategy::from_name(strategy).unwrap(), &cfg, &Init::Truth, None)
+    // A known start (`--init truth`) and none (`--init none`: the Kalman strategies fit their start from WiFi
+    // fixes, the particle filter `pf` starts at the first usable scan).
+    let cases = [
+        ("dr", true),
+        ("dr+wifi+mm@dr+wifi", true),
+        ("wifi", true),
+        ("pf", true),
+        ("dr+wifi+mm@dr+wifi", false),
+        ("pf", false),
+    ];
+    for (strategy, known) in cases {
+        let init = if known { Init::Truth } else { Init::Nothing };
+        let batch = run_with_output(&prepared, &rec, Strategy::from_name(strategy).unwrap(), &cfg, &init, None)
             .unwrap()
             .trajectory;
-        assert!(batch.epochs.len() > 20, "{strategy}: {} epochs", batch.epochs.len());
+        assert!(batch.epochs.len() > 20, "{strategy} (known start {known}): {} epochs", batch.epochs.len());
         for read_every in [1, 997] {
             let map = open_map(&fx.map_path);
             let log = open_log(&fx.log_path);
-            let engine = new_engine(map, strategy, Some(&start_pose(log)));
+            let pose = known.then(|| start_pose(log));
+            let engine = new_engine(map, strategy, pose.as_ref());
             assert_eq!(indoornav_engine_set_gyro_prior(engine, log_info(log).gyro_prior), INDOORNAV_OK);
             // The engine keeps what it needs from the map.
             assert_eq!(indoornav_site_map_free(map), INDOORNAV_OK);
             let got = replay(log, engine, read_every);
-            assert_eq!(got.len(), batch.epochs.len(), "{strategy}");
+            assert_eq!(got.len(), batch.epochs.len(), "{strategy} (known start {known})");
             for (k, (a, b)) in got.iter().zip(&batch.epochs).enumerate() {
-                assert!(same(a, b), "{strategy}, epoch {k}: {a:?} vs {b:?}");
+                assert!(same(a, b), "{strategy} (known start {known}), epoch {k}: {a:?} vs {b:?}");
             }
             assert_eq!(indoornav_engine_free(engine), INDOORNAV_OK);
             assert_eq!(indoornav_log_free(log), INDOORNAV_OK);
@@ -284,6 +296,37 @@ fn the_estimate_says_what_it_is_based_on_and_the_diagnostics_count_since_the_las
     let json: serde_json::Value =
         serde_json::from_str(unsafe { CStr::from_ptr(buf.as_ptr()) }.to_str().unwrap()).unwrap();
     assert!(json["wifi"]["used"].as_u64().unwrap() > 0);
+    assert_eq!(indoornav_engine_free(engine), INDOORNAV_OK);
+    assert_eq!(indoornav_log_free(log), INDOORNAV_OK);
+    assert_eq!(indoornav_site_map_free(map), INDOORNAV_OK);
+}
+
+#[test]
+fn the_particle_filter_starts_with_no_known_pose_and_says_so() {
+    let fx = Fixture::new();
+    let map = open_map(&fx.map_path);
+    let log = open_log(&fx.log_path);
+    let engine = new_engine(map, "pf", None);
+    // SAFETY (this test): structs are zeroed plain data with their sizes set before each call.
+    let mut d: indoornav_diagnostics = unsafe { std::mem::zeroed() };
+    d.struct_size = std::mem::size_of::<indoornav_diagnostics>() as u32;
+    assert_eq!(unsafe { indoornav_engine_diagnostics(engine, &mut d) }, INDOORNAV_OK);
+    assert_eq!(d.start_kind, INDOORNAV_START_NONE);
+    let epochs = replay(log, engine, 250);
+    assert!(epochs.len() > 20 && epochs[0].kind == INDOORNAV_EPOCH_START);
+    // The start came from a scan: no epoch before the first WiFi scan of the walk.
+    d.struct_size = std::mem::size_of::<indoornav_diagnostics>() as u32;
+    assert_eq!(unsafe { indoornav_engine_diagnostics(engine, &mut d) }, INDOORNAV_OK);
+    assert_eq!(d.start_kind, INDOORNAV_START_WIFI);
+    assert!(d.started_at_s.is_finite() && d.wifi_used > 0, "{:?}", (d.started_at_s, d.wifi_used));
+    let mut est: indoornav_estimate = unsafe { std::mem::zeroed() };
+    est.struct_size = std::mem::size_of::<indoornav_estimate>() as u32;
+    assert_eq!(unsafe { indoornav_engine_estimate(engine, &mut est) }, INDOORNAV_OK);
+    assert!(est.x_m.is_finite() && est.y_m.is_finite() && est.heading_rad.is_finite());
+    // The cloud's spread: a covariance, positive on the diagonal and a valid 2x2 (det >= 0).
+    assert!(est.cov_ee_m2 > 0.0 && est.cov_nn_m2 > 0.0);
+    assert!(est.cov_ee_m2 * est.cov_nn_m2 >= est.cov_en_m2 * est.cov_en_m2);
+    assert!(est.mode != INDOORNAV_MODE_NO_ESTIMATE);
     assert_eq!(indoornav_engine_free(engine), INDOORNAV_OK);
     assert_eq!(indoornav_log_free(log), INDOORNAV_OK);
     assert_eq!(indoornav_site_map_free(map), INDOORNAV_OK);
@@ -454,6 +497,10 @@ fn wrong_files_configurations_and_names_are_errors_that_say_why() {
     assert_eq!(s, INDOORNAV_ERR_CONFIG, "{m}");
     assert_eq!(engine_new_status(map, "dr+wifi", Some("not toml [")).0, INDOORNAV_ERR_CONFIG);
     assert_eq!(engine_new_status(map, "dr+wifi", Some("[fusion]\nwifi_gate_m = 20.0\n")).0, INDOORNAV_OK);
+    // The map handle prepares itself again for another [particle] (or [wifi], [magnetic]) section.
+    let (s, m) = engine_new_status(map, "pf", Some("[particle]\nparticles_count = 300\n"));
+    assert_eq!(s, INDOORNAV_OK, "{m}");
+    assert_eq!(engine_new_status(map, "pf", None).0, INDOORNAV_OK);
     // A WiFi strategy without a map.
     assert_eq!(engine_new_status(null_mut(), "wifi", None).0, INDOORNAV_ERR_INSUFFICIENT_DATA);
     // A start that is not finite.
