@@ -130,7 +130,8 @@
 // Condition: the attitude filter has not finished its alignment.
 #define INDOORNAV_CONDITION_NOT_ALIGNED 1
 
-// Condition: the start is not known yet (WiFi start still fitting, or before the known start's time).
+// Condition: the start is not known yet (the start from no known pose still waiting for its scans, or before
+// the known start's time).
 #define INDOORNAV_CONDITION_NOT_STARTED 2
 
 // Condition: no WiFi scan for `fusion.dr_only_after_s`.
@@ -181,7 +182,8 @@
 // Started from the given start pose.
 #define INDOORNAV_START_KNOWN_POSE 1
 
-// Started from WiFi alone.
+// Started with no known pose: from WiFi (the Kalman strategies fit the start from several WiFi fixes; `pf`
+// draws its particles at the first usable scan, headings from the site's compass when it has one).
 #define INDOORNAV_START_WIFI 2
 
 // Gyro samples as a raw gyroscope gives them (Android `TYPE_GYROSCOPE_UNCALIBRATED`): the full bias prior.
@@ -517,10 +519,13 @@ int32_t indoornav_site_map_free(struct indoornav_site_map *map);
 // - `map`: the site map, or NULL for strategies that need none (`dr` from a known start).
 // - `strategy`: a strategy name (`"dr+wifi+mm@dr+wifi"`, `"dr"`, ...; `indoornav_strategy_name`).
 // - `config_toml`: NULL for the defaults, or TOML text overriding some keys of `configs/default.toml`.
-// - `start`: NULL to start from WiFi alone, or a known start pose.
+// - `start`: a known start pose, or NULL when none is known: the engine then starts itself from WiFi
+//   (the Kalman strategies once a fit of several fixes holds, `pf` at the first usable scan with the
+//   site's compass and walkable space), as `indoornav locate --init none`; that needs a map with WiFi
+//   reference points, for `dr` too.
 //
 // Errors: `INDOORNAV_ERR_UNKNOWN_STRATEGY`, `INDOORNAV_ERR_CONFIG`, `INDOORNAV_ERR_INSUFFICIENT_DATA`
-// (a WiFi strategy or the WiFi start on a map without WiFi reference points), `INDOORNAV_ERR_INVALID_ARGUMENT`
+// (a WiFi strategy or a start with no known pose on a map without WiFi reference points), `INDOORNAV_ERR_INVALID_ARGUMENT`
 // (a start pose that is not finite).
 //
 // # Safety

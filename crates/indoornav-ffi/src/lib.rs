@@ -248,10 +248,13 @@ pub extern "C" fn indoornav_site_map_free(map: *mut indoornav_site_map) -> i32 {
 /// - `map`: the site map, or NULL for strategies that need none (`dr` from a known start).
 /// - `strategy`: a strategy name (`"dr+wifi+mm@dr+wifi"`, `"dr"`, ...; `indoornav_strategy_name`).
 /// - `config_toml`: NULL for the defaults, or TOML text overriding some keys of `configs/default.toml`.
-/// - `start`: NULL to start from WiFi alone, or a known start pose.
+/// - `start`: a known start pose, or NULL when none is known: the engine then starts itself from WiFi
+///   (the Kalman strategies once a fit of several fixes holds, `pf` at the first usable scan with the
+///   site's compass and walkable space), as `indoornav locate --init none`; that needs a map with WiFi
+///   reference points, for `dr` too.
 ///
 /// Errors: `INDOORNAV_ERR_UNKNOWN_STRATEGY`, `INDOORNAV_ERR_CONFIG`, `INDOORNAV_ERR_INSUFFICIENT_DATA`
-/// (a WiFi strategy or the WiFi start on a map without WiFi reference points), `INDOORNAV_ERR_INVALID_ARGUMENT`
+/// (a WiFi strategy or a start with no known pose on a map without WiFi reference points), `INDOORNAV_ERR_INVALID_ARGUMENT`
 /// (a start pose that is not finite).
 ///
 /// # Safety

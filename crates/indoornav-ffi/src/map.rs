@@ -71,7 +71,9 @@ impl MapObj {
         // Preparing never panics with the lock held in a way that leaves the list inconsistent (a push is
         // the only change), so a poisoned lock is taken as it is.
         let mut cache = self.prepared.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(p) = cache.iter().find(|p| p.wifi == cfg.wifi && p.magnetic == cfg.magnetic && p.particle == cfg.particle) {
+        if let Some(p) =
+            cache.iter().find(|p| p.wifi == cfg.wifi && p.magnetic == cfg.magnetic && p.particle == cfg.particle)
+        {
             return Ok(p.clone());
         }
         let p = Arc::new(Prepared::new(PreparedMap::new(&self.site, cfg)?, cfg));

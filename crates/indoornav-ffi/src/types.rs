@@ -35,7 +35,8 @@ pub const INDOORNAV_EPOCH_MM: i32 = 3;
 
 /// Condition: the attitude filter has not finished its alignment.
 pub const INDOORNAV_CONDITION_NOT_ALIGNED: u32 = 1;
-/// Condition: the start is not known yet (WiFi start still fitting, or before the known start's time).
+/// Condition: the start is not known yet (the start from no known pose still waiting for its scans, or before
+/// the known start's time).
 pub const INDOORNAV_CONDITION_NOT_STARTED: u32 = 2;
 /// Condition: no WiFi scan for `fusion.dr_only_after_s`.
 pub const INDOORNAV_CONDITION_NO_WIFI_SCANS: u32 = 4;
@@ -72,7 +73,8 @@ pub const INDOORNAV_FIX_KNOWN: i32 = 5;
 pub const INDOORNAV_START_NONE: i32 = 0;
 /// Started from the given start pose.
 pub const INDOORNAV_START_KNOWN_POSE: i32 = 1;
-/// Started from WiFi alone.
+/// Started with no known pose: from WiFi (the Kalman strategies fit the start from several WiFi fixes; `pf`
+/// draws its particles at the first usable scan, headings from the site's compass when it has one).
 pub const INDOORNAV_START_WIFI: i32 = 2;
 
 /// Gyro samples as a raw gyroscope gives them (Android `TYPE_GYROSCOPE_UNCALIBRATED`): the full bias prior.

@@ -22,7 +22,8 @@ public final class Engine implements AutoCloseable {
      * @param map the site map, or null for strategies that need none ("dr" from a known start)
      * @param strategy a strategy name ({@link Indoornav#strategies()}), e.g. "dr+wifi+mm@dr+wifi"
      * @param configToml null for the defaults, or TOML text overriding some keys of configs/default.toml
-     * @param start null to start from WiFi alone, or the known start pose
+     * @param start the known start pose, or null when none is known (the engine starts itself from WiFi: the
+     *     Kalman strategies from a fit of several fixes, "pf" at the first usable scan)
      */
     public Engine(SiteMap map, String strategy, String configToml, StartPose start) {
         handle = Native.engineNew(
