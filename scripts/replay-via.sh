@@ -1,19 +1,28 @@
 #!/usr/bin/env bash
-# replay-via.sh c|java SITE.db|- LOG STRATEGY [CONFIG.toml]
+# replay-via.sh c|java [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]
 #
 # Replays LOG through the C interface (examples/c/replay.c) or the Java binding (bindings/java, Replay) and
 # prints the trajectory CSV on stdout, row for row as `indoornav locate SITE.db LOG --strategy STRATEGY
-# --out FILE.csv` writes it (known start, default step model). Builds what it needs first: the native
-# library (cargo, profile $INDOORNAV_FFI_PROFILE, default release), then the example (gcc; javac and the JNI
-# glue for java) into $CARGO_TARGET_DIR/ffi-examples, rebuilding only what changed.
+# --out FILE.csv [--init none]` writes it (default step model; the known start of `--init truth` unless
+# `--init none`). Builds what it needs first: the native library (cargo, profile $INDOORNAV_FFI_PROFILE,
+# default release), then the example (gcc; javac and the JNI glue for java) into
+# $CARGO_TARGET_DIR/ffi-examples, rebuilding only what changed.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
-if [ $# -lt 4 ] || [ $# -gt 5 ] || { [ "$1" != c ] && [ "$1" != java ]; }; then
-    echo "usage: $0 c|java SITE.db|- LOG STRATEGY [CONFIG.toml]" >&2
+usage() {
+    echo "usage: $0 c|java [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]" >&2
     exit 2
-fi
+}
+[ $# -ge 1 ] && { [ "$1" = c ] || [ "$1" = java ]; } || usage
 via="$1"
 shift
+init=()
+if [ "${1:-}" = --init ]; then
+    { [ "${2:-}" = truth ] || [ "${2:-}" = none ]; } || usage
+    init=(--init "$2")
+    shift 2
+fi
+{ [ $# -ge 3 ] && [ $# -le 4 ]; } || usage
 target="${CARGO_TARGET_DIR:-$here/target}"
 profile="${INDOORNAV_FFI_PROFILE:-release}"
 case "$profile" in
@@ -44,7 +53,7 @@ c)
     if stale "$exe" "$here/examples/c/replay.c" "$here/include/indoornav.h" "$lib"; then
         gcc "${CFLAGS[@]}" "$here/examples/c/replay.c" -L"$libdir" -lindoornav_ffi -Wl,-rpath,"$libdir" -lm -o "$exe"
     fi
-    exec "$exe" "$@"
+    exec "$exe" "${init[@]}" "$@"
     ;;
 java)
     javac_path="$(command -v javac)" || { echo "replay-via: javac not found" >&2; exit 2; }
@@ -59,6 +68,6 @@ java)
         rm -rf "$out/classes"
         javac -Xlint:all -Werror -d "$out/classes" "${sources[@]}"
     fi
-    exec java -Djava.library.path="$out:$libdir" -cp "$out/classes" Replay "$@"
+    exec java -Djava.library.path="$out:$libdir" -cp "$out/classes" Replay "${init[@]}" "$@"
     ;;
 esac

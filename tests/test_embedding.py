@@ -1,7 +1,8 @@
 """The embedding interfaces against ``indoornav locate``: a shipped IPIN walk replayed through the C interface
 (examples/c/replay.c) and through the Java binding (bindings/java) gives the trajectory CSV that ``indoornav
-locate`` writes, every row within 1e-6 (kinds and floors exactly), for structure 2 and ``dr``; and misuse from C
-is an error code with a message, never a crash (examples/c/misuse.c).
+locate`` writes, every row within 1e-6 (kinds and floors exactly), for structure 2 and ``dr`` from the known
+start and for the particle filter ``pf`` with no known start (``--init none``); and misuse from C is an error code
+with a message, never a crash (examples/c/misuse.c).
 
 The native library is built by cargo with the profile ``$INDOORNAV_FFI_PROFILE`` (default ``test``: after
 ``cargo test`` it is already there); the tests skip with a message when gcc, javac or java are missing."""
@@ -23,7 +24,8 @@ REPO = Path(__file__).resolve().parents[1]
 IPIN = REPO / "data" / "ipin2023-floor0" / "01 Logfiles" / "01 IPIN2023_T3_TrainingTrials (training)"
 TEST_WALK = IPIN / "IPIN2023_T3_TrainingTrial01_repetition01.txt.gz"
 MAP_WALKS = [IPIN / f"IPIN2023_T3_TrainingTrial01_repetition0{k}.txt.gz" for k in (2, 3, 4)]
-STRATEGIES = ["dr+wifi+mm@dr+wifi", "dr"]
+# (strategy, --init): structure 2 and dr from the known start, the particle filter from nothing.
+CASES = [("dr+wifi+mm@dr+wifi", "truth"), ("dr", "truth"), ("pf", "none")]
 TOLERANCE = 1e-6
 
 PROFILE = os.environ.get("INDOORNAV_FFI_PROFILE", "test")
@@ -59,13 +61,14 @@ def site_map(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def locate_csv(site_map, tmp_path_factory) -> dict:
-    """``indoornav locate`` of the test walk, per strategy, as CSV text."""
+    """``indoornav locate`` of the test walk, per case, as CSV text."""
     d = tmp_path_factory.mktemp("locate")
     out = {}
-    for s in STRATEGIES:
-        f = d / f"{s.replace('+', '_').replace('@', '_at_')}.csv"
-        _run([sys.executable, "-m", "indoornav", "locate", site_map, TEST_WALK, "--strategy", s, "--out", f])
-        out[s] = f.read_text(encoding="utf-8")
+    for s, init in CASES:
+        f = d / f"{s.replace('+', '_').replace('@', '_at_')}_{init}.csv"
+        _run([sys.executable, "-m", "indoornav", "locate", site_map, TEST_WALK, "--strategy", s, "--init", init,
+              "--out", f])
+        out[s, init] = f.read_text(encoding="utf-8")
     return out
 
 
@@ -97,17 +100,22 @@ def max_difference(reference: str, got: str) -> float:
 @needs_cargo
 @needs_gcc
 @pytest.mark.parametrize("via", ["c", "java"])
-@pytest.mark.parametrize("strategy", STRATEGIES)
-def test_the_replay_through_the_embedding_equals_locate(via, strategy, site_map, locate_csv):
+@pytest.mark.parametrize(("strategy", "init"), CASES)
+def test_the_replay_through_the_embedding_equals_locate(via, strategy, init, site_map, locate_csv):
     if via == "java" and _missing_java():
         pytest.skip(_missing_java())
-    p = _run([REPO / "scripts" / "replay-via.sh", via, site_map, TEST_WALK, strategy])
-    ref = locate_csv[strategy]
+    p = _run([REPO / "scripts" / "replay-via.sh", via, "--init", init, site_map, TEST_WALK, strategy])
+    ref = locate_csv[strategy, init]
     worst = max_difference(ref, p.stdout)
-    assert worst <= TOLERANCE, f"{via} {strategy}: max difference {worst}"
-    assert len(_rows(ref)[1]) > 150, "the walk gives a real trajectory"
+    assert worst <= TOLERANCE, f"{via} {strategy} --init {init}: max difference {worst}"
+    rows = _rows(ref)[1]
+    assert len(rows) > 150, "the walk gives a real trajectory"
+    if init == "none":
+        # No known start: the output begins where the engine started itself, after the walk's first second.
+        assert rows[0][0] == "start" and float(rows[0][1]) > 1.0, rows[0]
     # Not required, but what we expect of one engine fed the same events: the same text.
-    print(f"{via} {strategy}: {len(_rows(ref)[1])} rows, max |difference| {worst:g}, identical text {p.stdout == ref}")
+    print(f"{via} {strategy} --init {init}: {len(rows)} rows, max |difference| {worst:g}, "
+          f"identical text {p.stdout == ref}")
 
 
 @needs_cargo

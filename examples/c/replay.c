@@ -3,11 +3,12 @@
  * trajectory as the CSV that `indoornav locate SITE.db LOG --strategy STRATEGY --out FILE.csv` writes
  * (same columns, numbers in Python's shortest round-trip form).
  *
- *   replay SITE.db|- LOG STRATEGY [CONFIG.toml]
+ *   replay [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]
  *
  * The log stream (indoornav_log_*) hands out the events in the order the batch replay pushes them, plus
- * the known start (`--init truth`) and the gyro kind; everything else is what an app does: push, read the
- * epochs now and then, finish, free.
+ * the known start (`--init truth`, the default) and the gyro kind; with `--init none` the engine gets no
+ * start pose and starts itself, as `indoornav locate --init none`. Everything else is what an app does:
+ * push, read the epochs now and then, finish, free.
  *
  * Build: see scripts/replay-via.sh (gcc -std=c11 -ffp-contract=off ... -lindoornav_ffi).
  */
@@ -122,8 +123,20 @@ static char *read_text(const char *path) {
 }
 
 int main(int argc, char **argv) {
+    const char *usage = "usage: %s [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]\n";
+    int known_start = 1;
+    if (argc > 2 && strcmp(argv[1], "--init") == 0) {
+        if (strcmp(argv[2], "truth") != 0 && strcmp(argv[2], "none") != 0) {
+            fprintf(stderr, usage, argv[0]);
+            return 2;
+        }
+        known_start = strcmp(argv[2], "truth") == 0;
+        argv[2] = argv[0];
+        argv += 2;
+        argc -= 2;
+    }
     if (argc < 4 || argc > 5) {
-        fprintf(stderr, "usage: %s SITE.db|- LOG STRATEGY [CONFIG.toml]\n", argv[0]);
+        fprintf(stderr, usage, argv[0]);
         return 2;
     }
     if (indoornav_abi_version() != INDOORNAV_ABI_VERSION) {
@@ -140,10 +153,10 @@ int main(int argc, char **argv) {
     indoornav_log_info info = {.struct_size = sizeof info};
     check(indoornav_log_get_info(log, &info), "indoornav_log_get_info");
     indoornav_start_pose start = {.struct_size = sizeof start};
-    check(indoornav_log_start_pose(log, &start), "indoornav_log_start_pose");
+    if (known_start) check(indoornav_log_start_pose(log, &start), "indoornav_log_start_pose");
 
     indoornav_engine *engine = NULL;
-    check(indoornav_engine_new(map, argv[3], config, &start, &engine), "indoornav_engine_new");
+    check(indoornav_engine_new(map, argv[3], config, known_start ? &start : NULL, &engine), "indoornav_engine_new");
     check(indoornav_engine_set_gyro_prior(engine, info.gyro_prior), "indoornav_engine_set_gyro_prior");
     /* The engine keeps what it needs from the map. */
     check(indoornav_site_map_free(map), "indoornav_site_map_free");

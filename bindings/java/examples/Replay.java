@@ -21,7 +21,10 @@ import org.indoornav.StartPose;
  * as the CSV that {@code indoornav locate SITE.db LOG --strategy STRATEGY --out FILE.csv} writes. The same
  * calls as examples/c/replay.c.
  *
- * <pre>java -Djava.library.path=DIR -cp CLASSES Replay SITE.db|- LOG STRATEGY [CONFIG.toml]</pre>
+ * <pre>java -Djava.library.path=DIR -cp CLASSES Replay [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]</pre>
+ *
+ * {@code --init truth} (the default) starts from the log's known start; {@code --init none} gives the engine
+ * no start pose, as {@code indoornav locate --init none}.
  */
 public final class Replay {
     private static final String COLUMNS = "kind,t_s,unix_time_s,x_m,y_m,floor,heading_rad,cov_ee_m2,cov_en_m2,cov_nn_m2";
@@ -87,8 +90,18 @@ public final class Replay {
     }
 
     public static void main(String[] args) throws IOException {
+        String usage = "usage: Replay [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]";
+        boolean knownStart = true;
+        if (args.length > 1 && args[0].equals("--init")) {
+            if (!args[1].equals("truth") && !args[1].equals("none")) {
+                System.err.println(usage);
+                System.exit(2);
+            }
+            knownStart = args[1].equals("truth");
+            args = java.util.Arrays.copyOfRange(args, 2, args.length);
+        }
         if (args.length < 3 || args.length > 4) {
-            System.err.println("usage: Replay SITE.db|- LOG STRATEGY [CONFIG.toml]");
+            System.err.println(usage);
             System.exit(2);
         }
         if (Indoornav.abiVersion() != Indoornav.ABI_VERSION) {
@@ -99,7 +112,7 @@ public final class Replay {
         PrintStream out = new PrintStream(new BufferedOutputStream(System.out, 1 << 16), false, "UTF-8");
         long count = 0;
         try (LogStream log = LogStream.open(args[1], config)) {
-            StartPose start = log.startPose();
+            StartPose start = knownStart ? log.startPose() : null;
             Engine engine;
             if (args[0].equals("-")) {
                 engine = new Engine(null, args[2], config, start);
