@@ -282,7 +282,8 @@ impl ParticleFilter {
         walkable: &WalkableSpace,
     ) -> Result<ParticleFilter> {
         let weights = start.rp_weights();
-        if !(weights.iter().sum::<f64>() > 0.0) {
+        // A NaN sum is no match either.
+        if weights.iter().sum::<f64>().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(Error::insufficient("particle filter start", "no RP of the map matches the scan"));
         }
         let mut pf = ParticleFilter::empty(cfg, filter, walkable, start.t_s)?;
@@ -524,7 +525,7 @@ impl ParticleFilter {
     /// ones from the scan.
     pub fn observe_wifi(&mut self, start: &WifiStartInput<'_>) -> Option<FixOutcome> {
         let weights = start.rp_weights();
-        if !(weights.iter().sum::<f64>() > 0.0) {
+        if weights.iter().sum::<f64>().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         let (radius, unmapped) = (self.cfg.wifi_rp_radius_m, self.cfg.wifi_unmapped_ratio);
@@ -558,7 +559,7 @@ impl ParticleFilter {
         };
         self.w_fast = Some(fast);
         let reference = self.cfg.inject_below_expected_ratio * start.expected_likelihood;
-        if !(reference > 0.0) {
+        if reference.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return;
         }
         let share = (1.0 - fast / reference).clamp(0.0, self.cfg.inject_max_ratio);
