@@ -3,13 +3,12 @@
 #
 # Replay speed through the C interface against the Rust engine, and the size of the stripped library.
 # The longest shipped IPIN walk (trial 01 repetition 01, 232 s) against a map of the other three repetitions
-# (`python3 -m indoornav survey`, so the package must be installed), for structure 2 and dr:
+# (`python3 -m indoornav survey`, so the package must be installed), for structure 2, dr and pf:
 # examples/c/bench.c (the C interface, as an app calls it) against the same loop in Rust on the engine
 # (crates/indoornav-ffi/examples/bench_replay.rs), both with the known start computed in the timing (as
 # fusion::run_with_output, what indoornav locate runs) and the stream alone: the fastest CPU time of one
-# replay over ROUNDS (default
-# 10) rounds of 5 replays each, the two sides taken in turn so that the load of a shared machine falls on
-# both alike. Linux; release builds into $CARGO_TARGET_DIR (default target/).
+# replay over ROUNDS (default 10) rounds of 5 replays each, the two sides taken in turn so that the load of
+# a shared machine falls on both alike. Linux; release builds into $CARGO_TARGET_DIR (default target/).
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 cd "$here"
@@ -25,16 +24,15 @@ cargo build --quiet --release --locked -p indoornav-ffi --lib --example bench_re
 lib="$target/release/libindoornav_ffi.so"
 gcc -std=c11 -O2 -Wall -Wextra -Werror -Iinclude examples/c/bench.c -L"$target/release" -lindoornav_ffi \
     -Wl,-rpath,"$target/release" -o "$out/bench"
+# Surveyed on each run (well under a second), so the map is always the current survey's.
 site="$out/site.db"
-if ! [ -f "$site" ]; then
-    python3 -m indoornav survey "$ipin"/IPIN2023_T3_TrainingTrial01_repetition0{2,3,4}.txt.gz --out "$site" 2>/dev/null
-fi
+python3 -m indoornav survey "$ipin"/IPIN2023_T3_TrainingTrial01_repetition0{2,3,4}.txt.gz --out "$site" 2>/dev/null
 
 ms() { sed -n "s/^$1 .*min_ms=\([0-9.]*\).*/\1/p"; }
 lowest() { printf '%s\n' "$@" | grep . | sort -g | head -1; }
 printf '%-20s %26s %26s\n' "" "with the known start" "the stream alone"
 printf '%-20s %9s %9s %6s %9s %9s %6s\n' strategy "C ABI" "Rust" "ratio" "C ABI" "Rust" "ratio"
-for strategy in dr+wifi+mm@dr+wifi dr; do
+for strategy in dr+wifi+mm@dr+wifi dr pf; do
     ct="" cs="" rt="" rs=""
     for _round in $(seq "$rounds"); do
         c=$("$out/bench" "$site" "$walk" "$strategy" "$repeats")

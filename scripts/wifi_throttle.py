@@ -97,7 +97,7 @@ def main(argv=None) -> int:
                 test = thinned(rec, mode, Path(tmp))
                 scans[mode].append((len(np.unique(test.wifi["scan_t_s"])), scan_period_s(test)))
                 for name in names:
-                    for init in ("truth", "wifi"):
+                    for init in ("truth", "none"):
                         try:
                             traj = indoornav.locate(prepared, test, name, init=init)
                         except indoornav.IndoornavError as e:
@@ -116,7 +116,7 @@ def main(argv=None) -> int:
     print(f"{'strategy':22s} {'init':5s} " + " ".join(f"{m + ' mean/p75 (cov)':>22s}" for m in MODES))
     out = []
     for name in names:
-        for init in ("truth", "wifi"):
+        for init in ("truth", "none"):
             cells = []
             for mode in MODES:
                 e = errors.get((mode, name, init))
