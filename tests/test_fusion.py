@@ -47,7 +47,7 @@ def test_unknown_strategy_and_init_are_typed_errors():
     rec = io.read(sorted(ILC.glob("*.gz"))[0])
     with pytest.raises(indoornav.StrategyError, match="dr\\+wifi\\+mm@dr\\+wifi"):
         indoornav.locate(prepared, rec, "dr+magic")
-    with pytest.raises(indoornav.StrategyError, match="truth, wifi"):
+    with pytest.raises(indoornav.StrategyError, match="truth, none"):
         indoornav.locate(prepared, rec, "dr", init="gps")
     # A WiFi strategy on a map without WiFi reference points says so.
     with pytest.raises(indoornav.InsufficientDataError, match="WiFi reference points"):
