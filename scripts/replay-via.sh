@@ -50,7 +50,7 @@ CFLAGS=(-std=c11 -O2 -Wall -Wextra -Werror -ffp-contract=off -I"$here/include")
 case "$via" in
 c)
     exe="$out/replay"
-    if stale "$exe" "$here/examples/c/replay.c" "$here/include/indoornav.h" "$lib"; then
+    if stale "$exe" "$here/examples/c/replay.c" "$here/include/indoornav.h" "$lib" "$0"; then
         gcc "${CFLAGS[@]}" "$here/examples/c/replay.c" -L"$libdir" -lindoornav_ffi -Wl,-rpath,"$libdir" -lm -o "$exe"
     fi
     exec "$exe" "${init[@]}" "$@"
@@ -59,14 +59,15 @@ java)
     javac_path="$(command -v javac)" || { echo "replay-via: javac not found" >&2; exit 2; }
     jdk="${JAVA_HOME:-$(dirname "$(dirname "$(readlink -f "$javac_path")")")}"
     jni="$out/libindoornav_jni.so"
-    if stale "$jni" "$here/bindings/java/jni/indoornav_jni.c" "$here/include/indoornav.h" "$lib"; then
+    if stale "$jni" "$here/bindings/java/jni/indoornav_jni.c" "$here/include/indoornav.h" "$lib" "$0"; then
         gcc "${CFLAGS[@]}" -pedantic -fPIC -shared -I"$jdk/include" -I"$jdk/include/linux" \
             "$here/bindings/java/jni/indoornav_jni.c" -L"$libdir" -lindoornav_ffi -Wl,-rpath,"$libdir" -o "$jni"
     fi
     sources=("$here"/bindings/java/src/org/indoornav/*.java "$here/bindings/java/examples/Replay.java")
-    if stale "$out/classes/Replay.class" "${sources[@]}"; then
+    if stale "$out/classes/Replay.class" "${sources[@]}" "$0"; then
         rm -rf "$out/classes"
-        javac -Xlint:all -Werror -d "$out/classes" "${sources[@]}"
+        # Java 8 class files: what Android's D8 takes as they are (and a check that the binding needs no more).
+        javac --release 8 -Xlint:all -Werror -d "$out/classes" "${sources[@]}"
     fi
     exec java -Djava.library.path="$out:$libdir" -cp "$out/classes" Replay "${init[@]}" "$@"
     ;;
