@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
-# replay-via.sh c|java [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]
+# replay-via.sh c|java [--init none|truth] SITE.db|- LOG STRATEGY [CONFIG.toml]
 #
 # Replays LOG through the C interface (examples/c/replay.c) or the Java binding (bindings/java, Replay) and
 # prints the trajectory CSV on stdout, row for row as `indoornav locate SITE.db LOG --strategy STRATEGY
-# --out FILE.csv [--init none]` writes it (default step model; the known start of `--init truth` unless
-# `--init none`). Builds what it needs first: the native library (cargo, profile $INDOORNAV_FFI_PROFILE,
+# --out FILE.csv [--init none|truth]` writes it (default step model; no start pose by default, as locate;
+# the log's known start with `--init truth`). Builds what it needs first: the native library (cargo, profile $INDOORNAV_FFI_PROFILE,
 # default release), then the example (gcc; javac and the JNI glue for java) into
 # $CARGO_TARGET_DIR/ffi-examples, rebuilding only what changed.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 usage() {
-    echo "usage: $0 c|java [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]" >&2
+    echo "usage: $0 c|java [--init none|truth] SITE.db|- LOG STRATEGY [CONFIG.toml]" >&2
     exit 2
 }
 [ $# -ge 1 ] && { [ "$1" = c ] || [ "$1" = java ]; } || usage

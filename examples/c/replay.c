@@ -3,11 +3,11 @@
  * trajectory as the CSV that `indoornav locate SITE.db LOG --strategy STRATEGY --out FILE.csv` writes
  * (same columns, numbers in Python's shortest round-trip form).
  *
- *   replay [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]
+ *   replay [--init none|truth] SITE.db|- LOG STRATEGY [CONFIG.toml]
  *
  * The log stream (indoornav_log_*) hands out the events in the order the batch replay pushes them, plus
- * the known start (`--init truth`, the default) and the gyro kind; with `--init none` the engine gets no
- * start pose and starts itself, as `indoornav locate --init none`. Everything else is what an app does:
+ * the known start (`--init truth`) and the gyro kind. With `--init none`, the default as in `indoornav
+ * locate`, the engine gets no start pose and starts itself. Everything else is what an app does:
  * push, read the epochs now and then, finish, free.
  *
  * Build: see scripts/replay-via.sh (gcc -std=c11 -ffp-contract=off ... -lindoornav_ffi).
@@ -123,8 +123,8 @@ static char *read_text(const char *path) {
 }
 
 int main(int argc, char **argv) {
-    const char *usage = "usage: %s [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]\n";
-    int known_start = 1;
+    const char *usage = "usage: %s [--init none|truth] SITE.db|- LOG STRATEGY [CONFIG.toml]\n";
+    int known_start = 0;
     if (argc > 2 && strcmp(argv[1], "--init") == 0) {
         if (strcmp(argv[2], "truth") != 0 && strcmp(argv[2], "none") != 0) {
             fprintf(stderr, usage, argv[0]);

@@ -21,10 +21,10 @@ import org.indoornav.StartPose;
  * as the CSV that {@code indoornav locate SITE.db LOG --strategy STRATEGY --out FILE.csv} writes. The same
  * calls as examples/c/replay.c.
  *
- * <pre>java -Djava.library.path=DIR -cp CLASSES Replay [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]</pre>
+ * <pre>java -Djava.library.path=DIR -cp CLASSES Replay [--init none|truth] SITE.db|- LOG STRATEGY [CONFIG.toml]</pre>
  *
- * {@code --init truth} (the default) starts from the log's known start; {@code --init none} gives the engine
- * no start pose, as {@code indoornav locate --init none}.
+ * {@code --init none}, the default as in {@code indoornav locate}, gives the engine no start pose;
+ * {@code --init truth} starts from the log's known start.
  */
 public final class Replay {
     private static final String COLUMNS = "kind,t_s,unix_time_s,x_m,y_m,floor,heading_rad,cov_ee_m2,cov_en_m2,cov_nn_m2";
@@ -90,8 +90,8 @@ public final class Replay {
     }
 
     public static void main(String[] args) throws IOException {
-        String usage = "usage: Replay [--init truth|none] SITE.db|- LOG STRATEGY [CONFIG.toml]";
-        boolean knownStart = true;
+        String usage = "usage: Replay [--init none|truth] SITE.db|- LOG STRATEGY [CONFIG.toml]";
+        boolean knownStart = false;
         if (args.length > 1 && args[0].equals("--init")) {
             if (!args[1].equals("truth") && !args[1].equals("none")) {
                 System.err.println(usage);
