@@ -26,7 +26,7 @@ gcc -std=c11 -O2 -Wall -Wextra -Werror -Iinclude examples/c/bench.c -L"$target/r
     -Wl,-rpath,"$target/release" -o "$out/bench"
 # Surveyed on each run (well under a second), so the map is always the current survey's.
 site="$out/site.db"
-python3 -m indoornav survey "$ipin"/IPIN2023_T3_TrainingTrial01_repetition0{2,3,4}.txt.gz --out "$site" >/dev/null
+python3 -m indoornav survey "$ipin"/IPIN2023_T3_TrainingTrial01_repetition0{2,3,4}.txt.gz --out "$site" >/dev/null 2>&1
 
 ms() { sed -n "s/^$1 .*min_ms=\([0-9.]*\).*/\1/p"; }
 lowest() { printf '%s\n' "$@" | grep . | sort -g | head -1; }
