@@ -301,7 +301,8 @@ impl ParticleFilter {
     ) -> Result<ParticleFilter> {
         let mut weights = start.rp_weights();
         keep_strongest(&mut weights, cfg.wifi_candidates_count);
-        if !(weights.iter().sum::<f64>() > 0.0) {
+        // A NaN sum is no match either.
+        if weights.iter().sum::<f64>().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(Error::insufficient("particle filter start", "no RP of the map matches the scan"));
         }
         let mut pf = ParticleFilter::empty(cfg, filter, walkable, start.t_s)?;
@@ -562,7 +563,7 @@ impl ParticleFilter {
     pub fn observe_wifi(&mut self, start: &WifiStartInput<'_>) -> Option<FixOutcome> {
         let mut weights = start.rp_weights();
         keep_strongest(&mut weights, self.cfg.wifi_candidates_count);
-        if !(weights.iter().sum::<f64>() > 0.0) {
+        if weights.iter().sum::<f64>().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
         let (radius, unmapped) = (self.cfg.wifi_rp_radius_m, self.cfg.wifi_unmapped_ratio);
@@ -602,7 +603,7 @@ impl ParticleFilter {
         };
         self.w_fast = Some(fast);
         let reference = self.cfg.inject_below_expected_ratio * start.expected_likelihood;
-        if !(reference > 0.0) {
+        if reference.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return;
         }
         let share = (1.0 - fast / reference).clamp(0.0, self.cfg.inject_max_ratio);
