@@ -246,7 +246,18 @@ pub fn run_with_output(
     model: Option<&StepModel>,
 ) -> Result<RunOutput> {
     rec.validate()?;
-    let needs_steps = super::Plan::new(strategy, cfg)?.needs_steps;
+    let plan = super::Plan::new(strategy, cfg)?;
+    let needs_steps = plan.needs_steps;
+    // Without WiFi a strategy whose output is WiFi fixes, or one that must start from WiFi (`--init none`),
+    // would give an empty trajectory (issue 18, defect 10): say so instead.
+    let wifi_output = plan.output == super::OutputOf::WifiFixes;
+    if rec.wifi.is_empty() && (wifi_output || (matches!(init, Init::Nothing) && plan.runs_estimator)) {
+        let why = if wifi_output { "outputs WiFi fixes" } else { "starts from WiFi without a known pose (--init none)" };
+        return Err(Error::insufficient(
+            "WiFi",
+            format!("{} {why}; the recording has no WiFi scan", strategy.name()),
+        ));
+    }
     if needs_steps && rec.accel_mps2.is_empty() {
         return Err(Error::insufficient(
             "accelerometer",
@@ -281,9 +292,10 @@ pub fn run_with_output(
     for (t, ev) in RecordingEvents::new(rec) {
         push_event(&mut engine, t, &ev, &ap_of, &mut scan);
     }
-    let aligned = engine.diagnostics().aligned_at_s.is_some();
+    // Read after `finish`: the events of the last `fusion.reorder_window_s` are processed only when the
+    // buffer is flushed, and a short log may align among them (issue 18, defect 9).
     let (trajectory, mut steps, diagnostics) = engine.finish();
-    if needs_steps && !aligned {
+    if needs_steps && diagnostics.aligned_at_s.is_none() {
         return Err(Error::insufficient(
             "attitude alignment",
             format!(
