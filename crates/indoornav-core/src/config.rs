@@ -39,6 +39,8 @@ pub struct Config {
     pub fusion: crate::fusion::FusionConfig,
     /// The particle filter of structure 3 (`pf`).
     pub particle: crate::fusion::ParticleConfig,
+    /// Sensor health in the engine: when a stream counts as stopped, what silence does to the covariance.
+    pub health: crate::fusion::HealthConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -195,6 +197,7 @@ impl Config {
         self.survey.validate()?;
         self.fusion.validate()?;
         self.particle.validate()?;
+        self.health.validate()?;
         Ok(())
     }
 

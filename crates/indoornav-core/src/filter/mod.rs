@@ -441,6 +441,15 @@ impl PositionFilter {
         true
     }
 
+    /// Adds `variance_m2` to the variance of each position axis (unmodelled motion over a time without
+    /// steps: sensors that were silent). Ignores a value that is not finite and positive.
+    pub fn add_position_variance(&mut self, variance_m2: f64) {
+        if variance_m2.is_finite() && variance_m2 > 0.0 {
+            self.p[(state::POS_E, state::POS_E)] += variance_m2;
+            self.p[(state::POS_N, state::POS_N)] += variance_m2;
+        }
+    }
+
     fn symmetrise(&mut self) {
         self.p = 0.5 * (self.p + self.p.transpose());
     }

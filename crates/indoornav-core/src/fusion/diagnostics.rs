@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::{Serialize, Serializer};
 
+use super::engine::health::SensorHealth;
 use super::start::HeadingFit;
 use crate::pdr::{HeadingSource, Step, StepStats};
 use crate::qc::Reason;
@@ -30,9 +31,14 @@ pub mod condition {
     pub const MM_REJECTED: u32 = 1 << 6;
     /// The estimate is farther than `fusion.outside_map_m` from every reference point of the map.
     pub const OUTSIDE_MAP: u32 = 1 << 7;
+    /// The accelerometer or the gyroscope stopped delivering (stale for `health.stale_after_s`): no steps,
+    /// the output goes on with WiFi alone where the strategy has it.
+    pub const INERTIAL_STALE: u32 = 1 << 8;
+    /// Every sensor was silent for `health.long_gap_s` or more within `fusion.dr_only_after_s`.
+    pub const SENSOR_GAP: u32 = 1 << 9;
 
     /// Every condition with its stable name.
-    pub const NAMES: [(u32, &str); 8] = [
+    pub const NAMES: [(u32, &str); 10] = [
         (NOT_ALIGNED, "not_aligned"),
         (NOT_STARTED, "not_started"),
         (NO_WIFI_SCANS, "no_wifi_scans"),
@@ -41,6 +47,8 @@ pub mod condition {
         (MAG_MISSING, "magnetometer_missing"),
         (MM_REJECTED, "mm_rejected"),
         (OUTSIDE_MAP, "outside_map"),
+        (INERTIAL_STALE, "inertial_stale"),
+        (SENSOR_GAP, "sensor_gap"),
     ];
 
     /// The names of the set bits.
@@ -65,6 +73,12 @@ pub enum Mode {
     Tracking,
     /// The estimator on dead reckoning alone (no fix used lately, or a strategy without fixes).
     DeadReckoning,
+    /// The inertial sensors stopped: no steps; WiFi fixes alone move the estimate (its covariance grows
+    /// with the time since they stopped).
+    WifiOnly,
+    /// The inertial sensors stopped and the strategy has no fix to go on with: the position is held, its
+    /// covariance growing.
+    Holding,
 }
 
 impl Mode {
@@ -75,6 +89,8 @@ impl Mode {
             Mode::FixesOnly => "fixes_only",
             Mode::Tracking => "tracking",
             Mode::DeadReckoning => "dead_reckoning",
+            Mode::WifiOnly => "wifi_only",
+            Mode::Holding => "holding",
         }
     }
 }
@@ -236,6 +252,9 @@ pub struct Diagnostics {
     pub conditions_seen: u32,
     /// Magnetic search radius of the newest DR/WiFi-circle match, metres.
     pub last_search_radius_m: f64,
+    /// The state of every source: missing, healthy or stale, stops and resumes, sensor gaps
+    /// (`fusion::engine::health`).
+    pub health: SensorHealth,
 }
 
 /// Epochs, fixes and steps produced since the last drain.
@@ -391,6 +410,7 @@ pub(crate) fn notes(d: &Diagnostics, c: &NoteContext<'_>) -> Vec<String> {
             condition::names(d.conditions_seen).join(", ")
         ));
     }
+    n.extend(super::engine::health::notes(&d.health));
     if d.outside_map_steps > 0 {
         n.push(format!(
             "{} steps outside the mapped area (farther than fusion.outside_map_m = {} m from any RP)",

@@ -33,6 +33,9 @@ pub trait Estimator: Send + Sync {
     fn offer_fix(&mut self, rule: &Level2, fix: &PositionFix) -> (FixOutcome, PositionFix);
     /// Starts again at `init` (the re-fit after a divergence).
     fn restart(&mut self, init: &FilterInit) -> Result<()>;
+    /// Makes the position less certain by `variance_m2` per axis: time passed in which the walker may have
+    /// moved unseen (the inertial sensors were silent; `fusion::engine::health`).
+    fn add_position_variance(&mut self, variance_m2: f64);
 
     /// Weighs the state by a whole WiFi scan (its nearest RPs). `None`: this estimator takes the locator's
     /// fix instead ([`Estimator::offer_fix`] under the plan's rule).
@@ -115,5 +118,9 @@ impl Estimator for KalmanEstimator {
     fn restart(&mut self, init: &FilterInit) -> Result<()> {
         self.filter = PositionFilter::new(init, &self.cfg)?;
         Ok(())
+    }
+
+    fn add_position_variance(&mut self, variance_m2: f64) {
+        self.filter.add_position_variance(variance_m2);
     }
 }

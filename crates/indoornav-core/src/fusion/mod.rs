@@ -43,6 +43,7 @@ use crate::validate::{check_count, check_range};
 use crate::wifi::WifiMethod;
 
 pub use diagnostics::{condition, Diagnostics, Estimate, Mode, Output, SourceCounts, StartKind};
+pub use engine::health::{dedup_scan, HealthConfig, SensorGap, SensorHealth, StreamHealth, StreamState};
 pub use engine::Engine;
 pub use estimator::{Estimator, KalmanEstimator};
 pub use odometry::time_share;

@@ -730,6 +730,19 @@ impl Estimator for ParticleFilter {
         Ok(())
     }
 
+    fn add_position_variance(&mut self, variance_m2: f64) {
+        // Every particle diffuses by the same spread; the cloud's covariance grows by it.
+        if !(variance_m2.is_finite() && variance_m2 > 0.0) {
+            return;
+        }
+        let s = variance_m2.sqrt();
+        for i in 0..self.w.len() {
+            self.x[i] += s * self.rng.normal();
+            self.y[i] += s * self.rng.normal();
+        }
+        self.summarise();
+    }
+
     fn observe_wifi_scan(&mut self, scan: &WifiStartInput<'_>) -> Option<FixOutcome> {
         ParticleFilter::observe_wifi(self, scan)
     }

@@ -6,6 +6,7 @@
 //! [`Plan`]; how it enters the estimator from its level-2 rule (`crate::qc`). Everything offered is
 //! recorded with its outcome. The WiFi and magnetic feeds live in [`wifi`] and [`magnetic`].
 
+pub mod health;
 mod magnetic;
 mod wifi;
 
@@ -207,9 +208,12 @@ impl Engine {
     }
 
     /// One WiFi scan: (AP index in the prepared map, see [`PreparedMap::ap_index`], RSS dBm).
+    /// An AP read twice keeps its strongest reading (counted in `Diagnostics::health`).
     pub fn push_wifi(&mut self, t_s: f64, scan: &[(u32, f64)]) {
         self.diag.wifi_events += 1;
-        self.push(t_s, Payload::Wifi(scan.to_vec()));
+        let mut scan = scan.to_vec();
+        self.clean_scan(&mut scan);
+        self.push(t_s, Payload::Wifi(scan));
     }
 
     /// One barometer sample (hPa).
@@ -280,6 +284,16 @@ impl Engine {
             (Some(e), _) => self.latest.map(fixes_only).unwrap_or((e.epoch(self.floor, kind), Mode::DeadReckoning)),
             (None, _) => self.latest.map(fixes_only)?,
         };
+        let mode = match mode {
+            Mode::Tracking | Mode::DeadReckoning if self.diag.health.inertial_stale() => {
+                if self.plan.estimator_takes_fixes && self.plan.uses_wifi() {
+                    Mode::WifiOnly
+                } else {
+                    Mode::Holding
+                }
+            }
+            m => m,
+        };
         Some(Estimate { epoch, mode, conditions, now_s: now, since_fix_s: since_fix })
     }
 
@@ -315,7 +329,7 @@ impl Engine {
         if self.outside {
             c |= OUTSIDE_MAP;
         }
-        c
+        c | self.health_conditions()
     }
 
     /// Ends the stream: flushes the buffer, takes the steps still waiting, and returns the whole output
@@ -351,6 +365,14 @@ impl Engine {
     fn process(&mut self, ev: Event) {
         self.now_s = self.now_s.max(ev.t_s);
         let t = ev.t_s;
+        let source = match ev.payload {
+            Payload::Accel(_) => health::Source::Accel,
+            Payload::Gyro(_) => health::Source::Gyro,
+            Payload::Mag(_) => health::Source::Mag,
+            Payload::Wifi(_) => health::Source::Wifi,
+            Payload::Pressure(_) | Payload::Ble(..) => health::Source::Other,
+        };
+        self.health_event(source, t);
         match ev.payload {
             Payload::Gyro(w) => {
                 self.front.gyro(t, w);
@@ -365,7 +387,12 @@ impl Engine {
                 }
             }
             Payload::Mag(m) => self.on_mag(t, m),
-            Payload::Wifi(scan) => self.on_wifi(t, &scan),
+            Payload::Wifi(scan) => {
+                self.health_before_fix(t);
+                if !self.wifi_alone(t, &scan) {
+                    self.on_wifi(t, &scan);
+                }
+            }
             Payload::Pressure(p) => {
                 if p.is_finite() {
                     self.diag.last_pressure_hpa = Some(p);
