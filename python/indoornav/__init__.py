@@ -15,6 +15,7 @@ from . import _core
 from ._core import (
     Config,
     ConfigError,
+    ForeignMapError,
     IndoornavError,
     InputError,
     InsufficientDataError,
@@ -37,6 +38,7 @@ __version__: str = _core.__version__
 __all__ = [
     "Config",
     "ConfigError",
+    "ForeignMapError",
     "IndoornavError",
     "InputError",
     "InsufficientDataError",

@@ -21,6 +21,11 @@ pub enum Error {
     #[error("insufficient data: {what}: {reason}")]
     InsufficientData { what: String, reason: String },
 
+    /// A site map that does not belong to the log it is asked to position (another site, other floors, none
+    /// of the log's access points); `crate::sitecheck`.
+    #[error("site map of another site: the map is of `{map_site}`, the log of `{log_site}`: {reason}")]
+    ForeignMap { map_site: String, log_site: String, reason: String },
+
     /// A strategy name that the engine does not know.
     #[error("unknown strategy `{name}`; known strategies: {known}")]
     UnknownStrategy { name: String, known: String },

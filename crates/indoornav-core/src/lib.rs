@@ -23,6 +23,7 @@ pub mod plausibility;
 pub mod qc;
 pub mod random;
 pub mod recording;
+pub mod sitecheck;
 pub mod sitemap;
 pub mod stats;
 pub mod survey;

@@ -1,7 +1,7 @@
 //! Exception classes and the mapping from engine and reader errors.
 //!
 //! Hierarchy: `IndoornavError` is the base; `ConfigError`, `ReadError`, `InputError`, `InsufficientDataError`
-//! and `StrategyError` derive from it. `ReadError` carries `path`, `line` and `field` attributes.
+//! and `StrategyError` derive from it; `ForeignMapError` (a site map of another site) from `InputError`. `ReadError` carries `path`, `line` and `field` attributes.
 
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
@@ -13,6 +13,7 @@ create_exception!(_core, ReadError, IndoornavError, "A log or map file could not
 create_exception!(_core, InputError, IndoornavError, "Input data breaks an invariant (time order, finite values).");
 create_exception!(_core, InsufficientDataError, IndoornavError, "Valid data, but not enough for the computation.");
 create_exception!(_core, StrategyError, IndoornavError, "An unknown strategy name or an invalid strategy setup.");
+create_exception!(_core, ForeignMapError, InputError, "A site map of another site or floor than the log's.");
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -22,6 +23,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InputError", py.get_type::<InputError>())?;
     m.add("InsufficientDataError", py.get_type::<InsufficientDataError>())?;
     m.add("StrategyError", py.get_type::<StrategyError>())?;
+    m.add("ForeignMapError", py.get_type::<ForeignMapError>())?;
     Ok(())
 }
 
@@ -34,6 +36,7 @@ pub fn core_err(e: indoornav_core::Error) -> PyErr {
         E::InvalidInput { .. } => InputError::new_err(msg),
         E::InsufficientData { .. } => InsufficientDataError::new_err(msg),
         E::UnknownStrategy { .. } => StrategyError::new_err(msg),
+        E::ForeignMap { .. } => ForeignMapError::new_err(msg),
     }
 }
 

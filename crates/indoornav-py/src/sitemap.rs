@@ -326,8 +326,29 @@ fn site_map_schema_version() -> i64 {
     sitemap_file::SCHEMA_VERSION
 }
 
+/// Whether `site_map` can be the map of `recording` (`indoornav_core::sitecheck`): a dict of what was found,
+/// or `ForeignMapError` naming both sites.
+#[pyfunction]
+#[pyo3(signature = (site_map, recording, config = None))]
+fn check_site_map<'py>(
+    py: Python<'py>,
+    site_map: &PySiteMap,
+    recording: &crate::recording::PyRecording,
+    config: Option<&crate::config::PyConfig>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
+    let fit = indoornav_core::sitecheck::check_map_fits(
+        &site_map.inner,
+        &recording.inner,
+        cfg.health.min_map_ap_overlap_ratio,
+    )
+    .map_err(crate::errors::core_err)?;
+    crate::marshal::to_py(py, &fit)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySiteMap>()?;
+    m.add_function(wrap_pyfunction!(check_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(read_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(write_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(site_map_schema_version, m)?)?;

@@ -4,6 +4,10 @@ them (leaving out those of the given start pose, as ``indoornav evaluate`` does)
 
 ``SITE.db`` is the site map; strategies that need none (``dr``) accept ``-`` in its place. ``--step-model``
 uses a step-length model stored by ``indoornav fit-steps`` instead of the default Weinberg model.
+
+Before the run the map is checked against the log (``_core.check_site_map``): a map of another site, of other
+floors, or one that knows none of the APs the log heard is refused (``ForeignMapError``, exit 2) unless
+``--allow-foreign-map`` is given; a map that knows few of them gets a warning.
 """
 
 from __future__ import annotations
@@ -38,7 +42,29 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="FILE",
         help="step-length model to use (a <device>.toml written by 'indoornav fit-steps'); default: Weinberg",
     )
+    p.add_argument(
+        "--allow-foreign-map",
+        action="store_true",
+        help="position against the map even when it is of another site or floor than the log (a warning instead "
+        "of an error)",
+    )
     return p
+
+
+def check_map_belongs(site_map: Any, rec: Any, config: Any, log: str, map_path: str, allow: bool) -> None:
+    """Refuses a map of another site (ForeignMapError naming the map and the log) unless ``allow``; prints a
+    warning for a map that knows few of the log's APs, or for a foreign map let through."""
+    from .._core import ForeignMapError, check_site_map
+
+    try:
+        fit = check_site_map(site_map, rec, config)
+    except ForeignMapError as e:
+        if not allow:
+            raise ForeignMapError(f"{map_path} for {log}: {e} (--allow-foreign-map to use it anyway)") from None
+        print(f"indoornav locate: warning: {map_path} for {log}: {e}; used as --allow-foreign-map asks", file=sys.stderr)
+        return
+    for w in fit["warnings"]:
+        print(f"indoornav locate: warning: {map_path} for {log}: {w}", file=sys.stderr)
 
 
 def load_step_model(path: str) -> Any:
@@ -118,14 +144,19 @@ def run(args: argparse.Namespace) -> int:
             raise strat.StrategyError(f"strategy {args.strategy!r} needs a site map; '-' gives none")
         site_map = strat.open_site_map(args.site_map)
     rec = default_reader(Path(args.log))
+    if site_map is not None:
+        check_map_belongs(site_map, rec, config, args.log, args.site_map, args.allow_foreign_map)
     init = strat.Init.for_recording(args.init, rec)
     if args.step_model:
         models = strat.StepModels.given(load_step_model(args.step_model), args.step_model)
         site_map = strat.FusionModel([], config, models, site_map=site_map)
     try:
         traj = strat.run_strategy(args.strategy, site_map, rec, config, init)
-    except IndoornavError:
-        raise
+    except IndoornavError as e:
+        # The engine's refusals name what is missing; the user needs the file too.
+        if args.log in str(e):
+            raise
+        raise type(e)(f"{args.log}: {e}") from None
     except Exception as e:  # a strategy's own bug: one line with its class, as evaluate reports it
         raise strat.StrategyError(f"strategy {args.strategy!r} failed: {type(e).__name__}: {e}") from None
     _outputs.require(len(traj) > 0, f"strategy {args.strategy!r} gave no position for {args.log}; {out} not written")
