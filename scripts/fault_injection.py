@@ -10,12 +10,13 @@ floor), and checks each outcome against the class the fault must give:
   (by the reader's counts in ``indoornav info``, or for the engine-side faults in the trajectory's notes);
 - ``identical``: the output is identical to the clean run's (``info`` may differ only in the named counts).
 
-Anything else that exits 0 is *silently wrong*; that count must be 0. The faults marked "engine" are being
-fixed on the engine side of issue 18 (defects 2, 3, 8, 9); until then they show as silently wrong or as an
-unexpected error.
+Anything else that exits 0 is *silently wrong*; that count must be 0. The faults marked "engine" are the
+ones the engine side of issue 18 handles (defects 2, 3, 8, 9: a map of another site refused, stopped sensors
+reported with the output going on on WiFi, an hour's gap in the covariance, a 2 s log aligned). ``--markdown``
+writes the table as the page ``docs/reports/faults/README.md``.
 
     python scripts/fault_injection.py [--data ../shared/data] [--seed 18] [--only NAME,...] [--json OUT]
-                                      [--keep DIR]
+                                      [--keep DIR] [--markdown docs/reports/faults/README.md]
 
 Faults are seeded (``--seed``); the walk is the demo's held-out walk (``5dd611a5d48f840006f14c7f``, 25.6 s)
 when the dataset has it. Without the shared data the script says so and exits 0; ``tests/test_faults.py`` runs
@@ -392,12 +393,13 @@ class Outcome:
 
 
 def covariance_after(r: Run, t_s: float) -> float:
-    """Trace of the position covariance (m^2) at the first epoch at or after `t_s`, from the CSV; 0 if none."""
-    rows = (r.csv or "").splitlines()[1:]
-    for row in rows:
-        v = row.split(",")
-        if v[0] and float(v[0]) >= t_s:
-            return float(v[5] or 0.0) + float(v[7] or 0.0)
+    """Trace of the position covariance (m^2) at the first epoch at or after `t_s`, from the CSV (read by its
+    header: ``t_s``, ``cov_ee_m2``, ``cov_nn_m2``); 0 if none."""
+    import csv
+
+    for row in csv.DictReader(io.StringIO(r.csv or "")):
+        if row.get("t_s") and float(row["t_s"]) >= t_s:
+            return float(row.get("cov_ee_m2") or 0.0) + float(row.get("cov_nn_m2") or 0.0)
     return 0.0
 
 
@@ -542,6 +544,29 @@ def table(outcomes: list[Outcome]) -> str:
     return "\n".join(rows)
 
 
+def markdown(outcomes: list[Outcome], seed: int, bench_note: str) -> str:
+    """The outcomes as the docs page: how it was made, the summary line, one row per fault."""
+    summary = table(outcomes).splitlines()[-1]
+    rows = ["| fault | what | expected | outcome | why |", "|---|---|---|---|---|"]
+    what = {f.name: f.what for f in FAULTS}
+    for o in outcomes:
+        why = o.why.replace("|", "\\|").replace("\n", " ")
+        rows.append(f"| `{o.fault}` | {what.get(o.fault, '')} | {o.expect} | {o.got} | {why} |")
+    return "\n".join([
+        "# Fault injection (issue 18): never silently wrong",
+        "",
+        "Written by `python scripts/fault_injection.py --markdown docs/reports/faults/README.md` (seed "
+        f"{seed}): {bench_note}. Each damaged copy goes through `indoornav info` and `indoornav locate` "
+        "(`dr`, `dr+wifi+mm@dr+wifi`); the classes are explained in the script's docstring. "
+        "`tests/test_faults.py` runs the same faults on the sample in `data/`.",
+        "",
+        f"**{summary}**",
+        "",
+        *rows,
+        "",
+    ])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     here = Path(__file__).resolve().parents[1]
@@ -552,6 +577,7 @@ def main() -> int:
     ap.add_argument("--only", help="comma-separated fault names")
     ap.add_argument("--json", help="write the outcomes as JSON here")
     ap.add_argument("--keep", help="keep the damaged logs, maps and outputs in this folder")
+    ap.add_argument("--markdown", help="write the table as a Markdown page here (docs/reports/faults/README.md)")
     args = ap.parse_args()
     data = Path(args.data)
     floor = data / "ilc2020-site2-F2"
@@ -575,8 +601,14 @@ def main() -> int:
         print(f"building the site map from {len(floor_logs) - 1} walks of {floor.name} and one of another site "
               f"({len(other_logs)} walks) ...", file=sys.stderr)  # fmt: skip
         bench = bench_for(floor_logs, other_logs, work, args.seed)
+        bench_note = (f"the walk `{DEFAULT_WALK}` of `{floor.name}` against a map of the other {len(floor_logs) - 1} "
+                      f"walks; the map of another site from {len(other_logs)} walks of "
+                      f"`{other.relative_to(data) if other.is_dir() else 'ipin2023-floor0'}`")  # fmt: skip
         outcomes = [bench.run(f) for f in faults]
     print(table(outcomes))
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(markdown(outcomes, args.seed, bench_note), encoding="utf-8")
     if args.json:
         Path(args.json).write_text(json.dumps([
             {"fault": o.fault, "expected": o.expect, "outcome": o.got, "why": o.why, "engine_defect": o.engine_defect}

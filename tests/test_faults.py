@@ -4,11 +4,10 @@ locate`` (``dr`` and ``dr+wifi+mm@dr+wifi`` against a site map of the other 21 w
 the map of another site). Each fault must give its class: ``clear_error``, ``handled`` or ``identical``; never
 silently wrong.
 
-The faults of the engine side of issue 18 are marked xfail(strict=True) while they still fail on this branch:
-they flip to passing (and the mark must go) when the engine reports a stopped sensor and keeps positioning
-with WiFi (defect 3), makes the position uncertain or raises a condition after an hour without sensors
-(defect 8), aligns a 2 s log as the streaming engine does (defect 9), and refuses a map of another site
-(defect 2)."""
+The faults of the engine side of issue 18 pass like the others: the engine reports a stopped sensor and keeps
+positioning with WiFi (defect 3), makes the position uncertain and raises a condition after an hour without
+sensors (defect 8), aligns a 2 s log as the streaming engine does (defect 9), and locate refuses a map of
+another site (defect 2)."""
 
 from __future__ import annotations
 
@@ -31,17 +30,18 @@ def _load_script():
 
 FI = _load_script()
 
-ENGINE_PENDING = {
-    "sensors_stop": "engine: issue 18 defect 3 (the output stops with the inertial sensors while WiFi goes on)",
-    "one_hour_gap": "engine: issue 18 defect 8 (no condition and a covariance of a few m^2 after an hour)",
-    "two_seconds": "engine: issue 18 defect 9 (a 2 s log: the attitude never aligned in locate)",
-    "other_site_map": "engine: issue 18 defect 2 (locate does not check the map's site against the log)",
+# The faults the engine side of issue 18 handles (they were strict xfails before it): each is a test like the
+# others, and the suite checks that they stay marked as engine defects in the script.
+ENGINE_SIDE = {
+    "sensors_stop": 3,  # the output goes on with WiFi alone and the notes say the sensors stopped
+    "one_hour_gap": 8,  # the covariance after an hour without sensors, and a sensor-gap note
+    "two_seconds": 9,  # a 2 s log aligns in locate as in the streaming engine
+    "other_site_map": 2,  # a map of another site is refused naming both
 }
 
 
 def _param(f):
-    marks = [pytest.mark.xfail(strict=True, reason=ENGINE_PENDING[f.name])] if f.name in ENGINE_PENDING else []
-    return pytest.param(f, id=f.name, marks=marks)
+    return pytest.param(f, id=f.name)
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_every_fault_of_the_issue_is_in_the_suite():
         "one_hour_gap", "two_seconds", "no_wifi", "other_site_map",
     } <= names  # fmt: skip
     assert all(f.expect in FI.CLASSES for f in FI.FAULTS)
-    assert set(ENGINE_PENDING) <= {f.name for f in FI.FAULTS if f.engine_defect}
+    assert {f.name: f.engine_defect for f in FI.FAULTS if f.name in ENGINE_SIDE} == ENGINE_SIDE
 
 
 def test_the_faults_are_seeded(bench):
