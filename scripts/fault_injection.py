@@ -605,10 +605,12 @@ def main() -> int:
                       f"walks; the map of another site from {len(other_logs)} walks of "
                       f"`{other.relative_to(data) if other.is_dir() else 'ipin2023-floor0'}`")  # fmt: skip
         outcomes = [bench.run(f) for f in faults]
+        # The page names the damaged files by their place in the work folder, not by a temporary path.
+        page = markdown(outcomes, args.seed, bench_note).replace(str(work) + os.sep, "WORK/")
     print(table(outcomes))
     if args.markdown:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(markdown(outcomes, args.seed, bench_note), encoding="utf-8")
+        Path(args.markdown).write_text(page, encoding="utf-8")
     if args.json:
         Path(args.json).write_text(json.dumps([
             {"fault": o.fault, "expected": o.expect, "outcome": o.got, "why": o.why, "engine_defect": o.engine_defect}

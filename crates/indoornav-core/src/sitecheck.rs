@@ -48,11 +48,8 @@ pub struct MapFit {
 /// APs.
 pub fn check_map_fits(map: &SiteMap, rec: &Recording, min_ap_overlap_ratio: f64) -> Result<MapFit> {
     let (map_site, log_site) = (map.site.trim(), rec.meta.site.trim());
-    let foreign = |reason: String| Error::ForeignMap {
-        map_site: map_site.to_string(),
-        log_site: log_site.to_string(),
-        reason,
-    };
+    let foreign =
+        |reason: String| Error::ForeignMap { map_site: map_site.to_string(), log_site: log_site.to_string(), reason };
     if !map_site.is_empty() && !log_site.is_empty() && map_site != log_site {
         return Err(foreign("the map was built for another site".into()));
     }
@@ -65,8 +62,13 @@ pub fn check_map_fits(map: &SiteMap, rec: &Recording, min_ap_overlap_ratio: f64)
             log_floors, map.floors
         )));
     }
-    let heard: HashSet<&str> =
-        rec.wifi.iter().flat_map(|s| s.obs.iter()).filter_map(|o| rec.bssids.get(o.ap as usize)).map(|b| b.as_str()).collect();
+    let heard: HashSet<&str> = rec
+        .wifi
+        .iter()
+        .flat_map(|s| s.obs.iter())
+        .filter_map(|o| rec.bssids.get(o.ap as usize))
+        .map(|b| b.as_str())
+        .collect();
     let known: HashSet<&str> = map.aps.iter().map(|a| a.bssid.as_str()).collect();
     let shared = heard.iter().filter(|b| known.contains(*b)).count();
     let ratio = if heard.is_empty() { f64::NAN } else { shared as f64 / heard.len() as f64 };
@@ -111,7 +113,9 @@ mod tests {
         let mut rec = Recording::default();
         rec.meta.site = site.into();
         rec.bssids = bssids.iter().map(|b| b.to_string()).collect();
-        let obs = (0..bssids.len()).map(|i| WifiObs { ap: i as u32, rss_dbm: -60.0, freq_mhz: 2412.0, last_seen_s: None }).collect();
+        let obs = (0..bssids.len())
+            .map(|i| WifiObs { ap: i as u32, rss_dbm: -60.0, freq_mhz: 2412.0, last_seen_s: None })
+            .collect();
         rec.wifi.push(WifiScan { t_s: 1.0, obs });
         rec.truth.push(TruthPoint { t_s: 0.0, x_m: 0.0, y_m: 0.0, floor: 1 });
         rec

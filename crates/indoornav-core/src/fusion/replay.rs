@@ -252,11 +252,9 @@ pub fn run_with_output(
     // would give an empty trajectory (issue 18, defect 10): say so instead.
     let wifi_output = plan.output == super::OutputOf::WifiFixes;
     if rec.wifi.is_empty() && (wifi_output || (matches!(init, Init::Nothing) && plan.runs_estimator)) {
-        let why = if wifi_output { "outputs WiFi fixes" } else { "starts from WiFi without a known pose (--init none)" };
-        return Err(Error::insufficient(
-            "WiFi",
-            format!("{} {why}; the recording has no WiFi scan", strategy.name()),
-        ));
+        let why =
+            if wifi_output { "outputs WiFi fixes" } else { "starts from WiFi without a known pose (--init none)" };
+        return Err(Error::insufficient("WiFi", format!("{} {why}; the recording has no WiFi scan", strategy.name())));
     }
     if needs_steps && rec.accel_mps2.is_empty() {
         return Err(Error::insufficient(

@@ -312,14 +312,14 @@ pub(crate) fn notes(h: &SensorHealth) -> Vec<String> {
         if s.stops == 0 {
             continue;
         }
-        let now = match (s.state, s.stale_since_s) {
-            (StreamState::Stale, Some(t)) => format!("; stopped since {t:.1} s, not resumed"),
-            _ => String::new(),
-        };
-        n.push(format!(
-            "{name}: stopped {} time(s), resumed {} time(s), longest silence {:.1} s{now}",
-            s.stops, s.resumes, s.longest_gap_s
-        ));
+        let mut line = format!("{name}: stopped {} time(s), resumed {} time(s)", s.stops, s.resumes);
+        if s.resumes > 0 {
+            line += &format!(", longest silence {:.1} s", s.longest_gap_s);
+        }
+        if let (StreamState::Stale, Some(t)) = (s.state, s.stale_since_s) {
+            line += &format!("; no sample since {t:.1} s");
+        }
+        n.push(line);
     }
     if h.inertial_stale_s > 0.0 {
         n.push(format!(
@@ -513,11 +513,9 @@ mod tests {
 
     // --- the engine on the seeded synthetic building ------------------------------------------------------
 
-    use crate::fusion::tests::{case, model_for, Case};
-    use crate::fusion::{
-        push_event, run_with_output, truth_start_pose, Engine, Init, Mode, RecordingEvents, Strategy,
-    };
     use crate::fusion::synthetic::{corridor_loop, SyntheticWalk, WalkSpec};
+    use crate::fusion::tests::{case, model_for, Case};
+    use crate::fusion::{push_event, run_with_output, truth_start_pose, Engine, Init, Mode, RecordingEvents, Strategy};
     use crate::pdr::StepModel;
     use crate::recording::{Recording, Vec3Series};
 
@@ -602,7 +600,8 @@ mod tests {
 
         // Streaming: the estimate says WiFi alone, not tracking.
         let pose = truth_start_pose(&rec, &c.cfg, Some(&model)).unwrap().pose;
-        let mut eng = Engine::new(c.map.clone(), Strategy::Structure2, &c.cfg, Some(pose), Some(model.clone())).unwrap();
+        let mut eng =
+            Engine::new(c.map.clone(), Strategy::Structure2, &c.cfg, Some(pose), Some(model.clone())).unwrap();
         let ap_of = c.map.index_names(&rec.bssids);
         let mut scan = Vec::new();
         let mut modes = Vec::new();
