@@ -106,7 +106,8 @@ pub fn calibrate_likelihood(
     // For a half-normal spread the median is 0.6745 sigma.
     let rms_sigma_db = (median_in_place(&mut excess)? / 0.6745).max(0.1);
     let mapped_sum: f64 = excess.iter().map(|e| (-0.5 * (e / rms_sigma_db).powi(2)).exp()).sum();
-    let true_place_likelihood_mean = (mapped_sum + unmapped as f64 * unmapped_ratio) / (excess.len() + unmapped) as f64;
+    let true_place_likelihood_mean =
+        (mapped_sum + unmapped as f64 * unmapped_ratio) / (excess.len() + unmapped) as f64;
     Some(LikelihoodCalibration {
         rms_sigma_db,
         best_error_median_m: median_in_place(&mut bests)?,
