@@ -20,9 +20,10 @@ use serde::{Deserialize, Serialize, Serializer};
 
 use super::Engine;
 use crate::error::Result;
+use crate::filter::PositionFix;
 use crate::fusion::condition;
 use crate::fusion::plan::WifiUse;
-use crate::qc::Level2;
+use crate::qc::{widened_gate, Level2};
 use crate::trajectory::EpochKind;
 use crate::validate::{check_count, check_range};
 
@@ -361,9 +362,10 @@ impl Engine {
         self.diag.conditions_seen |= self.health_conditions();
     }
 
-    /// A WiFi scan while the inertial sensors are stale, for an estimator that takes fixes: located and
-    /// offered like any other, with the gate widened to the estimate's own uncertainty (which grows with the
-    /// silence). False when this is not the case (the usual path takes the scan).
+    /// A WiFi scan while the inertial sensors are stale, for a Kalman estimator that takes fixes: located, and
+    /// offered with the locator's own sigma under a gate of three standard deviations of the predicted
+    /// innovation (which grows with the silence). False when this is not the case (the usual path takes the
+    /// scan).
     pub(super) fn wifi_alone(&mut self, t_s: f64, scan: &[(u32, f64)]) -> bool {
         let takes_fixes = self.plan.wifi == WifiUse::IntoEstimator && self.plan.uses_wifi();
         let kalman = self.estimator.as_ref().is_some_and(|e| e.particle_stats().is_none());
@@ -381,15 +383,15 @@ impl Engine {
         };
         self.last_wifi_fix = Some((t_s, [p.x_m, p.y_m]));
         self.vote_floor(p.floor);
-        let rule = match self.plan.wifi_level2 {
-            Level2::Fusion { sigma_m, threshold1_m, gate_m, widen_sigma } => {
-                Level2::Fusion { sigma_m, threshold1_m, gate_m, widen_sigma: widen_sigma.max(WIFI_ALONE_GATE_SIGMA) }
-            }
-            other => other,
-        };
+        // The fix with its own uncertainty (the locator's, never below `wifi.min_sigma_m`): the thesis's fixed
+        // WiFi sigma is a weight against dead reckoning, and there is none now. The gate: three standard
+        // deviations of the predicted innovation, at least the configured one.
+        let sigma_m = p.sigma_m.max(self.cfg.wifi.min_sigma_m);
         let Some(est) = self.estimator.as_mut() else { return false };
-        let (outcome, applied) =
-            est.offer_fix(&rule, &rule.probe(fix.method.source(), t_s, [p.x_m, p.y_m], self.plan.wifi_sigma_m));
+        let gate_m = widened_gate(self.fc.wifi_gate_m, WIFI_ALONE_GATE_SIGMA, est.cov_xy_m2(), sigma_m);
+        let rule = Level2::Gated { max_innovation_m: gate_m, max_nis: f64::INFINITY, adaptive: false };
+        let offered = PositionFix::isotropic(fix.method.source(), t_s, p.x_m, p.y_m, sigma_m);
+        let (outcome, applied) = est.offer_fix(&rule, &offered);
         self.record(outcome.record(&applied, fix.cost));
         if outcome.used {
             self.fix_used(t_s, EpochKind::Wifi);
@@ -579,9 +581,13 @@ mod tests {
         let after: Vec<_> = traj.epochs.iter().filter(|e| e.t_s > t_stop + 1.0).collect();
         assert!(after.len() >= 5, "{} epochs after the stop", after.len());
         assert!(after.last().unwrap().t_s >= last_scan_s - 6.0, "output stops at {}", after.last().unwrap().t_s);
-        // The covariance is honest: it grows over the silence (more than the last DR epoch held).
+        // The covariance is honest: once the stop is seen, it stays above what the last DR epoch held (the fixes
+        // pull it down, the silence pushes it up).
         let before = traj.epochs.iter().rev().find(|e| e.t_s < t_stop).unwrap();
-        assert!(after.iter().all(|e| trace(e.cov_xy_m2) > trace(before.cov_xy_m2)), "{before:?}");
+        let seen_s = t_stop + c.cfg.health.stale_after_s + 2.0;
+        let wifi_alone: Vec<_> = after.iter().filter(|e| e.t_s > seen_s).collect();
+        assert!(wifi_alone.len() >= 3);
+        assert!(wifi_alone.iter().all(|e| trace(e.cov_xy_m2) > trace(before.cov_xy_m2)), "{before:?}");
         // ... and the WiFi epochs follow the walker.
         let mut err = Vec::new();
         for e in &after {
@@ -589,7 +595,23 @@ mod tests {
             err.push((e.x_m - x).hypot(e.y_m - y));
         }
         let mean = err.iter().sum::<f64>() / err.len() as f64;
-        assert!(mean < 8.0, "WiFi-alone mean error {mean:.1} m");
+        // Against WiFi positioning alone over the same time (the fixes as they are, no filter).
+        let wifi =
+            run_with_output(&c.map, &rec, Strategy::Wifi(crate::wifi::WifiMethod::Knn), &c.cfg, &Init::Truth, None)
+                .unwrap();
+        let werr: Vec<f64> = wifi
+            .trajectory
+            .epochs
+            .iter()
+            .filter(|e| e.t_s > t_stop + 1.0)
+            .map(|e| {
+                let [x, y] = w.position_at(e.t_s);
+                (e.x_m - x).hypot(e.y_m - y)
+            })
+            .collect();
+        let wmean = werr.iter().sum::<f64>() / werr.len() as f64;
+        // (3.4 m against 3.4 m here; with the thesis's fixed 10 m sigma and gate it was 9.1 m: the filter lagged.)
+        assert!(mean < 1.25 * wmean + 0.5, "WiFi-alone mean error {mean:.2} m, single-scan WiFi {wmean:.2} m");
         assert_eq!(d.health.accel.state, StreamState::Stale);
         assert_eq!(d.health.accel.stops, 1);
         assert_eq!(d.health.wifi.state, StreamState::Healthy);
@@ -635,11 +657,16 @@ mod tests {
             let out = run_with_output(&c.map, &rec, s, &c.cfg, &Init::Truth, Some(&model)).unwrap();
             let first_after = out.trajectory.epochs.iter().find(|e| e.t_s >= t_gap + 3600.0).unwrap();
             let clean_after = clean.trajectory.epochs.iter().find(|e| e.t_s >= t_gap).unwrap();
-            // An hour at the configured variance per second: thousands of m^2, not the 1 m^2 of a step.
-            let want = 2.0 * 3600.0 * c.cfg.health.gap_position_variance_m2_per_s;
-            assert!(trace(first_after.cov_xy_m2) > 0.5 * want, "{}: {first_after:?}", s.name());
-            assert!(trace(clean_after.cov_xy_m2) < 50.0, "{}: {clean_after:?}", s.name());
+            // An hour at the configured variance per second: thousands of m^2 per axis, not the 1 m^2 of a step
+            // (a WiFi fix right after the gap pulls it down to about the fix's own 100 m^2).
             let d = &out.diagnostics;
+            let want = 3600.0 * c.cfg.health.gap_position_variance_m2_per_s;
+            assert!(d.health.gap_variance_m2 > 0.99 * want, "{}: {}", s.name(), d.health.gap_variance_m2);
+            assert!(trace(first_after.cov_xy_m2) > 100.0, "{}: {first_after:?}", s.name());
+            if s == Strategy::Dr {
+                assert!(trace(first_after.cov_xy_m2) > want, "{}: {first_after:?}", s.name());
+            }
+            assert!(trace(clean_after.cov_xy_m2) < 50.0, "{}: {clean_after:?}", s.name());
             assert_eq!(d.health.gaps.len(), 1, "{}", s.name());
             assert!((d.health.gaps[0].length_s - 3600.0).abs() < 1.0);
             assert!(d.conditions_seen & condition::SENSOR_GAP != 0, "{}", s.name());
@@ -676,10 +703,13 @@ mod tests {
         short.mag_ut = keep(&w.recording.mag_ut, |t| t <= cut);
         short.wifi.retain(|s| s.t_s <= cut);
         short.truth.retain(|p| p.t_s <= cut);
-        let out = run_with_output(&c.map, &short, Strategy::Dr, &c.cfg, &Init::Truth, Some(&model))
+        // The start pose of the whole walk (the short one may keep no truth point).
+        let out = run_with_output(&c.map, &short, Strategy::Dr, &c.cfg, &Init::Pose(pose), Some(&model))
             .unwrap_or_else(|e| panic!("the short log fails: {e}"));
         assert_eq!(out.diagnostics.aligned_at_s, Some(aligned_s));
-        assert!(!out.trajectory.epochs.is_empty());
+        if pose.t_s <= cut {
+            assert!(!out.trajectory.epochs.is_empty());
+        }
     }
 
     #[test]
