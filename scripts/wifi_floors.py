@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""WiFi per floor: the engine's `wifi` and `wifi-profile` against a plain weighted kNN on the same radio map.
+"""WiFi per floor: the engine's `wifi` against a plain weighted kNN on the same radio map, and what its fixes do
+to dead reckoning in the Kalman structures.
 
 For every shared floor (six Microsoft floors, IPIN level 0 and level -2) and protocol (leave one walk out;
 on IPIN also cross-device), the evaluation harness (``indoornav.evaluate.evaluate``, ``--init truth``) runs:
@@ -13,15 +14,23 @@ on IPIN also cross-device), the evaluation harness (``indoornav.evaluate.evaluat
   does not know are ignored, no threshold, no quality control). Like the engine's WiFi strategies, its
   trajectory is the given start followed by one epoch per fix, so the harness scores it the same way:
   positions interpolated linearly in time between fixes at each truth time, the last fix held to the end;
-- ``dr`` and structure 2 (``dr+wifi+mm@dr+wifi``) for context.
+- ``dr``, ``dr+wifi`` (C) and structure 2 (``dr+wifi+mm@dr+wifi``, H): does fusing the WiFi fixes ever make
+  dead reckoning worse, and how many of the WiFi fixes structure 2 used were more than 10 m off (the harness's
+  ``fixes.wifi.used_over_10m`` over ``used_compared``).
 
 Printed and written (``--out`` markdown, ``--json``): per floor and protocol the walks, the scored truth
-points, mean and p75 of each WiFi column, the ratio wifi / kNN of the means, and the means of ``dr`` and
-structure 2, and the mean of each column over the floors.
+points, the means of ``wifi`` and ``knn-plain`` and their ratio, the means of ``dr``, ``dr+wifi`` and
+structure 2, S2 / dr, and the share of structure 2's used WiFi fixes more than 10 m off; the mean of each
+column over the floors (every floor weighs the same; ratios: the mean of the ratios). ``wifi-profile`` runs
+only when named in ``--strategies`` (its columns then appear in the JSON).
 
     python scripts/wifi_floors.py [--floors site1-F1,...] [--quick] [--jobs 2] [--data DIR]
+        [--strategies wifi,knn-plain,dr,dr+wifi,dr+wifi+mm@dr+wifi] [--set KEY=VALUE ...]
         [--json OUT.json] [--out OUT.md]
     python scripts/wifi_floors.py --table-from OUT.json     (the table of an earlier run)
+
+``--set wifi.k_nearest=3`` (repeatable) overrides a configuration key for the run, as ``indoornav evaluate
+--set`` does.
 
 ``--quick``: four small floors (site2-F3, site2-F4, both IPIN floors). All floors take about 20 minutes on
 two cores (18 minutes measured, site1-F1 and -F2 and site2-F1 take 4-6 each). Absent data is skipped
@@ -49,7 +58,8 @@ from indoornav.evaluate import evaluate, strategy_result  # noqa: E402
 from indoornav.trajectory import Trajectory  # noqa: E402
 
 KNN = "knn-plain"
-STRATEGIES = ("wifi", "wifi-profile", KNN, "dr", "dr+wifi+mm@dr+wifi")
+S2 = "dr+wifi+mm@dr+wifi"
+STRATEGIES = ("wifi", KNN, "dr", "dr+wifi", S2)
 #: Filled in where an RP did not hear an AP (below anything a phone reports).
 KNN_MISSING_DBM = -100.0
 KNN_K = 4
@@ -98,16 +108,24 @@ def run_knn_plain(model: Any, rec: Any, config: Any, init: strat.Init) -> Trajec
     """Strategy ``knn-plain``: the given start, then the plain kNN fix of every scan (see the module doc)."""
     if init.kind != "truth":
         raise strat.StrategyError("knn-plain is measured from the known start only")
-    site_map = model.site_map() if isinstance(model, strat.FusionModel) else model
-    t, xy = knn_fixes(site_map, rec, float(init.t_s))
-    floor = int(init.floor or 0)
-    tt = np.concatenate([[init.t_s], t])
+    if isinstance(model, strat.FusionModel):
+        # The fold's map, built on first use by whichever strategy of the fold runs first.
+        model.prepared(config)
+        site_map = model.site_map
+    else:
+        site_map = model
+    # The known start: the first truth point, as the engine's strategies get it.
+    t0 = float(rec.truth_t_s[0])
+    x0, y0 = (float(v) for v in rec.truth_xy_m[0])
+    floor = int(rec.truth_floor[0])
+    t, xy = knn_fixes(site_map, rec, t0)
+    tt = np.concatenate([[t0], t])
     n = tt.size
     return Trajectory(
         strategy=KNN,
         t_s=tt,
-        x_m=np.concatenate([[init.x_m], xy[:, 0]]),
-        y_m=np.concatenate([[init.y_m], xy[:, 1]]),
+        x_m=np.concatenate([[x0], xy[:, 0]]),
+        y_m=np.concatenate([[y0], xy[:, 1]]),
         floor=np.full(n, floor, dtype=np.int32),
         heading_rad=np.full(n, np.nan),
         cov_xy_m2=np.zeros((n, 2, 2)),
@@ -139,19 +157,21 @@ def _stat(res: dict[str, Any], name: str, key: str) -> Optional[float]:
     return None if v is None else float(v)
 
 
-def run_case(floor: common.Floor, ds: Any, protocol: str, jobs: int, config: Config) -> dict[str, Any]:
+def run_case(
+    floor: common.Floor, ds: Any, protocol: str, jobs: int, config: Config, strategies: Sequence[str] = STRATEGIES
+) -> dict[str, Any]:
     t0 = time.monotonic()
     ev = evaluate(
         ds,
         protocol,
-        list(STRATEGIES),
+        list(strategies),
         init="truth",
         config=config,
         jobs=jobs,
         reader=common.cached_reader,
         progress=True,
     )
-    res = {name: strategy_result(ev, name) for name in STRATEGIES}
+    res = {name: strategy_result(ev, name) for name in strategies}
     # Per fold only across devices (two directions); leave-one-out folds are single walks.
     keep = ("overall", "fixes", "failed_walks") + (("per_fold",) if protocol == "cross-device" else ())
     out: dict[str, Any] = {
@@ -162,9 +182,10 @@ def run_case(floor: common.Floor, ds: Any, protocol: str, jobs: int, config: Con
         "folds": len(ev.folds),
         "elapsed_s": time.monotonic() - t0,
         "failures": ev.failures,
-        "strategies": {n: {k: res[n][k] for k in keep if k in res[n]} for n in STRATEGIES},
+        "strategies": {n: {k: res[n][k] for k in keep if k in res[n]} for n in strategies},
     }
-    out["truth_points"] = res["dr"]["overall"]["n"]
+    first = next(iter(res.values()))
+    out["truth_points"] = (res["dr"] if "dr" in res else first)["overall"]["n"]
     wm, km = _stat(res, "wifi", "mean_m"), _stat(res, KNN, "mean_m")
     wp, kp = _stat(res, "wifi", "p75_m"), _stat(res, KNN, "p75_m")
     out["ratio_wifi_knn_mean"] = wm / km if wm is not None and km else None
@@ -173,23 +194,35 @@ def run_case(floor: common.Floor, ds: Any, protocol: str, jobs: int, config: Con
 
 
 HEADER = [
-    "floor", "protocol", "walks", "truth pts", "wifi mean", "wifi p75", "profile mean", "profile p75",
-    "kNN mean", "kNN p75", "wifi/kNN mean", "wifi/kNN p75", "dr mean", "S2 mean",
+    "floor", "protocol", "walks", "truth pts", "wifi mean", "kNN mean", "wifi/kNN", "dr mean", "dr+wifi mean",
+    "S2 mean", "S2/dr", "S2 WiFi used >10 m",
 ]
+
+
+def used_over_10m(c: dict[str, Any], strategy: str) -> tuple[Optional[int], Optional[int]]:
+    """(used fixes more than 10 m off, used fixes inside the truth span) of the WiFi fixes of ``strategy``."""
+    f = c["strategies"].get(strategy, {}).get("fixes", {}).get("wifi")
+    if not f:
+        return None, None
+    return f.get("used_over_10m"), f.get("used_compared")
 
 
 def table_row(c: dict[str, Any]) -> list[str]:
     s = c["strategies"]
     f = common.fmt
 
-    def g(name: str, key: str) -> Optional[float]:
-        return s[name]["overall"].get(key)
+    def g(name: str, key: str = "mean_m") -> Optional[float]:
+        return s[name]["overall"].get(key) if name in s else None
 
+    def ratio(a: Optional[float], b: Optional[float]) -> Optional[float]:
+        return a / b if a is not None and b else None
+
+    over, used = used_over_10m(c, S2)
+    share = f(100.0 * over / used, 5, 1) + " %" if over is not None and used else "-"
     return [
         c["floor"], c["protocol"], str(c["walks"]), str(c["truth_points"]),
-        f(g("wifi", "mean_m")), f(g("wifi", "p75_m")), f(g("wifi-profile", "mean_m")), f(g("wifi-profile", "p75_m")),
-        f(g(KNN, "mean_m")), f(g(KNN, "p75_m")), f(c["ratio_wifi_knn_mean"]), f(c["ratio_wifi_knn_p75"]),
-        f(g("dr", "mean_m")), f(g("dr+wifi+mm@dr+wifi", "mean_m")),
+        f(g("wifi")), f(g(KNN)), f(ratio(g("wifi"), g(KNN))), f(g("dr")), f(g("dr+wifi")),
+        f(g(S2)), f(ratio(g(S2), g("dr"))), share,
     ]
 
 
@@ -198,10 +231,12 @@ def mean_row(cases: list[dict[str, Any]], protocol: str) -> Optional[list[str]]:
     sel = [c for c in cases if c["protocol"] == protocol]
     if not sel:
         return None
-    cols = [[None if v.strip() == "-" else float(v) for v in table_row(c)[4:]] for c in sel]
+    cols = [[None if v.strip() == "-" else float(v.replace("%", "")) for v in table_row(c)[4:]] for c in sel]
     means = [np.mean([c[i] for c in cols if c[i] is not None]) if any(c[i] is not None for c in cols) else None
              for i in range(len(cols[0]))]
-    return [f"mean of {len(sel)} floors", protocol, "", ""] + [common.fmt(m) for m in means]
+    cells = [common.fmt(m) for m in means]
+    cells[-1] = cells[-1] + " %" if means[-1] is not None else cells[-1]
+    return [f"mean of {len(sel)} floors", protocol, "", ""] + cells
 
 
 def render(cases: list[dict[str, Any]]) -> str:
@@ -213,6 +248,18 @@ def render(cases: list[dict[str, Any]]) -> str:
     return common.markdown_table(HEADER, rows)
 
 
+def _overlay(items: Sequence[str]) -> str:
+    """``section.key=value`` items (TOML values) as a TOML overlay on the defaults."""
+    sections: dict[str, list[str]] = {}
+    for it in items:
+        key, _, value = it.partition("=")
+        sec, _, k = key.strip().partition(".")
+        if not k or not value:
+            raise SystemExit(f"--set expects section.key=value, got {it!r}")
+        sections.setdefault(sec, []).append(f"{k} = {value.strip()}")
+    return "".join(f"[{s}]\n" + "\n".join(v) + "\n" for s, v in sections.items())
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", type=Path, default=common.default_data_root(), help="the shared data folder")
@@ -220,6 +267,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--quick", action="store_true", help=f"only {', '.join(common.QUICK_FLOORS_FAST)}")
     ap.add_argument("--protocols", default="loo,cross-device", help="those that apply to each floor are run")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (at most 2)")
+    ap.add_argument("--strategies", default=",".join(STRATEGIES), help="comma-separated strategies to run")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     ap.add_argument("--json", type=Path)
     ap.add_argument("--out", type=Path, help="write the markdown table here")
     ap.add_argument("--table-from", type=Path, help="only print the table of an earlier --json result")
@@ -231,7 +280,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     floors = common.select_floors(args.floors or (",".join(common.QUICK_FLOORS_FAST) if args.quick else None))
     wanted = {p.strip() for p in args.protocols.split(",") if p.strip()}
     register_knn()
-    config = Config.default()
+    config = Config.from_toml(_overlay(args.set), "--set") if args.set else Config.default()
+    strategies = [n.strip() for n in args.strategies.split(",") if n.strip()]
     cases = []
     for floor in floors:
         ds = common.load_dataset(floor, args.data)
@@ -241,7 +291,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             if protocol not in wanted:
                 continue
             try:
-                case = run_case(floor, ds, protocol, jobs, config)
+                case = run_case(floor, ds, protocol, jobs, config, strategies)
             except Exception as e:  # one floor that cannot run must not hide the others
                 print(f"{floor.name} {protocol}: failed: {type(e).__name__}: {e}", file=sys.stderr)
                 continue

@@ -9,6 +9,7 @@
 use crate::magnetic::heading::HeadingCalibration;
 use crate::recording::{FloorPlan, SiteFrame};
 use crate::walkable::{PlanPolygon, WalkableSpace};
+use crate::wifi::WifiErrorModel;
 
 /// One survey walk the map was built from.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -175,6 +176,9 @@ pub struct SiteMap {
     pub walkable: WalkableSpace,
     /// The rotation between magnetic and site headings, when the survey could learn it.
     pub heading: Option<HeadingCalibration>,
+    /// How wrong the survey's own WiFi fixes were, by how well they matched (leave one walk out inside the
+    /// survey), when it had enough walks: the sigma of every fix on this map.
+    pub wifi_error_model: Option<WifiErrorModel>,
     /// The resolved configuration the map was built with (TOML).
     pub config_toml: String,
     /// Version of the software that built it.

@@ -532,8 +532,47 @@ impl PyWifiLocator {
     }
 }
 
+/// Every WiFi RP of a site map located against the other walks' RPs (leave one walk out inside the
+/// survey): the residuals the WiFi error model is learned from, as arrays.
+#[pyfunction]
+#[pyo3(signature = (site_map, config = None, method = "wifi", with_links = true))]
+fn survey_residuals<'py>(
+    py: Python<'py>,
+    site_map: &PySiteMap,
+    config: Option<&PyConfig>,
+    method: &str,
+    with_links: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let method = method_of(method)?;
+    let cfg = config_of(config);
+    let site = site_map.inner.clone();
+    let res = py
+        .detach(move || wifi::survey_residuals(&site, &cfg.wifi, method, with_links))
+        .map_err(core_err)?;
+    let d = PyDict::new(py);
+    let q = |r: &wifi::SurveyResidual, g: &dyn Fn(&wifi::MatchQuality) -> f64| r.quality.as_ref().map_or(f64::NAN, g);
+    d.set_item("walk", PyArray1::from_iter(py, res.iter().map(|r| r.walk as i64)))?;
+    d.set_item("t_s", PyArray1::from_iter(py, res.iter().map(|r| r.t_s)))?;
+    d.set_item("true_x_m", PyArray1::from_iter(py, res.iter().map(|r| r.true_xy_m[0])))?;
+    d.set_item("true_y_m", PyArray1::from_iter(py, res.iter().map(|r| r.true_xy_m[1])))?;
+    d.set_item("x_m", PyArray1::from_iter(py, res.iter().map(|r| r.fix_xy_m[0])))?;
+    d.set_item("y_m", PyArray1::from_iter(py, res.iter().map(|r| r.fix_xy_m[1])))?;
+    d.set_item("error_m", PyArray1::from_iter(py, res.iter().map(|r| r.error_m())))?;
+    d.set_item("accepted", PyArray1::from_iter(py, res.iter().map(|r| r.accepted)))?;
+    d.set_item("reason", res.iter().map(|r| r.reason.name()).collect::<Vec<_>>())?;
+    d.set_item("floor_hit", PyArray1::from_iter(py, res.iter().map(|r| r.floor_hit)))?;
+    d.set_item("nearest_rp_m", PyArray1::from_iter(py, res.iter().map(|r| r.nearest_rp_m)))?;
+    d.set_item("best_rms_db", PyArray1::from_iter(py, res.iter().map(|r| q(r, &|m| m.best_rms_db))))?;
+    d.set_item("spread_m", PyArray1::from_iter(py, res.iter().map(|r| q(r, &|m| m.spread_m))))?;
+    d.set_item("ap_count", PyArray1::from_iter(py, res.iter().map(|r| q(r, &|m| m.ap_count as f64))))?;
+    d.set_item("shared_ap_ratio", PyArray1::from_iter(py, res.iter().map(|r| q(r, &|m| m.shared_ap_ratio))))?;
+    d.set_item("rival_ratio", PyArray1::from_iter(py, res.iter().map(|r| q(r, &|m| m.rival_ratio))))?;
+    Ok(d)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRadioMap>()?;
+    m.add_function(wrap_pyfunction!(survey_residuals, m)?)?;
     m.add_class::<PyWifiLocator>()?;
     m.add_function(wrap_pyfunction!(locate_dense, m)?)?;
     m.add_function(wrap_pyfunction!(locate_uji, m)?)?;

@@ -71,6 +71,9 @@ pub fn nearest_rps(
             // selected RPs alone (a merge each), which saves a third of the inner loop's memory traffic.
             map.accumulate_dot(scan, &mut s.pass);
             for rp in 0..map.rp_count() {
+                if map.is_excluded(rp) {
+                    continue;
+                }
                 let d2 = (map.rp_sq(rp) + scan.sq - 2.0 * s.pass.dot[rp]).max(0.0);
                 insert(out, k, Neighbour { rp: rp as u32, distance: d2.sqrt(), rms_db: f64::NAN });
             }
@@ -93,7 +96,11 @@ pub fn nearest_rps(
             // Coverage: an RP that heard few of the scan's APs has nearly constant (floor) values, which the
             // differences cannot tell from a device offset; only RPs sharing a good part of the best
             // coverage compete.
-            let best_common = s.pass.common.iter().copied().max().unwrap_or(0);
+            let best_common = (0..map.rp_count())
+                .filter(|&rp| !map.is_excluded(rp))
+                .map(|rp| s.pass.common[rp])
+                .max()
+                .unwrap_or(0);
             if best_common == 0 {
                 return; // no RP heard any of the scan's APs
             }
@@ -101,7 +108,7 @@ pub fn nearest_rps(
             let n = q.len() as f64;
             let pairs = n * (n - 1.0) / 2.0;
             for rp in 0..map.rp_count() {
-                if s.pass.common[rp] < need {
+                if s.pass.common[rp] < need || map.is_excluded(rp) {
                     continue;
                 }
                 let se2 = (q.sq - 2.0 * s.pass.dot[rp] + s.pass.sq_in[rp]).max(0.0);

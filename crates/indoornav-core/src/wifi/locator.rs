@@ -8,6 +8,7 @@ use crate::error::Result;
 use crate::trajectory::{FixRecord, FixSource};
 
 use super::config::WifiConfig;
+use super::errmodel::{MatchQuality, RIVAL_CANDIDATES};
 use super::knn::{combine, combine_places, nearest_rps, KnnEstimate, KnnScratch, Metric, Neighbour, Place};
 use super::offset::OffsetEstimator;
 use super::profile::{rank_candidates, rank_places, EarlierScan, PlaceScratch, ProfileScratch};
@@ -122,6 +123,8 @@ pub struct WifiFix {
     /// True when the averaged scans were aligned by dead reckoning and the estimate moved to the current
     /// place by their mean displacement.
     pub dr_aligned: bool,
+    /// How well the scan matched (fingerprint methods, when a position was computed).
+    pub quality: Option<MatchQuality>,
 }
 
 impl WifiFix {
@@ -143,6 +146,7 @@ impl WifiFix {
             device_offset_db: 0.0,
             averaged_scans: 0,
             dr_aligned: false,
+            quality: None,
         }
     }
 
@@ -456,14 +460,16 @@ impl WifiLocator {
                         min_coverage_ratio: cfg.diff_min_coverage_ratio,
                     }
                 };
-                nearest_rps(map, scan, metric, cfg.k_nearest, &mut self.knn, &mut self.selected);
+                // More candidates than k: the ones beyond k tell whether another place matches too.
+                nearest_rps(map, scan, metric, cfg.k_nearest.max(RIVAL_CANDIDATES), &mut self.knn, &mut self.selected);
                 fix.cost = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
                 let limit = if self.method == WifiMethod::Knn { cfg.max_best_rms_db } else { cfg.max_best_diff_rms_db };
-                combine(map, &self.selected, &cfg, limit)
+                combine(map, first_k(&self.selected, cfg.k_nearest), &cfg, limit)
             }
             WifiMethod::Profile => {
                 apply_shift = false;
-                nearest_rps(map, scan, Metric::Euclidean, cfg.k_nearest, &mut self.knn, &mut self.selected);
+                let k = cfg.k_nearest.max(RIVAL_CANDIDATES);
+                nearest_rps(map, scan, Metric::Euclidean, k, &mut self.knn, &mut self.selected);
                 let best_rms = self.selected.first().map_or(f64::NAN, |n| n.rms_db);
                 fix.cost = best_rms;
                 if cfg.max_best_rms_db > 0.0 && best_rms > cfg.max_best_rms_db {
@@ -487,7 +493,7 @@ impl WifiLocator {
                     if earlier.is_empty() {
                         // No history: the single-scan method (`wifi`) on the averaged scan.
                         apply_shift = true;
-                        combine(map, &self.selected, &cfg, 0.0)
+                        combine(map, first_k(&self.selected, cfg.k_nearest), &cfg, 0.0)
                     } else if cfg.profile_match_mode == "place" {
                         let avg = (fix.dr_aligned && fix.averaged_scans > 1).then_some((&self.averaged, self.shift_m));
                         rank_places(map, &cfg, &self.current, avg, &earlier, &mut self.places, &mut self.place_out);
@@ -525,6 +531,9 @@ impl WifiLocator {
             est.y_m += self.shift_m[1];
         }
         fix.dropped_rps = est.dropped;
+        if self.method != WifiMethod::Trilat {
+            fix.quality = Some(self.match_quality(map, &cfg, &est));
+        }
         fix.position = Some(FixPosition {
             x_m: est.x_m,
             y_m: est.y_m,
@@ -573,6 +582,32 @@ impl WifiLocator {
         fix.accepted = true;
         fix.reason = Reason::Accepted;
         fix
+    }
+
+    /// The quality of the single-scan match in `selected` (nearest first) that gave `est`.
+    fn match_quality(&self, map: &RadioMap, cfg: &WifiConfig, est: &KnnEstimate) -> MatchQuality {
+        let scan = &self.averaged;
+        let best = self.selected.first();
+        let s2 = cfg.min_sigma_m * cfg.min_sigma_m;
+        let spread_m = (0.5 * (est.cov_xy_m2[0][0] + est.cov_xy_m2[1][1] - 2.0 * s2)).max(0.0).sqrt();
+        let shared = best.map_or(0, |n| map.common_count(n.rp as usize, scan));
+        let d_best = best.map_or(f64::NAN, |n| n.distance);
+        let floor = best.map(|n| (map.rp_floor(n.rp as usize), map.rp_building(n.rp as usize)));
+        // The first candidate elsewhere: away from the estimate, or on another floor or building.
+        let elsewhere = |n: &&Neighbour| {
+            let rp = n.rp as usize;
+            let [x, y] = map.rp_xy(rp);
+            Some((map.rp_floor(rp), map.rp_building(rp))) != floor
+                || (x - est.x_m).hypot(y - est.y_m) > cfg.max_rp_spread_m
+        };
+        let rival = self.selected.iter().find(elsewhere).or(self.selected.last()).map_or(f64::NAN, |n| n.distance);
+        MatchQuality {
+            best_rms_db: best.map_or(f64::NAN, |n| n.rms_db),
+            spread_m,
+            ap_count: scan.len(),
+            shared_ap_ratio: if scan.is_empty() { 0.0 } else { shared as f64 / scan.len() as f64 },
+            rival_ratio: if d_best > 0.0 { rival / d_best } else { f64::INFINITY },
+        }
     }
 
     fn trilat(
@@ -627,6 +662,11 @@ impl WifiLocator {
             spread_m: 0.0,
         })
     }
+}
+
+/// The first `k` of `ranked` (all when fewer).
+fn first_k(ranked: &[Neighbour], k: usize) -> &[Neighbour] {
+    &ranked[..k.min(ranked.len())]
 }
 
 /// Locates each scan on its own (no averaging across scans, no history): the mode of fingerprint tables

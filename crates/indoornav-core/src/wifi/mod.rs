@@ -17,6 +17,7 @@
 
 pub mod aploc;
 pub mod config;
+pub mod errmodel;
 pub mod knn;
 pub mod locator;
 pub mod offset;
@@ -27,6 +28,7 @@ pub mod trilat;
 
 pub use aploc::{localize_ap, localize_radio_map_aps, localize_site_map_aps, ApFit, ApObservation, ErrorEllipse};
 pub use config::{ApsConfig, WifiConfig};
+pub use errmodel::{survey_residuals, MatchQuality, SurveyResidual, WifiErrorModel};
 pub use locator::{locate_independent, FixPosition, ProfileLink, WifiFix, WifiLocator, WifiMethod};
 pub use radiomap::{ApModel, RadioMap, RadioPoint, UNKNOWN_AP};
 

@@ -17,6 +17,7 @@ use crate::grid::PointGrid;
 use crate::sitemap::{ApEstimate, ApFlag, SiteMap};
 
 use super::config::WifiConfig;
+use super::errmodel::WifiErrorModel;
 
 /// AP index standing for "not in this radio map" in scans handed to the locator.
 pub const UNKNOWN_AP: u32 = u32::MAX;
@@ -161,6 +162,12 @@ pub struct RadioMap {
     bbox: [f64; 4],
     /// The RPs' spatial index (cells of `wifi.profile_max_rp_distance_m`).
     grid: PointGrid,
+    /// Group of each RP (the survey walk it came from; empty when the map has none).
+    group: Vec<u32>,
+    /// True for the RPs that take no part in matching (leave-one-walk-out inside the survey); empty: none.
+    excluded: Vec<bool>,
+    /// The error model learned from the survey (`errmodel`), when the map has one.
+    error_model: Option<WifiErrorModel>,
 }
 
 impl RadioMap {
@@ -268,6 +275,8 @@ impl RadioMap {
             .map(|rp| RadioPoint { x_m: rp.x_m, y_m: rp.y_m, floor: rp.floor, building: 0, rss: rp.rss.clone() })
             .collect();
         let mut map = RadioMap::new(names, &points, cfg)?;
+        map.group = site.wifi_rps.iter().map(|rp| rp.walk).collect();
+        map.error_model = site.wifi_error_model.clone();
         let models = site
             .aps
             .iter()
@@ -302,6 +311,36 @@ impl RadioMap {
         }
         self.models = models;
         Ok(())
+    }
+
+    /// The error model fixes on this map take their sigma from (`None`: the spread of the RPs).
+    pub fn error_model(&self) -> Option<&WifiErrorModel> {
+        self.error_model.as_ref()
+    }
+
+    /// Attaches (or removes) the error model.
+    pub fn set_error_model(&mut self, model: Option<WifiErrorModel>) {
+        self.error_model = model;
+    }
+
+    /// Group (survey walk) of an RP, `None` when the map has no groups.
+    pub fn rp_group(&self, rp: usize) -> Option<u32> {
+        self.group.get(rp).copied()
+    }
+
+    /// Takes the RPs of `group` out of matching (`None`: every RP takes part again). A map without groups
+    /// excludes nothing.
+    pub fn exclude_group(&mut self, group: Option<u32>) {
+        self.excluded.clear();
+        if let (Some(g), false) = (group, self.group.is_empty()) {
+            self.excluded.extend(self.group.iter().map(|&x| x == g));
+        }
+    }
+
+    /// True when an RP takes no part in matching ([`RadioMap::exclude_group`]).
+    #[inline]
+    pub fn is_excluded(&self, rp: usize) -> bool {
+        !self.excluded.is_empty() && self.excluded[rp]
     }
 
     /// Number of RPs.
@@ -526,7 +565,7 @@ impl RadioMap {
         mut visit: impl FnMut(usize, f64),
     ) {
         self.grid.for_each_within(&self.xy, x_m, y_m, max_distance_m, |rp, d2| {
-            if self.floor[rp as usize] == floor {
+            if self.floor[rp as usize] == floor && !self.is_excluded(rp as usize) {
                 visit(rp as usize, d2);
             }
         });
