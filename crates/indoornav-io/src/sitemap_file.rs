@@ -20,10 +20,11 @@ use indoornav_core::magnetic::heading::HeadingCalibration;
 use indoornav_core::recording::{FloorPlan, SiteFrame};
 use indoornav_core::sitemap::{ApEstimate, ApFlag, ApRecord, MagPath, MagRp, SiteMap, SurveyWalk, WifiRp};
 use indoornav_core::walkable::{PlanPolygon, PolygonKind, WalkableGrid};
+use indoornav_core::wifi::WifiErrorModel;
 
 /// Version of the schema written by this build. Bump it (and document the change) whenever a table or
 /// column changes meaning; readers accept every version up to this one.
-pub const SCHEMA_VERSION: i64 = 2;
+pub const SCHEMA_VERSION: i64 = 3;
 
 /// `PRAGMA application_id` of indoornav site maps: the ASCII bytes `INSM` (indoornav site map).
 pub const APPLICATION_ID: i64 = 0x494E_534D;
@@ -188,6 +189,17 @@ CREATE TABLE heading_calibration (
     walks INTEGER NOT NULL,
     field_median_ut REAL NOT NULL,
     field_tolerance_ut REAL NOT NULL
+);
+";
+
+/// What version 3 adds: the WiFi error model learned from the survey (`indoornav_core::wifi::errmodel`),
+/// one row holding the table as JSON (its shape is the model's serde form), or no row when the survey could
+/// not learn one. A version-2 map has none: preparing it for positioning learns the model from its RPs then
+/// (the same survey, the same result), so old maps open and position the same as new ones.
+pub const SCHEMA_V3_SQL: &str = "\
+CREATE TABLE wifi_error_model (
+    id INTEGER PRIMARY KEY CHECK (id = 0),
+    model_json TEXT NOT NULL
 );
 ";
 
@@ -413,6 +425,8 @@ fn write_into(tmp: &Path, map: &SiteMap, progress: &mut dyn FnMut(f64) -> bool) 
     tx.execute_batch(SCHEMA_SQL)?;
     tx.execute_batch(SCHEMA_V2_SQL)?;
     write_v2_tables(&tx, map)?;
+    tx.execute_batch(SCHEMA_V3_SQL)?;
+    write_v3_tables(&tx, map)?;
     tx.execute(
         "INSERT INTO site (id, name, frame_description, origin_lat_deg, origin_lon_deg, software_version, \
          config_toml) VALUES (0, ?1, ?2, ?3, ?4, ?5, ?6)",
@@ -588,6 +602,9 @@ pub fn read_site_map(path: &Path) -> Result<SiteMap, SiteMapError> {
         return Err(corrupt(path, format!("integrity check failed: {check}")));
     }
     let mut map = read_v1(path, &conn)?;
+    if version >= 3 {
+        read_v3_tables(path, &conn, &mut map)?;
+    }
     if version >= 2 {
         read_v2_tables(path, &conn, &mut map)?;
     } else {
@@ -644,6 +661,32 @@ fn write_v2_tables(tx: &rusqlite::Transaction<'_>, map: &SiteMap) -> rusqlite::R
             ],
         )?;
     }
+    Ok(())
+}
+
+fn write_v3_tables(tx: &rusqlite::Transaction<'_>, map: &SiteMap) -> rusqlite::Result<()> {
+    if let Some(m) = &map.wifi_error_model {
+        let json = serde_json::to_string(m).map_err(|e| rusqlite::Error::ToSqlConversionFailure(Box::new(e)))?;
+        tx.execute("INSERT INTO wifi_error_model (id, model_json) VALUES (0, ?1)", params![json])?;
+    }
+    Ok(())
+}
+
+fn read_v3_tables(path: &Path, conn: &Connection, map: &mut SiteMap) -> Result<(), SiteMapError> {
+    let sql = |e: rusqlite::Error| corrupt(path, format!("SQLite: {e}"));
+    let json: Option<String> = conn
+        .query_row("SELECT model_json FROM wifi_error_model WHERE id = 0", [], |r| r.get(0))
+        .optional()
+        .map_err(sql)?;
+    map.wifi_error_model = match json {
+        None => None,
+        Some(j) => {
+            let m: WifiErrorModel = serde_json::from_str(&j)
+                .map_err(|e| corrupt(path, format!("WiFi error model: not its JSON form: {e}")))?;
+            m.validate().map_err(|e| corrupt(path, format!("WiFi error model: {e}")))?;
+            Some(m)
+        }
+    };
     Ok(())
 }
 
@@ -1070,6 +1113,15 @@ mod tests {
                 field_median_ut: 48.5,
                 field_tolerance_ut: 12.125,
             }),
+            wifi_error_model: Some(WifiErrorModel {
+                method: "wifi".into(),
+                features: vec!["best_rms_db".into(), "rival_ratio".into()],
+                edges: vec![vec![4.25, 6.0 + 1.0 / 3.0], vec![1.5]],
+                sigma_m: vec![1.75, 2.5, 3.0, 4.125, 7.0, 11.0 / 3.0],
+                counts: vec![60, 61, 59, 60, 58, 62],
+                quantile: 0.8,
+                samples: 360,
+            }),
         }
     }
 
@@ -1191,7 +1243,36 @@ mod tests {
         map.plan_polygons.clear();
         map.walkable = back.walkable.clone();
         map.heading = None;
+        map.wifi_error_model = None;
         assert_eq!(back, map);
+    }
+
+    #[test]
+    fn a_version_2_map_opens_without_an_error_model_and_a_bad_model_is_corrupt() {
+        let d = tmpdir("v2");
+        let p = d.join("v2.db");
+        let mut map = sample_map();
+        write_site_map(&p, &map).unwrap();
+        {
+            let c = Connection::open(&p).unwrap();
+            c.execute_batch("DROP TABLE wifi_error_model;").unwrap();
+            c.pragma_update(None, "user_version", 2).unwrap();
+        }
+        let back = read_site_map(&p).unwrap();
+        map.wifi_error_model = None;
+        assert_eq!(back, map);
+        let q = d.join("bad.db");
+        write_site_map(&q, &sample_map()).unwrap();
+        {
+            let c = Connection::open(&q).unwrap();
+            // One sigma too few for its six cells.
+            let json = "{\"method\":\"wifi\",\"features\":[\"best_rms_db\"],\"edges\":[[1.0]],\"sigma_m\":[2.0],\
+                        \"counts\":[1,1],\"quantile\":0.8,\"samples\":2}";
+            c.execute("UPDATE wifi_error_model SET model_json = ?1", params![json]).unwrap();
+        }
+        let e = read_site_map(&q).unwrap_err();
+        assert!(matches!(&e, SiteMapError::Corrupt { reason, .. } if reason.contains("WiFi error model")), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]

@@ -554,9 +554,7 @@ fn survey_residuals<'py>(
     let method = method_of(method)?;
     let cfg = config_of(config);
     let site = site_map.inner.clone();
-    let res = py
-        .detach(move || wifi::survey_residuals(&site, &cfg.wifi, method, with_links))
-        .map_err(core_err)?;
+    let res = py.detach(move || wifi::survey_residuals(&site, &cfg.wifi, method, with_links)).map_err(core_err)?;
     let d = PyDict::new(py);
     let q = |r: &wifi::SurveyResidual, g: &dyn Fn(&wifi::MatchQuality) -> f64| r.quality.as_ref().map_or(f64::NAN, g);
     d.set_item("walk", PyArray1::from_iter(py, res.iter().map(|r| r.walk as i64)))?;

@@ -10,6 +10,7 @@ use crate::magnetic::{MagIndex, MagneticConfig, SearchArea};
 use crate::sitemap::SiteMap;
 use crate::walkable::WalkableSpace;
 use crate::wifi::calibration::{calibrate_likelihood, LikelihoodCalibration};
+use crate::wifi::errmodel::learn_error_model;
 use crate::wifi::{RadioMap, WifiConfig, UNKNOWN_AP};
 
 /// The radio map and the magnetic index of one site map.
@@ -32,7 +33,14 @@ impl PreparedMap {
     /// Prepares `site` with the `[wifi]` and `[magnetic]` settings of `cfg` (an engine run with other
     /// settings refuses the map, as the radio map's threshold and the index's spacing depend on them).
     pub fn new(site: &SiteMap, cfg: &Config) -> Result<PreparedMap> {
-        let radio = RadioMap::from_site_map(site, &cfg.wifi)?;
+        let mut radio = RadioMap::from_site_map(site, &cfg.wifi)?;
+        // A map from before the error model (schema 2), or learned for another WiFi method: learn it from
+        // the map's own RPs now (the same survey gives the same table); without one the fusion keeps
+        // `fusion.wifi_sigma_m`.
+        let method = cfg.fusion.wifi_method()?;
+        if !radio.error_model().is_some_and(|m| m.applies_to(method)) {
+            radio.set_error_model(learn_error_model(site, &cfg.wifi, method)?);
+        }
         let mag = MagIndex::build(site, &cfg.magnetic)?;
         let walk_of_rp: Vec<u32> = site.wifi_rps.iter().map(|r| r.walk).collect();
         let likelihood = calibrate_likelihood(

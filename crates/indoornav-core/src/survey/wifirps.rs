@@ -16,7 +16,8 @@ use crate::survey::walk::WalkSurvey;
 use crate::survey::SurveyConfig;
 use crate::walkable::{build_floor, PlanPolygon, WalkableSettings, WalkableSpace};
 use crate::wifi::aploc::{ap_importance_db, localize_site_map_aps};
-use crate::wifi::ApsConfig;
+use crate::wifi::errmodel::learn_error_model;
+use crate::wifi::{ApsConfig, WifiConfig, WifiMethod};
 
 /// Weight of one RSS in the weighted AP count of thesis 5.5.1 (fig. 5-12): 1 above -60 dBm, 0.75 from -70
 /// to -60, 0.5 from -85 to -70, 0 below -85. The thesis leaves the band edges open; here -60 and -70 belong
@@ -44,6 +45,8 @@ pub struct SiteMapBuilder {
     aps_cfg: ApsConfig,
     survey_cfg: SurveyConfig,
     missing_rss_dbm: f64,
+    wifi_cfg: WifiConfig,
+    wifi_method: Option<WifiMethod>,
     map: SiteMap,
     ap_index: HashMap<String, u32>,
     floors: BTreeSet<i32>,
@@ -62,6 +65,8 @@ impl SiteMapBuilder {
             aps_cfg: config.aps.clone(),
             survey_cfg: config.survey.clone(),
             missing_rss_dbm: config.wifi.missing_rss_dbm,
+            wifi_cfg: config.wifi.clone(),
+            wifi_method: config.fusion.wifi_method().ok(),
             map,
             ap_index: HashMap::new(),
             floors: BTreeSet::new(),
@@ -210,6 +215,9 @@ impl SiteMapBuilder {
         let s = &self.survey_cfg;
         self.map.heading = self.compass.finish(&s.heading_settings(), s.heading_min_total_steps);
         self.map.walkable = walkable_space(&self.map, &s.walkable_settings());
+        // The sigma of the fusion's WiFi fixes, learned from this survey (none: too few walks or scans).
+        self.map.wifi_error_model =
+            self.wifi_method.and_then(|m| learn_error_model(&self.map, &self.wifi_cfg, m).ok().flatten());
         self.map
     }
 }

@@ -12,7 +12,7 @@
 //! so the residuals include the scans taken far from every other walk's RPs, which are the dominant error on
 //! thinly surveyed floors.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::config::WifiConfig;
 use super::locator::{ProfileLink, WifiLocator, WifiMethod};
@@ -212,7 +212,8 @@ impl ErrorFeature {
 /// Rival ratios above this all mean "no other place comes close".
 const MAX_RIVAL_RATIO: f64 = 10.0;
 
-/// How the error model is learned (`[wifi]` keys `error_model_*`).
+/// How the error model is learned. One set for every site ([`ErrorModelSettings::STANDARD`]): the table
+/// adapts to the site through its own residuals, not through settings.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ErrorModelSettings {
     /// What to bin by (one or two features).
@@ -230,9 +231,44 @@ pub struct ErrorModelSettings {
     pub prior_count: usize,
 }
 
+impl ErrorModelSettings {
+    /// The settings every site map is built with: bins by the best RP's RMS difference and by whether
+    /// another place matches about as well, about 60 residuals a cell, at most 4 bins a feature, sigmas
+    /// matched at the 80 % quantile of the radial error (the errors have heavier tails than a Gaussian; a
+    /// lower quantile would make the tail fixes overconfident), each cell shrunk towards the survey's
+    /// sigma with the weight of 20 residuals.
+    pub const STANDARD: ErrorModelSettings = ErrorModelSettings {
+        features: Vec::new(),
+        min_samples_count: 40,
+        cell_samples_count: 60,
+        max_bins_count: 4,
+        quantile: 0.8,
+        prior_count: 20,
+    };
+
+    /// [`ErrorModelSettings::STANDARD`] with its features.
+    pub fn standard() -> ErrorModelSettings {
+        ErrorModelSettings {
+            features: vec![ErrorFeature::BestRmsDb, ErrorFeature::RivalRatio],
+            ..ErrorModelSettings::STANDARD
+        }
+    }
+}
+
+/// The error model of a site map: the survey's own scans located against its other walks
+/// ([`survey_residuals`], with links as dead reckoning gives them) and the table fitted to them with
+/// [`ErrorModelSettings::standard`]; `None` when the survey has too few walks or residuals.
+pub fn learn_error_model(site: &SiteMap, cfg: &WifiConfig, method: WifiMethod) -> Result<Option<WifiErrorModel>> {
+    if method == WifiMethod::Trilat {
+        return Ok(None); // trilateration fixes carry no match quality
+    }
+    let residuals = survey_residuals(site, cfg, method, true)?;
+    Ok(WifiErrorModel::fit(&residuals, method, &ErrorModelSettings::standard()))
+}
+
 /// The learned sigma of a fix, by how well its scan matched: a table over one or two features of
 /// [`MatchQuality`] with quantile bin edges from the survey's own residuals.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct WifiErrorModel {
     /// The WiFi method whose fixes it describes (its strategy name).
     pub method: String,
@@ -377,4 +413,135 @@ fn cell_of(edges: &[Vec<f64>], dims: &[usize], f: &[f64]) -> usize {
         cell = cell * d + e.partition_point(|x| x <= v);
     }
     cell
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wifi::synthetic::Rng;
+
+    /// A residual with a known error draw: the fix lies `sigma_m` times a 2-D standard normal from the truth.
+    fn residual(rng: &mut Rng, best_rms_db: f64, rival_ratio: f64, sigma_m: f64) -> SurveyResidual {
+        let (ex, ey) = (sigma_m * rng.normal(), sigma_m * rng.normal());
+        SurveyResidual {
+            walk: 0,
+            t_s: 0.0,
+            true_xy_m: [10.0, 20.0],
+            fix_xy_m: [10.0 + ex, 20.0 + ey],
+            accepted: true,
+            reason: Reason::Accepted,
+            floor_hit: true,
+            nearest_rp_m: 1.0,
+            quality: Some(MatchQuality { best_rms_db, spread_m: 1.0, ap_count: 10, shared_ap_ratio: 1.0, rival_ratio }),
+        }
+    }
+
+    /// Seeded residuals whose true per-axis sigma is 2 m for a good match (best RMS below 6 dB) and 9 m for
+    /// a poor one, whatever the rival ratio: the table must find both, and not invent a rival effect.
+    fn two_regimes(seed: u64, n: usize) -> Vec<SurveyResidual> {
+        let mut rng = Rng::new(seed);
+        (0..n)
+            .map(|_| {
+                let rms = rng.range(2.0, 10.0);
+                let rival = rng.range(1.0, 3.0);
+                residual(&mut rng, rms, rival, if rms < 6.0 { 2.0 } else { 9.0 })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_table_recovers_known_sigmas_by_match_quality() {
+        let res = two_regimes(16, 4000);
+        let s = ErrorModelSettings { features: vec![ErrorFeature::BestRmsDb], ..ErrorModelSettings::standard() };
+        let m = WifiErrorModel::fit(&res, WifiMethod::Knn, &s).expect("enough residuals");
+        m.validate().unwrap();
+        assert_eq!(m.samples, 4000);
+        assert_eq!(m.edges[0].len(), 3, "four bins: {:?}", m.edges);
+        let q = |rms: f64| MatchQuality {
+            best_rms_db: rms,
+            spread_m: 1.0,
+            ap_count: 10,
+            shared_ap_ratio: 1.0,
+            rival_ratio: 2.0,
+        };
+        // The outer bins lie wholly inside one regime each (edges near 4, 6, 8 dB).
+        let good = m.sigma_for(&q(2.5)).unwrap();
+        let poor = m.sigma_for(&q(9.5)).unwrap();
+        assert!((good - 2.0).abs() < 0.3, "good match: sigma {good}, truth 2 m");
+        assert!((poor - 9.0).abs() < 1.0, "poor match: sigma {poor}, truth 9 m");
+        // Honest on the whole: about 80 % of the fixes within the Rayleigh 80 % radius of their sigma.
+        let c = rayleigh_quantile(0.8);
+        let inside = res.iter().filter(|r| r.error_m() <= c * m.sigma_for(r.quality.as_ref().unwrap()).unwrap()).count()
+            as f64
+            / res.len() as f64;
+        assert!((inside - 0.8).abs() < 0.05, "coverage {inside}");
+    }
+
+    #[test]
+    fn a_feature_that_says_nothing_gives_flat_sigmas() {
+        let res = two_regimes(7, 4000);
+        let s = ErrorModelSettings { features: vec![ErrorFeature::RivalRatio], ..ErrorModelSettings::standard() };
+        let m = WifiErrorModel::fit(&res, WifiMethod::Knn, &s).unwrap();
+        let (lo, hi) = m.sigma_m.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+        assert!(hi / lo < 1.25, "rival ratio is independent of the error here: {:?}", m.sigma_m);
+    }
+
+    #[test]
+    fn too_few_or_refused_residuals_give_no_model() {
+        let mut res = two_regimes(3, 30);
+        let s = ErrorModelSettings::standard();
+        assert!(WifiErrorModel::fit(&res, WifiMethod::Knn, &s).is_none(), "30 < 40 residuals");
+        res.extend(two_regimes(4, 30).into_iter().map(|r| SurveyResidual { accepted: false, ..r }));
+        assert!(WifiErrorModel::fit(&res, WifiMethod::Knn, &s).is_none(), "refused fixes do not count");
+        let no_features = ErrorModelSettings { features: Vec::new(), ..ErrorModelSettings::standard() };
+        assert!(WifiErrorModel::fit(&two_regimes(5, 500), WifiMethod::Knn, &no_features).is_none());
+    }
+
+    #[test]
+    fn two_features_and_the_checks_of_a_stored_table() {
+        let m = WifiErrorModel::fit(&two_regimes(11, 3000), WifiMethod::Knn, &ErrorModelSettings::standard()).unwrap();
+        m.validate().unwrap();
+        assert_eq!(m.features, vec!["best_rms_db", "rival_ratio"]);
+        assert_eq!(m.sigma_m.len(), m.edges.iter().map(|e| e.len() + 1).product::<usize>());
+        assert_eq!(m.counts.iter().map(|&c| c as usize).sum::<usize>(), 3000);
+        assert!(m.applies_to(WifiMethod::Knn) && !m.applies_to(WifiMethod::Profile));
+        // Every value lands in some cell, including the ones beyond the edges and the non-finite ones.
+        for (rms, rival) in [(-5.0, 0.0), (100.0, 1e9), (f64::NAN, f64::INFINITY)] {
+            let q =
+                MatchQuality { best_rms_db: rms, spread_m: 0.0, ap_count: 0, shared_ap_ratio: 0.0, rival_ratio: rival };
+            let s = m.sigma_for(&q).unwrap();
+            assert!(s.is_finite() && s > 0.0);
+        }
+        let mut bad = m.clone();
+        bad.sigma_m[0] = 0.0;
+        assert!(bad.validate().is_err());
+        let mut bad = m.clone();
+        bad.features[0] = "no_such_feature".into();
+        assert!(bad.validate().is_err());
+        assert_eq!(
+            bad.sigma_for(&MatchQuality {
+                best_rms_db: 1.0,
+                spread_m: 0.0,
+                ap_count: 0,
+                shared_ap_ratio: 0.0,
+                rival_ratio: 1.0
+            }),
+            None
+        );
+        let mut bad = m.clone();
+        bad.edges[0].reverse();
+        assert!(bad.edges[0].len() < 2 || bad.validate().is_err());
+        let mut bad = m;
+        bad.sigma_m.pop();
+        assert!(bad.validate().is_err());
+    }
+
+    #[test]
+    fn the_rayleigh_quantile_is_the_radial_error_s() {
+        // Median radial error of a unit 2-D Gaussian: sqrt(2 ln 2).
+        assert!((rayleigh_quantile(0.5) - (2.0 * 2f64.ln()).sqrt()).abs() < 1e-12);
+        let mut v = vec![3.0, 1.0, 2.0, 4.0];
+        assert_eq!(quantile_in_place(&mut v, 0.5), 2.5);
+        assert!(quantile_in_place(&mut [], 0.5).is_nan());
+    }
 }

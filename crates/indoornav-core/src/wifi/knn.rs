@@ -96,11 +96,8 @@ pub fn nearest_rps(
             // Coverage: an RP that heard few of the scan's APs has nearly constant (floor) values, which the
             // differences cannot tell from a device offset; only RPs sharing a good part of the best
             // coverage compete.
-            let best_common = (0..map.rp_count())
-                .filter(|&rp| !map.is_excluded(rp))
-                .map(|rp| s.pass.common[rp])
-                .max()
-                .unwrap_or(0);
+            let best_common =
+                (0..map.rp_count()).filter(|&rp| !map.is_excluded(rp)).map(|rp| s.pass.common[rp]).max().unwrap_or(0);
             if best_common == 0 {
                 return; // no RP heard any of the scan's APs
             }

@@ -125,6 +125,9 @@ pub struct WifiFix {
     pub dr_aligned: bool,
     /// How well the scan matched (fingerprint methods, when a position was computed).
     pub quality: Option<MatchQuality>,
+    /// The sigma per axis the map's error model gives a fix that matched this well, metres (NaN: the map
+    /// has no model for this method, and the position's sigma is the spread of its RPs).
+    pub learned_sigma_m: f64,
 }
 
 impl WifiFix {
@@ -147,6 +150,7 @@ impl WifiFix {
             averaged_scans: 0,
             dr_aligned: false,
             quality: None,
+            learned_sigma_m: f64::NAN,
         }
     }
 
@@ -532,15 +536,26 @@ impl WifiLocator {
         }
         fix.dropped_rps = est.dropped;
         if self.method != WifiMethod::Trilat {
-            fix.quality = Some(self.match_quality(map, &cfg, &est));
+            let q = self.match_quality(map, &cfg, &est);
+            fix.quality = Some(q);
+            // The survey's own verdict on fixes that matched this well, in place of the RPs' spread.
+            if let Some(model) = map.error_model().filter(|m| m.applies_to(self.method)) {
+                fix.learned_sigma_m = model.sigma_for(&q).map_or(f64::NAN, |s| s.max(cfg.min_sigma_m));
+            }
         }
+        let (cov_xy_m2, sigma_m) = if fix.learned_sigma_m.is_finite() {
+            let v = fix.learned_sigma_m * fix.learned_sigma_m;
+            ([[v, 0.0], [0.0, v]], fix.learned_sigma_m)
+        } else {
+            (est.cov_xy_m2, est.sigma_m)
+        };
         fix.position = Some(FixPosition {
             x_m: est.x_m,
             y_m: est.y_m,
             floor: est.floor,
             building: est.building,
-            cov_xy_m2: est.cov_xy_m2,
-            sigma_m: est.sigma_m,
+            cov_xy_m2,
+            sigma_m,
         });
         fix.neighbours = est.kept;
         if !(est.x_m.is_finite() && est.y_m.is_finite()) {

@@ -63,6 +63,8 @@ pub struct Engine {
     last_fix_used_s: f64,
     in_dr_only: bool,
     gate_rejections: usize,
+    /// How consistent the recent WiFi fixes were with the filter (their learned sigmas).
+    wifi_bias: wifi::WifiBias,
     /// The PDR track and the WiFi fixes that passed level 1, for the re-fit after a divergence.
     recent: WifiStart,
     last_step_s: f64,
@@ -148,6 +150,7 @@ impl Engine {
             last_fix_used_s: f64::NEG_INFINITY,
             in_dr_only: false,
             gate_rejections: 0,
+            wifi_bias: wifi::WifiBias::default(),
             recent: WifiStart::default(),
             last_step_s: f64::NEG_INFINITY,
             outside: false,

@@ -10,7 +10,7 @@ use crate::fusion::plan::{OutputOf, WifiUse};
 use crate::fusion::start::{init_from_fit, Start};
 use crate::fusion::Estimator;
 use crate::fusion::{FusionConfig, StartKind};
-use crate::qc::Reason;
+use crate::qc::{Level2, Reason};
 use crate::trajectory::{Epoch, EpochKind, FixRecord};
 use crate::wifi::{FixPosition, WifiFix};
 
@@ -238,9 +238,18 @@ impl Engine {
             return;
         };
         let Some(est) = self.estimator.as_mut() else { return };
-        let rule = self.plan.wifi_level2;
-        let (outcome, applied) =
-            est.offer_fix(&rule, &rule.probe(fix.method.source(), t_s, [p.x_m, p.y_m], self.plan.wifi_sigma_m));
+        let (rule, sigma_m) = if self.fc.wifi_sigma_from_survey && fix.learned_sigma_m.is_finite() {
+            // The survey's sigma for a fix that matched this well, widened while the recent fixes have
+            // disagreed with the filter by more than their sigmas allow; gated on the NIS against it.
+            let nis = nis_against(est.position_m(), est.cov_xy_m2(), [p.x_m, p.y_m], fix.learned_sigma_m);
+            self.wifi_bias.observe(nis, self.fc.wifi_bias_memory_fixes);
+            let rule =
+                Level2::Gated { max_innovation_m: f64::INFINITY, max_nis: self.fc.wifi_max_nis, adaptive: false };
+            (rule, fix.learned_sigma_m * self.wifi_bias.inflation())
+        } else {
+            (self.plan.wifi_level2, self.plan.wifi_sigma_m)
+        };
+        let (outcome, applied) = est.offer_fix(&rule, &rule.probe(fix.method.source(), t_s, [p.x_m, p.y_m], sigma_m));
         let mut rec = outcome.record(&applied, fix.cost);
         if self.fc.reset_after_rejections_count > 0 {
             self.recent.fix(p.x_m, p.y_m, &self.fc);
@@ -248,7 +257,7 @@ impl Engine {
         let mut refitted = false;
         if outcome.used {
             self.gate_rejections = 0;
-        } else if outcome.reason == Reason::InnovationAboveGate {
+        } else if matches!(outcome.reason, Reason::InnovationAboveGate | Reason::NisAboveGate) {
             self.gate_rejections += 1;
             refitted = self.try_refit([p.x_m, p.y_m]);
             if refitted {
@@ -289,13 +298,110 @@ impl Engine {
             return false;
         }
         self.gate_rejections = 0;
+        self.wifi_bias = WifiBias::default();
         self.diag.resets += 1;
         true
     }
+}
+
+/// The WiFi fixes' recent consistency with the filter: a running mean of their normalised innovation
+/// squared against the learned sigma (2 degrees of freedom: 2 on average when the sigmas are honest and the
+/// filter's covariance too). A stream of biased fixes (a part of the floor the survey covers badly, a
+/// device the map does not fit) keeps it high, and the fixes' sigma is widened by the square root of its
+/// excess over 2, so such a stream moves the estimate little instead of pulling it off.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct WifiBias {
+    mean_nis: f64,
+}
+
+/// One fix counts at most this much in the running mean (a lone outlier must not silence the good fixes
+/// after it for long).
+const MAX_NIS_COUNTED: f64 = 50.0;
+
+impl Default for WifiBias {
+    fn default() -> Self {
+        WifiBias { mean_nis: 2.0 }
+    }
+}
+
+impl WifiBias {
+    /// Takes one fix's NIS into the running mean over about `memory_fixes` fixes (NaN: ignored).
+    pub(crate) fn observe(&mut self, nis: f64, memory_fixes: f64) {
+        if nis.is_finite() && nis >= 0.0 {
+            self.mean_nis += (nis.min(MAX_NIS_COUNTED) - self.mean_nis) / memory_fixes.max(1.0);
+        }
+    }
+
+    /// The factor on the learned sigma: 1 while the fixes are consistent.
+    pub(crate) fn inflation(&self) -> f64 {
+        (self.mean_nis / 2.0).max(1.0).sqrt()
+    }
+}
+
+/// The normalised innovation squared of a fix at `fix_m` with isotropic `sigma_m` against an estimate at
+/// `position_m` with covariance `cov_xy_m2` (NaN when the sum is not invertible).
+pub(crate) fn nis_against(position_m: [f64; 2], cov_xy_m2: [[f64; 2]; 2], fix_m: [f64; 2], sigma_m: f64) -> f64 {
+    let v = sigma_m * sigma_m;
+    let (a, b, d) = (cov_xy_m2[0][0] + v, 0.5 * (cov_xy_m2[0][1] + cov_xy_m2[1][0]), cov_xy_m2[1][1] + v);
+    let det = a * d - b * b;
+    if !(det.is_finite() && det > 0.0) {
+        return f64::NAN;
+    }
+    let (ex, ey) = (fix_m[0] - position_m[0], fix_m[1] - position_m[1]);
+    (d * ex * ex - 2.0 * b * ex * ey + a * ey * ey) / det
 }
 
 /// A WiFi fix output as it is (no estimator): its position, floor and covariance, no heading.
 fn wifi_epoch(t_s: f64, p: &FixPosition) -> Epoch {
     let (x_m, y_m, floor, cov_xy_m2) = (p.x_m, p.y_m, p.floor, p.cov_xy_m2);
     Epoch { t_s, x_m, y_m, floor, heading_rad: f64::NAN, cov_xy_m2, kind: EpochKind::Wifi }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::wifi::synthetic::Rng;
+
+    #[test]
+    fn the_nis_of_a_fix_is_its_mahalanobis_distance_squared() {
+        // 6 m east of an estimate with variance 9 m^2 on each axis, fix sigma 4 m: 36 / (9 + 16).
+        let nis = nis_against([0.0, 0.0], [[9.0, 0.0], [0.0, 9.0]], [6.0, 0.0], 4.0);
+        assert!((nis - 36.0 / 25.0).abs() < 1e-12);
+        // Correlation: along the long axis of the ellipse the same offset costs less.
+        let along = nis_against([0.0, 0.0], [[10.0, 8.0], [8.0, 10.0]], [3.0, 3.0], 1.0);
+        let across = nis_against([0.0, 0.0], [[10.0, 8.0], [8.0, 10.0]], [3.0, -3.0], 1.0);
+        assert!(along < across, "{along} {across}");
+        assert!(nis_against([0.0, 0.0], [[f64::NAN, 0.0], [0.0, 1.0]], [1.0, 1.0], 1.0).is_nan());
+    }
+
+    #[test]
+    fn honest_fixes_keep_their_sigma_and_a_biased_stream_is_widened() {
+        let mut rng = Rng::new(16);
+        let (p, sigma) = ([[4.0, 0.0], [0.0, 4.0]], 5.0);
+        let s = (4.0f64 + sigma * sigma).sqrt();
+        let mut honest = WifiBias::default();
+        let mut most = 1.0f64;
+        for _ in 0..500 {
+            let fix = [s * rng.normal(), s * rng.normal()];
+            honest.observe(nis_against([0.0, 0.0], p, fix, sigma), 8.0);
+            most = most.max(honest.inflation());
+        }
+        assert!(honest.inflation() < 1.3 && most < 2.0, "honest stream: {} (max {most})", honest.inflation());
+        // The same fixes 20 m off: after a few fixes their sigma is widened until they are consistent.
+        let mut biased = WifiBias::default();
+        for i in 0..12 {
+            let fix = [20.0 + s * rng.normal(), s * rng.normal()];
+            biased.observe(nis_against([0.0, 0.0], p, fix, sigma), 8.0);
+            if i == 0 {
+                assert!(biased.inflation() < 2.5, "one fix does not silence the stream");
+            }
+        }
+        let widened = sigma * biased.inflation();
+        // At equilibrium the NIS against the widened sigma is about 2: sigma near 20 / sqrt 2.
+        assert!(widened > 11.0 && widened < 17.0, "biased stream: sigma widened to {widened} m");
+        // NaN is ignored.
+        let before = biased;
+        biased.observe(f64::NAN, 8.0);
+        assert_eq!(before, biased);
+    }
 }
