@@ -1121,6 +1121,7 @@ mod tests {
                 counts: vec![60, 61, 59, 60, 58, 62],
                 quantile: 0.8,
                 samples: 360,
+                error_correlation: 0.875,
             }),
         }
     }

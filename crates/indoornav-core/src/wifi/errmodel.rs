@@ -284,6 +284,41 @@ pub struct WifiErrorModel {
     pub quantile: f64,
     /// Residuals it was learned from.
     pub samples: usize,
+    /// Correlation of the error vectors of consecutive accepted scans of a survey walk (0: independent;
+    /// kept in [0, `MAX_CORRELATION`]). The fixes of a walk share their errors for many scans (the same
+    /// unsurveyed corridor, the averaged scans overlapping): a filter that took each at its own sigma would
+    /// count the same error many times.
+    #[serde(default)]
+    pub error_correlation: f64,
+}
+
+/// Largest error correlation kept (a factor of about 14 on the sigma).
+pub const MAX_CORRELATION: f64 = 0.99;
+
+/// Correlation of consecutive error vectors within the walks of `residuals` (accepted pairs of the same
+/// walk next to each other in `residuals`, which [`survey_residuals`] gives in time order), in
+/// [0, [`MAX_CORRELATION`]]; 0 without pairs.
+fn consecutive_correlation(residuals: &[SurveyResidual]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for w in residuals.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if a.walk != b.walk || !(a.accepted && b.accepted) {
+            continue;
+        }
+        let ea = [a.fix_xy_m[0] - a.true_xy_m[0], a.fix_xy_m[1] - a.true_xy_m[1]];
+        let eb = [b.fix_xy_m[0] - b.true_xy_m[0], b.fix_xy_m[1] - b.true_xy_m[1]];
+        let dot = ea[0] * eb[0] + ea[1] * eb[1];
+        let sq = 0.5 * (ea[0] * ea[0] + ea[1] * ea[1] + eb[0] * eb[0] + eb[1] * eb[1]);
+        if dot.is_finite() && sq.is_finite() {
+            num += dot;
+            den += sq;
+        }
+    }
+    if den > 0.0 {
+        (num / den).clamp(0.0, MAX_CORRELATION)
+    } else {
+        0.0
+    }
 }
 
 /// Radial-error quantile of a 2-D isotropic Gaussian with unit sigma (Rayleigh): sqrt(-2 ln(1 - q)).
@@ -358,6 +393,7 @@ impl WifiErrorModel {
             counts,
             quantile: s.quantile,
             samples: n,
+            error_correlation: consecutive_correlation(residuals),
         })
     }
 
@@ -370,6 +406,14 @@ impl WifiErrorModel {
         }
         let dims: Vec<usize> = self.edges.iter().map(|e| e.len() + 1).collect();
         self.sigma_m.get(cell_of(&self.edges, &dims, &f)).copied()
+    }
+
+    /// The factor on a fix's sigma that makes a stream of fixes whose errors have this correlation from
+    /// one to the next carry, taken as independent, the information they really have: an AR(1) error's
+    /// mean over many fixes has the variance of independent ones times (1 + rho) / (1 - rho).
+    pub fn correlation_factor(&self) -> f64 {
+        let r = self.error_correlation.clamp(0.0, MAX_CORRELATION);
+        ((1.0 + r) / (1.0 - r)).sqrt()
     }
 
     /// Whether it describes fixes of `method`.
@@ -398,6 +442,9 @@ impl WifiErrorModel {
         }
         if self.sigma_m.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             return bad("every sigma must be positive and finite".into());
+        }
+        if !(0.0..=MAX_CORRELATION).contains(&self.error_correlation) {
+            return bad(format!("error correlation {} is not in [0, {MAX_CORRELATION}]", self.error_correlation));
         }
         if !(self.quantile > 0.0 && self.quantile < 1.0) {
             return bad(format!("quantile {} is not in (0, 1)", self.quantile));
@@ -475,6 +522,32 @@ mod tests {
             as f64
             / res.len() as f64;
         assert!((inside - 0.8).abs() < 0.05, "coverage {inside}");
+    }
+
+    #[test]
+    fn the_error_correlation_of_a_walk_is_recovered() {
+        // Errors of an AR(1) process per walk, rho = 0.8: e_i = rho e_(i-1) + sqrt(1 - rho^2) w_i.
+        let mut rng = Rng::new(42);
+        let rho: f64 = 0.8;
+        let mut res = Vec::new();
+        for walk in 0..40u32 {
+            let mut e = [3.0 * rng.normal(), 3.0 * rng.normal()];
+            for _ in 0..100 {
+                let g = (1.0 - rho * rho).sqrt();
+                e = [rho * e[0] + g * 3.0 * rng.normal(), rho * e[1] + g * 3.0 * rng.normal()];
+                let mut r = residual(&mut rng, 4.0, 2.0, 0.0);
+                r.walk = walk;
+                r.fix_xy_m = [r.true_xy_m[0] + e[0], r.true_xy_m[1] + e[1]];
+                res.push(r);
+            }
+        }
+        let m = WifiErrorModel::fit(&res, WifiMethod::Knn, &ErrorModelSettings::standard()).unwrap();
+        assert!((m.error_correlation - rho).abs() < 0.03, "{}", m.error_correlation);
+        assert!((m.correlation_factor() - 3.0).abs() < 0.3, "sqrt(1.8 / 0.2) = 3: {}", m.correlation_factor());
+        // Independent draws: no correlation, factor 1.
+        let flat =
+            WifiErrorModel::fit(&two_regimes(9, 2000), WifiMethod::Knn, &ErrorModelSettings::standard()).unwrap();
+        assert!(flat.error_correlation < 0.05 && flat.correlation_factor() < 1.06, "{}", flat.error_correlation);
     }
 
     #[test]

@@ -238,16 +238,20 @@ impl Engine {
             return;
         };
         let Some(est) = self.estimator.as_mut() else { return };
-        let (rule, sigma_m) = if self.fc.wifi_sigma_from_survey && fix.learned_sigma_m.is_finite() {
+        let rule = if self.fc.wifi_sigma_from_survey && fix.learned_sigma_m.is_finite() {
             // The survey's sigma for a fix that matched this well, widened while the recent fixes have
-            // disagreed with the filter by more than their sigmas allow; gated on the NIS against it.
+            // disagreed with the filter by more than their sigmas allow (the NIS against that sigma), and
+            // never below the nominal one: the bands of 5.4 with that sigma, the gate unchanged.
             let nis = nis_against(est.position_m(), est.cov_xy_m2(), [p.x_m, p.y_m], fix.learned_sigma_m);
             self.wifi_bias.observe(nis, self.fc.wifi_bias_memory_fixes);
-            let rule =
-                Level2::Gated { max_innovation_m: f64::INFINITY, max_nis: self.fc.wifi_max_nis, adaptive: false };
-            (rule, fix.learned_sigma_m * self.wifi_bias.inflation())
+            let honest_m = fix.learned_sigma_m * self.wifi_bias.inflation();
+            wifi_rule_with_sigma(self.plan.wifi_level2, honest_m)
         } else {
-            (self.plan.wifi_level2, self.plan.wifi_sigma_m)
+            self.plan.wifi_level2
+        };
+        let sigma_m = match rule {
+            Level2::Fusion { sigma_m, .. } => sigma_m,
+            _ => self.plan.wifi_sigma_m,
         };
         let (outcome, applied) = est.offer_fix(&rule, &rule.probe(fix.method.source(), t_s, [p.x_m, p.y_m], sigma_m));
         let mut rec = outcome.record(&applied, fix.cost);
@@ -312,6 +316,18 @@ impl Engine {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct WifiBias {
     mean_nis: f64,
+}
+
+/// The WiFi level-2 rule with a fix's honest sigma: the sigma and the first band widened to it when it
+/// is above the nominal one (a fix is never trusted more than 5.5's sigma says), the gate kept.
+pub(crate) fn wifi_rule_with_sigma(nominal: Level2, honest_m: f64) -> Level2 {
+    match nominal {
+        Level2::Fusion { sigma_m, threshold1_m, gate_m, widen_sigma } if honest_m > sigma_m => {
+            let threshold1_m = (threshold1_m * honest_m / sigma_m).min(gate_m).max(threshold1_m);
+            Level2::Fusion { sigma_m: honest_m, threshold1_m, gate_m, widen_sigma }
+        }
+        other => other,
+    }
 }
 
 /// One fix counts at most this much in the running mean (a lone outlier must not silence the good fixes
