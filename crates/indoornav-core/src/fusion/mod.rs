@@ -241,15 +241,12 @@ pub struct FusionConfig {
     pub reset_after_rejections_count: usize,
     /// Smallest share of inliers in the re-fit after a divergence.
     pub refit_min_inlier_ratio: f64,
-    /// A WiFi fix whose map has a learned error model enters the filter with the model's sigma (widened
-    /// while the stream disagrees with the filter) and the NIS gate `wifi_max_nis`, in place of
-    /// `wifi_sigma_m` and the innovation bands (false: the bands always).
+    /// A WiFi fix whose map has a learned error model enters the filter with the larger of the model's
+    /// sigma (widened while the stream disagrees with the filter) and `wifi_sigma_m`, the first band
+    /// widened with it, the gate `wifi_gate_m` kept (false: `wifi_sigma_m` and the bands always).
     pub wifi_sigma_from_survey: bool,
-    /// With a learned sigma: a WiFi fix whose normalised innovation squared exceeds this is refused
-    /// (chi-square, 2 degrees of freedom).
-    pub wifi_max_nis: f64,
-    /// With a learned sigma: the fixes' consistency with the filter is a running mean over about this many
-    /// fixes.
+    /// With a learned sigma: the fixes' consistency with the filter (their NIS against that sigma) is a
+    /// running mean over about this many fixes.
     pub wifi_bias_memory_fixes: f64,
 }
 
@@ -281,7 +278,6 @@ impl FusionConfig {
         check_range("fusion.mm_max_spread_m", self.mm_max_spread_m, 0.0, 1000.0)?;
         check_count("fusion.reset_after_rejections_count", self.reset_after_rejections_count, 0, 1000)?;
         check_range("fusion.refit_min_inlier_ratio", self.refit_min_inlier_ratio, 0.0, 1.0)?;
-        check_range("fusion.wifi_max_nis", self.wifi_max_nis, 0.1, 1.0e6)?;
         check_range("fusion.wifi_bias_memory_fixes", self.wifi_bias_memory_fixes, 1.0, 1000.0)?;
         Ok(())
     }

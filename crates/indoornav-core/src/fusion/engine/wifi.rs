@@ -376,6 +376,7 @@ fn wifi_epoch(t_s: f64, p: &FixPosition) -> Epoch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::qc::Verdict;
     use crate::wifi::synthetic::Rng;
 
     #[test]
@@ -388,6 +389,35 @@ mod tests {
         let across = nis_against([0.0, 0.0], [[10.0, 8.0], [8.0, 10.0]], [3.0, -3.0], 1.0);
         assert!(along < across, "{along} {across}");
         assert!(nis_against([0.0, 0.0], [[f64::NAN, 0.0], [0.0, 1.0]], [1.0, 1.0], 1.0).is_nan());
+    }
+
+    #[test]
+    fn the_learned_sigma_never_trusts_a_fix_more_than_the_nominal_rule() {
+        let nominal = Level2::Fusion { sigma_m: 10.0, threshold1_m: 10.0, gate_m: 15.0, widen_sigma: 0.0 };
+        // Below the nominal sigma: the thesis's rule as it is.
+        assert_eq!(wifi_rule_with_sigma(nominal, 3.0), nominal);
+        // Above: the sigma and the first band widened, the gate kept.
+        let wide = wifi_rule_with_sigma(nominal, 12.0);
+        assert_eq!(wide, Level2::Fusion { sigma_m: 12.0, threshold1_m: 12.0, gate_m: 15.0, widen_sigma: 0.0 });
+        let cov = [[4.0, 0.0], [0.0, 4.0]];
+        for d in [1.0, 8.0, 11.0, 14.0, 14.9] {
+            let sigma_of = |v| match v {
+                Verdict::Keep(_) => 12.0,
+                Verdict::Scale(s, _) => s,
+                Verdict::Refuse(_) => f64::INFINITY,
+            };
+            let (w, n) = (wide.judge(d, 1.0, cov), nominal.judge(d, 1.0, cov));
+            let nominal_sigma = match n {
+                Verdict::Keep(_) => 10.0,
+                Verdict::Scale(s, _) => s,
+                Verdict::Refuse(_) => f64::INFINITY,
+            };
+            assert!(sigma_of(w) >= nominal_sigma, "d = {d}: {w:?} against {n:?}");
+        }
+        assert_eq!(wide.judge(15.5, 1.0, cov), Verdict::Refuse(Reason::InnovationAboveGate));
+        // Far above: the first band stops at the gate.
+        let very = wifi_rule_with_sigma(nominal, 40.0);
+        assert_eq!(very, Level2::Fusion { sigma_m: 40.0, threshold1_m: 15.0, gate_m: 15.0, widen_sigma: 0.0 });
     }
 
     #[test]
