@@ -4,7 +4,13 @@ figures are about so the test stays a few minutes.
 
 A change that moves a figure on purpose updates its bound here, in the same commit, and says why in the
 message. The bounds are tight: the engine is deterministic, so the only slack is for floating-point summation
-order across platforms (1 mm on a mean)."""
+order across platforms (1 mm on a mean).
+
+Issue 16 (the WiFi error model, docs/algorithms/wifi-error-model.md) moved the structures' figures on purpose:
+a WiFi fix whose survey says it is worse than 10 m now enters the filter with that larger sigma. Structure 2's
+site2-F2 p75 3.5814 -> 3.5991 m (mean 2.5641 -> 2.5638), IPIN level 0 across phones 1.9577 / 1.9218 ->
+1.9638 / 1.9035 m (mean 1.4314 -> 1.4242), from nothing 7.9984 -> 7.9997 m and 5.5979 / 4.2745 -> 5.6224 /
+4.2949 m; magnetic fixes used on site2-F2 100 / 65 -> 103 / 68, still none more than 10 m off."""
 
 from __future__ import annotations
 
@@ -48,8 +54,8 @@ def ipin_truth(shared_data):
 def test_microsoft_site2_f2_leave_one_walk_out_from_the_known_start(ilc_truth):
     s = ilc_truth["strategies"]
     assert s[H]["overall"]["n"] == 193 and s[H]["overall"]["coverage"] == 1.0
-    assert s[H]["overall"]["mean_m"] == pytest.approx(2.5641, abs=TOL_M)
-    assert s[H]["overall"]["p75_m"] == pytest.approx(3.5814, abs=TOL_M)
+    assert s[H]["overall"]["mean_m"] == pytest.approx(2.5638, abs=TOL_M)
+    assert s[H]["overall"]["p75_m"] == pytest.approx(3.5991, abs=TOL_M)
     assert s["dr"]["overall"]["mean_m"] == pytest.approx(2.9007, abs=TOL_M)
     assert s[G]["overall"]["mean_m"] == pytest.approx(2.5738, abs=TOL_M)
 
@@ -58,25 +64,25 @@ def test_ipin_level_0_cross_device_from_the_known_start(ipin_truth):
     s = ipin_truth["strategies"]
     assert s[H]["overall"]["n"] == 220
     p75 = p75_by_direction(ipin_truth, H)
-    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.9577, abs=TOL_M)
-    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.9218, abs=TOL_M)
-    assert s[H]["overall"]["mean_m"] == pytest.approx(1.4314, abs=TOL_M)
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.9638, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.9035, abs=TOL_M)
+    assert s[H]["overall"]["mean_m"] == pytest.approx(1.4242, abs=TOL_M)
     dr = p75_by_direction(ipin_truth, "dr")
     assert max(dr.values()) == pytest.approx(3.4094, abs=TOL_M)
 
 
 def test_no_magnetic_fix_the_structures_use_is_more_than_10_m_off(ilc_truth, ipin_truth):
     counts = [used_mm_over_10m(r, s) for r in (ilc_truth, ipin_truth) for s in (H, G)]
-    assert counts == [(0, 100), (0, 65), (0, 404), (0, 404)]
+    assert counts == [(0, 103), (0, 68), (0, 404), (0, 404)]
 
 
 def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(shared_data):
     r = run(shared_data, "ilc2020-site2-F2", "loo", "wifi", [H])
-    assert r["strategies"][H]["overall"]["mean_m"] == pytest.approx(7.9984, abs=TOL_M)
+    assert r["strategies"][H]["overall"]["mean_m"] == pytest.approx(7.9997, abs=TOL_M)
 
 
 def test_ipin_level_0_cross_device_from_nothing(shared_data):
     r = run(shared_data, "ipin2023-floor0", "cross-device", "wifi", [H])
     p75 = p75_by_direction(r, H)
-    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(5.5979, abs=TOL_M)
-    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(4.2745, abs=TOL_M)
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(5.6224, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(4.2949, abs=TOL_M)
