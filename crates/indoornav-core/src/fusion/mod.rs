@@ -244,10 +244,10 @@ pub struct FusionConfig {
     /// A WiFi fix whose map has a learned error model enters the filter with the larger of the model's
     /// sigma (widened while the stream disagrees with the filter) and `wifi_sigma_m`, the first band
     /// widened with it, the gate `wifi_gate_m` kept (false: `wifi_sigma_m` and the bands always).
-    pub wifi_sigma_from_survey: bool,
+    pub use_wifi_survey_sigma: bool,
     /// With a learned sigma: the fixes' consistency with the filter (their NIS against that sigma) is a
     /// running mean over about this many fixes.
-    pub wifi_bias_memory_fixes: f64,
+    pub wifi_bias_memory_count: usize,
 }
 
 impl FusionConfig {
@@ -278,7 +278,7 @@ impl FusionConfig {
         check_range("fusion.mm_max_spread_m", self.mm_max_spread_m, 0.0, 1000.0)?;
         check_count("fusion.reset_after_rejections_count", self.reset_after_rejections_count, 0, 1000)?;
         check_range("fusion.refit_min_inlier_ratio", self.refit_min_inlier_ratio, 0.0, 1.0)?;
-        check_range("fusion.wifi_bias_memory_fixes", self.wifi_bias_memory_fixes, 1.0, 1000.0)?;
+        check_count("fusion.wifi_bias_memory_count", self.wifi_bias_memory_count, 1, 1000)?;
         Ok(())
     }
 

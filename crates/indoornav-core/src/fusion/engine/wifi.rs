@@ -238,12 +238,12 @@ impl Engine {
             return;
         };
         let Some(est) = self.estimator.as_mut() else { return };
-        let rule = if self.fc.wifi_sigma_from_survey && fix.learned_sigma_m.is_finite() {
+        let rule = if self.fc.use_wifi_survey_sigma && fix.learned_sigma_m.is_finite() {
             // The survey's sigma for a fix that matched this well, widened while the recent fixes have
             // disagreed with the filter by more than their sigmas allow (the NIS against that sigma), and
             // never below the nominal one: the bands of 5.4 with that sigma, the gate unchanged.
             let nis = nis_against(est.position_m(), est.cov_xy_m2(), [p.x_m, p.y_m], fix.learned_sigma_m);
-            self.wifi_bias.observe(nis, self.fc.wifi_bias_memory_fixes);
+            self.wifi_bias.observe(nis, self.fc.wifi_bias_memory_count as f64);
             let honest_m = fix.learned_sigma_m * self.wifi_bias.inflation();
             wifi_rule_with_sigma(self.plan.wifi_level2, honest_m)
         } else {
