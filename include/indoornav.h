@@ -100,6 +100,9 @@
 // The caller's buffer is too small; the size needed was written where the function says.
 #define INDOORNAV_ERR_BUFFER_TOO_SMALL -11
 
+// The site map is of another site or floor than the data, or knows none of its APs.
+#define INDOORNAV_ERR_FOREIGN_MAP -12
+
 // An internal error of the library (a panic, caught at the boundary). The handle involved should be freed.
 #define INDOORNAV_ERR_PANIC -99
 
@@ -114,6 +117,14 @@
 
 // The position filter on dead reckoning alone (no fix used lately, or a strategy without fixes).
 #define INDOORNAV_MODE_DEAD_RECKONING 3
+
+// The inertial sensors stopped: no steps; WiFi fixes alone move the estimate, its covariance growing with the
+// time since they stopped.
+#define INDOORNAV_MODE_WIFI_ONLY 4
+
+// The inertial sensors stopped and the strategy has no fix to go on with: the position is held, its
+// covariance growing.
+#define INDOORNAV_MODE_HOLDING 5
 
 // Epoch made by the start of the filter (a known pose, or the WiFi start's fit).
 #define INDOORNAV_EPOCH_START 0
@@ -151,6 +162,12 @@
 
 // Condition: the estimate is farther than `fusion.outside_map_m` from every reference point.
 #define INDOORNAV_CONDITION_OUTSIDE_MAP 128
+
+// Condition: the inertial sensors (accelerometer or gyroscope) have gone silent while other events arrive.
+#define INDOORNAV_CONDITION_INERTIAL_STALE 256
+
+// Condition: every sensor was silent for a long gap lately (the covariance was grown for it).
+#define INDOORNAV_CONDITION_SENSOR_GAP 512
 
 // Source bit: a WiFi fix was used within `fusion.dr_only_after_s` of the newest event.
 #define INDOORNAV_SOURCE_WIFI 1

@@ -331,6 +331,8 @@ impl EngineObj {
                 Mode::FixesOnly => INDOORNAV_MODE_FIXES_ONLY,
                 Mode::Tracking => INDOORNAV_MODE_TRACKING,
                 Mode::DeadReckoning => INDOORNAV_MODE_DEAD_RECKONING,
+                Mode::WifiOnly => INDOORNAV_MODE_WIFI_ONLY,
+                Mode::Holding => INDOORNAV_MODE_HOLDING,
             },
             t_s: e.t_s,
             x_m: e.x_m,

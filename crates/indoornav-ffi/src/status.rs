@@ -42,6 +42,8 @@ pub const INDOORNAV_ERR_INSUFFICIENT_DATA: i32 = -9;
 pub const INDOORNAV_ERR_FINISHED: i32 = -10;
 /// The caller's buffer is too small; the size needed was written where the function says.
 pub const INDOORNAV_ERR_BUFFER_TOO_SMALL: i32 = -11;
+/// The site map is of another site or floor than the data, or knows none of its APs.
+pub const INDOORNAV_ERR_FOREIGN_MAP: i32 = -12;
 /// An internal error of the library (a panic, caught at the boundary). The handle involved should be freed.
 pub const INDOORNAV_ERR_PANIC: i32 = -99;
 
@@ -71,6 +73,7 @@ impl From<CoreError> for Failure {
             CoreError::InvalidInput { .. } => INDOORNAV_ERR_INVALID_ARGUMENT,
             CoreError::InsufficientData { .. } => INDOORNAV_ERR_INSUFFICIENT_DATA,
             CoreError::UnknownStrategy { .. } => INDOORNAV_ERR_UNKNOWN_STRATEGY,
+            CoreError::ForeignMap { .. } => INDOORNAV_ERR_FOREIGN_MAP,
         };
         Failure::new(code, e.to_string())
     }
@@ -159,6 +162,7 @@ pub(crate) fn status_name(code: i32) -> &'static std::ffi::CStr {
         INDOORNAV_ERR_INSUFFICIENT_DATA => c"INDOORNAV_ERR_INSUFFICIENT_DATA",
         INDOORNAV_ERR_FINISHED => c"INDOORNAV_ERR_FINISHED",
         INDOORNAV_ERR_BUFFER_TOO_SMALL => c"INDOORNAV_ERR_BUFFER_TOO_SMALL",
+        INDOORNAV_ERR_FOREIGN_MAP => c"INDOORNAV_ERR_FOREIGN_MAP",
         INDOORNAV_ERR_PANIC => c"INDOORNAV_ERR_PANIC",
         _ => c"unknown",
     }

@@ -23,6 +23,12 @@ pub const INDOORNAV_MODE_FIXES_ONLY: i32 = 1;
 pub const INDOORNAV_MODE_TRACKING: i32 = 2;
 /// The position filter on dead reckoning alone (no fix used lately, or a strategy without fixes).
 pub const INDOORNAV_MODE_DEAD_RECKONING: i32 = 3;
+/// The inertial sensors stopped: no steps; WiFi fixes alone move the estimate, its covariance growing with the
+/// time since they stopped.
+pub const INDOORNAV_MODE_WIFI_ONLY: i32 = 4;
+/// The inertial sensors stopped and the strategy has no fix to go on with: the position is held, its
+/// covariance growing.
+pub const INDOORNAV_MODE_HOLDING: i32 = 5;
 
 /// Epoch made by the start of the filter (a known pose, or the WiFi start's fit).
 pub const INDOORNAV_EPOCH_START: i32 = 0;
@@ -50,6 +56,10 @@ pub const INDOORNAV_CONDITION_MAG_MISSING: u32 = 32;
 pub const INDOORNAV_CONDITION_MM_REJECTED: u32 = 64;
 /// Condition: the estimate is farther than `fusion.outside_map_m` from every reference point.
 pub const INDOORNAV_CONDITION_OUTSIDE_MAP: u32 = 128;
+/// Condition: the inertial sensors (accelerometer or gyroscope) have gone silent while other events arrive.
+pub const INDOORNAV_CONDITION_INERTIAL_STALE: u32 = 256;
+/// Condition: every sensor was silent for a long gap lately (the covariance was grown for it).
+pub const INDOORNAV_CONDITION_SENSOR_GAP: u32 = 512;
 
 /// Source bit: a WiFi fix was used within `fusion.dr_only_after_s` of the newest event.
 pub const INDOORNAV_SOURCE_WIFI: u32 = 1;

@@ -6,6 +6,10 @@ public final class Estimate {
     public static final int MODE_FIXES_ONLY = 1;
     public static final int MODE_TRACKING = 2;
     public static final int MODE_DEAD_RECKONING = 3;
+    /** The inertial sensors stopped; WiFi fixes alone move the estimate. */
+    public static final int MODE_WIFI_ONLY = 4;
+    /** The inertial sensors stopped and nothing else moves the estimate: the position is held. */
+    public static final int MODE_HOLDING = 5;
 
     public static final int CONDITION_NOT_ALIGNED = 1;
     public static final int CONDITION_NOT_STARTED = 2;
@@ -15,11 +19,13 @@ public final class Estimate {
     public static final int CONDITION_MAG_MISSING = 32;
     public static final int CONDITION_MM_REJECTED = 64;
     public static final int CONDITION_OUTSIDE_MAP = 128;
+    public static final int CONDITION_INERTIAL_STALE = 256;
+    public static final int CONDITION_SENSOR_GAP = 512;
 
     public static final int SOURCE_WIFI = 1;
     public static final int SOURCE_MM = 2;
 
-    /** {@link #MODE_FIXES_ONLY}, {@link #MODE_TRACKING} or {@link #MODE_DEAD_RECKONING}. */
+    /** One of the {@code MODE_*} values. */
     public final int mode;
     /** Time of the state (the last step or fix), seconds. */
     public final double tS;
