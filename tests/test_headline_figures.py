@@ -55,13 +55,15 @@ def ipin_truth(shared_data):
 def test_microsoft_site2_f2_leave_one_walk_out_from_the_known_start(ilc_truth):
     s = ilc_truth["strategies"]
     assert s[H]["overall"]["n"] == 193 and s[H]["overall"]["coverage"] == 1.0
-    # 2.5641 -> 2.5522 and G 2.5738 -> 2.5622 (issue 15): an epoch after a WiFi or magnetic update carries the
-    # measurement's time when that is later than the last step, so a walker standing still is no longer
-    # scored against an estimate stamped at the last step.
-    assert s[H]["overall"]["mean_m"] == pytest.approx(2.5522, abs=TOL_M)
-    assert s[H]["overall"]["p75_m"] == pytest.approx(3.5514, abs=TOL_M)
+    # 2.5641 -> 2.5638, p75 3.5814 -> 3.5991, G 2.5738 -> 2.5738: two changes that nearly cancel on this floor.
+    # The epoch after a WiFi or magnetic update carries the measurement's time when it is later than the last
+    # step (issue 15: a walker standing still is no longer scored against an estimate stamped at the last
+    # step; alone it gave 2.5522 / 3.5514 / 2.5622), and the WiFi fix's sigma learned from the survey with
+    # the bias tracking (issue 16; docs/algorithms/wifi-error-model.md).
+    assert s[H]["overall"]["mean_m"] == pytest.approx(2.5638, abs=TOL_M)
+    assert s[H]["overall"]["p75_m"] == pytest.approx(3.5991, abs=TOL_M)
     assert s["dr"]["overall"]["mean_m"] == pytest.approx(2.9007, abs=TOL_M)
-    assert s[G]["overall"]["mean_m"] == pytest.approx(2.5622, abs=TOL_M)
+    assert s[G]["overall"]["mean_m"] == pytest.approx(2.5738, abs=TOL_M)
 
 
 def test_ipin_level_0_cross_device_from_the_known_start(ipin_truth):
