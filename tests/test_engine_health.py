@@ -50,8 +50,8 @@ def test_a_map_of_another_site_is_refused_naming_both(maps, capsys):
 
 
 def test_the_override_runs_with_a_warning(maps, capsys):
-    out = maps["work"] / "forced.geojson"
-    argv = ["locate", str(maps["foreign"]), maps["held"], "--strategy", "dr+wifi", "--out", str(out)]
+    out = maps["work"] / "forced.csv"
+    argv = ["locate", str(maps["foreign"]), maps["held"], "--strategy", "dr+wifi", "--init", "truth", "--out", str(out)]
     assert main(argv + ["--allow-foreign-map"]) == 0 and out.exists()
     err = capsys.readouterr().err
     assert re.search(r"warning: .*another site.*--allow-foreign-map", err), err
@@ -80,7 +80,8 @@ def test_no_wifi_and_a_start_from_nothing_is_an_error(maps, capsys, init):
     assert rc == 2 and not out.exists()
     _one_line(capsys, log, "no WiFi scan")
     # With the known start the walk is dead-reckoned as before.
-    assert main(["locate", str(maps["own"]), log, "--strategy", "dr+wifi", "--out", str(out)]) == 0
+    known = maps["work"] / f"nowifi-{init}-known.csv"
+    assert main(["locate", str(maps["own"]), log, "--strategy", "dr+wifi", "--init", "truth", "--out", str(known)]) == 0
 
 
 def test_a_two_second_log_aligns_in_locate(maps, capsys):
@@ -89,8 +90,8 @@ def test_a_two_second_log_aligns_in_locate(maps, capsys):
     keep = [ln for ln in text.splitlines(True) if ln.startswith("#") or int(ln.split("\t", 1)[0]) - start <= 2000]
     log = maps["work"] / "two.txt"
     log.write_text("".join(keep))
-    out = maps["work"] / "two.geojson"
-    assert main(["locate", "-", str(log), "--strategy", "dr", "--out", str(out)]) == 0, capsys.readouterr().err
+    out = maps["work"] / "two.csv"
+    assert main(["locate", "-", str(log), "--strategy", "dr", "--init", "truth", "--out", str(out)]) == 0, capsys.readouterr().err
 
 
 def _events(rec):

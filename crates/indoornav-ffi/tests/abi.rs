@@ -541,6 +541,8 @@ fn the_constants_and_versions_are_the_engines() {
         (INDOORNAV_CONDITION_MAG_MISSING, condition::MAG_MISSING),
         (INDOORNAV_CONDITION_MM_REJECTED, condition::MM_REJECTED),
         (INDOORNAV_CONDITION_OUTSIDE_MAP, condition::OUTSIDE_MAP),
+        (INDOORNAV_CONDITION_INERTIAL_STALE, condition::INERTIAL_STALE),
+        (INDOORNAV_CONDITION_SENSOR_GAP, condition::SENSOR_GAP),
     ];
     for (ours, core) in pairs {
         assert_eq!(ours, core);
@@ -552,7 +554,7 @@ fn the_constants_and_versions_are_the_engines() {
         .map(|p| unsafe { CStr::from_ptr(p) }.to_str().unwrap().to_string())
         .collect();
     assert_eq!(names, Strategy::ALL.iter().map(|s| s.name()).collect::<Vec<_>>());
-    for code in [INDOORNAV_OK, INDOORNAV_ERR_NULL_HANDLE, INDOORNAV_ERR_PANIC] {
+    for code in [INDOORNAV_OK, INDOORNAV_ERR_NULL_HANDLE, INDOORNAV_ERR_FOREIGN_MAP, INDOORNAV_ERR_PANIC] {
         assert!(unsafe { CStr::from_ptr(indoornav_status_name(code)) }.to_str().unwrap().starts_with("INDOORNAV_"));
     }
 }
