@@ -41,7 +41,7 @@ def test_a_bad_file_is_one_line_and_exit_code_2(tmp_path, capsys, sample_data):
     p = _bad_log(tmp_path)
     assert main(["info", str(sample_data / "ipin2023-floor0"), str(p)]) == 2
     err = capsys.readouterr().err
-    assert err == f"{p}:3: GYRO.z: `x` is not a number\n"
+    assert err == f"indoornav info: error: {p}:3: GYRO.z: `x` is not a number\n"
 
 
 def test_lenient_mode_skips_and_counts(tmp_path, capsys):
@@ -54,7 +54,7 @@ def test_lenient_mode_skips_and_counts(tmp_path, capsys):
 def test_directory_without_logs_and_missing_paths_are_one_line(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("hello\n")
     assert main(["info", str(tmp_path)]) == 2
-    assert capsys.readouterr().err == f"{tmp_path}: no log files found\n"
+    assert capsys.readouterr().err == f"indoornav info: error: {tmp_path}: no log files found\n"
     assert main(["info", str(tmp_path / "nope")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
@@ -97,7 +97,7 @@ def test_garbage_files_give_exit_code_2_and_one_line_never_a_traceback(tmp_path,
         out, err = capsys.readouterr()
         assert code in (0, 2)
         if code == 2:
-            assert err.count("\n") == 1 and err.startswith(str(p)) and "Traceback" not in err
+            assert err.count("\n") == 1 and err.startswith(f"indoornav info: error: {p}") and "Traceback" not in err
 
     run()
 
@@ -133,7 +133,7 @@ def test_a_byte_order_mark_and_crlf_read_identically_and_a_cut_file_stays_cut(sa
     cut.write_bytes(("\ufeff" + text[: len(text) // 2]).encode("utf-8"))
     assert main(["info", str(cut)]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"{cut}:") and "truncated" in err and err.count("\n") == 1
+    assert err.startswith(f"indoornav info: error: {cut}:") and "truncated" in err and err.count("\n") == 1
 
 
 def test_a_concatenated_walk_and_a_negative_timestamp_are_errors_or_warnings(sample_data, tmp_path, capsys):
@@ -151,7 +151,7 @@ def test_a_concatenated_walk_and_a_negative_timestamp_are_errors_or_warnings(sam
     err = capsys.readouterr().err
     # One line naming file, line and field: a record at the start of the second copy, whose stream goes back
     # by about the walk's length.
-    m = re.match(rf"{re.escape(str(twice))}:(\d+): (TYPE_\w+)\.time_ms: time goes back (\d+\.\d+) s", err)
+    m = re.match(rf"indoornav info: error: {re.escape(str(twice))}:(\d+): (TYPE_\w+)\.time_ms: time goes back (\d+\.\d+) s", err)
     assert m and err.count("\n") == 1, err
     copy2 = len(lines) + n_header
     line, ty, back = int(m[1]), m[2], float(m[3])
@@ -170,7 +170,7 @@ def test_a_concatenated_walk_and_a_negative_timestamp_are_errors_or_warnings(sam
     p = tmp_path / "negative.txt"
     p.write_text("\n".join(neg), encoding="utf-8")
     assert main(["info", str(p)]) == 2
-    assert capsys.readouterr().err.startswith(f"{p}:{k + 1}: TYPE_GYROSCOPE.time_ms: time is ")
+    assert capsys.readouterr().err.startswith(f"indoornav info: error: {p}:{k + 1}: TYPE_GYROSCOPE.time_ms: time is ")
     got = _info_json(p, capsys, "--lenient")
     assert got["duration_s"] == ref["duration_s"] and got["plausibility"] == {"gyro": {"time_backwards": 1}}
 

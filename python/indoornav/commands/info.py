@@ -190,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
                 if not args.json:
                     print(table(rec, s), flush=True)
     except ReadError as e:
-        print(error_line(e), file=sys.stderr)
+        print(f"indoornav info: error: {error_line(e)}", file=sys.stderr)
         return 2
     if args.json:
         _cli.emit_json(args, {"recordings": out})
