@@ -66,7 +66,7 @@ def test_locate_uses_a_stored_model(sample_data, tmp_path, capsys):
 
     def track(*extra: str) -> np.ndarray:
         out = tmp_path / f"t{len(list(tmp_path.iterdir()))}.csv"
-        assert main(["locate", *extra, test_log, "--out", str(out)]) == 0
+        assert main(["locate", *extra, test_log, "--init", "truth", "--out", str(out)]) == 0
         return np.genfromtxt(out, delimiter=",", names=True)
 
     default = track("-", "--strategy", "dr")

@@ -138,7 +138,7 @@ def test_an_empty_result_is_an_error_and_no_file(walks, tmp_path, capsys, odd_st
 
 def test_a_failed_run_leaves_the_previous_output_as_it_was(walks, tmp_path, capsys, odd_strategies):
     out = tmp_path / "t.geojson"
-    assert main(["locate", "-", walks[0], "--strategy", "dr", "--out", str(out)]) == 0
+    assert main(["locate", "-", walks[0], "--strategy", "dr", "--init", "truth", "--out", str(out)]) == 0
     before = out.read_bytes()
     capsys.readouterr()
     for name in ("empty", "broken"):
