@@ -86,7 +86,7 @@ def test_empty_trajectory_covers_nothing_and_gives_no_statistic():
     st = s.stats()
     assert st["n"] == 0 and st["coverage"] == 0.0
     assert all(st[k] is None for k in ("mean_m", "rms_m", "p75_m", "max_m"))
-    assert st["floor_hit_rate"] is None
+    assert st["floor_hit"] is None and st["ipin_score_m"] is None
 
 
 def test_unsorted_truth_is_scored_in_time_order():
@@ -96,12 +96,24 @@ def test_unsorted_truth_is_scored_in_time_order():
     np.testing.assert_allclose(s.errors, [2.0, 1.0])
 
 
-def test_floor_hit_rate_uses_the_nearest_epoch():
+def test_floor_hit_uses_the_nearest_epoch():
     # Floors 0 until t=4, then 1; truth at t=1 (floor 0), t=4.6 (nearest epoch t=5: floor 1), t=9 (floor 0: miss).
     tr = traj([0, 4, 5, 10], [0, 0, 0, 0], [0, 0, 0, 0], floor=[0, 0, 1, 1])
     s = score(tr, [1.0, 4.6, 9.0], np.zeros((3, 2)), [0, 1, 0])
     assert s.floor_hit.tolist() == [True, True, False]
-    assert s.floor_hit_rate == pytest.approx(2 / 3)
+    assert s.floor_hit_share == pytest.approx(2 / 3)
+
+
+def test_ipin_score_adds_15_m_per_floor_of_difference_then_takes_p75():
+    # Estimate at the truth positions' x + 1 m; floors right, one off, two off (floor 2 against truth 0).
+    tr = traj([0, 10], [1, 1], [0, 0], floor=[0, 2])
+    s = score(tr, [1.0, 5.0, 9.0, 9.5], np.zeros((4, 2)), [0, 1, 0, 2])
+    # Nearest epochs: t=0 (floor 0), t=5 -> tie goes to the earlier (floor 0), t=9 and 9.5 -> floor 2.
+    assert s.floor_miss.tolist() == [0, -1, 2, 0]
+    np.testing.assert_allclose(s.ipin_errors, [1.0, 16.0, 31.0, 1.0])
+    # p75 of [1, 1, 16, 31] with rank h = 2.25: 16 + 0.25 * 15.
+    assert s.stats()["ipin_score_m"] == pytest.approx(19.75)
+    assert s.stats()["floor_hit"] == pytest.approx(0.5)
 
 
 # --- statistics --------------------------------------------------------------------------------------------

@@ -28,6 +28,12 @@ def check_site_map(site_map: SiteMap, recording: Recording, config: Optional[Con
     (or none of the log's APs); else ``{map_site, log_site, log_aps, shared_aps, ap_overlap_ratio, warnings}``."""
     ...
 
+def survey_floor_check(site_map: SiteMap, config: Optional[Config] = None) -> list[dict[str, Any]]:
+    """Leave-one-walk-out floor classification inside the map's survey: per survey walk ``{walk, floor, scans,
+    scan_hits, tracked_hits, walk_floor}`` (its scans against the other walks' RPs; single scans, the floor
+    tracker, the whole walk's vote)."""
+    ...
+
 class Config:
     @staticmethod
     def default() -> Config: ...

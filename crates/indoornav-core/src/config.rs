@@ -41,6 +41,8 @@ pub struct Config {
     pub particle: crate::fusion::ParticleConfig,
     /// Sensor health in the engine: when a stream counts as stopped, what silence does to the covariance.
     pub health: crate::fusion::HealthConfig,
+    /// The floor tracker: WiFi floor likelihoods, hysteresis, barometric floor changes.
+    pub floor: crate::floor::FloorConfig,
 }
 
 /// `[reader]`: how log files are turned into recordings.
@@ -198,6 +200,7 @@ impl Config {
         self.fusion.validate()?;
         self.particle.validate()?;
         self.health.validate()?;
+        self.floor.validate()?;
         Ok(())
     }
 

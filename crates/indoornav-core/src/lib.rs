@@ -14,6 +14,7 @@ pub mod config;
 pub mod dtw;
 pub mod error;
 pub mod filter;
+pub mod floor;
 pub mod frames;
 pub mod fusion;
 pub mod grid;

@@ -346,8 +346,25 @@ fn check_site_map<'py>(
     crate::marshal::to_py(py, &fit)
 }
 
+/// Leave-one-walk-out floor classification inside a site map's survey (`indoornav_core::floor::wifi`):
+/// per survey walk, its floor, scans, single-scan and tracked hits and the walk's vote, as dicts.
+#[pyfunction]
+#[pyo3(signature = (site_map, config = None))]
+fn survey_floor_check<'py>(
+    py: Python<'py>,
+    site_map: &PySiteMap,
+    config: Option<&crate::config::PyConfig>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
+    let map = &site_map.inner;
+    let checks =
+        py.detach(|| indoornav_core::floor::wifi::survey_floor_check(map, &cfg)).map_err(crate::errors::core_err)?;
+    crate::marshal::to_py(py, &checks)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySiteMap>()?;
+    m.add_function(wrap_pyfunction!(survey_floor_check, m)?)?;
     m.add_function(wrap_pyfunction!(check_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(read_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(write_site_map, m)?)?;

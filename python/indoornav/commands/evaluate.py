@@ -1,4 +1,4 @@
-"""``indoornav evaluate DATASET_DIR --protocol loo|folds|cross-device --strategies NAME,...|all [--init truth|wifi]
+"""``indoornav evaluate DATASET_DIR --protocol loo|folds|cross-device|map [--map SITE.db] --strategies NAME,...|all [--init truth|none]
 [--json FILE|-] [--report DIR] [--jobs N] [--no-progress] [--lenient]``: every strategy over every fold of a protocol, scored at the truth
 points; prints the table (thesis 5-2/5-3 layout), writes the JSON and the HTML report.
 
@@ -47,6 +47,11 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         required=True,
         metavar="NAME,...|all",
         help=f"comma-separated strategy names, or all available; known: {', '.join(strat.known())}",
+    )
+    p.add_argument(
+        "--map",
+        metavar="SITE.db",
+        help="protocol map: the site map (indoornav survey --out) every walk is positioned against",
     )
     p.add_argument("--init", choices=list(strat.Init.KINDS), default="truth", help="initialisation (default truth)")
     _cli.add_json(p, "the result (docs/schemas/evaluate.schema.json)")
@@ -99,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 0:
         raise strat.StrategyError(f"--jobs must be 0 (one per CPU) or more, not {args.jobs}")
     names = strat.resolve(args.strategies)
-    inputs = [args.dataset] + [p for p in (args.config, args.floor_plan) if p]
+    inputs = [args.dataset] + [p for p in (args.config, args.floor_plan, args.map) if p]
     json_out = _cli.json_file(args)
     _outputs.check(
         ("--json", json_out, _outputs.file_problem(json_out, inputs)),
@@ -120,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
         jobs=args.jobs,
         progress=not args.no_progress,
         reader=reader,
+        site_map_path=args.map,
     )
     result = to_json(ev)
     print(table_markdown(result), end="", file=_cli.text_stream(args))

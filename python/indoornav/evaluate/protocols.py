@@ -8,6 +8,10 @@
   two phones that is both directions and every walk is tested once (IPIN 2023: map from repetitions 01-02 on the
   SM-A520F, test on 03-04 on the SM-G930F, and the reverse).
 
+- ``map``: every walk positioned against one given site map (``--map SITE.db``, built beforehand with
+  ``indoornav survey``): one fold with no training walks. The map must not hold the test walks; the walk names
+  are checked against the map's survey walks.
+
 Every fold is checked by walk identity: a test walk is never among its fold's training walks.
 """
 
@@ -93,10 +97,17 @@ def cross_device(walks: Sequence[Walk]) -> list[Fold]:
     return folds
 
 
+def given_map(walks: Sequence[Walk]) -> list[Fold]:
+    if not walks:
+        raise ProtocolError("protocol map needs at least 1 walk")
+    return [Fold("map", (), tuple(walks))]
+
+
 PROTOCOLS: dict[str, Callable[[Sequence[Walk]], list[Fold]]] = {
     "loo": loo,
     "folds": by_repetition,
     "cross-device": cross_device,
+    "map": given_map,
 }
 
 

@@ -20,14 +20,14 @@ from .. import strategies as strat
 from ..config import config_as_dict
 from .._core import Config
 from .runner import Evaluation, WalkRun
-from .scoring import SETTLED_AFTER_S
+from .scoring import SETTLED_AFTER_S, ipin_score_m
 from .stats import METRIC_KEYS, general_row, stats
 
 TABLE_ROWS = (("mean_m", "Mean"), ("rms_m", "RMS"), ("p75_m", "p75"), ("p80_m", "p80"))
 
 
 def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
-    errors, n_truth, hits, covered, in_ellipse = [], 0, 0, 0, 0
+    errors, ipin, n_truth, hits, covered, in_ellipse = [], [], 0, 0, 0, 0
     settled: dict[float, list[bool]] = {a: [] for a in SETTLED_AFTER_S}
     for w in walks:
         if w.error is not None and w.n_truth == 0:
@@ -36,6 +36,7 @@ def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
         r = w.runs.get(name)
         if r is not None and r.score is not None:
             errors.append(r.score.errors)
+            ipin.append(r.score.ipin_errors)
             c = r.score.covered
             covered += int(np.count_nonzero(c))
             hits += int(np.count_nonzero(r.score.floor_hit[c]))
@@ -46,7 +47,10 @@ def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
                     verdicts.append(v)
     e = np.concatenate(errors) if errors else np.zeros(0)
     out: dict[str, Any] = stats(e, n_truth)
-    out["floor_hit_rate"] = hits / covered if covered else None
+    # Floors: the share of scored truth points on the right floor, and the IPIN score (p75 of the error plus
+    # 15 m per floor of difference).
+    out["floor_hit"] = hits / covered if covered else None
+    out["ipin_score_m"] = ipin_score_m(np.concatenate(ipin)) if ipin else None
     # Honesty of the reported covariance: the share of scored truth points inside the estimate's 95 % ellipse.
     out["within_95_ellipse"] = in_ellipse / covered if covered else None
     # Convergence: among the walks with truth that late, the share whose error stays under SETTLED_M from
@@ -61,7 +65,8 @@ def _walk_entry(w: WalkRun, name: str) -> dict[str, Any]:
         s = r.score.stats()
     else:
         s = stats(np.zeros(0), w.n_truth)
-        s["floor_hit_rate"] = None
+        s["floor_hit"] = None
+        s["ipin_score_m"] = None
     entry: dict[str, Any] = {"walk": w.walk.id, "device": w.walk.device, "fold": w.fold}
     entry.update(s)
     entry["n_truth"] = w.n_truth
@@ -118,6 +123,9 @@ def to_json(ev: Evaluation) -> dict[str, Any]:
         "strategies": {name: strategy_result(ev, name) for name in ev.strategies},
         "dataset_path": str(ev.dataset.root),
         "layout": ev.dataset.layout,
+        # The floors of the truth points over all walks (more than one: a building; the tables add the floor
+        # rows).
+        "truth_floors": sorted({int(f) for w in ev.walks for f in np.asarray(w.truth_floor).reshape(-1)}),
         "devices": ev.dataset.devices,
         "version": __version__,
         "jobs": ev.jobs,
@@ -159,13 +167,19 @@ def _table_rows(result: dict[str, Any]) -> tuple[list[str], list[list[Any]]]:
             rows.append([group, label] + [stat_of(n, group, kind).get(key) for n in names])
         if kind == "overall":
             rows.append([group, "coverage"] + [stat_of(n, group, kind).get("coverage") for n in names])
+            if len(result.get("truth_floors", [])) > 1:  # a building: the floors and the IPIN score
+                rows.append([group, "floor hit"] + [stat_of(n, group, kind).get("floor_hit") for n in names])
+                rows.append([group, "IPIN score"] + [stat_of(n, group, kind).get("ipin_score_m") for n in names])
     return header, rows
+
+
+_SHARE_ROWS = ("coverage", "floor hit")
 
 
 def _fmt(v: Optional[float], key: str, digits: int) -> str:
     if v is None:
         return ""
-    if key == "coverage":
+    if key in _SHARE_ROWS:
         return f"{100 * v:.0f} %"
     return f"{v:.{digits}f}"
 
@@ -183,7 +197,7 @@ def table_markdown(result: dict[str, Any], digits: int = 1) -> str:
     for r in rows:
         group = r[0] if r[0] != prev else ""
         prev = r[0]
-        key = "coverage" if r[1] == "coverage" else "m"
+        key = r[1] if r[1] in _SHARE_ROWS else "m"
         cells = [_fmt(v, key, digits) or "-" for v in r[2:]]
         lines.append("| " + " | ".join([group, r[1]] + cells) + " |")
     lines.append("")
@@ -198,7 +212,7 @@ def table_csv(result: dict[str, Any]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for r in rows:
-        w.writerow(r[:2] + ["" if v is None else (f"{v:.4f}" if r[1] == "coverage" else f"{v:.3f}") for v in r[2:]])
+        w.writerow(r[:2] + ["" if v is None else (f"{v:.4f}" if r[1] in _SHARE_ROWS else f"{v:.3f}") for v in r[2:]])
     return buf.getvalue()
 
 

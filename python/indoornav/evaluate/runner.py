@@ -153,6 +153,21 @@ class _Task:
     config_toml: str
     reader: Reader
     map_builder: Optional[strat.MapBuilder]
+    # Protocol map: the site map file every walk is positioned against.
+    site_map_path: Optional[str] = None
+
+
+def _given_model(path: str, config: Any, config_toml: str) -> strat.FusionModel:
+    """The given site map (protocol map) as the engine strategies' model: no training walks, default step models."""
+    key = ("given", path, config_toml)
+    return _MAPS.get(key, lambda: strat.FusionModel([], config, strat.StepModels({}, {}), strat.open_site_map(path)))
+
+
+def _check_not_in_map(model: strat.FusionModel, walk: Walk) -> None:
+    """Protocol map: a walk the map was surveyed from would be scored against itself."""
+    names = {w["name"] for w in model.site_map.walks}
+    if walk.path.stem in names or walk.id in names:
+        raise ProtocolError(f"walk {walk.id} is one of the survey walks of the given site map; it cannot be a test walk")
 
 
 def _empty_truth(walk: Walk, fold: str) -> WalkRun:
@@ -191,7 +206,16 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
     if walk.id in fold.train_ids:  # protocols never produce this; refuse rather than score a leak
         raise ProtocolError(f"fold {fold.name}: test walk {walk.id} is in its own training set")
     site_map = None
-    if any(s.needs_map and s.trainer is None for s in task.strategies):
+    given = None
+    if task.site_map_path is not None:
+        try:
+            given = _given_model(task.site_map_path, config, task.config_toml)
+        except Exception as e:
+            run.map_error = f"opening the site map {task.site_map_path}: {_failure_reason(e)}"
+        if given is not None:
+            _check_not_in_map(given, walk)
+            site_map = given.site_map
+    elif any(s.needs_map and s.trainer is None for s in task.strategies):
         try:
             builder = task.map_builder or strat.build_map
             train = [LoadedWalk(w, task.reader) for w in fold.train]
@@ -204,7 +228,11 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
         r = StrategyRun(s.name)
         t0 = time.perf_counter()
         try:
-            if s.trainer is not None:
+            if task.site_map_path is not None and (s.trainer is not None or s.needs_map):
+                if given is None:
+                    raise strat.StrategyError(run.map_error or "no site map")
+                model = given if s.trainer is not None else given.site_map
+            elif s.trainer is not None:
                 # The strategy's own model, learnt from this fold's training walks only.
                 trainer = s.trainer
                 train = [LoadedWalk(w, task.reader) for w in fold.train]
@@ -277,13 +305,23 @@ def evaluate(
     map_builder: Optional[strat.MapBuilder] = None,
     progress: bool = True,
     progress_stream: Optional[TextIO] = None,
+    site_map_path: Optional[str] = None,
 ) -> Evaluation:
     """Runs ``strategy_names`` over every fold of ``protocol`` on ``dataset``.
 
     ``reader`` (default: the log readers, strict) and ``map_builder`` (default: the survey builder,
     :func:`indoornav.strategies.build_map`, used only when a selected strategy without a trainer of its own
-    takes a site map) are the two plug points besides the strategies.
+    takes a site map) are the two plug points besides the strategies. ``site_map_path`` is the map of protocol
+    ``map`` (required by it, refused by the others).
     """
+    if (protocol == "map") != (site_map_path is not None):
+        raise ProtocolError(
+            "protocol map positions every walk against a given site map: give it with --map SITE.db"
+            if protocol == "map"
+            else f"--map SITE.db goes with --protocol map, not {protocol} (which builds its maps per fold)"
+        )
+    if site_map_path is not None and not Path(site_map_path).is_file():
+        raise ProtocolError(f"--map {site_map_path}: no such file")
     if init not in strat.Init.KINDS:
         raise strat.StrategyError(f"unknown initialisation {init!r}; known: {', '.join(strat.Init.KINDS)}")
     init = "none" if init == "wifi" else init  # the old name of the start from nothing
@@ -298,7 +336,7 @@ def evaluate(
     config_toml = config.to_toml()
     reader = reader or default_reader
     tasks = [
-        _Task(i, f, w, tuple(specs), init, config_toml, reader, map_builder)
+        _Task(i, f, w, tuple(specs), init, config_toml, reader, map_builder, site_map_path)
         for i, (f, w) in enumerate((f, w) for f in folds for w in f.test)
     ]
     jobs = max(1, int(jobs) if jobs else (os.cpu_count() or 1))

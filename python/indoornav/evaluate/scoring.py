@@ -93,6 +93,8 @@ class WalkScore:
     in_ellipse_95: Optional[np.ndarray] = None
     # Time of the trajectory's first epoch, s (None: no epoch).
     first_estimate_s: Optional[float] = None
+    # (n,) int: floors between the estimate's floor and the truth's (0 where not covered).
+    floor_miss: Optional[np.ndarray] = None
 
     @property
     def within_95_ellipse_count(self) -> int:
@@ -125,18 +127,37 @@ class WalkScore:
         return self.error_m[self.covered]
 
     @property
-    def floor_hit_rate(self) -> Optional[float]:
+    def floor_hit_share(self) -> Optional[float]:
         n = int(np.count_nonzero(self.covered))
         return float(np.count_nonzero(self.floor_hit[self.covered])) / n if n else None
 
+    @property
+    def ipin_errors(self) -> np.ndarray:
+        """The IPIN competition's error at the covered truth points: the horizontal error plus
+        ``IPIN_FLOOR_PENALTY_M`` per floor of difference."""
+        miss = np.zeros(self.error_m.shape) if self.floor_miss is None else np.abs(self.floor_miss)
+        return (self.error_m + IPIN_FLOOR_PENALTY_M * miss)[self.covered]
+
     def stats(self) -> dict[str, Any]:
         out = stats(self.errors, self.n_truth)
-        out["floor_hit_rate"] = self.floor_hit_rate
+        out["floor_hit"] = self.floor_hit_share
+        out["ipin_score_m"] = ipin_score_m(self.ipin_errors)
         n = int(np.count_nonzero(self.covered))
         out["within_95_ellipse"] = self.within_95_ellipse_count / n if n and self.in_ellipse_95 is not None else None
         out["first_estimate_s"] = self.first_estimate_s
         out["settled_after_s"] = self.settled_after_s()
         return out
+
+
+# The IPIN competitions add this much to a point's error for every floor the estimate is off by.
+IPIN_FLOOR_PENALTY_M = 15.0
+
+
+def ipin_score_m(ipin_errors: np.ndarray) -> Optional[float]:
+    """The IPIN competition score: p75 of the errors with the floor penalty (None: nothing scored). The
+    percentile is the same linear interpolation as every other pNN here."""
+    e = np.asarray(ipin_errors, dtype=float)
+    return float(np.percentile(e, 75)) if e.size else None
 
 
 def _sorted_truth(truth_t_s, truth_xy_m, truth_floor):
@@ -160,11 +181,13 @@ def score(traj: Trajectory, truth_t_s, truth_xy_m, truth_floor=None) -> WalkScor
     if len(traj.t_s) and t.size:
         est_floor = nearest_values(traj.t_s, traj.floor, t)
         floor_hit = covered & (est_floor == fl)
+        floor_miss = np.where(covered, np.asarray(est_floor, dtype=np.int64) - fl.astype(np.int64), 0)
     else:
         floor_hit = np.zeros(t.shape, dtype=bool)
+        floor_miss = np.zeros(t.shape, dtype=np.int64)
     in_ellipse = _inside_ellipse_95(traj, t, np.column_stack([ex - xy[:, 0], ey - xy[:, 1]]), covered)
     first = float(traj.t_s[0]) if len(traj.t_s) else None
-    return WalkScore(t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit, in_ellipse, first)
+    return WalkScore(t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit, in_ellipse, first, floor_miss)
 
 
 def _inside_ellipse_95(traj: Trajectory, t: np.ndarray, err_xy: np.ndarray, covered: np.ndarray) -> np.ndarray:

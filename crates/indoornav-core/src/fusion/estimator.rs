@@ -60,6 +60,10 @@ pub trait Estimator: Send + Sync {
         true
     }
 
+    /// The floor tracker moved the walker to `floor` (stairs and lifts are vertical: the horizontal state
+    /// stays). A single-hypothesis filter holds no floor of its own.
+    fn move_to_floor(&mut self, _floor: i32) {}
+
     /// What a particle filter did (resamplings, injections), for the diagnostics.
     fn particle_stats(&self) -> Option<ParticleStats> {
         None

@@ -156,19 +156,39 @@ pub struct WifiStartInput<'a> {
     pub heading: Option<(f64, f64)>,
     /// Floor of the start when no RP says otherwise.
     pub floor: i32,
+    /// Only the RPs of this floor count (a map of several floors, once the floor tracker knows the floor).
+    pub only_floor: Option<i32>,
 }
 
 impl WifiStartInput<'_> {
     /// The best (smallest) distance, dB (infinite without RPs).
     fn best_db(&self) -> f64 {
-        self.rms_db.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min)
+        (0..self.rms_db.len())
+            .filter(|&rp| self.counts(rp))
+            .map(|rp| self.rms_db[rp])
+            .filter(|v| v.is_finite())
+            .fold(f64::INFINITY, f64::min)
     }
 
-    /// The likelihood of each RP relative to the best one.
+    /// Whether RP `rp` takes part (its floor is the one asked for, when one is).
+    fn counts(&self, rp: usize) -> bool {
+        self.only_floor.is_none_or(|f| self.radio.rp_floor(rp) == f)
+    }
+
+    /// The likelihood of each RP relative to the best one (0 for the RPs that do not take part).
     fn rp_weights(&self) -> Vec<f64> {
         let best = self.best_db();
         let s = self.rms_sigma_db;
-        self.rms_db.iter().map(|d| if d.is_finite() { (-0.5 * ((d - best) / s).powi(2)).exp() } else { 0.0 }).collect()
+        (0..self.rms_db.len())
+            .map(|rp| {
+                let d = self.rms_db[rp];
+                if d.is_finite() && self.counts(rp) {
+                    (-0.5 * ((d - best) / s).powi(2)).exp()
+                } else {
+                    0.0
+                }
+            })
+            .collect()
     }
 }
 
@@ -381,6 +401,13 @@ impl ParticleFilter {
     /// The floor of the dominant hypothesis.
     pub fn floor(&self) -> i32 {
         self.summary.floor
+    }
+
+    /// Puts every particle on `floor`, where it is (the floor tracker's change: stairs and lifts are
+    /// vertical).
+    pub fn set_floor(&mut self, floor: i32) {
+        self.floor.iter_mut().for_each(|f| *f = floor);
+        self.summarise();
     }
 
     /// Multiplies the weights by `self.lik` (each at least `floor_ratio` of the largest), renormalises, and
@@ -704,6 +731,10 @@ impl ParticleFilter {
 impl Estimator for ParticleFilter {
     fn t_s(&self) -> f64 {
         self.t_s
+    }
+
+    fn move_to_floor(&mut self, floor: i32) {
+        self.set_floor(floor);
     }
 
     fn position_m(&self) -> [f64; 2] {

@@ -376,13 +376,13 @@ impl Engine {
         self.last_wifi_scan_s = t_s;
         self.links.clear();
         let fix = loc.locate(self.map.radio(), t_s, scan, &self.links);
+        self.track_floor(t_s, &fix);
         let position = fix.accepted.then_some(fix.position).flatten();
         let Some(p) = position else {
             self.record(Self::wifi_record(&fix, false, fix.reason));
             return true;
         };
         self.last_wifi_fix = Some((t_s, [p.x_m, p.y_m]));
-        self.vote_floor(p.floor);
         // The fix with its own uncertainty (the locator's, never below `wifi.min_sigma_m`): the thesis's fixed
         // WiFi sigma is a weight against dead reckoning, and there is none now. The gate: three standard
         // deviations of the predicted innovation, at least the configured one.

@@ -27,6 +27,7 @@ use crate::attitude::GyroBiasPrior;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::filter::FilterInit;
+use crate::floor::FloorTracker;
 use crate::pdr::{Step, StepModel};
 use crate::trajectory::{Epoch, EpochKind, FixRecord, FixSource, Trajectory};
 use crate::wifi::{ProfileLink, WifiLocator};
@@ -50,9 +51,15 @@ pub struct Engine {
     estimator: Option<Box<dyn Estimator>>,
     /// The walking heading of the last step the estimator took, radians.
     prev_heading_rad: f64,
-    /// The floor everything is on: the start's, then what three accepted WiFi fixes in a row agree on.
+    /// The floor everything is on: the start's, then the floor tracker's.
     floor: i32,
-    floor_votes: [Option<i32>; 3],
+    /// The floor tracker (WiFi floor likelihoods, barometric changes); it decides only on maps of several
+    /// floors.
+    floors: FloorTracker,
+    multi_floor: bool,
+    floor_lik: Vec<(i32, f64)>,
+    /// Time of the scan `rp_rms_db` was computed for.
+    rms_scan_t_s: f64,
     odometry: Odometry,
     links: Vec<ProfileLink>,
     /// The last scan's fingerprint distance to every RP (for an estimator that weighs hypotheses by them).
@@ -117,6 +124,9 @@ impl Engine {
             None => None,
         };
         let first_floor = map.floors().first().copied().unwrap_or(0);
+        let mapped_floors = crate::floor::wifi::mapped_floors(map.radio());
+        let multi_floor = mapped_floors.len() > 1;
+        let floors = FloorTracker::new(&mapped_floors, init.map(|p| p.floor), &cfg.floor);
         let (start, floor, start_t_s) = match init {
             Some(p) => (Start::Pose(p), p.floor, p.t_s),
             None if plan.runs_estimator && plan.estimator == EstimatorKind::Particle => {
@@ -140,7 +150,10 @@ impl Engine {
             estimator: None,
             prev_heading_rad: 0.0,
             floor,
-            floor_votes: [None; 3],
+            floors,
+            multi_floor,
+            floor_lik: Vec::new(),
+            rms_scan_t_s: f64::NAN,
             odometry: Odometry::default(),
             links: Vec::new(),
             rp_rms_db: Vec::new(),
@@ -432,7 +445,7 @@ impl Engine {
         self.prev_heading_rad = init.heading_rad;
         self.start = Start::Done;
         self.start_t_s = init.t_s;
-        self.floor = init.floor;
+        self.floor = if self.multi_floor { self.floors.floor().unwrap_or(init.floor) } else { init.floor };
         self.diag.started_at_s = Some(init.t_s);
         self.diag.start = kind;
         self.diag.heading_offset_rad = self.front.heading_offset_rad();

@@ -29,16 +29,77 @@ impl Engine {
         let Some(loc) = self.wifi.as_mut() else { return };
         let fix = loc.locate(self.map.radio(), t_s, scan, &self.links);
         self.odometry.scan(t_s, self.cfg.wifi.profile_max_scans_count);
+        self.track_floor(t_s, &fix);
         if let (true, Some(p)) = (fix.accepted, fix.position) {
             self.last_wifi_fix = Some((t_s, [p.x_m, p.y_m]));
-            self.vote_floor(p.floor);
         }
         if matches!(self.start, Start::FirstScan) {
             self.start_from_scan(t_s, &fix);
         } else if starting {
+            let fix = self.on_floor(fix);
             self.wifi_before_start(t_s, &fix);
         } else if !self.scan_into_estimator(t_s, &fix) {
+            let fix = self.on_floor(fix);
             self.wifi_fix(t_s, &fix);
+        }
+    }
+
+    /// The floor tracker takes the scan (on a map of several floors): each floor's likelihood from the
+    /// scan's distances to every RP, which stay for the particle filter.
+    pub(super) fn track_floor(&mut self, t_s: f64, fix: &WifiFix) {
+        if !self.multi_floor || !Self::scan_is_usable(fix) {
+            return;
+        }
+        let Some(loc) = self.wifi.as_mut() else { return };
+        loc.distances_to_rps(self.map.radio(), &mut self.rp_rms_db);
+        self.rms_scan_t_s = t_s;
+        let sigma_db = self.likelihood_shape().0;
+        crate::floor::wifi::scan_floor_likelihoods(
+            self.map.radio(),
+            &self.rp_rms_db,
+            sigma_db,
+            self.cfg.floor.wifi_outlier_ratio,
+            &mut self.floor_lik,
+        );
+        self.floors.observe_scan(&self.floor_lik);
+        self.apply_tracked_floor();
+    }
+
+    /// Moves everything onto the tracker's floor when it changed.
+    pub(super) fn apply_tracked_floor(&mut self) {
+        let Some(f) = self.floors.floor() else { return };
+        if f != self.floor {
+            self.floor = f;
+            self.diag.floor_changes += 1;
+            if let Some(est) = self.estimator.as_mut() {
+                est.move_to_floor(f);
+            }
+        }
+    }
+
+    /// A fix of a filter that takes fixes, refused when it lies on another floor than the tracker's (a
+    /// map of several floors): a floor's positions come from that floor's map.
+    fn on_floor(&self, fix: WifiFix) -> WifiFix {
+        match fix.position {
+            Some(p)
+                if self.multi_floor
+                    && fix.accepted
+                    && p.floor != self.floor
+                    && self.plan.wifi == WifiUse::IntoEstimator =>
+            {
+                WifiFix { accepted: false, reason: Reason::OtherFloor, ..fix }
+            }
+            _ => fix,
+        }
+    }
+
+    /// The current floor, when a map of several floors knows it: the only floor whose RPs the particle
+    /// filter weighs by.
+    fn only_floor(&self) -> Option<i32> {
+        if self.multi_floor {
+            self.floors.floor()
+        } else {
+            None
         }
     }
 
@@ -79,12 +140,16 @@ impl Engine {
 
     /// The scan's distances to every RP, when it is usable.
     fn scan_input(&mut self, fix: &WifiFix) -> bool {
-        self.rp_rms_db.clear();
         if !Self::scan_is_usable(fix) {
+            self.rp_rms_db.clear();
             return false;
         }
-        if let Some(loc) = self.wifi.as_mut() {
-            loc.distances_to_rps(self.map.radio(), &mut self.rp_rms_db);
+        // The floor tracker computed them for this scan already.
+        if self.rms_scan_t_s != fix.t_s {
+            self.rp_rms_db.clear();
+            if let Some(loc) = self.wifi.as_mut() {
+                loc.distances_to_rps(self.map.radio(), &mut self.rp_rms_db);
+            }
         }
         !self.rp_rms_db.is_empty()
     }
@@ -97,7 +162,7 @@ impl Engine {
             return self.record(Self::wifi_record(fix, false, reason));
         }
         let heading = self.compass_heading(t_s);
-        let floor = fix.position.map_or(self.floor, |p| p.floor);
+        let floor = self.only_floor().or(fix.position.map(|p| p.floor)).unwrap_or(self.floor);
         let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
         let input = WifiStartInput {
             t_s,
@@ -107,6 +172,7 @@ impl Engine {
             expected_likelihood,
             heading,
             floor,
+            only_floor: self.only_floor(),
         };
         let Ok(pf) = ParticleFilter::from_wifi(&input, &self.cfg.particle, &self.cfg.filter, self.map.walkable())
         else {
@@ -144,6 +210,14 @@ impl Engine {
             self.record(Self::wifi_record(fix, false, reason));
             return true;
         }
+        // On a map of several floors, a scan the current floor's map explains no better than the outlier
+        // floor (the best RP anywhere is on another floor, far better) says nothing about where on this
+        // floor the walker is: the part of the floor it was taken in was not surveyed.
+        let here = self.floor_lik.iter().find(|e| e.0 == self.floor).map_or(1.0, |e| e.1);
+        if self.multi_floor && here <= self.cfg.floor.wifi_outlier_ratio {
+            self.record(Self::wifi_record(fix, false, Reason::OtherFloor));
+            return true;
+        }
         let heading = self.compass_heading(t_s);
         let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
         let input = WifiStartInput {
@@ -154,6 +228,7 @@ impl Engine {
             expected_likelihood,
             heading,
             floor: self.floor,
+            only_floor: self.only_floor(),
         };
         let Some(est) = self.estimator.as_mut() else { return false };
         match est.observe_wifi_scan(&input) {
@@ -166,14 +241,6 @@ impl Engine {
             None => self.record(Self::wifi_record(fix, false, Reason::NoMatchingRp)),
         }
         true
-    }
-
-    /// The floor changes when three accepted WiFi fixes in a row agree on another one.
-    pub(super) fn vote_floor(&mut self, floor: i32) {
-        self.floor_votes = [self.floor_votes[1], self.floor_votes[2], Some(floor)];
-        if self.floor_votes.iter().all(|f| *f == Some(floor)) {
-            self.floor = floor;
-        }
     }
 
     pub(super) fn wifi_record(fix: &WifiFix, used: bool, reason: Reason) -> FixRecord {
