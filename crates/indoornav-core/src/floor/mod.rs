@@ -9,6 +9,9 @@
 //! miscount), also onto floors the map has no radio map for. WiFi then only says which floor the walk is
 //! on as a whole; the barometer says when it changes. See `docs/algorithms/floors.md`.
 
+pub mod baro;
+#[cfg(test)]
+mod baro_tests;
 pub mod wifi;
 
 use serde::{Deserialize, Serialize};

@@ -891,6 +891,7 @@ mod tests {
             expected_likelihood: 0.75,
             heading: None,
             floor: 0,
+            only_floor: None,
         }
     }
 
