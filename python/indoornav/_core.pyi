@@ -28,6 +28,11 @@ def check_site_map(site_map: SiteMap, recording: Recording, config: Optional[Con
     (or none of the log's APs); else ``{map_site, log_site, log_aps, shared_aps, ap_overlap_ratio, warnings}``."""
     ...
 
+def baro_floor_changes(recording: Recording, config: Optional[Config] = None) -> dict[str, Any]:
+    """The recording's barometer through the floor-change detector: ``{t_s, altitude_m, changes}``; each change
+    ``{start_t_s, end_t_s, confirmed_t_s, altitude_change_m, floors_changed, kind, steps_count}``."""
+    ...
+
 def survey_floor_check(site_map: SiteMap, config: Optional[Config] = None) -> list[dict[str, Any]]:
     """Leave-one-walk-out floor classification inside the map's survey: per survey walk ``{walk, floor, scans,
     scan_hits, tracked_hits, walk_floor}`` (its scans against the other walks' RPs; single scans, the floor

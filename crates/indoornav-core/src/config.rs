@@ -254,6 +254,7 @@ mod tests {
             "_mps2_per_s",
             "_hpa",
             "_seed",
+            "_probability",
         ];
         let unitless_prefixes = ["use_", "enable_", "min_", "max_", "k_", "n_"];
         fn walk(t: &Table, prefix: &str, out: &mut Vec<String>) {

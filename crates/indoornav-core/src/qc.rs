@@ -117,9 +117,6 @@ pub enum Reason {
     Level2Far,
     /// Threshold rule: no estimate to measure the distance against.
     Level2NoReference,
-    /// The fix is on another floor than the one the floor tracker reports (WiFi and barometer): a floor's
-    /// positions come from that floor's map.
-    OtherFloor,
     /// An innovation computed without an update ([`PositionFilter::preview`]).
     Preview,
 
@@ -133,7 +130,7 @@ pub enum Reason {
 
 impl Reason {
     /// Every reason, in declaration order (for documentation, bindings and tests).
-    pub const ALL: [Reason; 49] = [
+    pub const ALL: [Reason; 48] = [
         Reason::Accepted,
         Reason::RadioMapTooSmall,
         Reason::InvalidTime,
@@ -179,7 +176,6 @@ impl Reason {
         Reason::Level2Scaled,
         Reason::Level2Far,
         Reason::Level2NoReference,
-        Reason::OtherFloor,
         Reason::Preview,
         Reason::BeforeStart,
         Reason::GateRefitFromWifi,
@@ -270,7 +266,6 @@ impl Reason {
             Reason::Level2Scaled => "level2_scaled",
             Reason::Level2Far => "level2_far",
             Reason::Level2NoReference => "level2_no_reference",
-            Reason::OtherFloor => "other_floor",
             Reason::Preview => "preview",
             Reason::BeforeStart => "before_start",
             Reason::GateRefitFromWifi => "gate_refit_from_wifi",

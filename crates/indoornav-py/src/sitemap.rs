@@ -362,8 +362,27 @@ fn survey_floor_check<'py>(
     crate::marshal::to_py(py, &checks)
 }
 
+/// The barometer of a recording through the floor-change detector (`indoornav_core::floor::baro`):
+/// `{t_s, altitude_m, changes}`, each change a dict (start, end and confirmation times, altitude change,
+/// floors at `floor.baro.floor_height_m`, kind, steps).
+#[pyfunction]
+#[pyo3(signature = (recording, config = None))]
+fn baro_floor_changes<'py>(
+    py: Python<'py>,
+    recording: &crate::recording::PyRecording,
+    config: Option<&crate::config::PyConfig>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
+    let rec = &recording.inner;
+    let track = py
+        .detach(|| indoornav_core::floor::baro::recording_floor_changes(rec, &cfg))
+        .map_err(crate::errors::core_err)?;
+    crate::marshal::to_py(py, &track)
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySiteMap>()?;
+    m.add_function(wrap_pyfunction!(baro_floor_changes, m)?)?;
     m.add_function(wrap_pyfunction!(survey_floor_check, m)?)?;
     m.add_function(wrap_pyfunction!(check_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(read_site_map, m)?)?;

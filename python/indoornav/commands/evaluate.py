@@ -53,6 +53,14 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="SITE.db",
         help="protocol map: the site map (indoornav survey --out) every walk is positioned against",
     )
+    p.add_argument(
+        "--test-every",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run only every N-th test walk of the protocol, each with its fold's map (a quick look at a large "
+        "dataset; default 1: all)",
+    )
     p.add_argument("--init", choices=list(strat.Init.KINDS), default="truth", help="initialisation (default truth)")
     _cli.add_json(p, "the result (docs/schemas/evaluate.schema.json)")
     p.add_argument("--report", metavar="DIR", help="write the HTML report (index.html) and the tables into DIR")
@@ -126,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         reader=reader,
         site_map_path=args.map,
+        test_every=args.test_every,
     )
     result = to_json(ev)
     print(table_markdown(result), end="", file=_cli.text_stream(args))

@@ -125,6 +125,7 @@ def to_json(ev: Evaluation) -> dict[str, Any]:
         "layout": ev.dataset.layout,
         # The floors of the truth points over all walks (more than one: a building; the tables add the floor
         # rows).
+        "test_every": ev.test_every,
         "truth_floors": sorted({int(f) for w in ev.walks for f in np.asarray(w.truth_floor).reshape(-1)}),
         "devices": ev.dataset.devices,
         "version": __version__,

@@ -278,6 +278,8 @@ class Evaluation:
     config_toml: str
     jobs: int
     elapsed_s: float
+    # Every test_every-th test walk of the protocol was run (1: all of them).
+    test_every: int = 1
 
     @property
     def failures(self) -> list[dict[str, str]]:
@@ -306,14 +308,18 @@ def evaluate(
     progress: bool = True,
     progress_stream: Optional[TextIO] = None,
     site_map_path: Optional[str] = None,
+    test_every: int = 1,
 ) -> Evaluation:
     """Runs ``strategy_names`` over every fold of ``protocol`` on ``dataset``.
 
     ``reader`` (default: the log readers, strict) and ``map_builder`` (default: the survey builder,
     :func:`indoornav.strategies.build_map`, used only when a selected strategy without a trainer of its own
     takes a site map) are the two plug points besides the strategies. ``site_map_path`` is the map of protocol
-    ``map`` (required by it, refused by the others).
+    ``map`` (required by it, refused by the others). ``test_every`` > 1 runs only every that many-th test walk
+    (in fold order) of the protocol, with its fold's map unchanged: a quick look at a large dataset.
     """
+    if int(test_every) < 1:
+        raise ProtocolError(f"--test-every must be 1 or more, not {test_every}")
     if (protocol == "map") != (site_map_path is not None):
         raise ProtocolError(
             "protocol map positions every walk against a given site map: give it with --map SITE.db"
@@ -335,10 +341,13 @@ def evaluate(
     config = config if config is not None else Config.default()
     config_toml = config.to_toml()
     reader = reader or default_reader
+    pairs = [(f, w) for f in folds for w in f.test][:: int(test_every)]
     tasks = [
         _Task(i, f, w, tuple(specs), init, config_toml, reader, map_builder, site_map_path)
-        for i, (f, w) in enumerate((f, w) for f in folds for w in f.test)
+        for i, (f, w) in enumerate(pairs)
     ]
+    tested = {f.name for f, _ in pairs}
+    folds = [f for f in folds if f.name in tested]
     jobs = max(1, int(jobs) if jobs else (os.cpu_count() or 1))
     bar = Progress(len(tasks), f"evaluate {dataset.name} {protocol}", progress_stream, progress)
     results: dict[int, WalkRun] = {}
@@ -377,5 +386,14 @@ def evaluate(
                 raise
     walks = [results[i] for i in range(len(tasks))]
     return Evaluation(
-        dataset, protocol, init, list(strategy_names), folds, walks, config_toml, jobs, time.monotonic() - t0
+        dataset,
+        protocol,
+        init,
+        list(strategy_names),
+        folds,
+        walks,
+        config_toml,
+        jobs,
+        time.monotonic() - t0,
+        int(test_every),
     )

@@ -9,7 +9,7 @@
 //! altitude by about 1 m in 10-20 min, two orders of magnitude slower than stairs or a lift.
 //!
 //! [`BaroFloorDetector`] is the streaming form (one sample at a time, changes confirmed
-//! [`BaroConfig::baro_level_min_s`] after the altitude is level again); [`detect_floor_changes`] runs the same
+//! [`BaroConfig::level_min_s`] after the altitude is level again); [`detect_floor_changes`] runs the same
 //! detector over whole series.
 
 use std::collections::VecDeque;
@@ -37,7 +37,7 @@ const EDGE_FRACTION: f64 = 0.1;
 /// The detector never keeps more history than this, whatever happens (a bound on memory, not a threshold).
 const MAX_HISTORY_S: f64 = 900.0;
 
-/// `[floor]` (barometer part): thresholds of the barometric floor-change detector.
+/// `[floor.baro]`: thresholds of the barometric floor-change detector.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BaroConfig {
@@ -47,56 +47,47 @@ pub struct BaroConfig {
     pub floor_height_m: f64,
     /// Window of the moving median on the altitude, s. The phone barometer has about 0.1 m of noise per
     /// sample at 10 Hz; 1 s of median takes it to a few centimetres and adds 0.5 s of lag.
-    pub baro_smoothing_s: f64,
+    pub smoothing_s: f64,
     /// Window over which the vertical speed (least-squares slope of the smoothed altitude) is measured, s.
-    pub baro_rate_window_s: f64,
+    pub rate_window_s: f64,
     /// Faster than this the altitude is *moving*, m/s. Stairs climb 0.15-0.4 m/s, lifts 0.5-2.5 m/s,
     /// escalators about 0.25 m/s; weather and air conditioning drift about 0.002 m/s.
-    pub baro_level_max_rate_mps: f64,
+    pub level_max_rate_mps: f64,
     /// How long the altitude must stay level before a stretch counts as a level (and a pending change is
     /// confirmed), s. Shorter pauses (a stair landing) belong to the change.
-    pub baro_level_min_s: f64,
+    pub level_min_s: f64,
     /// The level before a change is the median of at most this much of the level stretch's end, s.
-    pub baro_level_median_s: f64,
+    pub level_median_s: f64,
     /// A change is a floor change when the levels on either side differ by at least this share of
     /// `floor_height_m`.
-    pub baro_change_min_fraction: f64,
+    pub min_change_floor_ratio: f64,
     /// Longest time one floor of altitude may take, s (a change of n floors may take n times this). Slower
     /// altitude changes are drift, not floor changes.
-    pub baro_change_max_s_per_floor: f64,
+    pub change_max_per_floor_s: f64,
     /// A change with at least this many PDR steps per second during it is `Stairs`, else `Lift`, Hz. People
     /// on stairs make 1-2 steps/s; in a lift only a step or two at the doors.
-    pub baro_stairs_min_step_rate_hz: f64,
+    pub stairs_min_step_rate_hz: f64,
 }
 
 impl Default for BaroConfig {
+    /// The compiled-in defaults (`[floor.baro]` of `configs/default.toml`).
     fn default() -> Self {
-        BaroConfig {
-            floor_height_m: 4.0,
-            baro_smoothing_s: 1.0,
-            baro_rate_window_s: 3.0,
-            baro_level_max_rate_mps: 0.1,
-            baro_level_min_s: 3.0,
-            baro_level_median_s: 5.0,
-            baro_change_min_fraction: 0.6,
-            baro_change_max_s_per_floor: 60.0,
-            baro_stairs_min_step_rate_hz: 0.5,
-        }
+        crate::config::Config::default().floor.baro
     }
 }
 
 impl BaroConfig {
-    /// Checks every value; the error names the dotted key (`floor.baro_smoothing_s`).
+    /// Checks every value; the error names the dotted key (`floor.baro.smoothing_s`).
     pub fn validate(&self) -> Result<()> {
-        check_range("floor.floor_height_m", self.floor_height_m, 1.5, 15.0)?;
-        check_range("floor.baro_smoothing_s", self.baro_smoothing_s, 0.05, 10.0)?;
-        check_range("floor.baro_rate_window_s", self.baro_rate_window_s, 0.3, 30.0)?;
-        check_range("floor.baro_level_max_rate_mps", self.baro_level_max_rate_mps, 0.005, 1.0)?;
-        check_range("floor.baro_level_min_s", self.baro_level_min_s, 0.2, 60.0)?;
-        check_range("floor.baro_level_median_s", self.baro_level_median_s, 0.2, 120.0)?;
-        check_range("floor.baro_change_min_fraction", self.baro_change_min_fraction, 0.1, 1.0)?;
-        check_range("floor.baro_change_max_s_per_floor", self.baro_change_max_s_per_floor, 2.0, 600.0)?;
-        check_range("floor.baro_stairs_min_step_rate_hz", self.baro_stairs_min_step_rate_hz, 0.01, 5.0)?;
+        check_range("floor.baro.floor_height_m", self.floor_height_m, 1.5, 15.0)?;
+        check_range("floor.baro.smoothing_s", self.smoothing_s, 0.05, 10.0)?;
+        check_range("floor.baro.rate_window_s", self.rate_window_s, 0.3, 30.0)?;
+        check_range("floor.baro.level_max_rate_mps", self.level_max_rate_mps, 0.005, 1.0)?;
+        check_range("floor.baro.level_min_s", self.level_min_s, 0.2, 60.0)?;
+        check_range("floor.baro.level_median_s", self.level_median_s, 0.2, 120.0)?;
+        check_range("floor.baro.min_change_floor_ratio", self.min_change_floor_ratio, 0.1, 1.0)?;
+        check_range("floor.baro.change_max_per_floor_s", self.change_max_per_floor_s, 2.0, 600.0)?;
+        check_range("floor.baro.stairs_min_step_rate_hz", self.stairs_min_step_rate_hz, 0.01, 5.0)?;
         Ok(())
     }
 }
@@ -113,7 +104,7 @@ pub enum FloorChangeKind {
 }
 
 /// One confirmed floor change.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct FloorChange {
     /// When the altitude had left the old level (by a tenth of the step), seconds from the recording start.
     pub start_t_s: f64,
@@ -127,16 +118,29 @@ pub struct FloorChange {
     pub kind: FloorChangeKind,
     /// PDR steps between `start_t_s` and `end_t_s`.
     pub steps_count: usize,
+    /// When the streaming detector confirmed it (the new level had lasted `level_min_s`), seconds: what a
+    /// real-time user waits for.
+    pub confirmed_t_s: f64,
+}
+
+/// The barometer of a recording: its pressure series and the steps the engine's front end detects in it
+/// ([`crate::fusion::replay_steps`], default step model) through [`detect_floor_changes`] with
+/// `cfg.floor.baro`. Errors: no pressure samples, a recording without accelerometer or gyroscope, a bad
+/// sample.
+pub fn recording_floor_changes(rec: &crate::recording::Recording, cfg: &crate::config::Config) -> Result<BaroTrack> {
+    let steps = crate::fusion::replay_steps(rec, cfg, None)?;
+    let step_t_s: Vec<f64> = steps.iter().map(|s| s.event.t_s).collect();
+    detect_floor_changes(&rec.pressure_hpa.t_s, &rec.pressure_hpa.value, &step_t_s, &cfg.floor.baro)
 }
 
 /// What [`detect_floor_changes`] gives: the smoothed relative altitude at every pressure sample and the
 /// floor changes.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct BaroTrack {
     /// Pressure sample times, seconds from the recording start.
     pub t_s: Vec<f64>,
     /// Smoothed altitude relative to the first pressure sample, m (causal: lags by half
-    /// `baro_smoothing_s`).
+    /// `smoothing_s`).
     pub altitude_m: Vec<f64>,
     /// The floor changes in time order.
     pub changes: Vec<FloorChange>,
@@ -176,9 +180,9 @@ struct Anchor {
 }
 
 /// Streaming barometric floor-change detector. Push pressure samples (and PDR step times) in time order;
-/// take the changes as they are confirmed. Latency: a change is confirmed `baro_level_min_s` after the
+/// take the changes as they are confirmed. Latency: a change is confirmed `level_min_s` after the
 /// smoothed altitude is level again, which with the speed window and the median is about
-/// `baro_level_min_s + baro_rate_window_s / 2 + baro_smoothing_s / 2` (5 s with the defaults) after the
+/// `level_min_s + rate_window_s / 2 + smoothing_s / 2` (5 s with the defaults) after the
 /// walker arrives.
 #[derive(Clone, Debug)]
 pub struct BaroFloorDetector {
@@ -234,12 +238,12 @@ impl BaroFloorDetector {
         self.last_t_s = Some(t_s);
         let p0 = *self.p0_hpa.get_or_insert(pressure_hpa);
         self.raw.push_back((t_s, altitude_from_pressure_m(pressure_hpa, p0)));
-        while self.raw.front().is_some_and(|&(t, _)| t <= t_s - self.cfg.baro_smoothing_s) {
+        while self.raw.front().is_some_and(|&(t, _)| t <= t_s - self.cfg.smoothing_s) {
             self.raw.pop_front();
         }
         let mut window: Vec<f64> = self.raw.iter().map(|&(_, h)| h).collect();
         let alt_m = median_in_place(&mut window).unwrap_or(0.0);
-        let moving = self.vertical_speed_mps(t_s, alt_m).abs() > self.cfg.baro_level_max_rate_mps;
+        let moving = self.vertical_speed_mps(t_s, alt_m).abs() > self.cfg.level_max_rate_mps;
         self.hist.push_back(Smoothed { t_s, alt_m, moving });
         self.advance(t_s, alt_m, moving);
         self.prune(t_s);
@@ -263,7 +267,7 @@ impl BaroFloorDetector {
         Ok(())
     }
 
-    /// The end of the data: a change whose new level has begun but is shorter than `baro_level_min_s` is
+    /// The end of the data: a change whose new level has begun but is shorter than `level_min_s` is
     /// confirmed on what there is (a walk may end on arrival). A walk ending while the altitude still moves
     /// gives no change.
     pub fn finish(&mut self) {
@@ -283,6 +287,16 @@ impl BaroFloorDetector {
     /// The current smoothed altitude relative to the first pressure sample, m; `None` before any sample.
     pub fn altitude_m(&self) -> Option<f64> {
         self.hist.back().map(|s| s.alt_m)
+    }
+
+    /// While the altitude is moving away from the last level (a change may be under way, not yet
+    /// confirmed): the smoothed altitude now minus that level's, m. `None` while level.
+    pub fn pending_change_m(&self) -> Option<f64> {
+        let a = self.anchor?;
+        if !self.pending || a.open {
+            return None;
+        }
+        Some(self.altitude_m()? - a.alt_m)
     }
 
     /// Pressure samples refused so far.
@@ -316,11 +330,11 @@ impl BaroFloorDetector {
     /// Least-squares slope of the smoothed altitude over the speed window ending with the new sample, m/s;
     /// zero until the window is half full (the first samples count as level).
     fn vertical_speed_mps(&self, t_s: f64, alt_m: f64) -> f64 {
-        let from = t_s - self.cfg.baro_rate_window_s;
+        let from = t_s - self.cfg.rate_window_s;
         let pts = self.hist.iter().rev().take_while(|s| s.t_s >= from).map(|s| (s.t_s, s.alt_m));
         let pts: Vec<(f64, f64)> = std::iter::once((t_s, alt_m)).chain(pts).collect();
         let span = t_s - pts.last().map_or(t_s, |p| p.0);
-        if pts.len() < 3 || span < 0.5 * self.cfg.baro_rate_window_s {
+        if pts.len() < 3 || span < 0.5 * self.cfg.rate_window_s {
             return 0.0;
         }
         let n = pts.len() as f64;
@@ -354,7 +368,7 @@ impl BaroFloorDetector {
             if self.prev_moving {
                 self.level_start_t_s = t_s;
             }
-            if self.pending && t_s - self.level_start_t_s >= self.cfg.baro_level_min_s {
+            if self.pending && t_s - self.level_start_t_s >= self.cfg.level_min_s {
                 self.resolve(self.level_start_t_s, t_s);
                 self.pending = false;
             }
@@ -373,9 +387,9 @@ impl BaroFloorDetector {
     /// fresh (a sub-threshold move since it may be the first half of a floor change with a pause).
     fn close_level(&mut self, end_t_s: f64) {
         let Some(a) = self.anchor else { return };
-        let stale = end_t_s - a.end_t_s > self.cfg.baro_change_max_s_per_floor;
+        let stale = end_t_s - a.end_t_s > self.cfg.change_max_per_floor_s;
         if a.open || stale {
-            let from = self.level_start_t_s.max(end_t_s - self.cfg.baro_level_median_s);
+            let from = self.level_start_t_s.max(end_t_s - self.cfg.level_median_s);
             let alt_m = self.level_median_m(from, end_t_s).unwrap_or(a.alt_m);
             self.anchor = Some(Anchor { alt_m, end_t_s, open: false });
         }
@@ -389,8 +403,8 @@ impl BaroFloorDetector {
         let open_here = Anchor { alt_m: new_alt_m, end_t_s: now_t_s, open: true };
         let h = self.cfg.floor_height_m;
         let step_m = new_alt_m - a.alt_m;
-        if step_m.abs() < self.cfg.baro_change_min_fraction * h {
-            if level_start_t_s - a.end_t_s > self.cfg.baro_change_max_s_per_floor {
+        if step_m.abs() < self.cfg.min_change_floor_ratio * h {
+            if level_start_t_s - a.end_t_s > self.cfg.change_max_per_floor_s {
                 self.anchor = Some(open_here);
             }
             return;
@@ -398,17 +412,14 @@ impl BaroFloorDetector {
         self.anchor = Some(open_here);
         let (start_t_s, end_t_s) = self.edges(a, step_m, level_start_t_s, now_t_s);
         let floors_f = step_m.abs() / h;
-        if end_t_s - start_t_s > self.cfg.baro_change_max_s_per_floor * floors_f.max(1.0) {
+        if end_t_s - start_t_s > self.cfg.change_max_per_floor_s * floors_f.max(1.0) {
             // Too slow for a floor change: drift; the new level is the reference from now on.
             return;
         }
         let steps_count = self.steps_t_s.iter().filter(|&&t| t >= start_t_s && t <= end_t_s).count();
-        let rate_hz = steps_count as f64 / (end_t_s - start_t_s).max(self.cfg.baro_smoothing_s);
-        let kind = if rate_hz >= self.cfg.baro_stairs_min_step_rate_hz {
-            FloorChangeKind::Stairs
-        } else {
-            FloorChangeKind::Lift
-        };
+        let rate_hz = steps_count as f64 / (end_t_s - start_t_s).max(self.cfg.smoothing_s);
+        let kind =
+            if rate_hz >= self.cfg.stairs_min_step_rate_hz { FloorChangeKind::Stairs } else { FloorChangeKind::Lift };
         let floors = (floors_f.round() as i32).max(1);
         self.ready.push(FloorChange {
             start_t_s,
@@ -417,13 +428,14 @@ impl BaroFloorDetector {
             floors_changed: if step_m < 0.0 { -floors } else { floors },
             kind,
             steps_count,
+            confirmed_t_s: now_t_s,
         });
     }
 
     /// Start and end of the step from the anchor to the new level: the last time within a tenth of the step
     /// of the old level before the first time within a tenth of the new one; corrected for the median's lag.
     fn edges(&self, a: Anchor, step_m: f64, level_start_t_s: f64, now_t_s: f64) -> (f64, f64) {
-        let from = a.end_t_s - self.cfg.baro_rate_window_s;
+        let from = a.end_t_s - self.cfg.rate_window_s;
         let span: Vec<Smoothed> = self.hist.iter().filter(|s| s.t_s >= from && s.t_s <= now_t_s).copied().collect();
         let frac = |s: &Smoothed| (s.alt_m - a.alt_m) / step_m;
         let end_i = span
@@ -432,7 +444,7 @@ impl BaroFloorDetector {
             .or_else(|| span.iter().position(|s| s.t_s >= level_start_t_s))
             .unwrap_or(span.len().saturating_sub(1));
         let start_i = span[..end_i].iter().rposition(|s| frac(s) <= EDGE_FRACTION).unwrap_or(0);
-        let lag_s = 0.5 * self.cfg.baro_smoothing_s;
+        let lag_s = 0.5 * self.cfg.smoothing_s;
         let t = |i: usize| span.get(i).map_or(now_t_s, |s| s.t_s) - lag_s;
         (t(start_i), t(end_i))
     }
@@ -440,19 +452,19 @@ impl BaroFloorDetector {
     /// Drops history no pending decision can need.
     fn prune(&mut self, t_s: f64) {
         let c = &self.cfg;
-        let recent = t_s - (c.baro_level_median_s + c.baro_rate_window_s + c.baro_smoothing_s);
+        let recent = t_s - (c.level_median_s + c.rate_window_s + c.smoothing_s);
         let mut cutoff = recent;
         if let Some(a) = self.anchor {
-            let fresh = t_s - a.end_t_s <= c.baro_change_max_s_per_floor;
+            let fresh = t_s - a.end_t_s <= c.change_max_per_floor_s;
             if !a.open && (self.pending || fresh) {
-                cutoff = cutoff.min(a.end_t_s - c.baro_rate_window_s - c.baro_smoothing_s);
+                cutoff = cutoff.min(a.end_t_s - c.rate_window_s - c.smoothing_s);
             }
         }
         let cutoff = cutoff.max(t_s - MAX_HISTORY_S);
         while self.hist.front().is_some_and(|s| s.t_s < cutoff) {
             self.hist.pop_front();
         }
-        while self.steps_t_s.front().is_some_and(|&s| s < cutoff - c.baro_smoothing_s) {
+        while self.steps_t_s.front().is_some_and(|&s| s < cutoff - c.smoothing_s) {
             self.steps_t_s.pop_front();
         }
     }

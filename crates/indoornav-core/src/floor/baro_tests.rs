@@ -125,7 +125,7 @@ fn lift_up_one_floor() {
 
 #[test]
 fn a_pause_on_a_landing_is_one_change() {
-    // Half a floor, 6 s on the landing (longer than baro_level_min_s), the other half: one change of +1.
+    // Half a floor, 6 s on the landing (longer than level_min_s), the other half: one change of +1.
     let (t, p) = walk(13, 90.0, |t| ramp(t, 30.0, 37.0, 0.0, 2.0) + ramp(t, 43.0, 50.0, 0.0, 2.0));
     let track = run(&t, &p, &steps(25.0, 55.0, 1.8));
     assert_eq!(track.changes.len(), 1, "{:?}", track.changes);
@@ -157,7 +157,7 @@ fn latency_is_a_few_seconds_after_arrival() {
             confirmed_at = Some(ti);
         }
     }
-    // The cabin stops at 45 s; about baro_level_min_s + half the speed window + half the median later.
+    // The cabin stops at 45 s; about level_min_s + half the speed window + half the median later.
     let at = confirmed_at.expect("the ride is confirmed before the end of the data");
     assert!(at > 46.0 && at < 51.0, "confirmed at {at}");
 }
@@ -187,7 +187,7 @@ fn streaming_and_batch_agree_and_runs_repeat() {
 
 #[test]
 fn a_walk_ending_on_arrival_is_confirmed_by_finish() {
-    // The data ends 3.5 s after the lift stops: the speed window sees level for less than baro_level_min_s,
+    // The data ends 3.5 s after the lift stops: the speed window sees level for less than level_min_s,
     // so only the end of the data confirms the ride.
     let (t, p, _) = lift_up();
     let n = t.iter().position(|&x| x >= 48.5).unwrap();
@@ -236,9 +236,9 @@ fn bad_input_is_refused() {
 #[test]
 fn config_is_checked_and_strict() {
     assert!(BaroConfig::default().validate().is_ok());
-    let cfg = BaroConfig { baro_smoothing_s: -1.0, ..BaroConfig::default() };
+    let cfg = BaroConfig { smoothing_s: -1.0, ..BaroConfig::default() };
     let e = cfg.validate().unwrap_err().to_string();
-    assert!(e.contains("floor.baro_smoothing_s"), "{e}");
+    assert!(e.contains("floor.baro.smoothing_s"), "{e}");
     assert!(BaroFloorDetector::new(BaroConfig { floor_height_m: f64::NAN, ..BaroConfig::default() }).is_err());
     let text = toml::to_string(&BaroConfig::default()).unwrap();
     let back: BaroConfig = toml::from_str(&text).unwrap();

@@ -30,13 +30,23 @@ pub struct FloorConfig {
     pub wifi_switch_probability: f64,
     /// With a working barometer, between the changes it detects: the same probability per scan.
     pub baro_hold_switch_probability: f64,
-    /// At a barometric change of `n` floors: the probability that it was `n - 1` or `n + 1` instead
-    /// (half each).
-    pub baro_miscount_probability: f64,
+    /// At a barometric change of `dh` metres, a move of `n` floors has the likelihood of `dh` under a
+    /// normal law around `n` floor heights whose standard deviation is this share of the floor height
+    /// (times sqrt(|n|): storeys differ).
+    pub baro_height_sigma_ratio: f64,
+    /// At a barometric change, a floor without a radio map is this much less likely than a mapped one (a
+    /// site map covers the floors where people are positioned).
+    pub unmapped_floor_prior_ratio: f64,
+    /// With a working barometer, each scan's floor likelihoods count with this exponent: the barometer
+    /// says when the floor changes, WiFi which floor the walk is on over minutes (in a part of a floor the
+    /// survey missed, the floor above can explain the scans better for a while).
+    pub baro_wifi_weight_ratio: f64,
     /// The reported floor moves only when another floor's probability exceeds this.
     pub switch_probability: f64,
     /// Floors above the highest and below the lowest mapped floor the barometer can take the walker to.
     pub unmapped_floors_count: usize,
+    /// The barometric floor-change detector.
+    pub baro: baro::BaroConfig,
 }
 
 impl Default for FloorConfig {
@@ -51,8 +61,11 @@ impl FloorConfig {
         check_range("floor.wifi_outlier_ratio", self.wifi_outlier_ratio, 1e-9, 1.0)?;
         check_range("floor.wifi_switch_probability", self.wifi_switch_probability, 0.0, 0.5)?;
         check_range("floor.baro_hold_switch_probability", self.baro_hold_switch_probability, 0.0, 0.5)?;
-        check_range("floor.baro_miscount_probability", self.baro_miscount_probability, 0.0, 0.9)?;
+        check_range("floor.baro_height_sigma_ratio", self.baro_height_sigma_ratio, 0.01, 2.0)?;
+        check_range("floor.unmapped_floor_prior_ratio", self.unmapped_floor_prior_ratio, 1e-6, 1.0)?;
+        self.baro.validate()?;
         check_range("floor.switch_probability", self.switch_probability, 0.5, 1.0)?;
+        check_range("floor.baro_wifi_weight_ratio", self.baro_wifi_weight_ratio, 0.0, 1.0)?;
         check_count("floor.unmapped_floors_count", self.unmapped_floors_count, 0, 20)
     }
 }
@@ -153,37 +166,64 @@ impl FloorTracker {
             }
         }
         let floor_ratio = self.cfg.wifi_outlier_ratio;
+        let weight = if self.barometer { self.cfg.baro_wifi_weight_ratio } else { 1.0 };
         for (i, p) in self.p.iter_mut().enumerate() {
             let l = likelihoods.iter().find(|e| e.0 == self.floors[i]).map_or(floor_ratio, |e| e.1.max(floor_ratio));
-            *p *= l;
+            *p *= l.powf(weight);
         }
         self.normalise();
         self.decide(self.cfg.switch_probability);
     }
 
-    /// A barometric floor change of `floors_changed` floors (signed, up positive).
-    pub fn observe_floor_change(&mut self, floors_changed: i32) {
-        if self.undecided() || floors_changed == 0 {
+    /// A barometric floor change of `altitude_change_m` (up positive) in a building whose storeys are
+    /// `floor_height_m` high: each floor's probability moves to the floors whose height difference explains
+    /// the change (module documentation).
+    pub fn observe_floor_change(&mut self, altitude_change_m: f64, floor_height_m: f64) {
+        if self.undecided() || !altitude_change_m.is_finite() || !floor_height_m.is_finite() || floor_height_m <= 0.0 {
             return;
         }
-        let miss = 0.5 * self.cfg.baro_miscount_probability;
         let old = std::mem::replace(&mut self.p, vec![0.0; self.floors.len()]);
-        let lo = self.floors[0];
-        let n = self.floors.len() as i32;
         for (i, &q) in old.iter().enumerate() {
             if q == 0.0 {
                 continue;
             }
-            let to = self.floors[i] + floors_changed;
-            for (g, share) in [(to, 1.0 - 2.0 * miss), (to - 1, miss), (to + 1, miss)] {
-                // A change the candidates do not reach ends on the nearest one.
-                let j = (g - lo).clamp(0, n - 1) as usize;
-                self.p[j] += q * share;
+            // A change is a change: staying on the floor is not one of its outcomes.
+            let mut row: Vec<f64> = (0..self.floors.len())
+                .map(|j| {
+                    let n = (self.floors[j] - self.floors[i]) as f64;
+                    if n == 0.0 {
+                        return 0.0;
+                    }
+                    let sigma = self.cfg.baro_height_sigma_ratio * floor_height_m * n.abs().sqrt();
+                    let z = (altitude_change_m - n * floor_height_m) / sigma;
+                    let prior = if self.mapped[j] { 1.0 } else { self.cfg.unmapped_floor_prior_ratio };
+                    prior * (-0.5 * z * z).exp() / sigma
+                })
+                .collect();
+            let total: f64 = row.iter().sum();
+            if total.is_nan() || total <= 0.0 {
+                // Beyond every candidate: the farthest one in the change's direction.
+                let j = if altitude_change_m > 0.0 { self.floors.len() - 1 } else { 0 };
+                row.iter_mut().for_each(|v| *v = 0.0);
+                row[j] = 1.0;
+            } else {
+                row.iter_mut().for_each(|v| *v /= total);
+            }
+            for (p, r) in self.p.iter_mut().zip(&row) {
+                *p += q * r;
             }
         }
         self.normalise();
         // The detected change is itself the hysteresis: report the most probable floor after it.
         self.decide(0.0);
+    }
+
+    /// The floor [`observe_floor_change`](Self::observe_floor_change) would report for this change, without
+    /// taking it (a change still under way: the floor to show while the barometer confirms it).
+    pub fn floor_after_change(&self, altitude_change_m: f64, floor_height_m: f64) -> Option<i32> {
+        let mut probe = self.clone();
+        probe.observe_floor_change(altitude_change_m, floor_height_m);
+        probe.floor()
     }
 
     fn normalise(&mut self) {
@@ -253,25 +293,38 @@ mod tests {
             t.observe_scan(&lik(0, &[0, 2]));
         }
         // Scans that favour floor 2 without a barometric change hardly move the floor ...
-        t.observe_scan(&lik(2, &[0, 2]));
-        t.observe_scan(&lik(2, &[0, 2]));
+        for _ in 0..30 {
+            t.observe_scan(&lik(2, &[0, 2]));
+        }
         assert_eq!(t.floor(), Some(0));
-        // ... a change of one floor up goes to floor 1, which has no radio map.
-        t.observe_floor_change(1);
+        // ... a change of one storey up goes to floor 1, which has no radio map ...
+        t.observe_floor_change(4.1, 4.0);
         assert_eq!(t.floor(), Some(1));
-        t.observe_scan(&lik(2, &[0, 2]));
-        assert_eq!(t.floor(), Some(1));
-        t.observe_floor_change(1);
+        t.observe_floor_change(3.8, 4.0);
         assert_eq!(t.floor(), Some(2));
-        t.observe_floor_change(-2);
+        t.observe_floor_change(-8.3, 4.0);
         assert_eq!(t.floor(), Some(0));
         assert_eq!(t.changes(), 3);
     }
 
     #[test]
+    fn a_step_between_one_and_two_storeys_prefers_the_mapped_floor() {
+        // The IPIN building: levels 0 and -2 mapped, 5.9 m apart (1.5 default storeys).
+        let mut t = FloorTracker::new(&[-2, 0], Some(0), &cfg());
+        t.set_barometer(true);
+        t.observe_floor_change(-5.9, 4.0);
+        assert_eq!(t.floor(), Some(-2));
+        t.observe_floor_change(5.7, 4.0);
+        assert_eq!(t.floor(), Some(0));
+        // A clean one-storey step still goes to the unmapped floor between.
+        t.observe_floor_change(-4.0, 4.0);
+        assert_eq!(t.floor(), Some(-1));
+    }
+
+    #[test]
     fn without_evidence_nothing_is_decided() {
         let mut t = FloorTracker::new(&[3], None, &cfg());
-        t.observe_floor_change(1);
+        t.observe_floor_change(4.0, 4.0);
         t.observe_scan(&[]);
         assert_eq!(t.floor(), None);
         t.observe_scan(&[(3, 1.0)]);

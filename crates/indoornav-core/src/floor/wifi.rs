@@ -198,9 +198,8 @@ mod tests {
     #[test]
     fn the_floor_whose_map_explains_the_scan_gets_one_the_other_the_outlier_floor() {
         let map = two_floors();
-        let mut scan = PreparedScan::default();
-        scan.aps = vec![0, 2, 3];
-        scan.rss_dbm = vec![-80.0, -55.0, -61.0];
+        let mut scan =
+            PreparedScan { aps: vec![0, 2, 3], rss_dbm: vec![-80.0, -55.0, -61.0], ..PreparedScan::default() };
         scan.finish(map.missing_rss_dbm());
         let (mut s, mut rms, mut lik) = (MatchScratch::default(), Vec::new(), Vec::new());
         rms_to_all(&map, &scan, &mut s, &mut rms);

@@ -216,6 +216,8 @@ pub struct Diagnostics {
     pub steps_before_start: u64,
     /// Times the floor tracker moved the walker to another floor (maps of several floors).
     pub floor_changes: u64,
+    /// Floor changes the barometer detected (maps of several floors).
+    pub baro_floor_changes: u64,
     /// What the step detector saw.
     pub step_stats: StepStats,
     /// Magnetometer samples above `magnetic.max_field_ut` (kept out of the attitude filter).

@@ -156,39 +156,27 @@ pub struct WifiStartInput<'a> {
     pub heading: Option<(f64, f64)>,
     /// Floor of the start when no RP says otherwise.
     pub floor: i32,
-    /// Only the RPs of this floor count (a map of several floors, once the floor tracker knows the floor).
-    pub only_floor: Option<i32>,
+    /// On a map of several floors, once the floor tracker knows the floor: the floor every particle is on.
+    /// The scan then weighs the particles by the RPs around them on every floor (its best matches can be
+    /// right above or below, where the walker's own floor was not surveyed: stairwells and atria), and
+    /// fresh particles from the scan go onto this floor.
+    pub tracked_floor: Option<i32>,
+    /// The barometer says the walker is between floors (a change under way): the scan lies between two
+    /// floors' radio maps, and a poor match does not mean the cloud is lost.
+    pub between_floors: bool,
 }
 
 impl WifiStartInput<'_> {
     /// The best (smallest) distance, dB (infinite without RPs).
     fn best_db(&self) -> f64 {
-        (0..self.rms_db.len())
-            .filter(|&rp| self.counts(rp))
-            .map(|rp| self.rms_db[rp])
-            .filter(|v| v.is_finite())
-            .fold(f64::INFINITY, f64::min)
+        self.rms_db.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min)
     }
 
-    /// Whether RP `rp` takes part (its floor is the one asked for, when one is).
-    fn counts(&self, rp: usize) -> bool {
-        self.only_floor.is_none_or(|f| self.radio.rp_floor(rp) == f)
-    }
-
-    /// The likelihood of each RP relative to the best one (0 for the RPs that do not take part).
+    /// The likelihood of each RP relative to the best one.
     fn rp_weights(&self) -> Vec<f64> {
         let best = self.best_db();
         let s = self.rms_sigma_db;
-        (0..self.rms_db.len())
-            .map(|rp| {
-                let d = self.rms_db[rp];
-                if d.is_finite() && self.counts(rp) {
-                    (-0.5 * ((d - best) / s).powi(2)).exp()
-                } else {
-                    0.0
-                }
-            })
-            .collect()
+        self.rms_db.iter().map(|d| if d.is_finite() { (-0.5 * ((d - best) / s).powi(2)).exp() } else { 0.0 }).collect()
     }
 }
 
@@ -344,7 +332,7 @@ impl ParticleFilter {
         }
         let rp = c;
         let [cx, cy] = start.radio.rp_xy(rp);
-        let floor = start.radio.rp_floor(rp);
+        let floor = start.tracked_floor.unwrap_or_else(|| start.radio.rp_floor(rp));
         let s = self.cfg.init_position_sigma_m;
         // A few tries for walkable ground; keep the last draw otherwise (a map without walkable space).
         let (mut px, mut py) = (cx, cy);
@@ -600,19 +588,40 @@ impl ParticleFilter {
         // the surveyed area instead of jumping.
         let two_s2 = 2.0 * (0.5 * radius).powi(2);
         let edge = (-radius * radius / two_s2).exp();
+        // On a map of several floors: the weight of the particles with an RP of their own floor around them.
+        let mut own_floor_mapped = 0.0;
         for i in 0..self.x.len() {
-            let (mut num, mut den) = (edge * unmapped, edge);
+            let mut acc = (edge * unmapped, edge);
             start.radio.for_each_rp_within(self.x[i], self.y[i], self.floor[i], radius, |rp, d2| {
                 let k = (-d2 / two_s2).exp();
-                num += k * weights[rp];
-                den += k;
+                acc.0 += k * weights[rp];
+                acc.1 += k;
             });
+            let own = acc.1 > edge;
+            if !own && start.tracked_floor.is_some() {
+                // Where the particle's floor was not surveyed, the places right above and below speak for
+                // it (their RPs are the scan's best matches there: stairwells and atria).
+                start.radio.for_each_rp_within_any_floor(self.x[i], self.y[i], radius, |rp, d2| {
+                    let k = (-d2 / two_s2).exp();
+                    acc.0 += k * weights[rp];
+                    acc.1 += k;
+                });
+            }
+            let (num, den) = acc;
+            if own {
+                own_floor_mapped += self.w[i];
+            }
             self.lik[i] = num / den;
         }
         let before = self.summary.xy;
         let mean_lik = self.reweigh(self.cfg.wifi_outlier_ratio);
         self.stats.wifi_updates += 1;
-        self.inject(start, &weights, mean_lik);
+        // The floor tracker carried the cloud onto its floor (stairs, lifts); where that floor was not
+        // surveyed around the cloud, a scan can neither confirm nor refute it, and the calibrated
+        // expectation (same-floor matches) says nothing about being lost: no injection there.
+        if !start.between_floors && (start.tracked_floor.is_none() || own_floor_mapped >= 0.5) {
+            self.inject(start, &weights, mean_lik);
+        }
         self.maybe_resample();
         self.summarise();
         let best = (0..weights.len()).max_by(|&a, &b| weights[a].total_cmp(&weights[b]));
@@ -891,7 +900,8 @@ mod tests {
             expected_likelihood: 0.75,
             heading: None,
             floor: 0,
-            only_floor: None,
+            tracked_floor: None,
+            between_floors: false,
         }
     }
 

@@ -571,6 +571,21 @@ impl RadioMap {
         });
     }
 
+    /// [`RadioMap::for_each_rp_within`] over the RPs of every floor (the horizontal neighbourhood).
+    pub fn for_each_rp_within_any_floor(
+        &self,
+        x_m: f64,
+        y_m: f64,
+        max_distance_m: f64,
+        mut visit: impl FnMut(usize, f64),
+    ) {
+        self.grid.for_each_within(&self.xy, x_m, y_m, max_distance_m, |rp, d2| {
+            if !self.is_excluded(rp as usize) {
+                visit(rp as usize, d2);
+            }
+        });
+    }
+
     /// For every RP, the squared Euclidean distance (2-2, union rule) to `scan` divided by the number of
     /// APs in the union: the mean squared RSS difference per AP, dB^2. One pass over the inverted index.
     pub fn per_ap_distances(&self, scan: &PreparedScan, s: &mut MatchScratch, out: &mut Vec<f64>) {

@@ -27,6 +27,7 @@ use crate::attitude::GyroBiasPrior;
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::filter::FilterInit;
+use crate::floor::baro::BaroFloorDetector;
 use crate::floor::FloorTracker;
 use crate::pdr::{Step, StepModel};
 use crate::trajectory::{Epoch, EpochKind, FixRecord, FixSource, Trajectory};
@@ -57,6 +58,11 @@ pub struct Engine {
     /// floors.
     floors: FloorTracker,
     multi_floor: bool,
+    /// The barometric floor-change detector (maps of several floors).
+    baro: Option<BaroFloorDetector>,
+    /// The floor a change still under way leads to (the altitude has moved far enough; the detector has
+    /// not confirmed it yet).
+    provisional_floor: Option<i32>,
     floor_lik: Vec<(i32, f64)>,
     /// Time of the scan `rp_rms_db` was computed for.
     rms_scan_t_s: f64,
@@ -152,6 +158,8 @@ impl Engine {
             floor,
             floors,
             multi_floor,
+            baro: if multi_floor { Some(BaroFloorDetector::new(cfg.floor.baro.clone())?) } else { None },
+            provisional_floor: None,
             floor_lik: Vec::new(),
             rms_scan_t_s: f64::NAN,
             odometry: Odometry::default(),
@@ -413,6 +421,7 @@ impl Engine {
                 if p.is_finite() {
                     self.diag.last_pressure_hpa = Some(p);
                 }
+                self.on_pressure(t, p);
             }
             Payload::Ble(..) => {}
         }
@@ -488,7 +497,34 @@ impl Engine {
         }
     }
 
+    /// A barometer sample: the detector's confirmed floor changes go to the floor tracker.
+    fn on_pressure(&mut self, t_s: f64, pressure_hpa: f64) {
+        let Some(baro) = self.baro.as_mut() else { return };
+        // A refused sample (not finite, out of range, out of order) is counted by the detector and skipped.
+        if baro.push_pressure(t_s, pressure_hpa).is_err() {
+            return;
+        }
+        self.floors.set_barometer(true);
+        let height_m = baro.config().floor_height_m;
+        for c in baro.take_changes() {
+            self.floors.observe_floor_change(c.altitude_change_m, height_m);
+            self.diag.baro_floor_changes += 1;
+        }
+        // A change under way: once the altitude has moved by a floor change's least size, show the floor it
+        // leads to now rather than when the new level has lasted long enough to confirm it (landmarks sit at
+        // the foot and head of stairs).
+        let min_m = baro.config().min_change_floor_ratio * height_m;
+        self.provisional_floor = baro
+            .pending_change_m()
+            .filter(|dh| dh.abs() >= min_m)
+            .and_then(|dh| self.floors.floor_after_change(dh, height_m));
+        self.apply_tracked_floor();
+    }
+
     fn on_step(&mut self, step: Step) {
+        if let Some(baro) = self.baro.as_mut() {
+            let _ = baro.push_step(step.event.t_s); // an out-of-order step is skipped
+        }
         self.diag.steps += 1;
         self.diag.steps_before_start += self.estimator.is_none() as u64;
         self.out.steps.push(step);

@@ -36,10 +36,8 @@ impl Engine {
         if matches!(self.start, Start::FirstScan) {
             self.start_from_scan(t_s, &fix);
         } else if starting {
-            let fix = self.on_floor(fix);
             self.wifi_before_start(t_s, &fix);
         } else if !self.scan_into_estimator(t_s, &fix) {
-            let fix = self.on_floor(fix);
             self.wifi_fix(t_s, &fix);
         }
     }
@@ -47,6 +45,7 @@ impl Engine {
     /// The floor tracker takes the scan (on a map of several floors): each floor's likelihood from the
     /// scan's distances to every RP, which stay for the particle filter.
     pub(super) fn track_floor(&mut self, t_s: f64, fix: &WifiFix) {
+        self.floor_lik.clear();
         if !self.multi_floor || !Self::scan_is_usable(fix) {
             return;
         }
@@ -65,9 +64,10 @@ impl Engine {
         self.apply_tracked_floor();
     }
 
-    /// Moves everything onto the tracker's floor when it changed.
+    /// Moves everything onto the tracker's floor (or the floor a barometric change under way leads to)
+    /// when it changed.
     pub(super) fn apply_tracked_floor(&mut self) {
-        let Some(f) = self.floors.floor() else { return };
+        let Some(f) = self.provisional_floor.or(self.floors.floor()) else { return };
         if f != self.floor {
             self.floor = f;
             self.diag.floor_changes += 1;
@@ -77,30 +77,11 @@ impl Engine {
         }
     }
 
-    /// A fix of a filter that takes fixes, refused when it lies on another floor than the tracker's (a
-    /// map of several floors): a floor's positions come from that floor's map.
-    fn on_floor(&self, fix: WifiFix) -> WifiFix {
-        match fix.position {
-            Some(p)
-                if self.multi_floor
-                    && fix.accepted
-                    && p.floor != self.floor
-                    && self.plan.wifi == WifiUse::IntoEstimator =>
-            {
-                WifiFix { accepted: false, reason: Reason::OtherFloor, ..fix }
-            }
-            _ => fix,
-        }
-    }
-
-    /// The current floor, when a map of several floors knows it: the only floor whose RPs the particle
-    /// filter weighs by.
-    fn only_floor(&self) -> Option<i32> {
-        if self.multi_floor {
-            self.floors.floor()
-        } else {
-            None
-        }
+    /// The current floor, when a map of several floors knows it: the floor the particle filter's particles
+    /// are on.
+    fn tracked_floor(&self) -> Option<i32> {
+        // The engine's floor: the tracker's, or the one a barometric change under way leads to.
+        (self.multi_floor && self.floors.floor().is_some()).then_some(self.floor)
     }
 
     /// A scan good enough to weigh hypotheses by: enough APs above the threshold and a best RP that
@@ -162,7 +143,7 @@ impl Engine {
             return self.record(Self::wifi_record(fix, false, reason));
         }
         let heading = self.compass_heading(t_s);
-        let floor = self.only_floor().or(fix.position.map(|p| p.floor)).unwrap_or(self.floor);
+        let floor = self.tracked_floor().or(fix.position.map(|p| p.floor)).unwrap_or(self.floor);
         let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
         let input = WifiStartInput {
             t_s,
@@ -172,7 +153,8 @@ impl Engine {
             expected_likelihood,
             heading,
             floor,
-            only_floor: self.only_floor(),
+            tracked_floor: self.tracked_floor(),
+            between_floors: self.baro.as_ref().is_some_and(|b| b.pending_change_m().is_some()),
         };
         let Ok(pf) = ParticleFilter::from_wifi(&input, &self.cfg.particle, &self.cfg.filter, self.map.walkable())
         else {
@@ -210,14 +192,6 @@ impl Engine {
             self.record(Self::wifi_record(fix, false, reason));
             return true;
         }
-        // On a map of several floors, a scan the current floor's map explains no better than the outlier
-        // floor (the best RP anywhere is on another floor, far better) says nothing about where on this
-        // floor the walker is: the part of the floor it was taken in was not surveyed.
-        let here = self.floor_lik.iter().find(|e| e.0 == self.floor).map_or(1.0, |e| e.1);
-        if self.multi_floor && here <= self.cfg.floor.wifi_outlier_ratio {
-            self.record(Self::wifi_record(fix, false, Reason::OtherFloor));
-            return true;
-        }
         let heading = self.compass_heading(t_s);
         let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
         let input = WifiStartInput {
@@ -228,7 +202,8 @@ impl Engine {
             expected_likelihood,
             heading,
             floor: self.floor,
-            only_floor: self.only_floor(),
+            tracked_floor: self.tracked_floor(),
+            between_floors: self.baro.as_ref().is_some_and(|b| b.pending_change_m().is_some()),
         };
         let Some(est) = self.estimator.as_mut() else { return false };
         match est.observe_wifi_scan(&input) {

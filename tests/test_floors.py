@@ -1,0 +1,139 @@
+"""Floors (issue 17): the map protocol, floor_hit and the IPIN score, the floor from WiFi inside a building map,
+and the multi-floor IPIN walk against a building map of the other shared IPIN walks (real data; skips without it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import pytest
+
+from indoornav import _core, datasets, io, survey
+from indoornav.evaluate import ProtocolError, evaluate, to_json
+
+IPIN_LOGS = "01 Logfiles/01 IPIN2023_T3_TrainingTrials (training)"
+# Trial 52 against the building map of the other 32 shared IPIN walks, --init none (measured 2026-12-20).
+H_MEAN_M = 4.986
+H_IPIN_SCORE_M = 7.770
+PF_MEAN_M = 3.585
+PF_IPIN_SCORE_M = 4.670
+
+
+def _walks(root: Path) -> datasets.Dataset:
+    return datasets.discover(root)
+
+
+@pytest.fixture(scope="module")
+def sample_map(tmp_path_factory, sample_data):
+    """A map of the shipped IPIN level-0 sample without its first walk, and that walk."""
+    ds = _walks(sample_data / "ipin2023-floor0")
+    test, train = ds.walks[0], ds.walks[1:]
+    path = tmp_path_factory.mktemp("floors") / "site.db"
+    survey.save_site_map(survey.build_site_map([w.path for w in train]), path)
+    return path, dataclasses.replace(ds, walks=(test,)), ds
+
+
+def test_protocol_map_positions_every_walk_against_the_given_map(sample_map):
+    path, one, _ = sample_map
+    ev = evaluate(one, "map", ["dr+wifi"], init="none", site_map_path=str(path), progress=False)
+    r = to_json(ev)
+    o = r["strategies"]["dr+wifi"]["overall"]
+    assert r["protocol"] == "map" and len(ev.folds) == 1 and ev.folds[0].train == ()
+    assert o["n"] > 0 and o["floor_hit"] == 1.0
+    # One floor: the IPIN score is the p75 itself.
+    assert o["ipin_score_m"] == pytest.approx(o["p75_m"])
+    assert r["truth_floors"] == [0]
+
+
+def test_protocol_map_refuses_a_survey_walk_and_a_missing_map(sample_map, tmp_path):
+    path, _, ds = sample_map
+    inside = dataclasses.replace(ds, walks=(ds.walks[1],))
+    with pytest.raises(ProtocolError, match="survey walks of the given site map"):
+        evaluate(inside, "map", ["dr+wifi"], init="none", site_map_path=str(path), progress=False)
+    with pytest.raises(ProtocolError, match="--map SITE.db"):
+        evaluate(inside, "map", ["dr+wifi"], init="none", progress=False)
+    with pytest.raises(ProtocolError, match="goes with --protocol map"):
+        evaluate(inside, "loo", ["dr+wifi"], init="none", site_map_path=str(path), progress=False)
+    with pytest.raises(ProtocolError, match="no such file"):
+        evaluate(inside, "map", ["dr+wifi"], init="none", site_map_path=str(tmp_path / "none.db"), progress=False)
+
+
+def test_the_survey_floor_check_on_a_one_floor_map_finds_that_floor(sample_map):
+    path, _, _ = sample_map
+    checks = _core.survey_floor_check(survey.load_site_map(path))
+    assert len(checks) == 3
+    assert all(c["floor"] == 0 and c["walk_floor"] == 0 and c["scan_hits"] == c["scans"] > 0 for c in checks)
+
+
+# --- real data: the IPIN building (levels 0 and -2) --------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ipin_building(shared_data, tmp_path_factory):
+    l0 = shared_data / "ipin2023-floor0" / IPIN_LOGS
+    l2 = shared_data / "ipin2023-floor-2-and-multifloor" / IPIN_LOGS
+    survey_logs = sorted(l0.glob("*.txt")) + sorted(p for p in l2.glob("*.txt") if "Trial52_" not in p.name)
+    path = tmp_path_factory.mktemp("ipin") / "building.db"
+    survey.save_site_map(survey.build_site_map(survey_logs), path)
+    multi = tmp_path_factory.mktemp("t52")
+    (multi / "t52.txt").symlink_to(l2 / "IPIN2023_T3_TrainingTrial52_repetition01.txt")
+    return path, multi
+
+
+def test_the_floor_from_wifi_inside_the_ipin_building_map(ipin_building):
+    checks = _core.survey_floor_check(survey.load_site_map(ipin_building[0]))
+    by_floor = {f: [c for c in checks if c["floor"] == f] for f in (0, -2)}
+    assert [len(v) for v in by_floor.values()] == [20, 12]
+    scans = sum(c["scans"] for c in checks)
+    # Measured (scripts/floors_from_wifi.py --buildings ipin): 1277 scans, single scans 99.6 % right, the
+    # tracker and the walk vote 100 %.
+    assert scans == 1277
+    assert sum(c["scan_hits"] for c in checks) / scans == pytest.approx(0.9961, abs=2e-3)
+    assert all(c["tracked_hits"] == c["scans"] and c["walk_floor"] == c["floor"] for c in checks)
+
+
+def test_the_multi_floor_walk_against_the_building_map(ipin_building):
+    path, multi = ipin_building
+    ev = evaluate(
+        datasets.discover(multi),
+        "map",
+        ["dr+wifi+mm@dr+wifi", "pf"],
+        init="none",
+        site_map_path=str(path),
+        progress=False,
+    )
+    r = to_json(ev)
+    assert r["truth_floors"] == [-2, 0]
+    h, pf = (r["strategies"][n]["overall"] for n in ("dr+wifi+mm@dr+wifi", "pf"))
+    # Measured 2026-12-20: the barometer finds the four changes (0 -> -2 -> 0 -> -2 -> 0); the floor shown
+    # while a change is under way puts every landmark at the foot and head of the stairs on the right floor.
+    assert h["n"] == pf["n"] == 12
+    assert h["floor_hit"] == 1.0 and pf["floor_hit"] == 1.0
+    # Structure 2: the IPIN score is its p75 (no floor penalty), 7.8 m.
+    assert h["ipin_score_m"] == pytest.approx(h["p75_m"])
+    assert h["mean_m"] == pytest.approx(H_MEAN_M, abs=0.01)
+    assert h["ipin_score_m"] == pytest.approx(H_IPIN_SCORE_M, abs=0.01)
+    # pf: on level -2 the walk is where the survey never went (the nearest level -2 RP is 36-42 m from its
+    # landmarks): the RPs right above speak for the particles there, and no particles are injected there or
+    # while the barometer says the walker is between floors. IPIN score 4.7 m (the issue's bound: 5 m).
+    assert pf["mean_m"] == pytest.approx(PF_MEAN_M, abs=0.01)
+    assert pf["ipin_score_m"] == pytest.approx(PF_IPIN_SCORE_M, abs=0.01)
+    assert pf["ipin_score_m"] <= 5.0
+
+
+def test_the_barometer_alone_finds_the_four_floor_changes_of_the_multi_floor_walk(shared_data):
+    log = shared_data / "ipin2023-floor-2-and-multifloor" / IPIN_LOGS / "IPIN2023_T3_TrainingTrial52_repetition01.txt"
+    track = _core.baro_floor_changes(io.read(log))
+    changes = track["changes"]
+    assert len(track["t_s"]) == len(track["altitude_m"]) > 2000
+    # 0 -> -2 -> 0 -> -2 -> 0: levels 0 and -2 are 5.5-6.3 m apart.
+    assert [c["altitude_change_m"] > 0 for c in changes] == [False, True, False, True]
+    assert all(5.0 < abs(c["altitude_change_m"]) < 7.0 for c in changes)
+    # Each between the last landmark on the old floor and the first on the new (docs/algorithms/barometer.md),
+    # confirmed after it ended.
+    landmarks = [(60.4, 88.2), (116.7, 145.7), (156.6, 184.6), (215.5, 245.4)]
+    for c, (a, b) in zip(changes, landmarks):
+        assert a < c["start_t_s"] < c["end_t_s"] < b
+        assert c["end_t_s"] < c["confirmed_t_s"] < c["end_t_s"] + 15.0
+        assert c["kind"] == "stairs" and c["steps_count"] > 20
