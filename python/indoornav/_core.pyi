@@ -300,6 +300,8 @@ class SiteMap:
     frame: dict[str, Any]
     floors: list[int]
     floor_plan: Optional[dict[str, Any]]
+    floor_transitions: list[dict[str, Any]]
+    storey_height_m: Optional[float]
     walks: list[dict[str, Any]]
     mag: dict[str, npt.NDArray[Any]]
     wifi: dict[str, npt.NDArray[Any]]

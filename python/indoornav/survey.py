@@ -197,6 +197,8 @@ def map_statistics(
         "frame": map.frame,
         "floor_plan": map.floor_plan,
         "floors": map.floors,
+        "floor_transitions": map.floor_transitions,
+        "storey_height_m": map.storey_height_m,
         "walks": len(walks),
         "devices": sorted({w["device"] for w in walks if w["device"]}),
         "truth_points": int(sum(w["truth_points"] for w in walks)),

@@ -151,6 +151,29 @@ pub struct ApRecord {
     pub flag: Option<ApFlag>,
 }
 
+/// A place where a survey walk changed floor (stairs, a lift, an escalator): the last truth point on the old
+/// floor and the first on the new one.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct FloorTransition {
+    /// Index into [`SiteMap::walks`].
+    pub walk: u32,
+    /// The old floor and the new one.
+    pub floor_from: i32,
+    /// The new floor.
+    pub floor_to: i32,
+    /// Times of the two truth points, seconds from the walk's start.
+    pub t_from_s: f64,
+    /// Time of the first truth point on the new floor.
+    pub t_to_s: f64,
+    /// Where the walker left the old floor, site frame, metres.
+    pub from_xy_m: [f64; 2],
+    /// Where the walker reached the new floor.
+    pub to_xy_m: [f64; 2],
+    /// The barometer's altitude change over the transition, m, when the walk logged one and it saw the
+    /// change.
+    pub altitude_change_m: Option<f64>,
+}
+
 /// Everything positioning needs about one site.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SiteMap {
@@ -179,6 +202,11 @@ pub struct SiteMap {
     /// How wrong the survey's own WiFi fixes were, by how well they matched (leave one walk out inside the
     /// survey), when it had enough walks: the sigma of every fix on this map.
     pub wifi_error_model: Option<WifiErrorModel>,
+    /// Where survey walks changed floor (empty when none did).
+    pub floor_transitions: Vec<FloorTransition>,
+    /// Storey height learned from the survey walks' barometers over their floor changes, metres (the
+    /// median of altitude change per floor; `None` when no walk with a barometer changed floor).
+    pub storey_height_m: Option<f64>,
     /// The resolved configuration the map was built with (TOML).
     pub config_toml: String,
     /// Version of the software that built it.

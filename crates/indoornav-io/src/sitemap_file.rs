@@ -18,13 +18,15 @@ use thiserror::Error;
 
 use indoornav_core::magnetic::heading::HeadingCalibration;
 use indoornav_core::recording::{FloorPlan, SiteFrame};
-use indoornav_core::sitemap::{ApEstimate, ApFlag, ApRecord, MagPath, MagRp, SiteMap, SurveyWalk, WifiRp};
+use indoornav_core::sitemap::{
+    ApEstimate, ApFlag, ApRecord, FloorTransition, MagPath, MagRp, SiteMap, SurveyWalk, WifiRp,
+};
 use indoornav_core::walkable::{PlanPolygon, PolygonKind, WalkableGrid};
 use indoornav_core::wifi::WifiErrorModel;
 
 /// Version of the schema written by this build. Bump it (and document the change) whenever a table or
 /// column changes meaning; readers accept every version up to this one.
-pub const SCHEMA_VERSION: i64 = 3;
+pub const SCHEMA_VERSION: i64 = 4;
 
 /// `PRAGMA application_id` of indoornav site maps: the ASCII bytes `INSM` (indoornav site map).
 pub const APPLICATION_ID: i64 = 0x494E_534D;
@@ -200,6 +202,29 @@ pub const SCHEMA_V3_SQL: &str = "\
 CREATE TABLE wifi_error_model (
     id INTEGER PRIMARY KEY CHECK (id = 0),
     model_json TEXT NOT NULL
+);
+";
+
+/// What version 4 adds: a building's floors (issue 17). Where survey walks changed floor, one row per change
+/// (the truth points on either side, the barometer's altitude change when the walk logged one), and the
+/// storey height the survey's barometers measured (no row: none did). Older maps have no transitions and no
+/// height; the floor tracker then takes `floor.baro.floor_height_m`.
+pub const SCHEMA_V4_SQL: &str = "\
+CREATE TABLE floor_transitions (
+    walk INTEGER NOT NULL REFERENCES walks (walk),
+    floor_from INTEGER NOT NULL,
+    floor_to INTEGER NOT NULL,
+    t_from_s REAL NOT NULL,
+    t_to_s REAL NOT NULL,
+    from_x_m REAL,
+    from_y_m REAL,
+    to_x_m REAL,
+    to_y_m REAL,
+    altitude_change_m REAL
+);
+CREATE TABLE building (
+    id INTEGER PRIMARY KEY CHECK (id = 0),
+    storey_height_m REAL NOT NULL
 );
 ";
 
@@ -486,6 +511,7 @@ fn write_into(tmp: &Path, map: &SiteMap, progress: &mut dyn FnMut(f64) -> bool) 
     write_v2_tables(&tx, map)?;
     tx.execute_batch(SCHEMA_V3_SQL)?;
     write_v3_tables(&tx, map)?;
+    tx.execute_batch(SCHEMA_V4_SQL)?;
     tx.execute(
         "INSERT INTO site (id, name, frame_description, origin_lat_deg, origin_lon_deg, software_version, \
          config_toml) VALUES (0, ?1, ?2, ?3, ?4, ?5, ?6)",
@@ -597,6 +623,8 @@ fn write_into(tmp: &Path, map: &SiteMap, progress: &mut dyn FnMut(f64) -> bool) 
             tick(rp.rss.len())?;
         }
     }
+    // After the walks: the transitions refer to them.
+    write_v4_tables(&tx, map)?;
     tx.commit()?;
     conn.close().map_err(|(_, e)| WriteFail::Sql(e))?;
     if !progress(1.0) {
@@ -684,6 +712,9 @@ fn read_checked(path: &Path, conn: &Connection) -> Result<SiteMap, SiteMapError>
     if version >= 3 {
         read_v3_tables(path, conn, &mut map)?;
     }
+    if version >= 4 {
+        read_v4_tables(path, conn, &mut map)?;
+    }
     if version >= 2 {
         read_v2_tables(path, conn, &mut map)?;
     } else {
@@ -747,6 +778,79 @@ fn write_v3_tables(tx: &rusqlite::Transaction<'_>, map: &SiteMap) -> rusqlite::R
     if let Some(m) = &map.wifi_error_model {
         let json = serde_json::to_string(m).map_err(|e| rusqlite::Error::ToSqlConversionFailure(Box::new(e)))?;
         tx.execute("INSERT INTO wifi_error_model (id, model_json) VALUES (0, ?1)", params![json])?;
+    }
+    Ok(())
+}
+
+/// NaN (unknown) stored as NULL, so the column reads back as what was written.
+fn nan_as_null(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+fn write_v4_tables(tx: &rusqlite::Transaction<'_>, map: &SiteMap) -> rusqlite::Result<()> {
+    let mut st = tx.prepare(
+        "INSERT INTO floor_transitions (walk, floor_from, floor_to, t_from_s, t_to_s, from_x_m, from_y_m, to_x_m, \
+         to_y_m, altitude_change_m) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)",
+    )?;
+    for t in &map.floor_transitions {
+        st.execute(params![
+            t.walk,
+            t.floor_from,
+            t.floor_to,
+            t.t_from_s,
+            t.t_to_s,
+            nan_as_null(t.from_xy_m[0]),
+            nan_as_null(t.from_xy_m[1]),
+            nan_as_null(t.to_xy_m[0]),
+            nan_as_null(t.to_xy_m[1]),
+            t.altitude_change_m,
+        ])?;
+    }
+    if let Some(h) = map.storey_height_m {
+        tx.execute("INSERT INTO building (id, storey_height_m) VALUES (0, ?1)", params![h])?;
+    }
+    Ok(())
+}
+
+fn read_v4_tables(path: &Path, conn: &Connection, map: &mut SiteMap) -> Result<(), SiteMapError> {
+    let sql = |e: rusqlite::Error| corrupt(path, format!("SQLite: {e}"));
+    let mut st = conn
+        .prepare(
+            "SELECT walk, floor_from, floor_to, t_from_s, t_to_s, from_x_m, from_y_m, to_x_m, to_y_m, \
+             altitude_change_m FROM floor_transitions ORDER BY rowid",
+        )
+        .map_err(sql)?;
+    let rows = st
+        .query_map([], |r| {
+            let xy = |a: Option<f64>, b: Option<f64>| [a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN)];
+            Ok(FloorTransition {
+                walk: r.get(0)?,
+                floor_from: r.get(1)?,
+                floor_to: r.get(2)?,
+                t_from_s: r.get(3)?,
+                t_to_s: r.get(4)?,
+                from_xy_m: xy(r.get(5)?, r.get(6)?),
+                to_xy_m: xy(r.get(7)?, r.get(8)?),
+                altitude_change_m: r.get(9)?,
+            })
+        })
+        .map_err(sql)?;
+    for t in rows {
+        let t = t.map_err(sql)?;
+        if t.walk as usize >= map.walks.len() {
+            return Err(corrupt(
+                path,
+                format!("floor transition of walk {} beyond the {} walks", t.walk, map.walks.len()),
+            ));
+        }
+        map.floor_transitions.push(t);
+    }
+    map.storey_height_m = conn
+        .query_row("SELECT storey_height_m FROM building WHERE id = 0", [], |r| r.get(0))
+        .optional()
+        .map_err(sql)?;
+    if map.storey_height_m.is_some_and(|h: f64| !(h.is_finite() && h > 0.0)) {
+        return Err(corrupt(path, "building: storey_height_m is not a positive height"));
     }
     Ok(())
 }
@@ -1232,6 +1336,17 @@ mod tests {
                 samples: 360,
                 error_correlation: 0.875,
             }),
+            floor_transitions: vec![FloorTransition {
+                walk: 1,
+                floor_from: 0,
+                floor_to: -1,
+                t_from_s: 10.5,
+                t_to_s: 30.25,
+                from_xy_m: [1.5, 2.5],
+                to_xy_m: [1.75, 2.0 + 1.0 / 3.0],
+                altitude_change_m: Some(-4.125),
+            }],
+            storey_height_m: Some(4.125),
         }
     }
 
@@ -1354,7 +1469,41 @@ mod tests {
         map.walkable = back.walkable.clone();
         map.heading = None;
         map.wifi_error_model = None;
+        map.floor_transitions.clear();
+        map.storey_height_m = None;
         assert_eq!(back, map);
+    }
+
+    #[test]
+    fn a_version_3_map_opens_without_floor_transitions_and_bad_ones_are_corrupt() {
+        let d = tmpdir("v3");
+        let p = d.join("v3.db");
+        let mut map = sample_map();
+        write_site_map(&p, &map).unwrap();
+        {
+            let c = Connection::open(&p).unwrap();
+            c.execute_batch("DROP TABLE floor_transitions; DROP TABLE building;").unwrap();
+            c.pragma_update(None, "user_version", 3).unwrap();
+        }
+        map.floor_transitions.clear();
+        map.storey_height_m = None;
+        assert_eq!(read_site_map(&p).unwrap(), map);
+        // A transition of a walk the map does not have, and a height that is no height.
+        for (i, bad) in [
+            "PRAGMA foreign_keys = OFF; UPDATE floor_transitions SET walk = 7",
+            "UPDATE building SET storey_height_m = -1.0",
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let q = d.join(format!("bad{i}.db"));
+            write_site_map(&q, &sample_map()).unwrap();
+            Connection::open(&q).unwrap().execute_batch(bad).unwrap();
+            let e = read_site_map(&q).unwrap_err();
+            assert!(matches!(e, SiteMapError::Corrupt { .. }), "{e}");
+            assert!(e.to_string().contains(if i == 0 { "floor transition" } else { "storey_height_m" }), "{e}");
+        }
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]
@@ -1370,6 +1519,8 @@ mod tests {
         }
         let back = read_site_map(&p).unwrap();
         map.wifi_error_model = None;
+        map.floor_transitions.clear();
+        map.storey_height_m = None;
         assert_eq!(back, map);
         let q = d.join("bad.db");
         write_site_map(&q, &sample_map()).unwrap();

@@ -93,6 +93,20 @@ impl PySiteMap {
         }
         Ok(out)
     }
+    /// Where survey walks changed floor: a list of dicts (`walk`, `floor_from`, `floor_to`, `t_from_s`,
+    /// `t_to_s`, `from_xy_m`, `to_xy_m`, `altitude_change_m`).
+    #[getter]
+    fn floor_transitions<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        crate::marshal::to_py(py, &self.inner.floor_transitions)
+    }
+
+    /// The storey height the survey's barometers measured, metres (None: no survey walk with a barometer
+    /// changed floor).
+    #[getter]
+    fn storey_height_m(&self) -> Option<f64> {
+        self.inner.storey_height_m
+    }
+
     /// Magnetic RPs of all paths, concatenated in path order: `path` (index), `x_m`, `y_m`, `s_m`, `b_ut`,
     /// `b_d_ut`, `b_h_ut`, `at_step`; and per path `path_walk`, `path_floor`, `path_start` (first row of
     /// the path; the path ends where the next starts).

@@ -47,6 +47,11 @@ def _print_text(s: dict[str, Any], quality: bool) -> None:
     fp = s["floor_plan"]
     print(f"floor plan    {fp['image_path']} ({fp['width_m']:.1f} x {fp['height_m']:.1f} m)" if fp else "floor plan    none")
     print(f"floors        {', '.join(str(f) for f in s['floors']) or 'none'}")
+    tr = s["floor_transitions"]
+    if tr or s["storey_height_m"] is not None:
+        kinds = ", ".join(sorted({f"{t['floor_from']} -> {t['floor_to']}" for t in tr}))
+        height = _fmt(s["storey_height_m"], " m")
+        print(f"transitions   {len(tr)} floor change(s) in the survey ({kinds or 'none'}); storey height {height}")
     print(f"walks         {s['walks']} ({s['truth_points']} truth points; devices: {', '.join(s['devices']) or 'unknown'})")
     r = s["labelling_residual_rms_m"]
     print(f"labelling     residual RMS per walk: median {_fmt(r['median'], ' m')}, max {_fmt(r['max'], ' m')}")

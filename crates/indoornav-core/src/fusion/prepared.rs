@@ -21,6 +21,7 @@ pub struct PreparedMap {
     floors: Vec<i32>,
     walkable: WalkableSpace,
     heading: Option<HeadingCalibration>,
+    storey_height_m: Option<f64>,
     likelihood: Option<LikelihoodCalibration>,
     site: String,
     wifi_cfg: WifiConfig,
@@ -68,6 +69,7 @@ impl PreparedMap {
             floors,
             walkable: site.walkable.clone(),
             heading: site.heading,
+            storey_height_m: site.storey_height_m,
             likelihood,
             site: site.site.clone(),
             wifi_cfg: cfg.wifi.clone(),
@@ -95,6 +97,12 @@ impl PreparedMap {
     /// Where a walker can be, per floor (empty for a map without survey paths).
     pub fn walkable(&self) -> &WalkableSpace {
         &self.walkable
+    }
+
+    /// The storey height the survey's barometers measured, metres (`None`: no survey walk with a barometer
+    /// changed floor).
+    pub fn storey_height_m(&self) -> Option<f64> {
+        self.storey_height_m
     }
 
     /// The rotation between magnetic and site headings, when the survey learned one.

@@ -163,6 +163,27 @@ pub fn survey_recording(rec: &Recording, config: &Config, model: Option<&StepMod
     };
     let mut w = survey_walk(rec, &steps, mag.as_ref(), config)?;
     w.compass = compass_steps(rec, &track, &steps);
+    if !w.floor_transitions.is_empty() && !rec.pressure_hpa.t_s.is_empty() {
+        // The barometer over each floor change: the detected change between the two truth points.
+        let step_t_s: Vec<f64> = steps.iter().map(|s| s.t_s).collect();
+        match crate::floor::baro::detect_floor_changes(
+            &rec.pressure_hpa.t_s,
+            &rec.pressure_hpa.value,
+            &step_t_s,
+            &config.floor.baro,
+        ) {
+            Ok(track) => {
+                for tr in &mut w.floor_transitions {
+                    tr.altitude_change_m = track
+                        .changes
+                        .iter()
+                        .find(|c| c.start_t_s >= tr.t_from_s && c.end_t_s <= tr.t_to_s)
+                        .map(|c| c.altitude_change_m);
+                }
+            }
+            Err(e) => w.notes.push(format!("barometer: not used for the floor changes ({e})")),
+        }
+    }
     w.notes.extend(track.notes.iter().map(|n| format!("attitude: {n}")));
     w.notes.push(format!("{} steps detected", steps.len()));
     if mag_stats.no_attitude + mag_stats.out_of_range + mag_stats.invalid > 0 {

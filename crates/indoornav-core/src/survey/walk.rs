@@ -56,6 +56,9 @@ pub struct WalkSurvey {
     pub compass: Vec<CompassStep>,
     /// The walk's truth points.
     pub truth: Vec<TruthPoint>,
+    /// Where the walk changed floor (walk index 0: the map builder sets its own), with the barometer's
+    /// altitude change when [`crate::survey::survey_recording`] could measure it.
+    pub floor_transitions: Vec<crate::sitemap::FloorTransition>,
     /// Diagnostics in plain words.
     pub notes: Vec<String>,
 }
@@ -69,6 +72,25 @@ pub fn walk_name(rec: &Recording) -> String {
 /// Labels one survey walk and derives its reference points. `steps` are the walk's detected steps with
 /// walking heading and PDR length; `mag` the magnetic features per magnetometer sample (`None` when the
 /// recording has no magnetometer: the walk then gives WiFi RPs only).
+/// The labelling's floor changes as transitions, placed at the truth points on either side.
+fn transitions_of(labelling: &Labelling, truth: &[TruthPoint]) -> Vec<crate::sitemap::FloorTransition> {
+    let at = |t: f64| truth.iter().find(|p| p.t_s == t).map_or([f64::NAN; 2], |p| [p.x_m, p.y_m]);
+    labelling
+        .floor_changes
+        .iter()
+        .map(|fc| crate::sitemap::FloorTransition {
+            walk: 0,
+            floor_from: fc.floor_from,
+            floor_to: fc.floor_to,
+            t_from_s: fc.t_from_s,
+            t_to_s: fc.t_to_s,
+            from_xy_m: at(fc.t_from_s),
+            to_xy_m: at(fc.t_to_s),
+            altitude_change_m: None,
+        })
+        .collect()
+}
+
 pub fn survey_walk(
     rec: &Recording,
     steps: &[SurveyStep],
@@ -138,6 +160,7 @@ pub fn survey_walk(
 
     let ssids =
         if rec.ssids.len() == rec.bssids.len() { rec.ssids.clone() } else { vec![String::new(); rec.bssids.len()] };
+    let floor_transitions = transitions_of(&labelling, &rec.truth);
     Ok(WalkSurvey {
         walk: SurveyWalk {
             name,
@@ -158,6 +181,7 @@ pub fn survey_walk(
         unlabelled_scans: unlabelled,
         compass: Vec::new(),
         truth: rec.truth.clone(),
+        floor_transitions,
         notes,
     })
 }

@@ -11,7 +11,7 @@ use std::collections::{BTreeSet, HashMap};
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::magnetic::heading::HeadingCalibrationBuilder;
-use crate::sitemap::{ApFlag, ApRecord, MagPath, SiteMap, WifiRp};
+use crate::sitemap::{ApFlag, ApRecord, FloorTransition, MagPath, SiteMap, WifiRp};
 use crate::survey::walk::WalkSurvey;
 use crate::survey::SurveyConfig;
 use crate::walkable::{build_floor, PlanPolygon, WalkableSettings, WalkableSpace};
@@ -137,6 +137,7 @@ impl SiteMapBuilder {
         for (floor, rps) in w.mag_paths {
             self.map.mag_paths.push(MagPath { walk, floor, rps });
         }
+        self.map.floor_transitions.extend(w.floor_transitions.iter().map(|t| FloorTransition { walk, ..*t }));
         // Walk-local AP index -> site AP index, created on first sight.
         let mut local_to_site: Vec<Option<u32>> = vec![None; w.bssids.len()];
         for scan in &w.scans {
@@ -215,11 +216,26 @@ impl SiteMapBuilder {
         let s = &self.survey_cfg;
         self.map.heading = self.compass.finish(&s.heading_settings(), s.heading_min_total_steps);
         self.map.walkable = walkable_space(&self.map, &s.walkable_settings());
+        self.map.storey_height_m = storey_height_m(&self.map.floor_transitions);
         // The sigma of the fusion's WiFi fixes, learned from this survey (none: too few walks or scans).
         self.map.wifi_error_model =
             self.wifi_method.and_then(|m| learn_error_model(&self.map, &self.wifi_cfg, m).ok().flatten());
         self.map
     }
+}
+
+/// The storey height the survey's barometers measured: the median over the floor transitions they saw of
+/// altitude change per floor of difference (`None`: no transition with a barometric change).
+pub fn storey_height_m(transitions: &[FloorTransition]) -> Option<f64> {
+    let mut per_floor: Vec<f64> = transitions
+        .iter()
+        .filter_map(|t| {
+            let df = (t.floor_to - t.floor_from) as f64;
+            let dh = t.altitude_change_m?;
+            (df != 0.0 && dh.signum() == df.signum()).then_some(dh / df)
+        })
+        .collect();
+    crate::stats::median_in_place(&mut per_floor)
 }
 
 /// The walkable space of every floor of `map`: its magnetic RPs (every surveyed position, 0.1 m apart) and

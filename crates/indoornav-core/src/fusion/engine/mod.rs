@@ -505,7 +505,8 @@ impl Engine {
             return;
         }
         self.floors.set_barometer(true);
-        let height_m = baro.config().floor_height_m;
+        // The storey height the survey measured, else the configured one.
+        let height_m = self.map.storey_height_m().unwrap_or(baro.config().floor_height_m);
         for c in baro.take_changes() {
             self.floors.observe_floor_change(c.altitude_change_m, height_m);
             self.diag.baro_floor_changes += 1;
