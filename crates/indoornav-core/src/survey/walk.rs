@@ -73,7 +73,7 @@ pub fn walk_name(rec: &Recording) -> String {
 /// walking heading and PDR length; `mag` the magnetic features per magnetometer sample (`None` when the
 /// recording has no magnetometer: the walk then gives WiFi RPs only).
 /// The labelling's floor changes as transitions, placed at the truth points on either side.
-fn transitions_of(labelling: &Labelling, truth: &[TruthPoint]) -> Vec<crate::sitemap::FloorTransition> {
+pub(crate) fn transitions_of(labelling: &Labelling, truth: &[TruthPoint]) -> Vec<crate::sitemap::FloorTransition> {
     let at = |t: f64| truth.iter().find(|p| p.t_s == t).map_or([f64::NAN; 2], |p| [p.x_m, p.y_m]);
     labelling
         .floor_changes

@@ -254,3 +254,36 @@ pub fn walkable_space(map: &SiteMap, s: &WalkableSettings) -> WalkableSpace {
     }
     WalkableSpace { floors }
 }
+
+#[cfg(test)]
+mod floor_tests {
+    use super::*;
+    use crate::recording::TruthPoint;
+    use crate::survey::label::label_walk;
+
+    fn tr(floor_from: i32, floor_to: i32, dh: Option<f64>) -> FloorTransition {
+        FloorTransition { floor_from, floor_to, altitude_change_m: dh, ..FloorTransition::default() }
+    }
+
+    #[test]
+    fn the_storey_height_is_the_median_step_per_floor_and_ignores_steps_of_the_wrong_sign() {
+        assert_eq!(storey_height_m(&[]), None);
+        assert_eq!(storey_height_m(&[tr(0, 1, None)]), None, "no barometer");
+        let t = [tr(0, 2, Some(8.2)), tr(2, 1, Some(-3.9)), tr(1, 0, Some(-4.1)), tr(0, 1, Some(-4.0))];
+        // 4.1, 3.9, 4.1 per floor; the down step on the way up is not a measurement.
+        assert_eq!(storey_height_m(&t), Some(4.1));
+    }
+
+    #[test]
+    fn a_survey_walk_that_changes_floor_leaves_its_transition_in_the_map() {
+        let tp = |t_s: f64, x_m: f64, y_m: f64, floor: i32| TruthPoint { t_s, x_m, y_m, floor };
+        let truth = [tp(0.0, 0.0, 0.0, 0), tp(10.0, 10.0, 0.0, 0), tp(20.0, 11.0, 1.0, 1), tp(30.0, 0.0, 1.0, 1)];
+        let cfg = Config::default();
+        let lab = label_walk("stairs", &truth, &[], &cfg.survey).unwrap();
+        let t = crate::survey::walk::transitions_of(&lab, &truth);
+        assert_eq!(t.len(), 1);
+        assert_eq!((t[0].floor_from, t[0].floor_to, t[0].t_from_s, t[0].t_to_s), (0, 1, 10.0, 20.0));
+        assert_eq!((t[0].from_xy_m, t[0].to_xy_m), ([10.0, 0.0], [11.0, 1.0]));
+        assert_eq!(t[0].altitude_change_m, None);
+    }
+}
