@@ -137,3 +137,27 @@ def test_the_barometer_alone_finds_the_four_floor_changes_of_the_multi_floor_wal
         assert a < c["start_t_s"] < c["end_t_s"] < b
         assert c["end_t_s"] < c["confirmed_t_s"] < c["end_t_s"] + 15.0
         assert c["kind"] == "stairs" and c["steps_count"] > 20
+
+
+# --- real data: the Microsoft site2 building (F1-F4) -----------------------------------------------------
+
+SITE2_FLOORS = (
+    "ilc2020-sites/data/site2/F1",
+    "ilc2020-site2-F2/data/site2/F2",
+    "ilc2020-sites/data/site2/F3",
+    "ilc2020-sites/data/site2/F4",
+)
+
+
+def test_the_floor_from_wifi_inside_the_site2_building_map(shared_data):
+    logs = [p for rel in SITE2_FLOORS for p in sorted((shared_data / rel / "path_data_files").iterdir())]
+    checks = _core.survey_floor_check(survey.build_site_map(logs))
+    assert len(checks) == 188
+    # Measured (scripts/floors_from_wifi.py --buildings site2): tracked share of scans on the right floor per
+    # floor (0-3 = F1-F4), and the walk votes. The thinly surveyed upper floors are where WiFi alone fails.
+    tracked = {}
+    for f in (0, 1, 2, 3):
+        cs = [c for c in checks if c["floor"] == f]
+        tracked[f] = sum(c["tracked_hits"] for c in cs) / sum(c["scans"] for c in cs)
+    assert tracked == pytest.approx({0: 0.985, 1: 0.909, 2: 0.842, 3: 0.586}, abs=2e-3)
+    assert sum(c["walk_floor"] == c["floor"] for c in checks) == 177
