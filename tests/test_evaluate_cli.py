@@ -12,7 +12,9 @@ import pytest
 
 import eval_doubles as D
 from indoornav import strategies as S
+from indoornav import datasets
 from indoornav.cli import main
+from indoornav.evaluate import evaluate, to_json
 from indoornav.trajectory import CSV_COLUMNS
 from indoornav.evaluate import table_csv
 
@@ -232,6 +234,26 @@ def test_no_logs_and_inapplicable_protocol_are_errors(tmp_path, doubles, capsys)
     D.write_ilc_log(tmp_path / "F1" / "path_data_files" / "v.txt")
     assert main(["evaluate", str(tmp_path), "--protocol", "folds", "--strategies", "fake"]) == 2
     assert "use --protocol loo" in capsys.readouterr().err
+    # The map protocol needs its map, the map goes with that protocol only, and --test-every counts from 1.
+    assert main(["evaluate", str(tmp_path), "--protocol", "map", "--strategies", "fake"]) == 2
+    assert "give it with --map SITE.db" in capsys.readouterr().err
+    site = tmp_path / "site.db"
+    site.write_bytes(b"")
+    assert main(["evaluate", str(tmp_path), "--protocol", "loo", "--map", str(site), "--strategies", "fake"]) == 2
+    assert "goes with --protocol map" in capsys.readouterr().err
+    assert main(["evaluate", str(tmp_path), "--protocol", "loo", "--test-every", "0", "--strategies", "fake"]) == 2
+    assert "--test-every must be 1 or more" in capsys.readouterr().err
+
+
+def test_test_every_runs_every_nth_test_walk_with_its_folds_map(tmp_path, doubles):
+    for name in ("a", "b", "c", "d", "e"):
+        D.write_ilc_log(tmp_path / "F1" / "path_data_files" / f"{name}.txt")
+    ds = datasets.discover(tmp_path)
+    ev = evaluate(ds, "loo", ["fake"], test_every=2, progress=False)
+    assert [w.walk.id for w in ev.walks] == ["a", "c", "e"]
+    assert [f.name for f in ev.folds] == ["loo:a", "loo:c", "loo:e"]
+    assert all(len(f.train) == 4 for f in ev.folds)
+    assert to_json(ev)["test_every"] == 2
 
 
 # --- locate ------------------------------------------------------------------------------------------------
