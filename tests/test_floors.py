@@ -141,6 +141,11 @@ def test_the_barometer_alone_finds_the_four_floor_changes_of_the_multi_floor_wal
 
 # --- real data: the Microsoft site2 building (F1-F4) -----------------------------------------------------
 
+# Every 47th walk of site2 leave one walk out, pf --init none (measured 2026-12-20).
+SITE2_SAMPLE_N = 22
+SITE2_SAMPLE_FLOOR_HIT = 1.0
+SITE2_SAMPLE_MEAN_M = 5.848
+
 SITE2_FLOORS = (
     "ilc2020-sites/data/site2/F1",
     "ilc2020-site2-F2/data/site2/F2",
@@ -161,3 +166,22 @@ def test_the_floor_from_wifi_inside_the_site2_building_map(shared_data):
         tracked[f] = sum(c["tracked_hits"] for c in cs) / sum(c["scans"] for c in cs)
     assert tracked == pytest.approx({0: 0.985, 1: 0.909, 2: 0.842, 3: 0.586}, abs=2e-3)
     assert sum(c["walk_floor"] == c["floor"] for c in checks) == 177
+
+
+def test_pf_from_nothing_in_the_site2_building_leave_one_walk_out(shared_data, tmp_path):
+    # The building as one folder of its four floors, every 47th walk (4 walks, one per floor's stretch of the
+    # sorted ids), each against the map of the 187 others: the pinned sample of the every-4th-walk run of the
+    # closing note.
+    for rel in SITE2_FLOORS:
+        floor = tmp_path / Path(rel).name / "path_data_files"
+        floor.mkdir(parents=True)
+        for p in (shared_data / rel / "path_data_files").iterdir():
+            (floor / p.name).symlink_to(p)
+        for extra in ("floor_info.json", "floor_image.png", "geojson_map.json"):
+            (floor.parent / extra).symlink_to(shared_data / rel / extra)
+    ev = evaluate(datasets.discover(tmp_path), "loo", ["pf"], init="none", test_every=47, progress=False)
+    o = to_json(ev)["strategies"]["pf"]["overall"]
+    assert len(ev.walks) == 4 and len(to_json(ev)["truth_floors"]) >= 3  # walks of several floors
+    assert o["n"] == SITE2_SAMPLE_N
+    assert o["floor_hit"] == pytest.approx(SITE2_SAMPLE_FLOOR_HIT, abs=1e-3)
+    assert o["mean_m"] == pytest.approx(SITE2_SAMPLE_MEAN_M, abs=0.01)
