@@ -129,9 +129,13 @@ impl Engine {
             Some(_) => Some(MagPipe::new(&cfg.magnetic, fc.mm_every_steps)?),
             None => None,
         };
-        let first_floor = map.floors().first().copied().unwrap_or(0);
         let mapped_floors = crate::floor::wifi::mapped_floors(map.radio());
         let multi_floor = mapped_floors.len() > 1;
+        // Without a start: the one floor with a radio map when there is one (a plan may name other floors).
+        let first_floor = match mapped_floors.as_slice() {
+            [only] => *only,
+            _ => map.floors().first().copied().unwrap_or(0),
+        };
         let floors = FloorTracker::new(&mapped_floors, init.map(|p| p.floor), &cfg.floor);
         let (start, floor, start_t_s) = match init {
             Some(p) => (Start::Pose(p), p.floor, p.t_s),
