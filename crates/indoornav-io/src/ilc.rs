@@ -47,6 +47,8 @@ type BleRow<'a> = (Cow<'a, str>, f64, &'a str);
 #[derive(Default)]
 struct Header {
     start_ms: Option<i64>,
+    /// The line the start time is on.
+    start_line: u64,
     end_seen: bool,
     site_id: String,
     site_name: String,
@@ -372,8 +374,12 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
             return Ok(());
         }
         if text.starts_with('#') {
+            let had_start = header.start_ms.is_some();
             if let Err(e) = parse_header(text, &mut header) {
                 return policy.bad_line(&mut stats, &line, e);
+            }
+            if !had_start && header.start_ms.is_some() {
+                header.start_line = line.no;
             }
             return Ok(());
         }
@@ -424,7 +430,7 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     }
 
     // Time origin: the header's start time, else the earliest record.
-    let first_ms = [
+    let stream_firsts: Vec<i64> = [
         c.accel.first().map(|r| r.0),
         c.gyro.first().map(|r| r.0),
         c.mag.first().map(|r| r.0),
@@ -435,7 +441,32 @@ pub(crate) fn read(path: &Path, bytes: &[u8], opts: &ReadOptions) -> Result<Reco
     ]
     .into_iter()
     .flatten()
-    .min();
+    .collect();
+    let first_ms = stream_firsts.iter().copied().min();
+    // A header start time further from the first record of every stream than any gap between events may be
+    // is itself wrong (a mangled digit): the header's line is at fault. One wrong record moves one stream's
+    // first time only, so it takes two streams or more to tell. Lenient: the earliest record is the origin.
+    if let Some(s) = header.start_ms {
+        let apart_s = |f: i64| (f as i128 - s as i128).abs() as f64 / 1000.0;
+        let limit_s = opts.reader.max_event_step_s;
+        if stream_firsts.len() >= 2 && stream_firsts.iter().all(|&f| apart_s(f) > limit_s) {
+            let f = first_ms.unwrap_or(s);
+            if opts.strict {
+                return Err(ReadError::Malformed {
+                    path: path.to_path_buf(),
+                    line: header.start_line,
+                    field: "header.startTime".into(),
+                    reason: format!(
+                        "{s} ms is {:.0} s from the first record of every stream (earliest {f} ms), more than \
+                         reader.max_event_step_s ({limit_s} s)",
+                        apart_s(f)
+                    ),
+                });
+            }
+            bump(&mut stats.skipped, "header_start_time");
+            header.start_ms = None;
+        }
+    }
     let Some(start_ms) = header.start_ms.or(first_ms) else {
         return Err(ReadError::Empty { path: path.to_path_buf() });
     };
@@ -653,6 +684,31 @@ mod tests {
 
     fn opts(strict: bool) -> ReadOptions {
         ReadOptions { strict, ..ReadOptions::default() }
+    }
+
+    #[test]
+    fn a_mangled_start_time_is_the_headers_fault_a_mangled_record_time_the_records() {
+        // Digits added to the start time: every stream's first record is 31 years from it.
+        let bad = |t: &str| read(Path::new("a.txt"), t.as_bytes(), &opts(true)).unwrap_err();
+        match bad(&SMALL.replace("startTime:1000000", "startTime:1000000000000")) {
+            ReadError::Malformed { line, field, .. } => assert_eq!((line, field.as_str()), (1, "header.startTime")),
+            e => panic!("{e}"),
+        }
+        // One record far from the rest: that record's line.
+        match bad(&SMALL.replace("1000500\tTYPE_WAYPOINT", "1000500000\tTYPE_WAYPOINT")) {
+            ReadError::Malformed { line, field, .. } => {
+                assert_eq!((line, field.as_str()), (13, "TYPE_WAYPOINT.time_ms"))
+            }
+            e => panic!("{e}"),
+        }
+        // Lenient: the header's start is dropped and counted, the walk starts at its first record.
+        let r = read(
+            Path::new("a.txt"),
+            SMALL.replace("startTime:1000000", "startTime:1000000000000").as_bytes(),
+            &opts(false),
+        )
+        .unwrap();
+        assert_eq!(r.stats.skipped.get("header_start_time"), Some(&1));
     }
 
     const SMALL: &str = "#\tstartTime:1000000\n\
