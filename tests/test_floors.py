@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from indoornav import _core, datasets, io, survey
@@ -185,3 +186,47 @@ def test_pf_from_nothing_in_the_site2_building_leave_one_walk_out(shared_data, t
     assert o["n"] == SITE2_SAMPLE_N
     assert o["floor_hit"] == pytest.approx(SITE2_SAMPLE_FLOOR_HIT, abs=1e-3)
     assert o["mean_m"] == pytest.approx(SITE2_SAMPLE_MEAN_M, abs=0.01)
+
+
+def test_the_uji_tables_of_a_site_map_hold_its_rps_and_hold_out_every_nth_walk(sample_map, tmp_path):
+    from indoornav import wifi
+
+    site = survey.load_site_map(sample_map[0])
+    train, test = tmp_path / "train.csv", tmp_path / "test.csv"
+    counts = wifi.write_uji_tables([site, site], train, test, test_every=3)
+    w = site.wifi
+    rps = len(w["walk"])
+    held_out = int(sum(int(k) % 3 == 2 for k in w["walk"]))
+    assert held_out > 0
+    assert counts == {"train_rows": 2 * (rps - held_out), "test_rows": 2 * held_out, "waps": len(site.aps["bssid"])}
+    tr, te = wifi.read_uji_table(train), wifi.read_uji_table(test)
+    assert sorted(set(te.user_id.tolist())) == sorted({int(k) for k in w["walk"] if int(k) % 3 == 2})
+    assert not set(te.user_id.tolist()) & set(tr.user_id.tolist())
+    assert sorted(set(tr.building.tolist())) == [0, 1]
+    # The first RP of the first training walk, WAP by WAP, in whole dBm.
+    first = next(rp for rp in range(rps) if int(w["walk"][rp]) % 3 != 2)
+    expect = np.full(len(site.aps["bssid"]), np.nan)
+    rows = w["row_rp"] == first
+    expect[w["row_ap"][rows]] = np.round(w["row_rss_dbm"][rows])
+    np.testing.assert_array_equal(tr.rss_dbm[0], expect)
+    assert (tr.x_m[0], tr.y_m[0], tr.floor[0]) == pytest.approx((w["x_m"][first], w["y_m"][first], w["floor"][first]), abs=1e-3)
+    with pytest.raises(ValueError, match="test_every"):
+        wifi.write_uji_tables([site], tmp_path / "a.csv", tmp_path / "b.csv", test_every=1)
+    assert not (tmp_path / "a.csv").exists()
+
+
+def test_single_scans_of_the_ipin_building_in_the_uji_layout(ipin_building, tmp_path):
+    """fingerprint-eval on a UJIIndoorLoc-layout table made from the building map: every 4th survey walk's
+    scans against the others' (scripts/uji_from_buildings.py does the same for every shared building)."""
+    from indoornav import wifi
+
+    site = survey.load_site_map(ipin_building[0])
+    counts = wifi.write_uji_tables([site], tmp_path / "train.csv", tmp_path / "test.csv", test_every=4)
+    res = wifi.fingerprint_eval(tmp_path / "train.csv", tmp_path / "test.csv", "wifi")
+    assert counts == {"train_rows": 858, "test_rows": 419, "waps": 192}
+    # Measured 2026-12-20: 416 of 419 rows located, every one on the right floor; mean 3.289 m, p75 4.292 m.
+    assert res.located == 416
+    assert res.summary["building_hit"] == 1.0
+    assert res.summary["floor_hit"] == 1.0
+    assert res.summary["mean_m"] == pytest.approx(3.289, abs=1e-3)
+    assert res.summary["p75_m"] == pytest.approx(4.292, abs=1e-3)

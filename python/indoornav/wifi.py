@@ -10,7 +10,8 @@ The engine does the work (``indoornav._core``); this module gives it typed Pytho
 - :func:`locate_dense`: many scans at once (independent rows, or one walk in time order).
 - :func:`localize`: one AP from (x, y, RSS) observations, as an :class:`ApFit`.
 - :func:`read_uji_table`, :func:`fingerprint_eval`: UJIIndoorLoc-layout tables and their evaluation
-  (``indoornav fingerprint-eval``).
+  (``indoornav fingerprint-eval``); :func:`write_uji_tables`: a training and a test table from the survey RPs of
+  site maps (one building each), so that recorded walks can be scored as single scans.
 
 Methods: ``wifi`` (KNN, 2-2/2-3), ``wifi-diff`` (differential fingerprints, 5-13), ``wifi-profile`` (profile
 matching with MD-DTW, 5.2.3; needs dead-reckoned displacements, so only through :class:`WifiLocator`),
@@ -28,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import _core
+from ._files import atomic_path
 from ._core import Config, RadioMap, StrategyError, WifiLocator, locate_dense
 
 F64 = npt.NDArray[np.float64]
@@ -56,6 +58,7 @@ __all__ = [
     "locate_dense",
     "predict_rss_dbm",
     "read_uji_table",
+    "write_uji_tables",
 ]
 
 
@@ -239,3 +242,72 @@ def fingerprint_eval(
         summary=s, rows=len(ok), located=n_ok, reasons=reasons, errors_m=err, fixes=dict(fx)
     )
 
+
+
+#: The value a UJIIndoorLoc table writes for a WAP that was not detected.
+UJI_NOT_DETECTED = 100
+
+
+def write_uji_tables(
+    site_maps: List[Any],
+    train_path: Union[str, Path],
+    test_path: Union[str, Path],
+    test_every: int = 4,
+) -> Dict[str, int]:
+    """Writes the WiFi RPs of ``site_maps`` (site maps, one building each: ``BUILDINGID`` is the position in
+    the list) as two UJIIndoorLoc-layout tables: every ``test_every``-th survey walk of each map (walks 3, 7,
+    ... for 4) goes to ``test_path``, the others to ``train_path``.
+
+    One row per RP (one scan of a survey walk, placed on the walk's truth path at the scan's time). WAP
+    columns are the union of the maps' BSSIDs, in order of first appearance; ``LONGITUDE``/``LATITUDE`` are the
+    site-local east/north metres (each building in its own frame, as UJIIndoorLoc's buildings are only
+    compared with themselves), ``FLOOR`` the RP's floor, ``USERID`` the walk's index in its map, ``PHONEID`` an
+    index over the walks' device names, ``TIMESTAMP`` the scan's whole seconds into its walk. Both files are
+    written atomically. Returns the number of rows in each (``train_rows``, ``test_rows``) and ``waps``.
+    """
+    if test_every < 2:
+        raise ValueError(f"test_every must be at least 2 (got {test_every}): one walk in N is held out")
+    bssid_col: Dict[str, int] = {}
+    devices: Dict[str, int] = {}
+    rows: List[tuple] = []  # (is_test, {col: rss}, x, y, floor, building, user, phone, t)
+    for building, site in enumerate(site_maps):
+        cols = [bssid_col.setdefault(b, len(bssid_col)) for b in site.aps["bssid"]]
+        walks = site.walks
+        phone = [devices.setdefault(w.get("device") or "", len(devices)) for w in walks]
+        w = site.wifi
+        rp_rss: List[Dict[int, float]] = [{} for _ in range(len(w["walk"]))]
+        for rp, ap, rss in zip(w["row_rp"].tolist(), w["row_ap"].tolist(), w["row_rss_dbm"].tolist()):
+            rp_rss[rp][cols[ap]] = rss
+        for rp in range(len(w["walk"])):
+            walk = int(w["walk"][rp])
+            rows.append(
+                (
+                    walk % test_every == test_every - 1,
+                    rp_rss[rp],
+                    float(w["x_m"][rp]),
+                    float(w["y_m"][rp]),
+                    int(w["floor"][rp]),
+                    building,
+                    walk,
+                    phone[walk],
+                    int(w["t_s"][rp]),
+                )
+            )
+    n_waps = len(bssid_col)
+    header = [f"WAP{i + 1:03d}" for i in range(n_waps)]
+    header += ["LONGITUDE", "LATITUDE", "FLOOR", "BUILDINGID", "SPACEID", "RELATIVEPOSITION", "USERID", "PHONEID"]
+    header += ["TIMESTAMP"]
+    counts = {"train_rows": 0, "test_rows": 0, "waps": n_waps}
+    for is_test, path in ((False, train_path), (True, test_path)):
+        with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as f:
+            f.write(",".join(header) + "\n")
+            for t, rss, x, y, floor, building, user, phone, ts in rows:
+                if t != is_test:
+                    continue
+                values = [UJI_NOT_DETECTED] * n_waps
+                for c, v in rss.items():
+                    values[c] = round(v)  # UJIIndoorLoc holds whole dBm
+                f.write(",".join(map(str, values)))
+                f.write(f",{x:.3f},{y:.3f},{floor},{building},0,0,{user},{phone},{ts}\n")
+                counts["test_rows" if is_test else "train_rows"] += 1
+    return counts
