@@ -255,6 +255,7 @@ mod tests {
             "_hpa",
             "_seed",
             "_probability",
+            "_exponent",
         ];
         let unitless_prefixes = ["use_", "enable_", "min_", "max_", "k_", "n_"];
         fn walk(t: &Table, prefix: &str, out: &mut Vec<String>) {

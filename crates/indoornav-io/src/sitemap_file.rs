@@ -208,7 +208,7 @@ CREATE TABLE wifi_error_model (
 /// What version 4 adds: a building's floors (issue 17). Where survey walks changed floor, one row per change
 /// (the truth points on either side, the barometer's altitude change when the walk logged one), and the
 /// storey height the survey's barometers measured (no row: none did). Older maps have no transitions and no
-/// height; the floor tracker then takes `floor.baro.floor_height_m`.
+/// height; the floor tracker then takes `floor.baro.storey_height_m`.
 pub const SCHEMA_V4_SQL: &str = "\
 CREATE TABLE floor_transitions (
     walk INTEGER NOT NULL REFERENCES walks (walk),

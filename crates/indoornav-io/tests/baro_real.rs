@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use common::shared_data;
 
-use indoornav_core::floor::baro::{detect_floor_changes, learn_floor_height_m, BaroConfig, BaroTrack, SurveyWalk};
+use indoornav_core::floor::baro::{detect_floor_changes, learn_storey_height_m, BaroConfig, BaroTrack, SurveyWalk};
 use indoornav_core::fusion::replay_steps;
 use indoornav_core::{Config, Recording};
 use indoornav_io::{list_logs, read_recording, ReadOptions};
@@ -72,7 +72,7 @@ fn barometer_floor_changes_on_the_ipin_logs() {
     let multi = walks.iter().find(|w| MULTIFLOOR.starts_with(&format!("IPIN2023_T3_Training{}", w.name))).unwrap();
     let truth = &multi.rec.truth;
     let changes = &multi.track.changes;
-    eprintln!("\ntrial 52 (floor height {} m):", baro.floor_height_m);
+    eprintln!("\ntrial 52 (floor height {} m):", baro.storey_height_m);
     eprintln!(
         "{:>7} {:>7} {:>7} {:>6} {:>6} {:>5}  landmarks around it (t_s: floor)",
         "start_s", "end_s", "dalt_m", "floors", "kind", "steps"
@@ -115,19 +115,19 @@ fn barometer_floor_changes_on_the_ipin_logs() {
         assert!(c.altitude_change_m.abs() > 5.0 && c.altitude_change_m.abs() < 7.0, "{c:?}");
     }
 
-    let h = learn_floor_height_m(&[SurveyWalk { track: &multi.track, truth }]).unwrap();
+    let h = learn_storey_height_m(&[SurveyWalk { track: &multi.track, truth }]).unwrap();
     eprintln!("floor height learned from trial 52: {h:.2} m per level number");
     assert!(h > 2.0 && h < 4.0, "{h}");
     // Each change in floors from the height learned on the other three (no change counts itself).
     for (i, c) in changes.iter().enumerate() {
         let others = BaroTrack { changes: [&changes[..i], &changes[i + 1..]].concat(), ..multi.track.clone() };
-        let h_i = learn_floor_height_m(&[SurveyWalk { track: &others, truth }]).unwrap();
+        let h_i = learn_storey_height_m(&[SurveyWalk { track: &others, truth }]).unwrap();
         let floors = (c.altitude_change_m / h_i).round() as i32;
         eprintln!("change {}: height from the others {h_i:.2} m -> {floors} floors", i + 1);
         assert_eq!(floors, truth_signs[i]);
     }
     // And the whole walk again with the learned height: the floor counts match the level numbers.
-    let learned = BaroConfig { floor_height_m: h, ..baro.clone() };
+    let learned = BaroConfig { storey_height_m: h, ..baro.clone() };
     let p = &multi.rec.pressure_hpa;
     let steps: Vec<f64> = replay_steps(&multi.rec, &cfg, None).unwrap().iter().map(|s| s.event.t_s).collect();
     let again = detect_floor_changes(&p.t_s, &p.value, &steps, &learned).unwrap();

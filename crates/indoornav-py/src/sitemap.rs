@@ -378,7 +378,7 @@ fn survey_floor_check<'py>(
 
 /// The barometer of a recording through the floor-change detector (`indoornav_core::floor::baro`):
 /// `{t_s, altitude_m, changes}`, each change a dict (start, end and confirmation times, altitude change,
-/// floors at `floor.baro.floor_height_m`, kind, steps).
+/// floors at `floor.baro.storey_height_m`, kind, steps).
 #[pyfunction]
 #[pyo3(signature = (recording, config = None))]
 fn baro_floor_changes<'py>(

@@ -43,8 +43,8 @@ const MAX_HISTORY_S: f64 = 900.0;
 pub struct BaroConfig {
     /// Floor-to-floor height of the building, m. 4.0 is the middle of the usual range of public and
     /// commercial buildings (3.5-4.5 m; homes 2.7-3.2 m, halls and museums up to 6 m); a height learned from
-    /// survey walks ([`learn_floor_height_m`]) should replace it.
-    pub floor_height_m: f64,
+    /// survey walks ([`learn_storey_height_m`]) should replace it.
+    pub storey_height_m: f64,
     /// Window of the moving median on the altitude, s. The phone barometer has about 0.1 m of noise per
     /// sample at 10 Hz; 1 s of median takes it to a few centimetres and adds 0.5 s of lag.
     pub smoothing_s: f64,
@@ -59,7 +59,7 @@ pub struct BaroConfig {
     /// The level before a change is the median of at most this much of the level stretch's end, s.
     pub level_median_s: f64,
     /// A change is a floor change when the levels on either side differ by at least this share of
-    /// `floor_height_m`.
+    /// `storey_height_m`.
     pub min_change_floor_ratio: f64,
     /// Longest time one floor of altitude may take, s (a change of n floors may take n times this). Slower
     /// altitude changes are drift, not floor changes.
@@ -79,7 +79,7 @@ impl Default for BaroConfig {
 impl BaroConfig {
     /// Checks every value; the error names the dotted key (`floor.baro.smoothing_s`).
     pub fn validate(&self) -> Result<()> {
-        check_range("floor.baro.floor_height_m", self.floor_height_m, 1.5, 15.0)?;
+        check_range("floor.baro.storey_height_m", self.storey_height_m, 1.5, 15.0)?;
         check_range("floor.baro.smoothing_s", self.smoothing_s, 0.05, 10.0)?;
         check_range("floor.baro.rate_window_s", self.rate_window_s, 0.3, 30.0)?;
         check_range("floor.baro.level_max_rate_mps", self.level_max_rate_mps, 0.005, 1.0)?;
@@ -146,7 +146,7 @@ pub struct BaroTrack {
     pub changes: Vec<FloorChange>,
 }
 
-/// One survey walk for [`learn_floor_height_m`]: its barometric track and its truth points (with floors).
+/// One survey walk for [`learn_storey_height_m`]: its barometric track and its truth points (with floors).
 #[derive(Clone, Copy, Debug)]
 pub struct SurveyWalk<'a> {
     /// The walk's track from [`detect_floor_changes`].
@@ -401,7 +401,7 @@ impl BaroFloorDetector {
         let Some(a) = self.anchor else { return };
         let Some(new_alt_m) = self.level_median_m(level_start_t_s, now_t_s) else { return };
         let open_here = Anchor { alt_m: new_alt_m, end_t_s: now_t_s, open: true };
-        let h = self.cfg.floor_height_m;
+        let h = self.cfg.storey_height_m;
         let step_m = new_alt_m - a.alt_m;
         if step_m.abs() < self.cfg.min_change_floor_ratio * h {
             if level_start_t_s - a.end_t_s > self.cfg.change_max_per_floor_s {
@@ -516,7 +516,7 @@ pub fn detect_floor_changes(
 /// point before its start and one after its end on different floors, the altitude step over the floor
 /// difference (only when both have the same sign); the median over all such changes. `None` when no survey
 /// walk changes floor.
-pub fn learn_floor_height_m(walks: &[SurveyWalk<'_>]) -> Option<f64> {
+pub fn learn_storey_height_m(walks: &[SurveyWalk<'_>]) -> Option<f64> {
     let mut samples = Vec::new();
     for w in walks {
         for c in &w.track.changes {

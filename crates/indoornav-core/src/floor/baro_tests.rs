@@ -239,7 +239,7 @@ fn config_is_checked_and_strict() {
     let cfg = BaroConfig { smoothing_s: -1.0, ..BaroConfig::default() };
     let e = cfg.validate().unwrap_err().to_string();
     assert!(e.contains("floor.baro.smoothing_s"), "{e}");
-    assert!(BaroFloorDetector::new(BaroConfig { floor_height_m: f64::NAN, ..BaroConfig::default() }).is_err());
+    assert!(BaroFloorDetector::new(BaroConfig { storey_height_m: f64::NAN, ..BaroConfig::default() }).is_err());
     let text = toml::to_string(&BaroConfig::default()).unwrap();
     let back: BaroConfig = toml::from_str(&text).unwrap();
     assert_eq!(back, BaroConfig::default());
@@ -257,7 +257,7 @@ fn floor_height_is_learned_from_walks_that_change_floor() {
     let (t, p, s) = lift_up();
     let up = run(&t, &p, &s);
     let up_truth = [truth(10.0, 1), truth(70.0, 2)];
-    let h = learn_floor_height_m(&[
+    let h = learn_storey_height_m(&[
         SurveyWalk { track: &down, truth: &down_truth },
         SurveyWalk { track: &up, truth: &up_truth },
     ])
@@ -265,7 +265,7 @@ fn floor_height_is_learned_from_walks_that_change_floor() {
     assert!((h - 4.0).abs() < 0.2, "{h}");
     // Truth that says the walk stays on one floor, or says nothing about the change: nothing learned.
     let flat = [truth(10.0, 1), truth(70.0, 1)];
-    assert_eq!(learn_floor_height_m(&[SurveyWalk { track: &up, truth: &flat }]), None);
-    assert_eq!(learn_floor_height_m(&[SurveyWalk { track: &up, truth: &up_truth[..1] }]), None);
-    assert_eq!(learn_floor_height_m(&[]), None);
+    assert_eq!(learn_storey_height_m(&[SurveyWalk { track: &up, truth: &flat }]), None);
+    assert_eq!(learn_storey_height_m(&[SurveyWalk { track: &up, truth: &up_truth[..1] }]), None);
+    assert_eq!(learn_storey_height_m(&[]), None);
 }

@@ -40,7 +40,7 @@ pub struct FloorConfig {
     /// With a working barometer, each scan's floor likelihoods count with this exponent: the barometer
     /// says when the floor changes, WiFi which floor the walk is on over minutes (in a part of a floor the
     /// survey missed, the floor above can explain the scans better for a while).
-    pub baro_wifi_weight_ratio: f64,
+    pub baro_wifi_exponent: f64,
     /// The reported floor moves only when another floor's probability exceeds this.
     pub switch_probability: f64,
     /// Floors above the highest and below the lowest mapped floor the barometer can take the walker to.
@@ -65,7 +65,7 @@ impl FloorConfig {
         check_range("floor.unmapped_floor_prior_ratio", self.unmapped_floor_prior_ratio, 1e-6, 1.0)?;
         self.baro.validate()?;
         check_range("floor.switch_probability", self.switch_probability, 0.5, 1.0)?;
-        check_range("floor.baro_wifi_weight_ratio", self.baro_wifi_weight_ratio, 0.0, 1.0)?;
+        check_range("floor.baro_wifi_exponent", self.baro_wifi_exponent, 0.0, 1.0)?;
         check_count("floor.unmapped_floors_count", self.unmapped_floors_count, 0, 20)
     }
 }
@@ -166,7 +166,7 @@ impl FloorTracker {
             }
         }
         let floor_ratio = self.cfg.wifi_outlier_ratio;
-        let weight = if self.barometer { self.cfg.baro_wifi_weight_ratio } else { 1.0 };
+        let weight = if self.barometer { self.cfg.baro_wifi_exponent } else { 1.0 };
         for (i, p) in self.p.iter_mut().enumerate() {
             let l = likelihoods.iter().find(|e| e.0 == self.floors[i]).map_or(floor_ratio, |e| e.1.max(floor_ratio));
             *p *= l.powf(weight);
@@ -176,10 +176,11 @@ impl FloorTracker {
     }
 
     /// A barometric floor change of `altitude_change_m` (up positive) in a building whose storeys are
-    /// `floor_height_m` high: each floor's probability moves to the floors whose height difference explains
+    /// `storey_height_m` high: each floor's probability moves to the floors whose height difference explains
     /// the change (module documentation).
-    pub fn observe_floor_change(&mut self, altitude_change_m: f64, floor_height_m: f64) {
-        if self.undecided() || !altitude_change_m.is_finite() || !floor_height_m.is_finite() || floor_height_m <= 0.0 {
+    pub fn observe_floor_change(&mut self, altitude_change_m: f64, storey_height_m: f64) {
+        if self.undecided() || !altitude_change_m.is_finite() || !storey_height_m.is_finite() || storey_height_m <= 0.0
+        {
             return;
         }
         let old = std::mem::replace(&mut self.p, vec![0.0; self.floors.len()]);
@@ -194,8 +195,8 @@ impl FloorTracker {
                     if n == 0.0 {
                         return 0.0;
                     }
-                    let sigma = self.cfg.baro_height_sigma_ratio * floor_height_m * n.abs().sqrt();
-                    let z = (altitude_change_m - n * floor_height_m) / sigma;
+                    let sigma = self.cfg.baro_height_sigma_ratio * storey_height_m * n.abs().sqrt();
+                    let z = (altitude_change_m - n * storey_height_m) / sigma;
                     let prior = if self.mapped[j] { 1.0 } else { self.cfg.unmapped_floor_prior_ratio };
                     prior * (-0.5 * z * z).exp() / sigma
                 })
@@ -220,9 +221,9 @@ impl FloorTracker {
 
     /// The floor [`observe_floor_change`](Self::observe_floor_change) would report for this change, without
     /// taking it (a change still under way: the floor to show while the barometer confirms it).
-    pub fn floor_after_change(&self, altitude_change_m: f64, floor_height_m: f64) -> Option<i32> {
+    pub fn floor_after_change(&self, altitude_change_m: f64, storey_height_m: f64) -> Option<i32> {
         let mut probe = self.clone();
-        probe.observe_floor_change(altitude_change_m, floor_height_m);
+        probe.observe_floor_change(altitude_change_m, storey_height_m);
         probe.floor()
     }
 

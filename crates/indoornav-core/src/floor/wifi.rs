@@ -100,12 +100,7 @@ pub fn leave_one_walk_out(
         let mut check = WalkFloorCheck { walk: w, floor, ..Default::default() };
         let mut votes: Vec<(i32, f64)> = candidates.iter().map(|&f| (f, 0.0)).collect();
         for &q in &own {
-            scan.clear();
-            let (aps, shifted) = radio.rp_fingerprint(q);
-            scan.aps.extend_from_slice(aps);
-            // The map keeps RSS shifted by its floor value; a scan carries it in dBm.
-            scan.rss_dbm.extend(shifted.iter().map(|s| s + radio.missing_rss_dbm()));
-            scan.finish(radio.missing_rss_dbm());
+            radio.rp_as_scan(q, &mut scan);
             if scan.is_empty() {
                 continue;
             }

@@ -67,12 +67,7 @@ pub fn calibrate_likelihood(
     let (mut scratch, mut rms, mut scan) = (MatchScratch::default(), Vec::new(), PreparedScan::default());
     let (mut excess, mut bests, mut asked, mut unmapped) = (Vec::new(), Vec::new(), 0usize, 0usize);
     for q in (0..n).step_by(stride) {
-        scan.clear();
-        let (aps, shifted) = map.rp_fingerprint(q);
-        scan.aps.extend_from_slice(aps);
-        // The map keeps RSS shifted by its floor value; a scan carries it in dBm.
-        scan.rss_dbm.extend(shifted.iter().map(|s| s + map.missing_rss_dbm()));
-        scan.finish(map.missing_rss_dbm());
+        map.rp_as_scan(q, &mut scan);
         if scan.is_empty() {
             continue;
         }
@@ -147,10 +142,7 @@ mod tests {
         let s = SyntheticSite::generate(SyntheticParams { seed: 7, ..SyntheticParams::default() });
         let map = RadioMap::new(s.ap_names.clone(), &s.rps, &cfg).unwrap();
         let mut scan = PreparedScan::default();
-        let (aps, shifted) = map.rp_fingerprint(10);
-        scan.aps.extend_from_slice(aps);
-        scan.rss_dbm.extend(shifted.iter().map(|v| v + map.missing_rss_dbm()));
-        scan.finish(map.missing_rss_dbm());
+        map.rp_as_scan(10, &mut scan);
         let mut rms = Vec::new();
         rms_to_all(&map, &scan, &mut MatchScratch::default(), &mut rms);
         assert_eq!(rms.len(), map.rp_count());

@@ -430,6 +430,17 @@ impl RadioMap {
         (&self.rp_aps[lo..hi], &self.rp_shifted[lo..hi])
     }
 
+    /// An RP's fingerprint as a query scan, into `scan` (cleared first): what leave-one-walk-out checks
+    /// inside a survey ask of the other walks' RPs. The map keeps RSS shifted by its floor value; a scan
+    /// carries it in dBm.
+    pub fn rp_as_scan(&self, rp: usize, scan: &mut PreparedScan) {
+        scan.clear();
+        let (aps, shifted) = self.rp_fingerprint(rp);
+        scan.aps.extend_from_slice(aps);
+        scan.rss_dbm.extend(shifted.iter().map(|s| s + self.missing_rss_dbm()));
+        scan.finish(self.missing_rss_dbm());
+    }
+
     /// The RPs that heard an AP and their shifted RSS.
     #[inline]
     pub fn ap_rps(&self, ap: usize) -> (&[u32], &[f64]) {

@@ -376,7 +376,7 @@ impl Engine {
         self.last_wifi_scan_s = t_s;
         self.links.clear();
         let fix = loc.locate(self.map.radio(), t_s, scan, &self.links);
-        self.track_floor(t_s, &fix);
+        self.track_floor(&fix);
         let position = fix.accepted.then_some(fix.position).flatten();
         let Some(p) = position else {
             self.record(Self::wifi_record(&fix, false, fix.reason));

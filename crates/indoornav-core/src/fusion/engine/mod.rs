@@ -64,8 +64,6 @@ pub struct Engine {
     /// not confirmed it yet).
     provisional_floor: Option<i32>,
     floor_lik: Vec<(i32, f64)>,
-    /// Time of the scan `rp_rms_db` was computed for.
-    rms_scan_t_s: f64,
     odometry: Odometry,
     links: Vec<ProfileLink>,
     /// The last scan's fingerprint distance to every RP (for an estimator that weighs hypotheses by them).
@@ -165,7 +163,6 @@ impl Engine {
             baro: if multi_floor { Some(BaroFloorDetector::new(cfg.floor.baro.clone())?) } else { None },
             provisional_floor: None,
             floor_lik: Vec::new(),
-            rms_scan_t_s: f64::NAN,
             odometry: Odometry::default(),
             links: Vec::new(),
             rp_rms_db: Vec::new(),
@@ -510,7 +507,7 @@ impl Engine {
         }
         self.floors.set_barometer(true);
         // The storey height the survey measured, else the configured one.
-        let height_m = self.map.storey_height_m().unwrap_or(baro.config().floor_height_m);
+        let height_m = self.map.storey_height_m().unwrap_or(baro.config().storey_height_m);
         for c in baro.take_changes() {
             self.floors.observe_floor_change(c.altitude_change_m, height_m);
             self.diag.baro_floor_changes += 1;

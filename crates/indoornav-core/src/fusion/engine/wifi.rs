@@ -29,7 +29,7 @@ impl Engine {
         let Some(loc) = self.wifi.as_mut() else { return };
         let fix = loc.locate(self.map.radio(), t_s, scan, &self.links);
         self.odometry.scan(t_s, self.cfg.wifi.profile_max_scans_count);
-        self.track_floor(t_s, &fix);
+        self.track_floor(&fix);
         if let (true, Some(p)) = (fix.accepted, fix.position) {
             self.last_wifi_fix = Some((t_s, [p.x_m, p.y_m]));
         }
@@ -43,15 +43,17 @@ impl Engine {
     }
 
     /// The floor tracker takes the scan (on a map of several floors): each floor's likelihood from the
-    /// scan's distances to every RP, which stay for the particle filter.
-    pub(super) fn track_floor(&mut self, t_s: f64, fix: &WifiFix) {
+    /// scan's distances to every RP, which stay for the particle filter. Called once per scan, right after
+    /// locating it: the last scan's distances are dropped here, so each scan's are computed at most once,
+    /// by whichever needs them first.
+    pub(super) fn track_floor(&mut self, fix: &WifiFix) {
+        self.rp_rms_db.clear();
         self.floor_lik.clear();
         if !self.multi_floor || !Self::scan_is_usable(fix) {
             return;
         }
         let Some(loc) = self.wifi.as_mut() else { return };
         loc.distances_to_rps(self.map.radio(), &mut self.rp_rms_db);
-        self.rms_scan_t_s = t_s;
         let sigma_db = self.likelihood_shape().0;
         crate::floor::wifi::scan_floor_likelihoods(
             self.map.radio(),
@@ -82,6 +84,11 @@ impl Engine {
     fn tracked_floor(&self) -> Option<i32> {
         // The engine's floor: the tracker's, or the one a barometric change under way leads to.
         (self.multi_floor && self.floors.floor().is_some()).then_some(self.floor)
+    }
+
+    /// A barometric floor change is under way (the altitude has moved, the detector not yet confirmed).
+    fn between_floors(&self) -> bool {
+        self.baro.as_ref().is_some_and(|b| b.pending_change_m().is_some())
     }
 
     /// A scan good enough to weigh hypotheses by: enough APs above the threshold and a best RP that
@@ -125,9 +132,8 @@ impl Engine {
             self.rp_rms_db.clear();
             return false;
         }
-        // The floor tracker computed them for this scan already.
-        if self.rms_scan_t_s != fix.t_s {
-            self.rp_rms_db.clear();
+        // Empty unless the floor tracker computed them for this scan already.
+        if self.rp_rms_db.is_empty() {
             if let Some(loc) = self.wifi.as_mut() {
                 loc.distances_to_rps(self.map.radio(), &mut self.rp_rms_db);
             }
@@ -154,7 +160,7 @@ impl Engine {
             heading,
             floor,
             tracked_floor: self.tracked_floor(),
-            between_floors: self.baro.as_ref().is_some_and(|b| b.pending_change_m().is_some()),
+            between_floors: self.between_floors(),
         };
         let Ok(pf) = ParticleFilter::from_wifi(&input, &self.cfg.particle, &self.cfg.filter, self.map.walkable())
         else {
@@ -203,7 +209,7 @@ impl Engine {
             heading,
             floor: self.floor,
             tracked_floor: self.tracked_floor(),
-            between_floors: self.baro.as_ref().is_some_and(|b| b.pending_change_m().is_some()),
+            between_floors: self.between_floors(),
         };
         let Some(est) = self.estimator.as_mut() else { return false };
         match est.observe_wifi_scan(&input) {
