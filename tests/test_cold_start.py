@@ -34,3 +34,48 @@ def test_locate_defaults_to_pf_from_nothing(ilc_site, tmp_path, capsys):
     rec = io.read(held_out)
     after_first = int(np.count_nonzero(np.asarray(rec.truth_t_s) >= float(rows[0]["t_s"])))
     assert f"at {after_first} of {len(rec.truth_t_s)} truth points" in err, err
+
+
+def test_smoothing_keeps_the_causal_run_and_gives_a_smoothed_one_beside_it(ilc_site):
+    from indoornav import StrategyError, locate, survey
+
+    site_path, held_out = ilc_site
+    site, rec = survey.load_site_map(site_path), io.read(held_out)
+    causal = locate(site, rec, "pf", init="none")
+    both = locate(site, rec, "pf", init="none", smooth=True)
+    assert causal.smoothed is None
+    # Keeping the particles' past changes nothing causal.
+    np.testing.assert_array_equal(both.x_m, causal.x_m)
+    np.testing.assert_array_equal(both.t_s, causal.t_s)
+    s = both.smoothed
+    assert s.strategy == "pf-smooth" and any("smoothed offline" in n for n in s.notes)
+    np.testing.assert_array_equal(s.t_s, causal.t_s)
+    assert np.all(np.isfinite(s.x_m)) and np.all(np.isfinite(s.y_m))
+    assert np.all(s.cov_xy_m2[:, 0, 1] == s.cov_xy_m2[:, 1, 0])
+    assert np.all(np.linalg.det(s.cov_xy_m2) > 0)
+    assert not np.array_equal(s.x_m, causal.x_m), "the backward pass moved the track"
+    with pytest.raises(StrategyError, match="only strategy pf can be smoothed"):
+        locate(site, rec, "dr+wifi", init="none", smooth=True)
+
+
+def test_evaluate_smooth_scores_the_smoother_in_its_own_column(sample_data, tmp_path, capsys):
+    import json
+
+    from indoornav import strategies
+
+    assert strategies.SMOOTHED_PF not in strategies.resolve("all"), "an offline strategy only when asked"
+    out = tmp_path / "r.json"
+    ds = str(sample_data / "ipin2023-floor0")
+    args = ["evaluate", ds, "--protocol", "loo", "--strategies", "pf", "--smooth", "--init", "none", "--jobs", "2"]
+    assert main([*args, "--json", str(out), "--no-progress"]) == 0
+    s = json.loads(out.read_text())["strategies"]
+    assert list(s) == ["pf", "pf-smooth"]
+    # Measured 2026-12-20 on the shipped sample (4 walks, leave one out, nothing of the truth): the causal
+    # filter 1.493 m, the smoother 0.957 m (p75 1.495 -> 0.937 m).
+    assert s["pf"]["overall"]["mean_m"] == pytest.approx(1.4933, abs=1e-3)
+    assert s["pf-smooth"]["overall"]["mean_m"] == pytest.approx(0.9572, abs=1e-3)
+    assert s["pf-smooth"]["overall"]["p75_m"] == pytest.approx(0.9372, abs=1e-3)
+    assert s["pf-smooth"]["overall"]["coverage"] == 1.0
+    capsys.readouterr()
+    assert main(["evaluate", ds, "--protocol", "loo", "--strategies", "dr", "--smooth"]) != 0
+    assert "--smooth smooths the particle filter: name pf among --strategies" in capsys.readouterr().err

@@ -26,6 +26,7 @@ pytestmark = pytest.mark.shared_data
 H = "dr+wifi+mm@dr+wifi"  # structure 2
 G = "dr+wifi+mm@wifi"  # structure 1
 PF = "pf"  # structure 3, the particle filter
+PF_SMOOTH = "pf-smooth"  # its offline smoother (evaluate --smooth), scored apart
 TOL_M = 1e-3
 
 
@@ -85,12 +86,12 @@ def test_no_magnetic_fix_the_structures_use_is_more_than_10_m_off(ilc_truth, ipi
 
 @pytest.fixture(scope="module")
 def ilc_none(shared_data):
-    return run(shared_data, "ilc2020-site2-F2", "loo", "none", [H, PF])
+    return run(shared_data, "ilc2020-site2-F2", "loo", "none", [H, PF, PF_SMOOTH])
 
 
 @pytest.fixture(scope="module")
 def ipin_none(shared_data):
-    return run(shared_data, "ipin2023-floor0", "cross-device", "none", [H, PF])
+    return run(shared_data, "ipin2023-floor0", "cross-device", "none", [H, PF, PF_SMOOTH])
 
 
 def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
@@ -103,6 +104,12 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.748, abs=1e-3)
     assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5122, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
+    # The offline smoother (issue 15, item 5): the same run, every position given the whole walk.
+    sm = s[PF_SMOOTH]["overall"]
+    assert sm["mean_m"] == pytest.approx(6.0391, abs=TOL_M)
+    assert sm["p75_m"] == pytest.approx(8.1588, abs=TOL_M)
+    assert sm["within_95_ellipse"] == pytest.approx(0.764, abs=1e-3)
+    assert sm["coverage"] == s[PF]["overall"]["coverage"]
 
 
 def test_ipin_level_0_cross_device_from_nothing(ipin_none):
@@ -116,3 +123,10 @@ def test_ipin_level_0_cross_device_from_nothing(ipin_none):
     o = ipin_none["strategies"][PF]["overall"]
     assert o["mean_m"] == pytest.approx(2.6879, abs=TOL_M) and o["coverage"] == 1.0
     assert o["within_95_ellipse"] == pytest.approx(0.9036, abs=1e-3)
+    # The offline smoother: p75 3.4770 / 2.5597 -> 2.9726 / 1.4526 m, mean 2.6879 -> 2.0999 m.
+    sm = p75_by_direction(ipin_none, PF_SMOOTH)
+    assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(2.9726, abs=TOL_M)
+    assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.4526, abs=TOL_M)
+    o = ipin_none["strategies"][PF_SMOOTH]["overall"]
+    assert o["mean_m"] == pytest.approx(2.0999, abs=TOL_M)
+    assert o["within_95_ellipse"] == pytest.approx(0.925, abs=1e-3)

@@ -387,6 +387,7 @@ def locate(
     config: Optional[Config] = None,
     init: Any = None,
     step_model: Optional[StepModel] = None,
+    smooth: bool = False,
 ) -> dict[str, Any]: ...
 def truth_start_pose(
     recording: Recording, config: Optional[Config] = None, step_model: Optional[StepModel] = None

@@ -73,20 +73,28 @@ def locate(
     config: Optional[Config] = None,
     init: Any = "truth",
     step_model: Optional[StepModel] = None,
+    smooth: bool = False,
 ) -> Trajectory:
     """Runs ``strategy`` on ``recording`` (see the module documentation). Raises
     :class:`indoornav.StrategyError` for an unknown strategy (listing the known ones),
     :class:`indoornav.InsufficientDataError` when the recording lacks what the strategy needs (no
     accelerometer or gyroscope for steps, no truth point with ``init="truth"``, no WiFi RPs in the map for a
-    WiFi strategy or the WiFi start)."""
+    WiFi strategy or the WiFi start). ``smooth=True`` (strategy ``pf`` only) also runs the offline smoother
+    and sets ``traj.smoothed``: the same epochs, each at the position given the whole walk; else it is
+    ``None``."""
     if not isinstance(strategy, str):
         raise _core.StrategyError(
             f"strategy must be a strategy name (str) such as 'dr+wifi', not {type(strategy).__name__} {strategy!r}; "
             f"known: {', '.join(s[0] for s in strategies())}"
         )
     prepared = prepare(site_map, config)
-    d = _core.locate(prepared, recording, strategy, config, _init_arg(init), step_model)
+    d = _core.locate(prepared, recording, strategy, config, _init_arg(init), step_model, smooth)
     traj = Trajectory.from_dict(d)
+    # smooth=True (pf only): the offline smoother's trajectory beside the causal one, never mixed with it.
+    smoothed = Trajectory.from_dict(d["smoothed"]) if d.get("smoothed") is not None else None
+    if smoothed is not None:
+        smoothed.start_unix_ns = int(recording.start_unix_ns)
+    traj.smoothed = smoothed  # type: ignore[attr-defined]
     traj.start_unix_ns = int(recording.start_unix_ns)
     traj.diagnostics = d["diagnostics"]  # type: ignore[attr-defined]
     traj.steps = d["steps"]  # type: ignore[attr-defined]

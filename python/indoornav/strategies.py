@@ -78,6 +78,9 @@ class StrategyInfo:
     needs_map: bool
     runner: Runner
     trainer: Optional[Trainer] = None
+    #: An offline strategy uses the whole walk for every position (a smoother): never in ``all``, only by
+    #: name or ``evaluate --smooth``, and scored in its own column.
+    offline: bool = False
 
     @property
     def column(self) -> str:
@@ -179,6 +182,27 @@ def run_engine(name: str, model: Any, recording: Any, config: Any, init: Init) -
     return traj
 
 
+#: The offline smoother of ``pf`` (``evaluate --smooth``).
+SMOOTHED_PF = "pf-smooth"
+
+
+def run_pf_smoothed(model: Any, recording: Any, config: Any, init: Init) -> Trajectory:
+    """``pf`` with the particles' past kept, then the backward pass over it: every position given the whole
+    walk (docs/algorithms/cold-start.md, "Offline smoothing"). The same run as ``pf`` (same seed), so the
+    causal trajectory it also gives is ``pf``'s."""
+    if model is not None and not isinstance(model, FusionModel):
+        model = FusionModel([], config, StepModels({}, {}), site_map=model)
+    if model is None:
+        raise StrategyError(f"strategy {SMOOTHED_PF!r} needs a site map and none was given")
+    step_model, note = model.step_models.for_device(recording.device)
+    traj = locate_module.locate(model.prepared(config), recording, "pf", config, init.kind, step_model, smooth=True)
+    smoothed = traj.smoothed
+    if smoothed is None:  # pragma: no cover - the engine always smooths pf when asked
+        raise StrategyError("the particle filter kept no past to smooth")
+    smoothed.notes = [note] + list(smoothed.notes)
+    return smoothed
+
+
 def _engine_info(name: str, label: str, description: str) -> StrategyInfo:
     # Every engine strategy but dr positions against a site map; dr needs one only to start from WiFi, and the
     # fusion model builds the map lazily for that case.
@@ -186,6 +210,15 @@ def _engine_info(name: str, label: str, description: str) -> StrategyInfo:
 
 
 _REGISTRY: dict[str, StrategyInfo] = {n: _engine_info(n, lab, d) for n, lab, d in _core.fusion_strategies()}
+_REGISTRY[SMOOTHED_PF] = StrategyInfo(
+    SMOOTHED_PF,
+    "S3 smoothed",
+    "offline: pf, then a backward pass over the particles' ancestry (every position given the whole walk)",
+    True,
+    run_pf_smoothed,
+    train_fusion,
+    offline=True,
+)
 _BUILTIN_NAMES = frozenset(_REGISTRY)
 
 
@@ -228,10 +261,10 @@ def info(name: str) -> StrategyInfo:
 
 
 def resolve(spec: str) -> list[str]:
-    """``all`` (every strategy) or a comma-separated list of names, checked."""
+    """``all`` (every causal strategy; offline ones only by name) or a comma-separated list of names, checked."""
     spec = spec.strip()
     if spec == "all":
-        return known()
+        return [n for n in known() if not _REGISTRY[n].offline]
     names = [n.strip() for n in spec.split(",") if n.strip()]
     if not names:
         raise StrategyError(f"no strategy named; known strategies: {', '.join(known())}")

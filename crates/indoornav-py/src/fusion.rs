@@ -190,7 +190,8 @@ fn check_prepared(prepared: &PyPreparedMap, cfg: &Config) -> PyResult<()> {
 /// from the first truth point), `wifi` (WiFi alone), or a dict start pose (`t_s`, `x_m`, `y_m`,
 /// `heading_rad`, `floor`). Returns the trajectory dict with `diagnostics`.
 #[pyfunction]
-#[pyo3(signature = (prepared, recording, strategy, config = None, init = None, step_model = None))]
+#[pyo3(signature = (prepared, recording, strategy, config = None, init = None, step_model = None, smooth = false))]
+#[allow(clippy::too_many_arguments)]
 fn locate<'py>(
     py: Python<'py>,
     prepared: &PyPreparedMap,
@@ -199,10 +200,19 @@ fn locate<'py>(
     config: Option<&PyConfig>,
     init: Option<&Bound<'py, PyAny>>,
     step_model: Option<&PyStepModel>,
+    smooth: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let s = strategy_of(strategy)?;
-    let cfg = config_or_default(config);
+    let mut cfg = config_or_default(config);
     check_prepared(prepared, &cfg)?;
+    if smooth {
+        if s != Strategy::Pf {
+            return Err(StrategyError::new_err(format!(
+                "smoothing needs the particle filter's past: only strategy pf can be smoothed, not {strategy}"
+            )));
+        }
+        cfg.particle.enable_smoothing = true;
+    }
     let init = match init {
         None => Init::Truth,
         Some(v) if v.is_none() => Init::Truth,
@@ -233,6 +243,11 @@ fn locate<'py>(
     let d = traj_out(py, &out.trajectory, &out.diagnostics)?;
     d.set_item("steps", steps_dict(py, &out.steps)?)?;
     d.set_item("truth_points_used", out.known_start.map(|k| k.truth_points_used))?;
+    let smoothed = match &out.smoothed {
+        Some(t) => Some(traj_out(py, t, &out.diagnostics)?),
+        None => None,
+    };
+    d.set_item("smoothed", smoothed)?;
     Ok(d)
 }
 

@@ -62,6 +62,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "dataset; default 1: all)",
     )
     p.add_argument("--init", choices=list(strat.Init.KINDS), default="truth", help="initialisation (default truth)")
+    p.add_argument(
+        "--smooth",
+        action="store_true",
+        help=f"also run the offline smoother of pf ({strat.SMOOTHED_PF}: every position given the whole walk), "
+        "scored in its own column beside the causal pf; needs pf among the strategies",
+    )
     _cli.add_json(p, "the result (docs/schemas/evaluate.schema.json)")
     p.add_argument("--report", metavar="DIR", help="write the HTML report (index.html) and the tables into DIR")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="worker processes (0: one per CPU; default 1)")
@@ -112,6 +118,11 @@ def run(args: argparse.Namespace) -> int:
     if args.jobs < 0:
         raise strat.StrategyError(f"--jobs must be 0 (one per CPU) or more, not {args.jobs}")
     names = strat.resolve(args.strategies)
+    if args.smooth:
+        if "pf" not in names:
+            raise strat.StrategyError("--smooth smooths the particle filter: name pf among --strategies")
+        if strat.SMOOTHED_PF not in names:
+            names.insert(names.index("pf") + 1, strat.SMOOTHED_PF)
     inputs = [args.dataset] + [p for p in (args.config, args.floor_plan, args.map) if p]
     json_out = _cli.json_file(args)
     _outputs.check(

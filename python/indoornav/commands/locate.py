@@ -43,6 +43,7 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
             "indoornav locate site.db walk.txt --strategy dr+wifi+mm@dr+wifi --init truth --out walk.csv",
             "indoornav locate site.db walk.txt --strategy dr+wifi --init none --out walk.geojson --json -",
             "indoornav locate - walk.txt --strategy dr --out walk.csv   # dr needs no site map",
+            "indoornav locate site.db walk.txt --strategy pf-smooth --out walk.csv   # offline: pf smoothed",
         ),
     )
     p.add_argument("site_map", metavar="SITE.db", help="site map file ('-' for strategies that need none)")

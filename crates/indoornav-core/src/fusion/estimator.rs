@@ -6,6 +6,7 @@
 //! [`Estimator::observe_wifi_scan`] and [`Estimator::observe_magnetic_match`].
 
 use super::particle::{ParticleStats, WifiStartInput};
+use super::smoother::SmoothedPoint;
 use crate::error::Result;
 use crate::filter::{FilterConfig, FilterInit, FixOutcome, PositionFilter, PositionFix};
 use crate::magnetic::MagMatch;
@@ -66,6 +67,12 @@ pub trait Estimator: Send + Sync {
 
     /// What a particle filter did (resamplings, injections), for the diagnostics.
     fn particle_stats(&self) -> Option<ParticleStats> {
+        None
+    }
+
+    /// The offline smoother's track (one point per kept state, in time order), when the estimator keeps
+    /// its past (`particle.enable_smoothing`).
+    fn smoothed_track(&self) -> Option<Vec<SmoothedPoint>> {
         None
     }
 

@@ -31,6 +31,7 @@ mod plan;
 mod prepared;
 mod reorder;
 mod replay;
+mod smoother;
 mod start;
 pub mod synthetic;
 #[cfg(test)]
@@ -54,6 +55,7 @@ pub use replay::{
     gyro_prior, push_event, replay_steps, run, run_with_output, truth_start_pose, walk_truth_segments, Init,
     KnownStart, RecordingEvents, ReplayEvent, RunOutput,
 };
+pub use smoother::{ParticleHistory, SmoothedPoint};
 pub use start::{known_start_truth_points, HeadingFit, StartPose};
 
 /// Where magnetic matching looks for candidates.

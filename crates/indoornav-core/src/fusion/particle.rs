@@ -29,6 +29,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::estimator::Estimator;
+use super::smoother::{ParticleHistory, SmoothedPoint};
 use crate::error::{Error, Result};
 use crate::filter::{FilterConfig, FilterInit, FixOutcome, PositionFix};
 use crate::magnetic::MagMatch;
@@ -103,6 +104,9 @@ pub struct ParticleConfig {
     pub inject_below_expected_ratio: f64,
     /// The reported position covariance is never below this standard deviation per axis, m.
     pub covariance_floor_m: f64,
+    /// Keep the particles' past for the offline smoother (`--smooth`; memory grows with the walk, so never
+    /// on a phone). The causal output does not change.
+    pub enable_smoothing: bool,
 }
 
 impl ParticleConfig {
@@ -202,6 +206,8 @@ pub struct ParticleFilter {
     summary: Summary,
     /// Counters for the diagnostics.
     pub stats: ParticleStats,
+    /// The particles' past, when `enable_smoothing` asks for it.
+    history: Option<ParticleHistory>,
 }
 
 /// What the filter did, for the diagnostics.
@@ -272,6 +278,7 @@ impl ParticleFilter {
             w_fast: None,
             summary: Summary::default(),
             stats: ParticleStats::default(),
+            history: cfg.enable_smoothing.then(|| ParticleHistory::new(n, cfg.covariance_floor_m)),
         })
     }
 
@@ -453,6 +460,9 @@ impl ParticleFilter {
             idx.push(j);
             u += step;
         }
+        if let Some(h) = self.history.as_mut() {
+            h.resampled(&idx);
+        }
         let (x, y, psi, k, fl) = (self.x.clone(), self.y.clone(), self.psi.clone(), self.k.clone(), self.floor.clone());
         let jit = self.cfg.resample_jitter_m;
         for (i, &j) in idx.iter().enumerate() {
@@ -467,6 +477,9 @@ impl ParticleFilter {
 
     /// Recomputes the output: mean (or dominant mode off the walkable space), spread, heading, floor.
     fn summarise(&mut self) {
+        if let Some(h) = self.history.as_mut() {
+            h.record(self.t_s, &self.x, &self.y, &self.floor, &self.w);
+        }
         let n = self.w.len();
         // The floor with the most weight.
         let mut floors: Vec<(i32, f64)> = Vec::new();
@@ -576,6 +589,9 @@ impl ParticleFilter {
     /// when the cloud explains the scans worse than it used to, replaces a share of the particles by fresh
     /// ones from the scan.
     pub fn observe_wifi(&mut self, start: &WifiStartInput<'_>) -> Option<FixOutcome> {
+        if let Some(h) = self.history.as_mut() {
+            h.advance_to(start.t_s);
+        }
         let mut weights = start.rp_weights();
         keep_strongest(&mut weights, self.cfg.wifi_candidates_count);
         if weights.iter().sum::<f64>().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
@@ -665,6 +681,9 @@ impl ParticleFilter {
         for (&i, &(psi, k)) in order.iter().take(count).zip(&donors) {
             let keep_heading = self.rng.uniform() >= self.cfg.init_uniform_heading_ratio;
             self.draw_from_rps(i, start, weights, total);
+            if let Some(h) = self.history.as_mut() {
+                h.fresh(i);
+            }
             if keep_heading {
                 self.psi[i] = psi + heading_sigma * self.rng.normal();
                 self.k[i] = k;
@@ -811,8 +830,19 @@ impl Estimator for ParticleFilter {
     }
 
     fn restart(&mut self, init: &FilterInit) -> Result<()> {
+        let history = self.history.take();
         *self = ParticleFilter::at_pose(init, &self.cfg, &self.filter_cfg, &self.walkable)?;
+        // The past before the restart stays for the smoother; the new particles have none.
+        if let Some(mut h) = history {
+            h.all_fresh();
+            self.history = Some(h);
+            self.summarise();
+        }
         Ok(())
+    }
+
+    fn smoothed_track(&self) -> Option<Vec<SmoothedPoint>> {
+        self.history.as_ref().map(|h| h.smooth(&self.w))
     }
 
     fn add_position_variance(&mut self, variance_m2: f64) {
@@ -909,7 +939,14 @@ mod tests {
     /// step `kidnap_at` on, the truth is carried 30 m along the hall (the filter is not told). Returns the
     /// filter and the error after every scan.
     fn walk(steps: usize, kidnap_at: Option<usize>) -> (ParticleFilter, Vec<f64>) {
-        let h = hall();
+        let (pf, errors, _) = walk_kept(steps, kidnap_at, false);
+        (pf, errors)
+    }
+
+    /// [`walk`], with the particles' past kept when `smooth`; also the truth after every step (time, x, y).
+    fn walk_kept(steps: usize, kidnap_at: Option<usize>, smooth: bool) -> (ParticleFilter, Vec<f64>, Vec<[f64; 3]>) {
+        let mut h = hall();
+        h.cfg.particle.enable_smoothing = smooth;
         let mut rng = Rng::new(7);
         let mut truth = [5.0, 10.0];
         let mut heading = std::f64::consts::FRAC_PI_2; // east
@@ -918,6 +955,7 @@ mod tests {
         let mut pf = ParticleFilter::from_wifi(&input(&h, &rms, 0.0), &h.cfg.particle, &h.cfg.filter, &walkable)
             .expect("a scan that matches RPs starts the filter");
         let mut errors = Vec::new();
+        let mut truths = vec![[0.0, truth[0], truth[1]]];
         for step in 1..=steps {
             let t_s = 0.5 * step as f64;
             let mut dheading = 0.0;
@@ -930,6 +968,7 @@ mod tests {
                 truth[0] = if truth[0] < 30.0 { truth[0] + 30.0 } else { truth[0] - 30.0 };
             }
             assert!(pf.predict_step(t_s, 0.7, dheading));
+            truths.push([t_s, truth[0], truth[1]]);
             if step % 4 == 0 {
                 let rms = distances(&h.radio, truth, &mut rng);
                 pf.observe_wifi(&input(&h, &rms, t_s)).expect("the scan weighs the cloud");
@@ -937,7 +976,7 @@ mod tests {
                 errors.push((p[0] - truth[0]).hypot(p[1] - truth[1]));
             }
         }
-        (pf, errors)
+        (pf, errors, truths)
     }
 
     #[test]
@@ -974,6 +1013,35 @@ mod tests {
         assert!(c[0][0] >= f2 && c[1][1] >= f2 && c[0][0] * c[1][1] - c[0][1] * c[1][0] > 0.0);
         let sum: f64 = pf.w.iter().sum();
         assert!((sum - 1.0).abs() < 1e-9 && pf.w.iter().all(|&w| w >= 0.0));
+    }
+
+    #[test]
+    fn the_smoother_knows_early_where_the_walk_was_and_leaves_the_causal_output_alone() {
+        let (plain, causal_errors) = walk(120, None);
+        let (pf, errors, truths) = walk_kept(120, None, true);
+        assert_eq!(errors, causal_errors, "keeping the past changes nothing causal");
+        assert_eq!(plain.position_m(), pf.position_m());
+        assert!(plain.smoothed_track().is_none());
+        let track = pf.smoothed_track().expect("the past was kept");
+        // A snapshot per step and per scan, and the start: times never go back.
+        assert_eq!(track.len(), 1 + 120 + 30);
+        assert!(track.windows(2).all(|w| w[0].t_s <= w[1].t_s));
+        let error_at = |p: &SmoothedPoint| {
+            let t = truths.iter().rev().find(|t| t[0] <= p.t_s + 1e-9).unwrap();
+            (p.xy_m[0] - t[1]).hypot(p.xy_m[1] - t[2])
+        };
+        // Over the first 20 s (before the filter has settled) the smoothed track is far better than the
+        // filtered one at the same scans (measured 0.26 m against 1.04 m); afterwards both track (the
+        // smoothed error never above 0.39 m).
+        let early: Vec<f64> = track.iter().filter(|p| p.t_s > 0.0 && p.t_s <= 20.0).map(error_at).collect();
+        let early_mean = early.iter().sum::<f64>() / early.len() as f64;
+        let causal_early = causal_errors[..10].iter().sum::<f64>() / 10.0;
+        assert!(early_mean < 0.5 * causal_early && early_mean < 0.4, "smoothed {early_mean} filtered {causal_early}");
+        assert!(track.iter().map(error_at).fold(0.0, f64::max) < 0.6);
+        for p in &track {
+            let c = p.cov_xy_m2;
+            assert!(c[0][1] == c[1][0] && c[0][0] > 0.0 && c[0][0] * c[1][1] - c[0][1] * c[1][0] > 0.0, "{p:?}");
+        }
     }
 
     #[test]

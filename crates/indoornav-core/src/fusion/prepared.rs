@@ -155,7 +155,9 @@ impl PreparedMap {
                 "it was prepared with another [magnetic] configuration than the engine's; prepare it again",
             ));
         }
-        if cfg.particle != self.particle_cfg {
+        // Keeping the particles' past for the smoother changes nothing the map prepared.
+        let particle = ParticleConfig { enable_smoothing: self.particle_cfg.enable_smoothing, ..cfg.particle.clone() };
+        if particle != self.particle_cfg {
             return Err(Error::invalid(
                 "prepared map",
                 "it was prepared with another [particle] configuration than the engine's; prepare it again",

@@ -210,6 +210,9 @@ pub fn truth_start_pose(rec: &Recording, cfg: &Config, model: Option<&StepModel>
 pub struct RunOutput {
     /// Epochs, every fix offered, and the run's notes.
     pub trajectory: Trajectory,
+    /// The offline smoother's trajectory, when `particle.enable_smoothing` kept the particles' past
+    /// (strategy `pf`); scored apart from the causal one, never mixed with it.
+    pub smoothed: Option<Trajectory>,
     /// Every confirmed step with its length and walking heading in the site frame (the steps before the
     /// start get the start's heading offset too).
     pub steps: Vec<Step>,
@@ -292,7 +295,7 @@ pub fn run_with_output(
     }
     // Read after `finish`: the events of the last `fusion.reorder_window_s` are processed only when the
     // buffer is flushed, and a short log may align among them (issue 18, defect 9).
-    let (trajectory, mut steps, diagnostics) = engine.finish();
+    let (trajectory, smoothed, mut steps, diagnostics) = engine.finish_with_smoothed();
     if needs_steps && diagnostics.aligned_at_s.is_none() {
         return Err(Error::insufficient(
             "attitude alignment",
@@ -307,7 +310,7 @@ pub fn run_with_output(
     for s in &mut steps[..diagnostics.steps_before_start as usize] {
         s.heading_rad += diagnostics.heading_offset_rad;
     }
-    Ok(RunOutput { trajectory, steps, diagnostics, known_start })
+    Ok(RunOutput { trajectory, smoothed, steps, diagnostics, known_start })
 }
 
 /// The steps of `rec` as the engine's front end makes them (attitude filter, streaming PDR; no start, so

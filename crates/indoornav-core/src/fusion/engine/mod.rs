@@ -360,7 +360,15 @@ impl Engine {
     /// Ends the stream: flushes the buffer, takes the steps still waiting, and returns the whole output
     /// (epochs and fixes as the trajectory, with the run's notes; the steps) and the diagnostics (for a
     /// batch run; a streaming app drains as it goes).
-    pub fn finish(mut self) -> (Trajectory, Vec<Step>, Diagnostics) {
+    pub fn finish(self) -> (Trajectory, Vec<Step>, Diagnostics) {
+        let (traj, _, steps, diag) = self.finish_with_smoothed();
+        (traj, steps, diag)
+    }
+
+    /// [`finish`](Self::finish), and the offline smoother's trajectory when the estimator kept its past
+    /// (`particle.enable_smoothing`): the causal trajectory's epochs, each from the start on at the smoothed
+    /// position of the last state kept no later than it. Never mixed with the causal one.
+    pub fn finish_with_smoothed(mut self) -> (Trajectory, Option<Trajectory>, Vec<Step>, Diagnostics) {
         self.flush();
         for step in self.front.finish() {
             self.on_step(step);
@@ -382,7 +390,9 @@ impl Engine {
         let out = std::mem::take(&mut self.out);
         let traj =
             Trajectory { strategy: self.plan.strategy.name().into(), epochs: out.epochs, fixes: out.fixes, notes };
-        (traj, out.steps, self.diag)
+        let smoothed =
+            self.estimator.as_ref().and_then(|e| e.smoothed_track()).map(|track| smoothed_trajectory(&traj, &track));
+        (traj, smoothed, out.steps, self.diag)
     }
 
     // --- processing ----------------------------------------------------------------------------------------
@@ -630,4 +640,31 @@ impl Engine {
         }
         self.out.fixes.push(r);
     }
+}
+
+/// `causal` with every epoch from the smoother's first point on moved to the smoothed position, floor and
+/// covariance of the last point no later than it (the heading and the epoch kinds stay).
+fn smoothed_trajectory(causal: &Trajectory, track: &[crate::fusion::SmoothedPoint]) -> Trajectory {
+    let mut out = causal.clone();
+    out.strategy = format!("{}-smooth", causal.strategy);
+    let mut next = 0;
+    for e in &mut out.epochs {
+        while next < track.len() && track[next].t_s <= e.t_s {
+            next += 1;
+        }
+        let Some(p) = next.checked_sub(1).map(|i| track[i]) else { continue };
+        if p.xy_m.iter().all(|v| v.is_finite()) {
+            e.x_m = p.xy_m[0];
+            e.y_m = p.xy_m[1];
+            e.floor = p.floor;
+            // The ancestry of an early state collapses onto a few lineages (path degeneracy), so their
+            // spread understates what is still unknown there: never below the causal covariance.
+            let trace = |c: &[[f64; 2]; 2]| c[0][0] + c[1][1];
+            if trace(&p.cov_xy_m2) > trace(&e.cov_xy_m2) {
+                e.cov_xy_m2 = p.cov_xy_m2;
+            }
+        }
+    }
+    out.notes.push("smoothed offline: every position given the whole walk (not causal)".into());
+    out
 }
