@@ -49,7 +49,11 @@ def test_smoothing_keeps_the_causal_run_and_gives_a_smoothed_one_beside_it(ilc_s
     np.testing.assert_array_equal(both.t_s, causal.t_s)
     s = both.smoothed
     assert s.strategy == "pf-smooth" and any("smoothed offline" in n for n in s.notes)
-    np.testing.assert_array_equal(s.t_s, causal.t_s)
+    # The causal epochs, and before them the steps walked back from the filter's first estimate.
+    k = len(s.t_s) - len(causal.t_s)
+    assert k > 0 and any("dead-reckoned back" in n for n in s.notes), s.notes
+    np.testing.assert_array_equal(s.t_s[k:], causal.t_s)
+    assert set(s.kind[:k]) == {"step"} and np.all(np.diff(s.t_s[: k + 1]) > 0) and np.all(np.diff(s.t_s) >= 0)
     assert np.all(np.isfinite(s.x_m)) and np.all(np.isfinite(s.y_m))
     assert np.all(s.cov_xy_m2[:, 0, 1] == s.cov_xy_m2[:, 1, 0])
     assert np.all(np.linalg.det(s.cov_xy_m2) > 0)

@@ -104,12 +104,13 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.748, abs=1e-3)
     assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5122, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
-    # The offline smoother (issue 15, item 5): the same run, every position given the whole walk.
+    # The offline smoother (issue 15, item 5): the same run, every position given the whole walk, and the
+    # steps before the filter's first estimate walked back from it (coverage 0.81 -> 0.98).
     sm = s[PF_SMOOTH]["overall"]
-    assert sm["mean_m"] == pytest.approx(6.0391, abs=TOL_M)
-    assert sm["p75_m"] == pytest.approx(8.1588, abs=TOL_M)
-    assert sm["within_95_ellipse"] == pytest.approx(0.764, abs=1e-3)
-    assert sm["coverage"] == s[PF]["overall"]["coverage"]
+    assert sm["mean_m"] == pytest.approx(6.1806, abs=TOL_M)
+    assert sm["p75_m"] == pytest.approx(7.6084, abs=TOL_M)
+    assert sm["within_95_ellipse"] == pytest.approx(0.8013, abs=1e-3)
+    assert sm["coverage"] == pytest.approx(0.9805, abs=1e-3)
 
 
 def test_ipin_level_0_cross_device_from_nothing(ipin_none):

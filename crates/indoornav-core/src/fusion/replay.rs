@@ -310,6 +310,11 @@ pub fn run_with_output(
     for s in &mut steps[..diagnostics.steps_before_start as usize] {
         s.heading_rad += diagnostics.heading_offset_rad;
     }
+    // Offline, the walk before the filter's first estimate is known in hindsight too.
+    let smoothed = smoothed.map(|mut t| {
+        super::smoother::backfill_before_start(&mut t, &steps);
+        t
+    });
     Ok(RunOutput { trajectory, smoothed, steps, diagnostics, known_start })
 }
 

@@ -14,6 +14,9 @@
 //! Memory: 20 bytes per particle and snapshot (about 50 MB for a 30-minute walk with 1000 particles), so
 //! it is kept only when `particle.enable_smoothing` asks for it; a phone never does.
 
+use crate::pdr::Step;
+use crate::trajectory::{Epoch, EpochKind, Trajectory};
+
 /// The ancestor of a particle drawn afresh.
 const NO_PARENT: u32 = u32::MAX;
 
@@ -189,9 +192,157 @@ impl ParticleHistory {
     }
 }
 
+/// Steps after the smoothed start the rotation and scale of the steps before it are fitted on.
+const FIT_STEPS: usize = 30;
+/// The fit needs this much walking after the start, m.
+const FIT_MIN_PATH_M: f64 = 5.0;
+/// The fitted step-length scale is kept within this ratio of the step model's.
+const FIT_SCALE_RANGE: (f64, f64) = (0.8, 1.25);
+/// Dead reckoning drifts by about this share of the distance walked (the heading's error over a minute or
+/// two of walking): the standard deviation added per metre walked back, m/m.
+const BACKFILL_DRIFT_RATIO: f64 = 0.1;
+
+/// The smoothed trajectory before the filter's first estimate (the scans before it matched nothing well
+/// enough to start from): hindsight knows where the walk went next, so the steps before the start are
+/// dead-reckoned back from the smoothed start, in the direction and at the scale that fit the smoothed track
+/// of the first steps after it (a least-squares rotation and scale of the step vectors onto the smoothed
+/// displacements, `w = sum(s conj(r)) / sum(|r|^2)` with east + i north). The epochs get kind `step`, the
+/// start's floor, and a covariance that grows by `BACKFILL_DRIFT_RATIO` of the distance walked back; one more
+/// at the recording's start holds the place before the first step. Nothing is added without steps after the
+/// start to fit on. `steps` are in the site frame the trajectory's headings use.
+pub fn backfill_before_start(traj: &mut Trajectory, steps: &[Step]) {
+    let Some(first) = traj.epochs.first().copied() else { return };
+    // The steps up to the start: the start's position is where the last of them left the walker.
+    let pre: Vec<&Step> = steps.iter().filter(|s| s.event.t_s <= first.t_s).collect();
+    if !pre.iter().any(|s| s.event.t_s < first.t_s) {
+        return;
+    }
+    let vector = |s: &Step| (s.length_m * s.heading_rad.sin(), s.length_m * s.heading_rad.cos());
+    // The smoothed position at a time: the last epoch no later than it.
+    let position_at = |t: f64| {
+        let i = traj.epochs.partition_point(|e| e.t_s <= t);
+        traj.epochs[i.saturating_sub(1)]
+    };
+    let (mut num_re, mut num_im, mut den, mut path_m) = (0.0, 0.0, 0.0, 0.0);
+    let mut prev = first;
+    for s in steps.iter().filter(|s| s.event.t_s > first.t_s).take(FIT_STEPS) {
+        let here = position_at(s.event.t_s);
+        let (de, dn) = (here.x_m - prev.x_m, here.y_m - prev.y_m);
+        let (re, rn) = vector(s);
+        // (de + i dn) * conj(re + i rn)
+        num_re += de * re + dn * rn;
+        num_im += dn * re - de * rn;
+        den += re * re + rn * rn;
+        path_m += s.length_m;
+        prev = here;
+    }
+    if path_m < FIT_MIN_PATH_M || den <= 0.0 {
+        return;
+    }
+    let (w_re, w_im) = (num_re / den, num_im / den);
+    let norm = w_re.hypot(w_im);
+    if !(norm > 0.0 && norm.is_finite()) {
+        return;
+    }
+    let scale = norm.clamp(FIT_SCALE_RANGE.0, FIT_SCALE_RANGE.1);
+    let (u_re, u_im) = (scale * w_re / norm, scale * w_im / norm);
+    // Multiplying east + i north by e^(i a) turns the heading (clockwise from north) by -a.
+    let dheading_rad = -w_im.atan2(w_re);
+    let var0 = 0.5 * (first.cov_xy_m2[0][0] + first.cov_xy_m2[1][1]);
+    let mut back = Vec::with_capacity(pre.len() + 1);
+    let (mut x, mut y, mut walked_m) = (first.x_m, first.y_m, 0.0);
+    let epoch = |t_s: f64, x_m: f64, y_m: f64, heading_rad: f64, walked_m: f64| {
+        let var = var0 + (BACKFILL_DRIFT_RATIO * walked_m).powi(2);
+        Epoch {
+            t_s,
+            x_m,
+            y_m,
+            floor: first.floor,
+            heading_rad,
+            cov_xy_m2: [[var, 0.0], [0.0, var]],
+            kind: EpochKind::Step,
+        }
+    };
+    for s in pre.iter().rev() {
+        // The walker is here once this step is done (a step at the start's own time is the start's epoch).
+        if s.event.t_s < first.t_s {
+            back.push(epoch(s.event.t_s, x, y, s.heading_rad + dheading_rad, walked_m));
+        }
+        let (re, rn) = vector(s);
+        x -= u_re * re - u_im * rn;
+        y -= u_re * rn + u_im * re;
+        walked_m += scale * s.length_m;
+    }
+    let t0 = pre[0].event.t_s;
+    if t0 > 0.0 {
+        back.push(epoch(0.0, x, y, pre[0].heading_rad + dheading_rad, walked_m));
+    }
+    back.reverse();
+    traj.epochs.splice(0..0, back);
+    traj.notes.push(format!(
+        "smoothed offline: {} steps before the filter's first estimate dead-reckoned back from it (turned {:.1} deg, \
+         scale {:.2})",
+        pre.iter().filter(|s| s.event.t_s < first.t_s).count(),
+        crate::units::rad_to_deg(dheading_rad),
+        scale
+    ));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn step(t_s: f64, heading_rad: f64) -> Step {
+        let event = crate::pdr::StepEvent {
+            t_s,
+            period_s: 0.5,
+            f_hz: 2.0,
+            accel_var_m2s4: 1.0,
+            swing_mps2: 4.0,
+            first_of_bout: false,
+        };
+        Step { event, length_m: 0.7, heading_rad, dheading_rad: 0.0 }
+    }
+
+    fn epoch_at(t_s: f64, x_m: f64, y_m: f64) -> Epoch {
+        Epoch { t_s, x_m, y_m, floor: 2, heading_rad: 0.0, cov_xy_m2: [[1.0, 0.0], [0.0, 1.0]], kind: EpochKind::Step }
+    }
+
+    #[test]
+    fn the_steps_before_the_start_are_walked_back_in_the_direction_the_smoothed_track_took() {
+        // The walker goes north at 0.7 m a step, two steps a second, from (10, 0). The steps say east (the
+        // attitude's heading before the site frame was known: 90 deg off); the filter starts at t = 10 s.
+        let steps: Vec<Step> = (1..=40).map(|k| step(0.5 * k as f64, std::f64::consts::FRAC_PI_2)).collect();
+        let truth_y = |t: f64| 1.4 * t;
+        let epochs: Vec<Epoch> = (20..=40).map(|k| epoch_at(0.5 * k as f64, 10.0, truth_y(0.5 * k as f64))).collect();
+        let mut traj = Trajectory { strategy: "pf-smooth".into(), epochs, fixes: vec![], notes: vec![] };
+        backfill_before_start(&mut traj, &steps);
+        assert_eq!(traj.epochs.len(), 21 + 19 + 1);
+        assert_eq!(traj.epochs[0].t_s, 0.0);
+        assert!(traj.epochs.windows(2).all(|w| w[0].t_s < w[1].t_s));
+        for e in &traj.epochs[..20] {
+            assert!((e.x_m - 10.0).abs() < 1e-6 && (e.y_m - truth_y(e.t_s)).abs() < 1e-6, "{e:?}");
+            assert_eq!(e.floor, 2);
+            assert!(e.heading_rad.abs() < 1e-9, "turned onto north: {}", e.heading_rad);
+        }
+        // Farther back, less certain.
+        assert!(traj.epochs[0].cov_xy_m2[0][0] > traj.epochs[19].cov_xy_m2[0][0]);
+        assert!(traj.notes[0].contains("19 steps before"), "{:?}", traj.notes);
+    }
+
+    #[test]
+    fn without_walking_after_the_start_nothing_is_added() {
+        let steps: Vec<Step> = (1..=5).map(|k| step(0.5 * k as f64, 0.0)).collect();
+        let mut traj = Trajectory {
+            strategy: "pf-smooth".into(),
+            epochs: vec![epoch_at(2.0, 0.0, 0.0)],
+            fixes: vec![],
+            notes: vec![],
+        };
+        backfill_before_start(&mut traj, &steps);
+        assert_eq!(traj.epochs.len(), 1);
+        assert!(traj.notes.is_empty());
+    }
 
     fn snapshot(h: &mut ParticleHistory, t: f64, x: &[f64], w: &[f64]) {
         let y = vec![0.0; x.len()];
