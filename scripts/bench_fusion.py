@@ -8,7 +8,8 @@ Prints: the map (RPs, APs, build and prepare time), the replay time of each stra
 do not count; the wall-clock figure is printed too; goal for structure 2 and for pf from nothing: at least 1000), the per-event cost of the
 streaming engine seen from Python (p50/p99/max; includes the Python call, so an upper bound of the engine's
 own cost, which `cargo bench -p indoornav-core --bench fusion` measures), and memory (resident set before and
-after preparing the map and running the engine; budget for map + engine: 200 MB).
+after preparing the map and running the engine; budget for map + engine: 200 MB). The offline smoothed `pf`
+(`smooth=True`) is timed and its peak memory shown beside the causal one.
 """
 
 from __future__ import annotations
@@ -53,7 +54,10 @@ def memory_child(db: str, log: str) -> None:
     indoornav.locate(prepared, rec, "dr+wifi+mm@dr+wifi")
     after_h = rss_mb()
     indoornav.locate(prepared, rec, "pf", init="none")
-    print(f"{base:.1f} {mid:.1f} {after_h:.1f} {rss_mb():.1f} {peak_mb():.1f}")
+    after_pf, peak_pf = rss_mb(), peak_mb()
+    # Offline smoothing keeps the particles' past: its cost is the peak while it is held.
+    indoornav.locate(prepared, rec, "pf", init="none", smooth=True)
+    print(f"{base:.1f} {mid:.1f} {after_h:.1f} {after_pf:.1f} {peak_pf:.1f} {peak_mb():.1f}")
 
 
 def main(argv=None) -> int:
@@ -86,23 +90,25 @@ def main(argv=None) -> int:
         out = subprocess.run(
             [sys.executable, __file__, "--memory-child", str(db), rec.path], capture_output=True, text=True, check=True
         )
-        base, mid, after, after_pf, peak = (float(v) for v in out.stdout.split())
+        base, mid, after, after_pf, peak, peak_smooth = (float(v) for v in out.stdout.split())
     print(
         f"site map: {prepared.wifi_rp_count} WiFi RPs, {prepared.ap_count} APs, {prepared.mag_point_count} "
         f"magnetic points; survey {t_build:.2f} s; read + prepare {t_prep * 1000:.1f} ms"
     )
 
-    runs = [(n, "truth") for n in ["dr", "dr+wifi", "mm@dr+wifi", "dr+wifi+mm@wifi", "dr+wifi+mm@dr+wifi", "pf"]]
-    runs.append(("pf", "none"))  # the cold start: goal 1000x real time at the default particle count
-    for name, init in runs:
+    names = ["dr", "dr+wifi", "mm@dr+wifi", "dr+wifi+mm@wifi", "dr+wifi+mm@dr+wifi", "pf"]
+    runs = [(n, "truth", False) for n in names]
+    runs.append(("pf", "none", False))  # the cold start: goal 1000x real time at the default particle count
+    runs.append(("pf", "none", True))  # offline: the same run with the particles' past kept and smoothed
+    for name, init, smooth in runs:
         best = cpu = float("inf")
         for _ in range(a.repeat):
             t0, c0 = time.perf_counter(), time.process_time()
-            indoornav.locate(prepared, rec, name, config, init=init)
+            indoornav.locate(prepared, rec, name, config, init=init, smooth=smooth)
             best = min(best, time.perf_counter() - t0)
             cpu = min(cpu, time.process_time() - c0)
         print(
-            f"replay {name + ' (' + init + ')':28s} {best * 1000:8.1f} ms wall, {cpu * 1000:8.1f} ms CPU: "
+            f"replay {name + ' (' + init + (', smoothed' if smooth else '') + ')':28s} {best * 1000:8.1f} ms wall, {cpu * 1000:8.1f} ms CPU: "
             f"{rec.duration_s / cpu:8.0f}x real time on one core ({rec.duration_s / best:.0f}x by the wall clock)"
         )
 
@@ -142,7 +148,7 @@ def main(argv=None) -> int:
         f"memory (fresh process): {base:.0f} MB resident with the interpreter, the package and the recording; "
         f"+{mid - base:.1f} MB with the map read and prepared, +{after - base:.1f} MB after a structure-2 run "
         f"(map + engine; budget 200 MB), +{after_pf - base:.1f} MB after a pf run from nothing (budget 100 MB); "
-        f"peak {peak:.0f} MB"
+        f"peak {peak:.0f} MB, {peak_smooth:.0f} MB with a smoothed pf run (offline; its past is freed after it)"
     )
     return 0
 
