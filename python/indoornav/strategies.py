@@ -163,10 +163,11 @@ def train_fusion(train_walks: Sequence[TrainWalk], config: Any) -> FusionModel:
     return FusionModel(list(train_walks), config, train_dr(train_walks, config))
 
 
-def run_engine(name: str, model: Any, recording: Any, config: Any, init: Init) -> Trajectory:
+def run_engine(name: str, model: Any, recording: Any, config: Any, init: Init, smooth: bool = False) -> Trajectory:
     """Runs the engine's strategy ``name`` (:func:`indoornav.locate.locate`). ``model`` is the fold's
     :class:`FusionModel` (step model of the test walk's device when the training walks had it), a site map
-    (``indoornav locate SITE.db``), or ``None`` for ``dr`` from the known start."""
+    (``indoornav locate SITE.db``), or ``None`` for ``dr`` from the known start. ``smooth`` (``pf`` only) also
+    sets ``traj.smoothed``."""
     needs_map = name != "dr" or init.kind != "truth"
     if model is not None and not isinstance(model, FusionModel):
         model = FusionModel([], config, StepModels({}, {}), site_map=model)
@@ -177,8 +178,10 @@ def run_engine(name: str, model: Any, recording: Any, config: Any, init: Init) -
     else:
         step_model, note = model.step_models.for_device(recording.device)
         prepared = model.prepared(config) if needs_map else None
-    traj = locate_module.locate(prepared, recording, name, config, init.kind, step_model)
-    traj.notes = [note] + list(traj.notes)
+    traj = locate_module.locate(prepared, recording, name, config, init.kind, step_model, smooth=smooth)
+    for t in (traj, getattr(traj, "smoothed", None)):
+        if t is not None:
+            t.notes = [note] + list(t.notes)
     return traj
 
 
@@ -190,16 +193,11 @@ def run_pf_smoothed(model: Any, recording: Any, config: Any, init: Init) -> Traj
     """``pf`` with the particles' past kept, then the backward pass over it: every position given the whole
     walk (docs/algorithms/cold-start.md, "Offline smoothing"). The same run as ``pf`` (same seed), so the
     causal trajectory it also gives is ``pf``'s."""
-    if model is not None and not isinstance(model, FusionModel):
-        model = FusionModel([], config, StepModels({}, {}), site_map=model)
     if model is None:
         raise StrategyError(f"strategy {SMOOTHED_PF!r} needs a site map and none was given")
-    step_model, note = model.step_models.for_device(recording.device)
-    traj = locate_module.locate(model.prepared(config), recording, "pf", config, init.kind, step_model, smooth=True)
-    smoothed = traj.smoothed
+    smoothed = getattr(run_engine("pf", model, recording, config, init, smooth=True), "smoothed", None)
     if smoothed is None:  # pragma: no cover - the engine always smooths pf when asked
         raise StrategyError("the particle filter kept no past to smooth")
-    smoothed.notes = [note] + list(smoothed.notes)
     return smoothed
 
 

@@ -157,11 +157,11 @@ pub struct ApRecord {
 pub struct FloorTransition {
     /// Index into [`SiteMap::walks`].
     pub walk: u32,
-    /// The old floor and the new one.
+    /// The floor the walk left.
     pub floor_from: i32,
-    /// The new floor.
+    /// The floor it reached.
     pub floor_to: i32,
-    /// Times of the two truth points, seconds from the walk's start.
+    /// Time of the last truth point on the old floor, seconds from the walk's start.
     pub t_from_s: f64,
     /// Time of the first truth point on the new floor.
     pub t_to_s: f64,

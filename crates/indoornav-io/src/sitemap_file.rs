@@ -1449,17 +1449,21 @@ mod tests {
         assert!(matches!(e, SiteMapError::Io { .. }), "{e}");
     }
 
+    /// `map` written to `p` as a map of schema `version` would be: today's file without the tables
+    /// `drop_sql` drops, and the older version number.
+    fn write_as_version(p: &Path, map: &SiteMap, drop_sql: &str, version: i64) {
+        write_site_map(p, map).unwrap();
+        let c = Connection::open(p).unwrap();
+        c.execute_batch(drop_sql).unwrap();
+        c.pragma_update(None, "user_version", version).unwrap();
+    }
+
     #[test]
     fn a_version_1_map_still_opens_and_gets_its_walkable_space_from_its_paths() {
         let d = tmpdir("v1");
         let p = d.join("v1.db");
         let mut map = sample_map();
-        write_site_map(&p, &map).unwrap();
-        {
-            let c = Connection::open(&p).unwrap();
-            c.execute_batch("DROP TABLE plan_polygons; DROP TABLE walkable; DROP TABLE heading_calibration;").unwrap();
-            c.pragma_update(None, "user_version", 1).unwrap();
-        }
+        write_as_version(&p, &map, "DROP TABLE plan_polygons; DROP TABLE walkable; DROP TABLE heading_calibration;", 1);
         let back = read_site_map(&p).unwrap();
         assert!(back.plan_polygons.is_empty() && back.heading.is_none());
         // Floor 0 has a 5 m magnetic path and a WiFi RP: its raster is built from them; floor 2 from its RPs.
@@ -1479,12 +1483,7 @@ mod tests {
         let d = tmpdir("v3");
         let p = d.join("v3.db");
         let mut map = sample_map();
-        write_site_map(&p, &map).unwrap();
-        {
-            let c = Connection::open(&p).unwrap();
-            c.execute_batch("DROP TABLE floor_transitions; DROP TABLE building;").unwrap();
-            c.pragma_update(None, "user_version", 3).unwrap();
-        }
+        write_as_version(&p, &map, "DROP TABLE floor_transitions; DROP TABLE building;", 3);
         map.floor_transitions.clear();
         map.storey_height_m = None;
         assert_eq!(read_site_map(&p).unwrap(), map);
@@ -1511,12 +1510,7 @@ mod tests {
         let d = tmpdir("v2");
         let p = d.join("v2.db");
         let mut map = sample_map();
-        write_site_map(&p, &map).unwrap();
-        {
-            let c = Connection::open(&p).unwrap();
-            c.execute_batch("DROP TABLE wifi_error_model;").unwrap();
-            c.pragma_update(None, "user_version", 2).unwrap();
-        }
+        write_as_version(&p, &map, "DROP TABLE wifi_error_model;", 2);
         let back = read_site_map(&p).unwrap();
         map.wifi_error_model = None;
         map.floor_transitions.clear();

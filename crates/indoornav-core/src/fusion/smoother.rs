@@ -192,6 +192,33 @@ impl ParticleHistory {
     }
 }
 
+/// `causal` with every epoch from the smoother's first point on moved to the smoothed position, floor and
+/// covariance of the last point no later than it (the heading and the epoch kinds stay).
+pub fn smoothed_trajectory(causal: &Trajectory, track: &[SmoothedPoint]) -> Trajectory {
+    let mut out = causal.clone();
+    out.strategy = format!("{}-smooth", causal.strategy);
+    let mut next = 0;
+    for e in &mut out.epochs {
+        while next < track.len() && track[next].t_s <= e.t_s {
+            next += 1;
+        }
+        let Some(p) = next.checked_sub(1).map(|i| track[i]) else { continue };
+        if p.xy_m.iter().all(|v| v.is_finite()) {
+            e.x_m = p.xy_m[0];
+            e.y_m = p.xy_m[1];
+            e.floor = p.floor;
+            // The ancestry of an early state collapses onto a few lineages (path degeneracy), so their
+            // spread understates what is still unknown there: never below the causal covariance.
+            let trace = |c: &[[f64; 2]; 2]| c[0][0] + c[1][1];
+            if trace(&p.cov_xy_m2) > trace(&e.cov_xy_m2) {
+                e.cov_xy_m2 = p.cov_xy_m2;
+            }
+        }
+    }
+    out.notes.push("smoothed offline: every position given the whole walk (not causal)".into());
+    out
+}
+
 /// Steps after the smoothed start the rotation and scale of the steps before it are fitted on.
 const FIT_STEPS: usize = 30;
 /// The fit needs this much walking after the start, m.

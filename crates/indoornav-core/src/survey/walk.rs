@@ -69,9 +69,6 @@ pub fn walk_name(rec: &Recording) -> String {
     p.file_stem().map(|s| s.to_string_lossy().into_owned()).filter(|s| !s.is_empty()).unwrap_or_else(|| "walk".into())
 }
 
-/// Labels one survey walk and derives its reference points. `steps` are the walk's detected steps with
-/// walking heading and PDR length; `mag` the magnetic features per magnetometer sample (`None` when the
-/// recording has no magnetometer: the walk then gives WiFi RPs only).
 /// The labelling's floor changes as transitions, placed at the truth points on either side.
 pub(crate) fn transitions_of(labelling: &Labelling, truth: &[TruthPoint]) -> Vec<crate::sitemap::FloorTransition> {
     let at = |t: f64| truth.iter().find(|p| p.t_s == t).map_or([f64::NAN; 2], |p| [p.x_m, p.y_m]);
@@ -91,6 +88,9 @@ pub(crate) fn transitions_of(labelling: &Labelling, truth: &[TruthPoint]) -> Vec
         .collect()
 }
 
+/// Labels one survey walk and derives its reference points. `steps` are the walk's detected steps with
+/// walking heading and PDR length; `mag` the magnetic features per magnetometer sample (`None` when the
+/// recording has no magnetometer: the walk then gives WiFi RPs only).
 pub fn survey_walk(
     rec: &Recording,
     steps: &[SurveyStep],

@@ -390,8 +390,11 @@ impl Engine {
         let out = std::mem::take(&mut self.out);
         let traj =
             Trajectory { strategy: self.plan.strategy.name().into(), epochs: out.epochs, fixes: out.fixes, notes };
-        let smoothed =
-            self.estimator.as_ref().and_then(|e| e.smoothed_track()).map(|track| smoothed_trajectory(&traj, &track));
+        let smoothed = self
+            .estimator
+            .as_ref()
+            .and_then(|e| e.smoothed_track())
+            .map(|track| crate::fusion::smoother::smoothed_trajectory(&traj, &track));
         (traj, smoothed, out.steps, self.diag)
     }
 
@@ -640,31 +643,4 @@ impl Engine {
         }
         self.out.fixes.push(r);
     }
-}
-
-/// `causal` with every epoch from the smoother's first point on moved to the smoothed position, floor and
-/// covariance of the last point no later than it (the heading and the epoch kinds stay).
-fn smoothed_trajectory(causal: &Trajectory, track: &[crate::fusion::SmoothedPoint]) -> Trajectory {
-    let mut out = causal.clone();
-    out.strategy = format!("{}-smooth", causal.strategy);
-    let mut next = 0;
-    for e in &mut out.epochs {
-        while next < track.len() && track[next].t_s <= e.t_s {
-            next += 1;
-        }
-        let Some(p) = next.checked_sub(1).map(|i| track[i]) else { continue };
-        if p.xy_m.iter().all(|v| v.is_finite()) {
-            e.x_m = p.xy_m[0];
-            e.y_m = p.xy_m[1];
-            e.floor = p.floor;
-            // The ancestry of an early state collapses onto a few lineages (path degeneracy), so their
-            // spread understates what is still unknown there: never below the causal covariance.
-            let trace = |c: &[[f64; 2]; 2]| c[0][0] + c[1][1];
-            if trace(&p.cov_xy_m2) > trace(&e.cov_xy_m2) {
-                e.cov_xy_m2 = p.cov_xy_m2;
-            }
-        }
-    }
-    out.notes.push("smoothed offline: every position given the whole walk (not causal)".into());
-    out
 }
