@@ -37,6 +37,7 @@ __all__ = [
     "map_statistics",
     "survey_quality",
     "magnetic_windows",
+    "magnetic_error_model",
     "weighted_ap_counts",
     "schema_version",
 ]
@@ -142,6 +143,16 @@ def survey_quality(map: SiteMap, config: Optional[Config] = None) -> dict[str, A
     return _core.survey_quality(map, config)
 
 
+def magnetic_error_model(map: SiteMap, config: Optional[Config] = None) -> Optional[dict[str, Any]]:
+    """How wrong the survey's own magnetic fixes are (docs/algorithms/magnetic-matching.md, "The survey's
+    magnetic error model"): every survey walk's 10-step profiles matched against the other walks' paths in
+    structure 2's search circle around where they were. A dict (``sigma_m`` per axis, ``median_error_m``,
+    ``over_10m_ratio``, ``matched``, ``tried``, ``walks``, ``search_radius_m``, ``chance_median_error_m``,
+    ``beats_chance``), or None with fewer than two walks with magnetic paths or too few matches. Structures 1,
+    2 and ``pf`` do not match on a map whose fixes do not beat chance."""
+    return _core.survey_magnetic_check(map, config)
+
+
 def magnetic_windows(map: SiteMap, window_steps: int = 10) -> dict[str, np.ndarray]:
     """Range and standard deviation of B, B_D, B_H over every window of ``window_steps`` steps."""
     return _core.magnetic_windows(map, window_steps)
@@ -232,5 +243,6 @@ def map_statistics(
             for f in q["floors"]:
                 for k in ("thin_cells_x_m", "thin_cells_y_m", "hull_x_m", "hull_y_m"):
                     f.pop(k, None)
+        q["magnetic_error_model"] = magnetic_error_model(map, config)
         stats["survey_quality"] = q
     return _jsonable(stats)

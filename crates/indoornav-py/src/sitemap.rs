@@ -376,6 +376,36 @@ fn survey_floor_check<'py>(
     crate::marshal::to_py(py, &checks)
 }
 
+/// The site map's magnetic error model (`indoornav_core::magnetic::errmodel`): its survey walks' profiles
+/// matched against the other walks' paths inside structure 2's search circle (`magnetic.dr_search_radius_m`)
+/// around where they were; a dict (`sigma_m`, `median_error_m`, `over_10m_ratio`, `matched`, `tried`,
+/// `walks`, `search_radius_m`, `chance_median_error_m`, `beats_chance`), or None when the survey has fewer than
+/// two walks with magnetic paths or too few matches.
+#[pyfunction]
+#[pyo3(signature = (site_map, config = None))]
+fn survey_magnetic_check<'py>(
+    py: Python<'py>,
+    site_map: &PySiteMap,
+    config: Option<&crate::config::PyConfig>,
+) -> PyResult<Option<Bound<'py, PyAny>>> {
+    let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
+    let map = &site_map.inner;
+    let model = py
+        .detach(|| {
+            indoornav_core::magnetic::errmodel::learn_mag_error_model(
+                map,
+                &cfg.magnetic,
+                cfg.magnetic.dr_search_radius_m,
+            )
+        })
+        .map_err(crate::errors::core_err)?;
+    let Some(m) = model else { return Ok(None) };
+    let d = crate::marshal::to_py(py, &m)?;
+    d.set_item("chance_median_error_m", m.chance_median_error_m())?;
+    d.set_item("beats_chance", m.beats_chance())?;
+    Ok(Some(d))
+}
+
 /// The barometer of a recording through the floor-change detector (`indoornav_core::floor::baro`):
 /// `{t_s, altitude_m, changes}`, each change a dict (start, end and confirmation times, altitude change,
 /// floors at `floor.baro.storey_height_m`, kind, steps).
@@ -398,6 +428,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PySiteMap>()?;
     m.add_function(wrap_pyfunction!(baro_floor_changes, m)?)?;
     m.add_function(wrap_pyfunction!(survey_floor_check, m)?)?;
+    m.add_function(wrap_pyfunction!(survey_magnetic_check, m)?)?;
     m.add_function(wrap_pyfunction!(check_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(read_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(write_site_map, m)?)?;

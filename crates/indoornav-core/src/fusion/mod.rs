@@ -251,6 +251,12 @@ pub struct FusionConfig {
     /// With a learned sigma: the fixes' consistency with the filter (their NIS against that sigma) is a
     /// running mean over about this many fixes.
     pub wifi_bias_memory_count: usize,
+    /// Structures 1, 2 and `pf` weigh magnetic fixes by the map's magnetic error model (the survey's own
+    /// leave-one-walk-out matches, `magnetic::errmodel`): a fix enters the Kalman structures with the
+    /// larger of the model's sigma and `mm_sigma_m`, and on a map whose survey fixes were no better than a
+    /// point drawn at random in the search circle these strategies do not match at all (false: the
+    /// nominal sigma always, as the thesis).
+    pub use_mm_survey_model: bool,
 }
 
 impl FusionConfig {

@@ -5,6 +5,7 @@
 use super::particle::ParticleConfig;
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::magnetic::errmodel::{learn_mag_error_model, MagErrorModel};
 use crate::magnetic::heading::HeadingCalibration;
 use crate::magnetic::{MagIndex, MagneticConfig, SearchArea};
 use crate::sitemap::SiteMap;
@@ -23,6 +24,7 @@ pub struct PreparedMap {
     heading: Option<HeadingCalibration>,
     storey_height_m: Option<f64>,
     likelihood: Option<LikelihoodCalibration>,
+    mag_error: Option<MagErrorModel>,
     site: String,
     wifi_cfg: WifiConfig,
     mag_cfg: MagneticConfig,
@@ -43,6 +45,12 @@ impl PreparedMap {
             radio.set_error_model(learn_error_model(site, &cfg.wifi, method)?);
         }
         let mag = MagIndex::build(site, &cfg.magnetic)?;
+        // How wrong the survey's own magnetic fixes are, in structure 2's search circle (fixed radius).
+        let mag_error = if mag.point_count() > 0 {
+            learn_mag_error_model(site, &cfg.magnetic, cfg.magnetic.dr_search_radius_m)?
+        } else {
+            None
+        };
         let walk_of_rp: Vec<u32> = site.wifi_rps.iter().map(|r| r.walk).collect();
         let likelihood = calibrate_likelihood(
             &radio,
@@ -71,6 +79,7 @@ impl PreparedMap {
             heading: site.heading,
             storey_height_m: site.storey_height_m,
             likelihood,
+            mag_error,
             site: site.site.clone(),
             wifi_cfg: cfg.wifi.clone(),
             mag_cfg: cfg.magnetic.clone(),
@@ -113,6 +122,12 @@ impl PreparedMap {
     /// The WiFi likelihood's width on this site, learned from its survey (leave one walk out).
     pub fn likelihood_calibration(&self) -> Option<&LikelihoodCalibration> {
         self.likelihood.as_ref()
+    }
+
+    /// How wrong the survey's own magnetic fixes were (leave one walk out inside the survey), when it had
+    /// enough walks and matches.
+    pub fn mag_error_model(&self) -> Option<&MagErrorModel> {
+        self.mag_error.as_ref()
     }
 
     /// Site name of the map.

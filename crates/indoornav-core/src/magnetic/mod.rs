@@ -23,6 +23,7 @@
 
 pub mod calibration;
 pub mod checks;
+pub mod errmodel;
 pub mod features;
 pub mod heading;
 pub mod index;

@@ -3,14 +3,19 @@
 //! screened, and either output or offered to the estimator under its level-2 rule, or its candidates handed
 //! to an estimator that weighs hypotheses by them.
 
+use super::wifi::wifi_rule_with_sigma;
 use super::Engine;
-use crate::fusion::MmArea;
+use crate::fusion::{MmArea, Strategy};
+use crate::magnetic::errmodel::MagErrorModel;
 use crate::magnetic::{dr_search_radius_m, MagMatch, SearchArea};
-use crate::qc::Reason;
+use crate::qc::{Level2, Reason};
 use crate::trajectory::{Epoch, EpochKind, FixRecord, FixSource};
 
 impl Engine {
     pub(super) fn mag_step(&mut self, t_s: f64, length_m: f64, heading_rad: f64) {
+        if self.mm_off_by_survey() {
+            return;
+        }
         let Some(pipe) = self.mag.as_mut() else { return };
         if !pipe.step(t_s, length_m, heading_rad) {
             return;
@@ -51,6 +56,20 @@ impl Engine {
             },
         };
         Ok(if self.map.floors().len() > 1 { area.on_floor(self.floor) } else { area })
+    }
+
+    /// The map's magnetic error model, when this strategy weighs its fixes by it (structures 1, 2 and `pf`
+    /// with `fusion.use_mm_survey_model`).
+    pub(super) fn mm_survey_model(&self) -> Option<&MagErrorModel> {
+        let fused = matches!(self.plan.strategy, Strategy::Structure1 | Strategy::Structure2 | Strategy::Pf);
+        (fused && self.fc.use_mm_survey_model).then(|| self.map.mag_error_model()).flatten()
+    }
+
+    /// The survey's own magnetic fixes on this map were no better than chance, and this strategy listens
+    /// to the survey: it does not match at all (every match would pull the estimate to some surveyed
+    /// corridor near it, wherever the walker is).
+    pub(super) fn mm_off_by_survey(&self) -> bool {
+        self.mm_survey_model().is_some_and(|m| !m.beats_chance())
     }
 
     /// Distance from `xy_m` to the estimator's current position, metres (NaN before it starts).
@@ -105,7 +124,7 @@ impl Engine {
             return self.record(offered(f64::NAN, false, why, self.distance_to_estimate_m(xy)));
         }
         let Some(mm) = self.plan.mm else { return };
-        let Some(rule) = mm.into_estimator else {
+        let Some(nominal) = mm.into_estimator else {
             let sigma = self.fc.mm_sigma_m;
             self.record(offered(sigma, true, Reason::Matched, self.distance_to_estimate_m(xy)));
             if t_s >= self.start_t_s {
@@ -122,6 +141,10 @@ impl Engine {
             }
             return;
         };
+        let rule = match self.mm_survey_model() {
+            Some(model) => mm_rule_from_model(nominal, model),
+            None => nominal,
+        };
         let Some(est) = self.estimator.as_mut() else {
             return self.record(offered(f64::NAN, false, Reason::BeforeStart, f64::NAN));
         };
@@ -130,5 +153,41 @@ impl Engine {
         if outcome.used {
             self.fix_used(t_s, EpochKind::Mm);
         }
+    }
+}
+
+/// The level-2 rule of a magnetic fix on a map with a magnetic error model: the fusion rule of 5.4 with
+/// the larger of the survey's per-axis sigma and `fusion.mm_sigma_m`, the first band widened in proportion
+/// and the gate kept (the survey can make magnetic fixes less trusted, never more; trusting them more where
+/// the survey's fixes were better than the nominal sigma was measured and lost on four Microsoft floors:
+/// docs/algorithms/magnetic-matching.md).
+pub(super) fn mm_rule_from_model(nominal: Level2, model: &MagErrorModel) -> Level2 {
+    wifi_rule_with_sigma(nominal, model.sigma_m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model(sigma_m: f64) -> MagErrorModel {
+        MagErrorModel {
+            sigma_m,
+            median_error_m: sigma_m,
+            over_10m_ratio: 0.0,
+            matched: 50,
+            tried: 200,
+            walks: 10,
+            search_radius_m: 10.0,
+        }
+    }
+
+    #[test]
+    fn the_survey_widens_a_magnetic_fix_never_narrows_it() {
+        let nominal = Level2::Fusion { sigma_m: 5.0, threshold1_m: 5.0, gate_m: 10.0, widen_sigma: 0.0 };
+        assert_eq!(mm_rule_from_model(nominal, &model(0.5)), nominal);
+        let wide = Level2::Fusion { sigma_m: 6.0, threshold1_m: 6.0, gate_m: 10.0, widen_sigma: 0.0 };
+        assert_eq!(mm_rule_from_model(nominal, &model(6.0)), wide);
+        // Other rules are not the fusion's: unchanged.
+        assert_eq!(mm_rule_from_model(Level2::PLAIN, &model(8.0)), Level2::PLAIN);
     }
 }

@@ -386,7 +386,16 @@ impl Engine {
             step_model: self.model.describe(),
             heading_source: self.cfg.pdr.heading_source_mode,
         };
-        let notes = notes(&self.diag, &ctx);
+        let mut notes = notes(&self.diag, &ctx);
+        if let (true, Some(m)) = (self.mm_off_by_survey(), self.mm_survey_model()) {
+            notes.push(format!(
+                "magnetic matching was not used: on this map the survey's own magnetic fixes (leave one walk out) \
+                 had a median error of {:.1} m in a {:.0} m search circle, no better than chance ({:.1} m)",
+                m.median_error_m,
+                m.search_radius_m,
+                m.chance_median_error_m()
+            ));
+        }
         let out = std::mem::take(&mut self.out);
         let traj =
             Trajectory { strategy: self.plan.strategy.name().into(), epochs: out.epochs, fixes: out.fixes, notes };
