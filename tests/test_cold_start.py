@@ -44,6 +44,9 @@ def test_smoothing_keeps_the_causal_run_and_gives_a_smoothed_one_beside_it(ilc_s
     causal = locate(site, rec, "pf", init="none")
     both = locate(site, rec, "pf", init="none", smooth=True)
     assert causal.smoothed is None
+    # The particle filter starts from one scan: its notes say so, not that a heading fit never came.
+    assert any(n.startswith("start from WiFi at") for n in causal.notes), causal.notes
+    assert not any("never fixed the heading" in n for n in causal.notes), causal.notes
     # Keeping the particles' past changes nothing causal.
     np.testing.assert_array_equal(both.x_m, causal.x_m)
     np.testing.assert_array_equal(both.t_s, causal.t_s)

@@ -359,6 +359,11 @@ pub(crate) fn notes(d: &Diagnostics, c: &NoteContext<'_>) -> Vec<String> {
             f.residual_rms_m,
             f.baseline_m
         )),
+        // The particle filter starts from one scan, with no heading fit.
+        (StartKind::Wifi, None) => n.push(format!(
+            "start from WiFi at {:.1} s: hypotheses drawn around the scan's best RPs, no heading fit needed",
+            d.started_at_s.unwrap_or(c.start_t_s)
+        )),
         (StartKind::KnownPose, _) => {
             n.push(format!("start: the known pose at {:.1} s", d.started_at_s.unwrap_or(c.start_t_s)))
         }
