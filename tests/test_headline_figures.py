@@ -101,7 +101,9 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     # Structure 3 from nothing (issue 15): about structure 2's mean, but settled sooner.
     assert s[PF]["overall"]["mean_m"] == pytest.approx(8.0903, abs=TOL_M)
     assert s[PF]["overall"]["p75_m"] == pytest.approx(8.7086, abs=TOL_M)
-    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.748, abs=1e-3)
+    # 0.748 -> 0.884: the reported covariance mixes in the newest scan's view as far as the cloud explains
+    # the scans worse than a cloud at the true place (particle.use_scan_in_covariance; positions unchanged).
+    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.884, abs=1e-3)
     assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5122, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
     # The offline smoother (issue 15, item 5): the same run, every position given the whole walk, and the
@@ -109,7 +111,8 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     sm = s[PF_SMOOTH]["overall"]
     assert sm["mean_m"] == pytest.approx(6.1806, abs=TOL_M)
     assert sm["p75_m"] == pytest.approx(7.6084, abs=TOL_M)
-    assert sm["within_95_ellipse"] == pytest.approx(0.8013, abs=1e-3)
+    # 0.8013 -> 0.8940: the smoothed covariance is never below the causal one, which now includes the scan.
+    assert sm["within_95_ellipse"] == pytest.approx(0.8940, abs=1e-3)
     assert sm["coverage"] == pytest.approx(0.9805, abs=1e-3)
 
 
@@ -123,11 +126,13 @@ def test_ipin_level_0_cross_device_from_nothing(ipin_none):
     assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(2.5597, abs=TOL_M)
     o = ipin_none["strategies"][PF]["overall"]
     assert o["mean_m"] == pytest.approx(2.6879, abs=TOL_M) and o["coverage"] == 1.0
-    assert o["within_95_ellipse"] == pytest.approx(0.9036, abs=1e-3)
+    # 0.9036 -> 0.9714: particle.use_scan_in_covariance (positions unchanged).
+    assert o["within_95_ellipse"] == pytest.approx(0.9714, abs=1e-3)
     # The offline smoother: p75 3.4770 / 2.5597 -> 2.9726 / 1.4526 m, mean 2.6879 -> 2.0999 m.
     sm = p75_by_direction(ipin_none, PF_SMOOTH)
     assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(2.9726, abs=TOL_M)
     assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.4526, abs=TOL_M)
     o = ipin_none["strategies"][PF_SMOOTH]["overall"]
     assert o["mean_m"] == pytest.approx(2.0999, abs=TOL_M)
-    assert o["within_95_ellipse"] == pytest.approx(0.925, abs=1e-3)
+    # 0.925 -> 0.9679: the causal covariance it never goes below includes the scan now.
+    assert o["within_95_ellipse"] == pytest.approx(0.9679, abs=1e-3)

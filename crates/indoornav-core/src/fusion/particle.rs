@@ -22,7 +22,8 @@
 //!   its DTW cost, with an outlier floor.
 //! - Output: the weighted geometric median of the cloud (least expected distance to the user), or, when
 //!   that falls off the walkable space, the dominant mode; the covariance is the particles' spread about
-//!   it, never below `particle.covariance_floor_m`.
+//!   it, never below `particle.covariance_floor_m`, mixed with the newest scan's own view as far as the
+//!   cloud explains the scans worse than a cloud at the true place would (`use_scan_in_covariance`).
 //!
 //! Deterministic: the generator is seeded from `particle.seed`. See `docs/algorithms/cold-start.md`.
 
@@ -104,6 +105,9 @@ pub struct ParticleConfig {
     pub inject_below_expected_ratio: f64,
     /// The reported position covariance is never below this standard deviation per axis, m.
     pub covariance_floor_m: f64,
+    /// The reported covariance mixes in what the newest scan alone says, as far as the cloud explains the
+    /// scans worse than a cloud at the true place (false: the cloud's spread alone).
+    pub use_scan_in_covariance: bool,
     /// Keep the particles' past for the offline smoother (`--smooth`; memory grows with the walk, so never
     /// on a phone). The causal output does not change.
     pub enable_smoothing: bool,
@@ -204,6 +208,9 @@ pub struct ParticleFilter {
     w_fast: Option<f64>,
     /// The summary, refreshed after every change.
     summary: Summary,
+    /// What the newest scan alone says (its candidates' weighted mean and covariance), where the cloud
+    /// was then, and the site's expected likelihood.
+    wifi_view: Option<WifiView>,
     /// Counters for the diagnostics.
     pub stats: ParticleStats,
     /// The particles' past, when `enable_smoothing` asks for it.
@@ -227,10 +234,49 @@ pub struct ParticleStats {
     pub weight_resets: u64,
 }
 
+/// What the newest scan alone says about the position: the likelihood-weighted mean and covariance of its
+/// candidate RPs (each widened by the start's spread), carried along with the cloud since the scan.
+#[derive(Clone, Copy, Debug)]
+struct WifiView {
+    mean: [f64; 2],
+    cov: [[f64; 2]; 2],
+    /// The cloud's output when the view was taken (NaN until the summary after the scan sets it).
+    cloud_xy: [f64; 2],
+    /// Mean likelihood a cloud at the true place sees on this site.
+    expected: f64,
+}
+
+impl WifiView {
+    fn of_scan(start: &WifiStartInput<'_>, weights: &[f64], spread_m: f64) -> WifiView {
+        let total: f64 = weights.iter().sum();
+        let (mut mx, mut my) = (0.0, 0.0);
+        for (rp, &w) in weights.iter().enumerate().filter(|(_, &w)| w > 0.0) {
+            let [x, y] = start.radio.rp_xy(rp);
+            mx += w / total * x;
+            my += w / total * y;
+        }
+        let s2 = spread_m * spread_m;
+        let (mut cxx, mut cxy, mut cyy) = (s2, 0.0, s2);
+        for (rp, &w) in weights.iter().enumerate().filter(|(_, &w)| w > 0.0) {
+            let [x, y] = start.radio.rp_xy(rp);
+            cxx += w / total * (x - mx).powi(2);
+            cxy += w / total * (x - mx) * (y - my);
+            cyy += w / total * (y - my).powi(2);
+        }
+        WifiView {
+            mean: [mx, my],
+            cov: [[cxx, cxy], [cxy, cyy]],
+            cloud_xy: [f64::NAN; 2],
+            expected: start.expected_likelihood,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, Default)]
 struct Summary {
     xy: [f64; 2],
     cov: [[f64; 2]; 2],
+    reported_cov: [[f64; 2]; 2],
     heading_rad: f64,
     k: f64,
     floor: i32,
@@ -276,6 +322,7 @@ impl ParticleFilter {
             w: vec![1.0 / n as f64; n],
             lik: vec![0.0; n],
             w_fast: None,
+            wifi_view: None,
             summary: Summary::default(),
             stats: ParticleStats::default(),
             history: cfg.enable_smoothing.then(|| ParticleHistory::new(n, cfg.covariance_floor_m)),
@@ -550,7 +597,38 @@ impl ParticleFilter {
         }
         let f2 = self.cfg.covariance_floor_m.powi(2);
         let (cxx, cxy, cyy) = if sw > 0.0 { (cxx / sw, cxy / sw, cyy / sw) } else { (0.0, 0.0, 0.0) };
-        self.summary = Summary { xy, cov: [[cxx + f2, cxy], [cxy, cyy + f2]], heading_rad: hs.atan2(hc), k: kk, floor };
+        let cloud_cov = [[cxx + f2, cxy], [cxy, cyy + f2]];
+        let reported_cov = self.reported_covariance(xy, cloud_cov);
+        self.summary = Summary { xy, cov: cloud_cov, reported_cov, heading_rad: hs.atan2(hc), k: kk, floor };
+    }
+
+    /// The covariance the filter reports about its output `xy`: the cloud's spread, mixed with what the
+    /// newest scan alone says in proportion to how much worse the cloud has explained the recent scans
+    /// than a cloud at the true place does (`particle.use_scan_in_covariance`). A cloud locked in the
+    /// wrong place looks compact and is not: with probability `p = 1 - fast / expected` (the running mean
+    /// of its likelihood against the site's calibration, clamped to [0, 1]) the walker is where the scan
+    /// says, so the second moment about `xy` is `(1 - p) C + p (W + d d^T)`, `d` from the scan's mean (moved
+    /// with the cloud since the scan) to `xy`. The output and every decision of the filter (magnetic
+    /// matching, its search circle) keep the cloud's own spread.
+    fn reported_covariance(&mut self, xy: [f64; 2], cloud: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
+        let (Some(mut v), Some(fast)) = (self.wifi_view, self.w_fast) else { return cloud };
+        if v.cloud_xy[0].is_nan() {
+            v.cloud_xy = xy;
+            self.wifi_view = Some(v);
+        }
+        if !(v.expected > 0.0 && fast.is_finite()) {
+            return cloud;
+        }
+        let p = (1.0 - fast / v.expected).clamp(0.0, 1.0);
+        // The scan's mean moves with the cloud, so its offset from the output stays what it was at the scan.
+        let d = [v.cloud_xy[0] - v.mean[0], v.cloud_xy[1] - v.mean[1]];
+        let mut out = cloud;
+        for (a, row) in out.iter_mut().enumerate() {
+            for (b, c) in row.iter_mut().enumerate() {
+                *c = (1.0 - p) * *c + p * (v.cov[a][b] + d[a] * d[b]);
+            }
+        }
+        out
     }
 
     /// Centre of the heaviest 3 x 3 block of `cell_m` cells on `floor`, and the share of the floor's weight
@@ -639,6 +717,10 @@ impl ParticleFilter {
             self.inject(start, &weights, mean_lik);
         }
         self.maybe_resample();
+        if self.cfg.use_scan_in_covariance {
+            // Set before the summary, which places it where the cloud is now.
+            self.wifi_view = Some(WifiView::of_scan(start, &weights, self.cfg.init_position_sigma_m));
+        }
         self.summarise();
         let best = (0..weights.len()).max_by(|&a, &b| weights[a].total_cmp(&weights[b]));
         Some(self.outcome(best.map_or(before, |rp| start.radio.rp_xy(rp)), before))
@@ -774,7 +856,7 @@ impl Estimator for ParticleFilter {
     }
 
     fn cov_xy_m2(&self) -> [[f64; 2]; 2] {
-        self.summary.cov
+        self.summary.reported_cov
     }
 
     fn step_scale(&self) -> f64 {
@@ -945,8 +1027,22 @@ mod tests {
 
     /// [`walk`], with the particles' past kept when `smooth`; also the truth after every step (time, x, y).
     fn walk_kept(steps: usize, kidnap_at: Option<usize>, smooth: bool) -> (ParticleFilter, Vec<f64>, Vec<[f64; 3]>) {
+        let (pf, errors, truths, _) = walk_with(steps, kidnap_at, smooth, true);
+        (pf, errors, truths)
+    }
+
+    /// [`walk_kept`] with `particle.use_scan_in_covariance` as given; also the truth's squared Mahalanobis
+    /// distance from the output under the reported covariance after every scan.
+    fn walk_with(
+        steps: usize,
+        kidnap_at: Option<usize>,
+        smooth: bool,
+        scan_in_cov: bool,
+    ) -> (ParticleFilter, Vec<f64>, Vec<[f64; 3]>, Vec<f64>) {
         let mut h = hall();
         h.cfg.particle.enable_smoothing = smooth;
+        h.cfg.particle.use_scan_in_covariance = scan_in_cov;
+        let mut d2 = Vec::new();
         let mut rng = Rng::new(7);
         let mut truth = [5.0, 10.0];
         let mut heading = std::f64::consts::FRAC_PI_2; // east
@@ -974,9 +1070,12 @@ mod tests {
                 pf.observe_wifi(&input(&h, &rms, t_s)).expect("the scan weighs the cloud");
                 let p = pf.position_m();
                 errors.push((p[0] - truth[0]).hypot(p[1] - truth[1]));
+                let [[a, b], [_, c]] = pf.cov_xy_m2();
+                let (ex, ey) = (truth[0] - p[0], truth[1] - p[1]);
+                d2.push((c * ex * ex - 2.0 * b * ex * ey + a * ey * ey) / (a * c - b * b));
             }
         }
-        (pf, errors, truths)
+        (pf, errors, truths, d2)
     }
 
     #[test]
@@ -1000,6 +1099,24 @@ mod tests {
         let end = &errors[errors.len() - 5..];
         assert!(end.iter().all(|&e| e < 4.0), "after recovery {end:?}");
         assert!(pf.stats.injected > 0, "recovery came from fresh particles");
+    }
+
+    #[test]
+    fn a_kidnapped_cloud_says_it_may_be_wrong_while_the_scans_disagree() {
+        // Scan 24 is the first after the jump (step 100): the cloud is compact and 30 m off, and the next
+        // scans redraw it (the recovery test above).
+        let (_, errors, _, honest) = walk_with(200, Some(100), false, true);
+        let (_, errors_alone, _, alone) = walk_with(200, Some(100), false, false);
+        // The positions are the same either way: only the reported covariance changes.
+        assert_eq!(errors, errors_alone);
+        assert!(errors[24] > 25.0, "the jump shows: {:?}", &errors[22..27]);
+        let chi2_95 = 5.991;
+        assert!(alone[24] > 3.0 * chi2_95, "the cloud alone claims to know: {}", alone[24]);
+        assert!(honest[24] < chi2_95, "with the scan the truth is inside the 95 % ellipse: {}", honest[24]);
+        // While the cloud tracks, the truth stays inside the ellipse at least as often.
+        let inside = |v: &[f64]| v.iter().filter(|&&d| d < chi2_95).count();
+        assert!(inside(&honest[..24]) >= inside(&alone[..24]));
+        assert!(inside(&honest[30..]) >= inside(&alone[30..]));
     }
 
     #[test]
