@@ -23,8 +23,9 @@ use crate::error::{Error, Result};
 use crate::qc::Reason;
 use crate::sitemap::{MagPath, MagRp, SiteMap};
 
-/// Profiles matched at most when learning the model (spread evenly over the survey's steps): enough for a
-/// sigma to within about 5 %, and a bounded cost when a map is prepared.
+/// Profiles matched at most when learning the model (spread evenly over the survey's steps): a bounded cost
+/// when a map is prepared. Level 1 and the cost check refuse most of them (8-20 % match on the shared
+/// floors), so the model rests on 35-200 matches there.
 pub const MAX_PROFILES: usize = 1000;
 
 /// Held-out walks at most (the index of the other walks is built once per held-out walk).

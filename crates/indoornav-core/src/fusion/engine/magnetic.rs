@@ -3,7 +3,7 @@
 //! screened, and either output or offered to the estimator under its level-2 rule, or its candidates handed
 //! to an estimator that weighs hypotheses by them.
 
-use super::wifi::wifi_rule_with_sigma;
+use super::wifi::widened_rule;
 use super::Engine;
 use crate::fusion::{MmArea, Strategy};
 use crate::magnetic::errmodel::MagErrorModel;
@@ -162,7 +162,7 @@ impl Engine {
 /// the survey's fixes were better than the nominal sigma was measured and lost on four Microsoft floors:
 /// docs/algorithms/magnetic-matching.md).
 pub(super) fn mm_rule_from_model(nominal: Level2, model: &MagErrorModel) -> Level2 {
-    wifi_rule_with_sigma(nominal, model.sigma_m)
+    widened_rule(nominal, model.sigma_m)
 }
 
 #[cfg(test)]

@@ -293,7 +293,7 @@ impl Engine {
             let nis = nis_against(est.position_m(), est.cov_xy_m2(), [p.x_m, p.y_m], fix.learned_sigma_m);
             self.wifi_bias.observe(nis, self.fc.wifi_bias_memory_count as f64);
             let honest_m = fix.learned_sigma_m * self.wifi_bias.inflation();
-            wifi_rule_with_sigma(self.plan.wifi_level2, honest_m)
+            widened_rule(self.plan.wifi_level2, honest_m)
         } else {
             self.plan.wifi_level2
         };
@@ -366,9 +366,10 @@ pub(crate) struct WifiBias {
     mean_nis: f64,
 }
 
-/// The WiFi level-2 rule with a fix's honest sigma: the sigma and the first band widened to it when it
-/// is above the nominal one (a fix is never trusted more than 5.5's sigma says), the gate kept.
-pub(crate) fn wifi_rule_with_sigma(nominal: Level2, honest_m: f64) -> Level2 {
+/// A level-2 fusion rule with a fix's honest sigma (WiFi: the survey's error model with the bias widening;
+/// magnetic: the map's magnetic error model): the sigma and the first band widened to it when it is above
+/// the nominal one (a fix is never trusted more than 5.5's sigma says), the gate kept.
+pub(crate) fn widened_rule(nominal: Level2, honest_m: f64) -> Level2 {
     match nominal {
         Level2::Fusion { sigma_m, threshold1_m, gate_m, widen_sigma } if honest_m > sigma_m => {
             let threshold1_m = (threshold1_m * honest_m / sigma_m).min(gate_m).max(threshold1_m);
@@ -443,9 +444,9 @@ mod tests {
     fn the_learned_sigma_never_trusts_a_fix_more_than_the_nominal_rule() {
         let nominal = Level2::Fusion { sigma_m: 10.0, threshold1_m: 10.0, gate_m: 15.0, widen_sigma: 0.0 };
         // Below the nominal sigma: the thesis's rule as it is.
-        assert_eq!(wifi_rule_with_sigma(nominal, 3.0), nominal);
+        assert_eq!(widened_rule(nominal, 3.0), nominal);
         // Above: the sigma and the first band widened, the gate kept.
-        let wide = wifi_rule_with_sigma(nominal, 12.0);
+        let wide = widened_rule(nominal, 12.0);
         assert_eq!(wide, Level2::Fusion { sigma_m: 12.0, threshold1_m: 12.0, gate_m: 15.0, widen_sigma: 0.0 });
         let cov = [[4.0, 0.0], [0.0, 4.0]];
         for d in [1.0, 8.0, 11.0, 14.0, 14.9] {
@@ -464,7 +465,7 @@ mod tests {
         }
         assert_eq!(wide.judge(15.5, 1.0, cov), Verdict::Refuse(Reason::InnovationAboveGate));
         // Far above: the first band stops at the gate.
-        let very = wifi_rule_with_sigma(nominal, 40.0);
+        let very = widened_rule(nominal, 40.0);
         assert_eq!(very, Level2::Fusion { sigma_m: 40.0, threshold1_m: 15.0, gate_m: 15.0, widen_sigma: 0.0 });
     }
 
