@@ -44,8 +44,9 @@ def floor_dir(shared_data, rel):
     ],
 )
 def test_the_model_per_floor(shared_data, rel, matched, tried, median_m, sigma_m, beats):
-    m = survey.magnetic_error_model(site_map(floor_dir(shared_data, rel)))
-    assert m is not None
+    models = survey.magnetic_error_model(site_map(floor_dir(shared_data, rel)))
+    assert len(models) == 1
+    m = models[0]
     assert (m["matched"], m["tried"]) == (matched, tried)
     assert m["median_error_m"] == pytest.approx(median_m, abs=0.01)
     assert m["sigma_m"] == pytest.approx(sigma_m, abs=0.01)

@@ -39,10 +39,11 @@ def survey_floor_check(site_map: SiteMap, config: Optional[Config] = None) -> li
     tracker, the whole walk's vote)."""
     ...
 
-def survey_magnetic_check(site_map: SiteMap, config: Optional[Config] = None) -> Optional[dict[str, Any]]:
-    """The map's magnetic error model: every survey walk's profiles matched against the other walks' paths in
-    structure 2's search circle; ``{sigma_m, median_error_m, over_10m_ratio, matched, tried, walks,
-    search_radius_m, chance_median_error_m, beats_chance}``, or None without enough walks or matches."""
+def survey_magnetic_check(site_map: SiteMap, config: Optional[Config] = None) -> list[dict[str, Any]]:
+    """The map's magnetic error model per floor: each floor's survey walks' profiles matched against the other
+    walks' paths there in structure 2's search circle; per floor with enough walks and matches ``{floor,
+    sigma_m, median_error_m, over_10m_ratio, matched, tried, walks, search_radius_m, chance_median_error_m,
+    beats_chance}``."""
     ...
 
 class Config:

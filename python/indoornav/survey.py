@@ -143,13 +143,13 @@ def survey_quality(map: SiteMap, config: Optional[Config] = None) -> dict[str, A
     return _core.survey_quality(map, config)
 
 
-def magnetic_error_model(map: SiteMap, config: Optional[Config] = None) -> Optional[dict[str, Any]]:
-    """How wrong the survey's own magnetic fixes are (docs/algorithms/magnetic-matching.md, "The survey's
-    magnetic error model"): every survey walk's 10-step profiles matched against the other walks' paths in
-    structure 2's search circle around where they were. A dict (``sigma_m`` per axis, ``median_error_m``,
+def magnetic_error_model(map: SiteMap, config: Optional[Config] = None) -> list[dict[str, Any]]:
+    """How wrong the survey's own magnetic fixes are, per floor (docs/algorithms/magnetic-matching.md, "The
+    survey's magnetic error model"): every survey walk's 10-step profiles matched against the other walks'
+    paths on its floor in structure 2's search circle around where they were. One dict per floor with at
+    least two walks and enough matches (``floor``, ``sigma_m`` per axis, ``median_error_m``,
     ``over_10m_ratio``, ``matched``, ``tried``, ``walks``, ``search_radius_m``, ``chance_median_error_m``,
-    ``beats_chance``), or None with fewer than two walks with magnetic paths or too few matches. Structures 1,
-    2 and ``pf`` do not match on a map whose fixes do not beat chance."""
+    ``beats_chance``). Structures 1, 2 and ``pf`` do not match on a floor whose fixes do not beat chance."""
     return _core.survey_magnetic_check(map, config)
 
 

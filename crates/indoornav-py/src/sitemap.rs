@@ -376,34 +376,37 @@ fn survey_floor_check<'py>(
     crate::marshal::to_py(py, &checks)
 }
 
-/// The site map's magnetic error model (`indoornav_core::magnetic::errmodel`): its survey walks' profiles
-/// matched against the other walks' paths inside structure 2's search circle (`magnetic.dr_search_radius_m`)
-/// around where they were; a dict (`sigma_m`, `median_error_m`, `over_10m_ratio`, `matched`, `tried`,
-/// `walks`, `search_radius_m`, `chance_median_error_m`, `beats_chance`), or None when the survey has fewer than
-/// two walks with magnetic paths or too few matches.
+/// The site map's magnetic error model per floor (`indoornav_core::magnetic::errmodel`): each floor's survey
+/// walks' profiles matched against the other walks' paths on it inside structure 2's search circle
+/// (`magnetic.dr_search_radius_m`) around where they were; a list of dicts (`floor`, `sigma_m`,
+/// `median_error_m`, `over_10m_ratio`, `matched`, `tried`, `walks`, `search_radius_m`,
+/// `chance_median_error_m`, `beats_chance`), one per floor with at least two walks and enough matches.
 #[pyfunction]
 #[pyo3(signature = (site_map, config = None))]
 fn survey_magnetic_check<'py>(
     py: Python<'py>,
     site_map: &PySiteMap,
     config: Option<&crate::config::PyConfig>,
-) -> PyResult<Option<Bound<'py, PyAny>>> {
+) -> PyResult<Bound<'py, pyo3::types::PyList>> {
     let cfg = config.map(|c| c.inner.clone()).unwrap_or_default();
     let map = &site_map.inner;
-    let model = py
+    let models = py
         .detach(|| {
-            indoornav_core::magnetic::errmodel::learn_mag_error_model(
+            indoornav_core::magnetic::errmodel::learn_mag_error_models(
                 map,
                 &cfg.magnetic,
                 cfg.magnetic.dr_search_radius_m,
             )
         })
         .map_err(crate::errors::core_err)?;
-    let Some(m) = model else { return Ok(None) };
-    let d = crate::marshal::to_py(py, &m)?;
-    d.set_item("chance_median_error_m", m.chance_median_error_m())?;
-    d.set_item("beats_chance", m.beats_chance())?;
-    Ok(Some(d))
+    let out = pyo3::types::PyList::empty(py);
+    for m in models {
+        let d = crate::marshal::to_py(py, &m)?;
+        d.set_item("chance_median_error_m", m.chance_median_error_m())?;
+        d.set_item("beats_chance", m.beats_chance())?;
+        out.append(d)?;
+    }
+    Ok(out)
 }
 
 /// The barometer of a recording through the floor-change detector (`indoornav_core::floor::baro`):

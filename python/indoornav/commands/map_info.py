@@ -94,14 +94,14 @@ def _print_text(s: dict[str, Any], quality: bool) -> None:
             f"is median {_fmt(br['p50'], ' uT', 1)} (p10 {_fmt(br['p10'], '', 1)}, p90 {_fmt(br['p90'], '', 1)}); "
             f"{_fmt(None if m['distinctive_ratio'] is None else 100 * m['distinctive_ratio'], ' %', 0)} reach {_fmt(m['min_range_ut'], ' uT', 0)}"
         )
-        e = q.get("magnetic_error_model")
-        if e is None:
-            print("  magnetic fixes, leave one walk out: too few walks or matches for a model")
-        else:
+        models = q.get("magnetic_error_model") or []
+        if not models:
+            print("  magnetic fixes, leave one walk out: too few walks or matches for a model on any floor")
+        for e in models:
             verdict = "used by structures 1, 2 and pf" if e["beats_chance"] else "no better than chance: structures 1, 2 and pf do not match"
             print(
-                f"  magnetic fixes, leave one walk out: {e['matched']} of {e['tried']} profiles matched, median error "
-                f"{_fmt(e['median_error_m'], ' m')} (chance {_fmt(e['chance_median_error_m'], ' m')} in a "
+                f"  magnetic fixes on floor {e['floor']}, leave one walk out: {e['matched']} of {e['tried']} profiles matched, "
+                f"median error {_fmt(e['median_error_m'], ' m')} (chance {_fmt(e['chance_median_error_m'], ' m')} in a "
                 f"{_fmt(e['search_radius_m'], ' m', 0)} circle), sigma {_fmt(e['sigma_m'], ' m')}: {verdict}"
             )
 

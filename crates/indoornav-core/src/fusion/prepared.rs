@@ -5,7 +5,7 @@
 use super::particle::ParticleConfig;
 use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::magnetic::errmodel::{learn_mag_error_model, MagErrorModel};
+use crate::magnetic::errmodel::{learn_mag_error_models, MagErrorModel};
 use crate::magnetic::heading::HeadingCalibration;
 use crate::magnetic::{MagIndex, MagneticConfig, SearchArea};
 use crate::sitemap::SiteMap;
@@ -24,7 +24,7 @@ pub struct PreparedMap {
     heading: Option<HeadingCalibration>,
     storey_height_m: Option<f64>,
     likelihood: Option<LikelihoodCalibration>,
-    mag_error: Option<MagErrorModel>,
+    mag_error: Vec<MagErrorModel>,
     site: String,
     wifi_cfg: WifiConfig,
     mag_cfg: MagneticConfig,
@@ -45,11 +45,11 @@ impl PreparedMap {
             radio.set_error_model(learn_error_model(site, &cfg.wifi, method)?);
         }
         let mag = MagIndex::build(site, &cfg.magnetic)?;
-        // How wrong the survey's own magnetic fixes are, in structure 2's search circle (fixed radius).
+        // How wrong the survey's own magnetic fixes are on each floor, in structure 2's search circle.
         let mag_error = if mag.point_count() > 0 {
-            learn_mag_error_model(site, &cfg.magnetic, cfg.magnetic.dr_search_radius_m)?
+            learn_mag_error_models(site, &cfg.magnetic, cfg.magnetic.dr_search_radius_m)?
         } else {
-            None
+            Vec::new()
         };
         let walk_of_rp: Vec<u32> = site.wifi_rps.iter().map(|r| r.walk).collect();
         let likelihood = calibrate_likelihood(
@@ -124,10 +124,10 @@ impl PreparedMap {
         self.likelihood.as_ref()
     }
 
-    /// How wrong the survey's own magnetic fixes were (leave one walk out inside the survey), when it had
-    /// enough walks and matches.
-    pub fn mag_error_model(&self) -> Option<&MagErrorModel> {
-        self.mag_error.as_ref()
+    /// How wrong the survey's own magnetic fixes were on `floor` (leave one walk out inside the survey),
+    /// when it had enough walks and matches there.
+    pub fn mag_error_model(&self, floor: i32) -> Option<&MagErrorModel> {
+        self.mag_error.iter().find(|m| m.floor == floor)
     }
 
     /// Site name of the map.

@@ -38,6 +38,8 @@ pub const MIN_MATCHED: usize = 10;
 /// The survey's own magnetic fixes, summarised.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MagErrorModel {
+    /// The floor it describes.
+    pub floor: i32,
     /// Per-axis standard deviation of a fix, metres: sqrt(mean(min(e, radius)^2) / 2) over the matched
     /// profiles' errors e.
     pub sigma_m: f64,
@@ -90,7 +92,6 @@ impl MagErrorModel {
 /// One profile of a survey path: where it ends and what it is.
 struct HeldOutProfile {
     end_xy_m: [f64; 2],
-    floor: i32,
     profile: MeasuredProfile,
 }
 
@@ -130,23 +131,54 @@ fn profile_ending_at(path: &MagPath, steps: &[usize], j: usize, cfg: &MagneticCo
         profile.end_heading_rad = Some(shape.end_heading_rad);
     }
     let last = rps[rps.len() - 1];
-    Ok(HeldOutProfile { end_xy_m: [last.x_m, last.y_m], floor: path.floor, profile })
+    Ok(HeldOutProfile { end_xy_m: [last.x_m, last.y_m], profile })
 }
 
-/// Learns the model from the magnetic paths of `site`: profiles of each held-out walk matched inside a
-/// circle of `search_radius_m` around their labelled end against the index of the other walks' paths.
-/// `None` when fewer than two walks have magnetic paths or fewer than [`MIN_MATCHED`] profiles matched.
-/// Deterministic. Errors: a `[magnetic]` section out of range.
+/// Learns the model of each floor of `site` from its magnetic paths: profiles of each held-out walk
+/// matched inside a circle of `search_radius_m` around their labelled end against the index of the other
+/// walks' paths on that floor. A floor gets no model when fewer than two walks have paths on it or fewer
+/// than [`MIN_MATCHED`] profiles matched. Sorted by floor; deterministic. Errors: a `[magnetic]` section out
+/// of range, a radius that is not a positive distance.
+pub fn learn_mag_error_models(
+    site: &SiteMap,
+    cfg: &MagneticConfig,
+    search_radius_m: f64,
+) -> Result<Vec<MagErrorModel>> {
+    cfg.validate()?;
+    if !(search_radius_m.is_finite() && search_radius_m > 0.0) {
+        return Err(Error::invalid("magnetic error model", format!("search radius {search_radius_m} m")));
+    }
+    let mut floors: Vec<i32> = site.mag_paths.iter().map(|p| p.floor).collect();
+    floors.sort_unstable();
+    floors.dedup();
+    let mut matcher = MagMatcher::new(cfg)?;
+    let mut out = Vec::new();
+    for floor in floors {
+        if let Some(m) = learn_floor(site, floor, cfg, search_radius_m, &mut matcher)? {
+            out.push(m);
+        }
+    }
+    Ok(out)
+}
+
+/// [`learn_mag_error_models`] for a map of one floor (or the first floor with a model).
 pub fn learn_mag_error_model(
     site: &SiteMap,
     cfg: &MagneticConfig,
     search_radius_m: f64,
 ) -> Result<Option<MagErrorModel>> {
-    cfg.validate()?;
-    if !(search_radius_m.is_finite() && search_radius_m > 0.0) {
-        return Err(Error::invalid("magnetic error model", format!("search radius {search_radius_m} m")));
-    }
-    let mut walks: Vec<u32> = site.mag_paths.iter().filter(|p| !p.rps.is_empty()).map(|p| p.walk).collect();
+    Ok(learn_mag_error_models(site, cfg, search_radius_m)?.into_iter().next())
+}
+
+fn learn_floor(
+    site: &SiteMap,
+    floor: i32,
+    cfg: &MagneticConfig,
+    search_radius_m: f64,
+    matcher: &mut MagMatcher,
+) -> Result<Option<MagErrorModel>> {
+    let paths: Vec<&MagPath> = site.mag_paths.iter().filter(|p| p.floor == floor && !p.rps.is_empty()).collect();
+    let mut walks: Vec<u32> = paths.iter().map(|p| p.walk).collect();
     walks.sort_unstable();
     walks.dedup();
     if walks.len() < 2 {
@@ -161,42 +193,31 @@ pub fn learn_mag_error_model(
     // Every step with a full profile behind it, in map order; then every stride-th of them.
     let steps_of = |p: &MagPath| -> Vec<usize> { (0..p.rps.len()).filter(|&i| p.rps[i].at_step).collect() };
     let mut ends: Vec<(usize, usize)> = Vec::new();
-    for (pi, path) in site.mag_paths.iter().enumerate() {
-        if held_out.binary_search(&path.walk).is_err() {
-            continue;
+    for (pi, path) in paths.iter().enumerate() {
+        if held_out.binary_search(&path.walk).is_ok() {
+            ends.extend((cfg.profile_length_steps..steps_of(path).len()).map(|j| (pi, j)));
         }
-        let steps = steps_of(path);
-        ends.extend((cfg.profile_length_steps..steps.len()).map(|j| (pi, j)));
     }
     if ends.is_empty() {
         return Ok(None);
     }
     let stride = ends.len().div_ceil(MAX_PROFILES);
     let chosen: Vec<(usize, usize)> = ends.into_iter().step_by(stride).collect();
-    let multi_floor = site.floors.len() > 1 || {
-        let mut f: Vec<i32> = site.mag_paths.iter().map(|p| p.floor).collect();
-        f.sort_unstable();
-        f.dedup();
-        f.len() > 1
-    };
-    let mut matcher = MagMatcher::new(cfg)?;
     let mut errors: Vec<f64> = Vec::new();
     let mut tried = 0;
     for &walk in &held_out {
-        let mine: Vec<&(usize, usize)> = chosen.iter().filter(|(pi, _)| site.mag_paths[*pi].walk == walk).collect();
+        let mine: Vec<&(usize, usize)> = chosen.iter().filter(|(pi, _)| paths[*pi].walk == walk).collect();
         if mine.is_empty() {
             continue;
         }
-        let others: Vec<MagPath> = site.mag_paths.iter().filter(|p| p.walk != walk).cloned().collect();
+        // The other walks' paths on this floor: what a user's walk here is matched against.
+        let others: Vec<MagPath> = paths.iter().filter(|p| p.walk != walk).map(|p| (*p).clone()).collect();
         let index = MagIndex::from_paths_with(&others, cfg)?;
         for &&(pi, j) in &mine {
-            let path = &site.mag_paths[pi];
+            let path = paths[pi];
             let held = profile_ending_at(path, &steps_of(path), j, cfg)?;
             tried += 1;
-            let mut area = SearchArea::circle(held.end_xy_m[0], held.end_xy_m[1], search_radius_m);
-            if multi_floor {
-                area = area.on_floor(held.floor);
-            }
+            let area = SearchArea::circle(held.end_xy_m[0], held.end_xy_m[1], search_radius_m);
             let m = matcher.match_profile(&index, &held.profile, &area)?;
             if let (Reason::Matched, Some([x, y])) = (m.outcome, m.position_m) {
                 errors.push((x - held.end_xy_m[0]).hypot(y - held.end_xy_m[1]));
@@ -210,10 +231,10 @@ pub fn learn_mag_error_model(
     let mean_sq = errors.iter().map(|e| e.min(search_radius_m).powi(2)).sum::<f64>() / n;
     let over_10m = errors.iter().filter(|&&e| e > 10.0).count() as f64 / n;
     errors.sort_by(f64::total_cmp);
-    let median = errors[errors.len() / 2];
     let model = MagErrorModel {
+        floor,
         sigma_m: (mean_sq / 2.0).sqrt(),
-        median_error_m: median,
+        median_error_m: errors[errors.len() / 2],
         over_10m_ratio: over_10m,
         matched: errors.len(),
         tried,
@@ -281,6 +302,7 @@ mod tests {
     #[test]
     fn chance_is_the_median_distance_of_a_random_point_in_the_circle() {
         let m = MagErrorModel {
+            floor: 0,
             sigma_m: 5.0,
             median_error_m: 7.0,
             over_10m_ratio: 0.0,
@@ -302,6 +324,23 @@ mod tests {
         let one = site(vec![path(0, 0.0, 60.0, &mag)]);
         assert_eq!(learn_mag_error_model(&one, &MagneticConfig::default(), 10.0).unwrap(), None);
         assert!(learn_mag_error_model(&one, &MagneticConfig::default(), f64::NAN).is_err());
+    }
+
+    #[test]
+    fn each_floor_gets_its_own_model() {
+        // Floor 0: walks along one corridor (good fixes); floor 1: corridors of their own that look alike.
+        let mag = field(13);
+        let mut paths: Vec<MagPath> = (0..4).map(|w| path(w, 0.2 * w as f64, 60.0, &mag)).collect();
+        for w in 4..8 {
+            let mut p = path_with_field_of(w, 7.0 * (w - 4) as f64, 0.0, 60.0, &mag);
+            p.floor = 1;
+            paths.push(p);
+        }
+        let s = SiteMap { floors: vec![0, 1], mag_paths: paths, ..SiteMap::default() };
+        let models = learn_mag_error_models(&s, &MagneticConfig::default(), 10.0).unwrap();
+        assert_eq!(models.iter().map(|m| m.floor).collect::<Vec<_>>(), vec![0, 1]);
+        assert!(models[0].sigma_m < 1.5 && models[0].walks == 4, "{:?}", models[0]);
+        assert!(models[1].median_error_m > 6.5 && models[1].walks == 4, "{:?}", models[1]);
     }
 
     #[test]

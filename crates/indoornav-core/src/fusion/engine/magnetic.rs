@@ -58,11 +58,11 @@ impl Engine {
         Ok(if self.map.floors().len() > 1 { area.on_floor(self.floor) } else { area })
     }
 
-    /// The map's magnetic error model, when this strategy weighs its fixes by it (structures 1, 2 and `pf`
-    /// with `fusion.use_mm_survey_model`).
+    /// The map's magnetic error model of the current floor, when this strategy weighs its fixes by it
+    /// (structures 1, 2 and `pf` with `fusion.use_mm_survey_model`).
     pub(super) fn mm_survey_model(&self) -> Option<&MagErrorModel> {
         let fused = matches!(self.plan.strategy, Strategy::Structure1 | Strategy::Structure2 | Strategy::Pf);
-        (fused && self.fc.use_mm_survey_model).then(|| self.map.mag_error_model()).flatten()
+        (fused && self.fc.use_mm_survey_model).then(|| self.map.mag_error_model(self.floor)).flatten()
     }
 
     /// The survey's own magnetic fixes on this map were no better than chance, and this strategy listens
@@ -171,6 +171,7 @@ mod tests {
 
     fn model(sigma_m: f64) -> MagErrorModel {
         MagErrorModel {
+            floor: 0,
             sigma_m,
             median_error_m: sigma_m,
             over_10m_ratio: 0.0,

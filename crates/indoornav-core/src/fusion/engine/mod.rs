@@ -389,8 +389,9 @@ impl Engine {
         let mut notes = notes(&self.diag, &ctx);
         if let (true, Some(m)) = (self.mm_off_by_survey(), self.mm_survey_model()) {
             notes.push(format!(
-                "magnetic matching was not used: on this map the survey's own magnetic fixes (leave one walk out) \
-                 had a median error of {:.1} m in a {:.0} m search circle, no better than chance ({:.1} m)",
+                "magnetic matching was not used on floor {}: there the survey's own magnetic fixes (leave one walk \
+                 out) had a median error of {:.1} m in a {:.0} m search circle, no better than chance ({:.1} m)",
+                m.floor,
                 m.median_error_m,
                 m.search_radius_m,
                 m.chance_median_error_m()
