@@ -73,7 +73,22 @@ pub(crate) fn judge_times(
         };
         *fault = earliest(fault.take(), Some(f));
     };
-    for (i, &t) in times.iter().enumerate() {
+    // A stream without a known start takes its time origin from its first record, so a first record with a
+    // wrong timestamp far ahead would make every later one look as if it went back. When the next two agree
+    // with each other and go back from it, the first is the wrong one: it is dropped and named, and the check
+    // starts from the second.
+    let first_wrong = limits.start_s.is_none() && first_time_disagrees(times, limits);
+    if first_wrong {
+        out[0] = Verdict::Drop(Reason::TimeJump);
+        let reason = format!(
+            "the stream's first time is {:.2} s ahead of the next two {what} records, which agree with each other \
+             (a wrong timestamp; more than the {} s lines may be out of order)",
+            times[0] - times[1],
+            limits.max_back_s
+        );
+        fault = Some(TimeFault { line: lines[0], field: field(0), reason });
+    }
+    for (i, &t) in times.iter().enumerate().skip(usize::from(first_wrong)) {
         let latest = check.latest_s();
         match check.check(t) {
             TimeVerdict::Keep | TimeVerdict::Gap => {
@@ -118,6 +133,18 @@ pub(crate) fn judge_times(
         jump(&mut out, &mut fault, h, true);
     }
     (out, fault)
+}
+
+/// The first of a stream's times is off: the second goes back from it by more than lines may be out of order,
+/// while the second and third are within a step of each other. (A first time far *behind* the rest cannot be
+/// told from a gap after the first sample, and is left to the check.)
+fn first_time_disagrees(times: &[f64], limits: TimeLimits) -> bool {
+    let [t0, t1, t2] = match times {
+        [a, b, c, ..] => [*a, *b, *c],
+        _ => return false,
+    };
+    let within = |from: f64, to: f64| to - from <= limits.max_step_s && from - to <= limits.max_back_s;
+    [t0, t1, t2].iter().all(|t| t.is_finite()) && t1 < t0 - limits.max_back_s && within(t1, t2)
 }
 
 /// Counts the holes longer than `gap_s` in a time-sorted sensor stream (`gap`; nothing is dropped).

@@ -200,3 +200,13 @@ fn the_unmutated_bases_read_cleanly() {
         assert!(r.accel_mps2.len() > 20 && r.stats.skipped.is_empty());
     }
 }
+
+/// Found by the property test above: the decimal point deleted from the first ACCE record's sensor
+/// timestamp (5050.9480 -> 50509480) put that stream's time origin far ahead, and the error named the next
+/// ACCE record (time going back) instead of the one that was wrong.
+#[test]
+fn a_wrong_first_sensor_timestamp_is_blamed_on_its_own_line() {
+    let lines = ipin_lines();
+    assert!(lines[39].starts_with("ACCE;0.0890;5050.9480;"), "{}", lines[39]);
+    check_mutated(&lines, 39, &Mutation::Delete(16)).unwrap();
+}
