@@ -238,12 +238,14 @@ pub struct ParticleStats {
 /// candidate RPs (each widened by the start's spread), carried along with the cloud since the scan.
 #[derive(Clone, Copy, Debug)]
 struct WifiView {
-    mean: [f64; 2],
-    cov: [[f64; 2]; 2],
-    /// The cloud's output when the view was taken (NaN until the summary after the scan sets it).
-    cloud_xy: [f64; 2],
-    /// Mean likelihood a cloud at the true place sees on this site.
-    expected: f64,
+    /// The candidates' weighted mean, site frame, metres.
+    mean_xy_m: [f64; 2],
+    /// Their weighted covariance about it plus the start's spread, m^2.
+    cov_xy_m2: [[f64; 2]; 2],
+    /// The cloud's output when the view was taken, metres (NaN until the summary after the scan sets it).
+    cloud_xy_m: [f64; 2],
+    /// Mean likelihood a cloud at the true place sees on this site (relative to the best match, no unit).
+    expected_likelihood: f64,
 }
 
 impl WifiView {
@@ -264,10 +266,10 @@ impl WifiView {
             cyy += w / total * (y - my).powi(2);
         }
         WifiView {
-            mean: [mx, my],
-            cov: [[cxx, cxy], [cxy, cyy]],
-            cloud_xy: [f64::NAN; 2],
-            expected: start.expected_likelihood,
+            mean_xy_m: [mx, my],
+            cov_xy_m2: [[cxx, cxy], [cxy, cyy]],
+            cloud_xy_m: [f64::NAN; 2],
+            expected_likelihood: start.expected_likelihood,
         }
     }
 }
@@ -612,20 +614,20 @@ impl ParticleFilter {
     /// matching, its search circle) keep the cloud's own spread.
     fn reported_covariance(&mut self, xy: [f64; 2], cloud: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
         let (Some(mut v), Some(fast)) = (self.wifi_view, self.w_fast) else { return cloud };
-        if v.cloud_xy[0].is_nan() {
-            v.cloud_xy = xy;
+        if v.cloud_xy_m[0].is_nan() {
+            v.cloud_xy_m = xy;
             self.wifi_view = Some(v);
         }
-        if !(v.expected > 0.0 && fast.is_finite()) {
+        if !(v.expected_likelihood > 0.0 && fast.is_finite()) {
             return cloud;
         }
-        let p = (1.0 - fast / v.expected).clamp(0.0, 1.0);
+        let p = (1.0 - fast / v.expected_likelihood).clamp(0.0, 1.0);
         // The scan's mean moves with the cloud, so its offset from the output stays what it was at the scan.
-        let d = [v.cloud_xy[0] - v.mean[0], v.cloud_xy[1] - v.mean[1]];
+        let d = [v.cloud_xy_m[0] - v.mean_xy_m[0], v.cloud_xy_m[1] - v.mean_xy_m[1]];
         let mut out = cloud;
         for (a, row) in out.iter_mut().enumerate() {
             for (b, c) in row.iter_mut().enumerate() {
-                *c = (1.0 - p) * *c + p * (v.cov[a][b] + d[a] * d[b]);
+                *c = (1.0 - p) * *c + p * (v.cov_xy_m2[a][b] + d[a] * d[b]);
             }
         }
         out

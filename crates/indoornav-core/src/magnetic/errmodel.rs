@@ -190,12 +190,14 @@ fn learn_floor(
     } else {
         (0..MAX_HELD_OUT_WALKS).map(|i| walks[i * walks.len() / MAX_HELD_OUT_WALKS]).collect()
     };
+    // The RPs at steps of each path (the step boundaries), once.
+    let steps: Vec<Vec<usize>> =
+        paths.iter().map(|p| (0..p.rps.len()).filter(|&i| p.rps[i].at_step).collect()).collect();
     // Every step with a full profile behind it, in map order; then every stride-th of them.
-    let steps_of = |p: &MagPath| -> Vec<usize> { (0..p.rps.len()).filter(|&i| p.rps[i].at_step).collect() };
     let mut ends: Vec<(usize, usize)> = Vec::new();
     for (pi, path) in paths.iter().enumerate() {
         if held_out.binary_search(&path.walk).is_ok() {
-            ends.extend((cfg.profile_length_steps..steps_of(path).len()).map(|j| (pi, j)));
+            ends.extend((cfg.profile_length_steps..steps[pi].len()).map(|j| (pi, j)));
         }
     }
     if ends.is_empty() {
@@ -214,8 +216,7 @@ fn learn_floor(
         let others: Vec<MagPath> = paths.iter().filter(|p| p.walk != walk).map(|p| (*p).clone()).collect();
         let index = MagIndex::from_paths_with(&others, cfg)?;
         for &&(pi, j) in &mine {
-            let path = paths[pi];
-            let held = profile_ending_at(path, &steps_of(path), j, cfg)?;
+            let held = profile_ending_at(paths[pi], &steps[pi], j, cfg)?;
             tried += 1;
             let area = SearchArea::circle(held.end_xy_m[0], held.end_xy_m[1], search_radius_m);
             let m = matcher.match_profile(&index, &held.profile, &area)?;
