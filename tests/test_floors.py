@@ -14,11 +14,13 @@ from indoornav import _core, datasets, io, survey
 from indoornav.evaluate import ProtocolError, evaluate, to_json
 
 IPIN_LOGS = "01 Logfiles/01 IPIN2023_T3_TrainingTrials (training)"
-# Trial 52 against the building map of the other 32 shared IPIN walks, --init none (measured 2026-12-20).
+# Trial 52 against the building map of the other 32 shared IPIN walks, --init none (measured 2026-12-20;
+# pf moved on purpose 2026-12-21, mean 3.585 -> 3.223, IPIN score 4.670 -> 3.706, by the WiFi likelihood at the site's scale and the
+# injection's reference read as a particle reads a scan, docs/algorithms/cold-start.md).
 H_MEAN_M = 4.986
 H_IPIN_SCORE_M = 7.770
-PF_MEAN_M = 3.585
-PF_IPIN_SCORE_M = 4.670
+PF_MEAN_M = 3.223
+PF_IPIN_SCORE_M = 3.706
 
 
 def _walks(root: Path) -> datasets.Dataset:
@@ -117,7 +119,7 @@ def test_the_multi_floor_walk_against_the_building_map(ipin_building):
     assert h["ipin_score_m"] == pytest.approx(H_IPIN_SCORE_M, abs=0.01)
     # pf: on level -2 the walk is where the survey never went (the nearest level -2 RP is 36-42 m from its
     # landmarks): the RPs right above speak for the particles there, and no particles are injected there or
-    # while the barometer says the walker is between floors. IPIN score 4.7 m (the bound: 5 m).
+    # while the barometer says the walker is between floors. IPIN score 3.7 m (the bound: 5 m).
     assert pf["mean_m"] == pytest.approx(PF_MEAN_M, abs=0.01)
     assert pf["ipin_score_m"] == pytest.approx(PF_IPIN_SCORE_M, abs=0.01)
     assert pf["ipin_score_m"] <= 5.0
@@ -142,10 +144,11 @@ def test_the_barometer_alone_finds_the_four_floor_changes_of_the_multi_floor_wal
 
 # --- real data: the Microsoft site2 building (F1-F4) -----------------------------------------------------
 
-# Every 47th walk of site2 leave one walk out, pf --init none (measured 2026-12-20).
+# Every 47th walk of site2 leave one walk out, pf --init none (measured 2026-12-20; the mean moved on
+# purpose 2026-12-21, 5.848 -> 5.179, by the WiFi likelihood at the site's scale, as PF_MEAN_M above).
 SITE2_SAMPLE_N = 22
 SITE2_SAMPLE_FLOOR_HIT = 1.0
-SITE2_SAMPLE_MEAN_M = 5.848
+SITE2_SAMPLE_MEAN_M = 5.179
 
 SITE2_FLOORS = (
     "ilc2020-sites/data/site2/F1",

@@ -45,12 +45,12 @@ def used_mm_over_10m(result: dict[str, Any], strategy: str) -> tuple[int, int]:
 
 @pytest.fixture(scope="module")
 def ilc_truth(shared_data):
-    return run(shared_data, "ilc2020-site2-F2", "loo", "truth", ["dr", H, G])
+    return run(shared_data, "ilc2020-site2-F2", "loo", "truth", ["dr", H, G, PF])
 
 
 @pytest.fixture(scope="module")
 def ipin_truth(shared_data):
-    return run(shared_data, "ipin2023-floor0", "cross-device", "truth", ["dr", H, G])
+    return run(shared_data, "ipin2023-floor0", "cross-device", "truth", ["dr", H, G, PF])
 
 
 def test_microsoft_site2_f2_leave_one_walk_out_from_the_known_start(ilc_truth):
@@ -79,6 +79,27 @@ def test_ipin_level_0_cross_device_from_the_known_start(ipin_truth):
     assert max(dr.values()) == pytest.approx(3.4094, abs=TOL_M)
 
 
+def test_pf_from_the_known_start(ilc_truth, ipin_truth):
+    # Structure 3 handed the known pose (issue 15: at least as good as structure 2). Before 2026-12-21 the
+    # scans carried a cloud that started at the truth away from it: site2-F2 6.53 m, IPIN level 0 1.73 m.
+    # Now the WiFi likelihood is read at the site's own scale and the
+    # injection's reference the way a particle reads a scan (docs/algorithms/cold-start.md, "A likelihood at
+    # the site's scale"): site2-F2 better than structure 2, IPIN level 0 not yet (two walks of the second
+    # phone whose scans disagree with the first phone's map for minutes).
+    ilc = ilc_truth["strategies"]
+    assert ilc[PF]["overall"]["n"] == 193 and ilc[PF]["overall"]["coverage"] == 1.0
+    assert ilc[PF]["overall"]["mean_m"] == pytest.approx(2.3296, abs=TOL_M)
+    assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.6522, abs=TOL_M)
+    assert ilc[PF]["overall"]["mean_m"] < ilc[H]["overall"]["mean_m"]
+    assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9793, abs=1e-3)
+    ipin = ipin_truth["strategies"][PF]["overall"]
+    assert ipin["mean_m"] == pytest.approx(1.7018, abs=TOL_M)
+    p75 = p75_by_direction(ipin_truth, PF)
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.9881, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.5142, abs=TOL_M)
+    assert ipin["within_95_ellipse"] == pytest.approx(0.9909, abs=1e-3)
+
+
 def test_no_magnetic_fix_the_structures_use_is_more_than_10_m_off(ilc_truth, ipin_truth):
     counts = [used_mm_over_10m(r, s) for r in (ilc_truth, ipin_truth) for s in (H, G)]
     assert counts == [(0, 103), (0, 68), (0, 404), (0, 404)]
@@ -99,20 +120,26 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     # 7.9984 -> 7.9997: the epoch times after measurements (issue 15).
     assert s[H]["overall"]["mean_m"] == pytest.approx(7.9997, abs=TOL_M)
     # Structure 3 from nothing (issue 15): about structure 2's mean, but settled sooner.
-    assert s[PF]["overall"]["mean_m"] == pytest.approx(8.0903, abs=TOL_M)
-    assert s[PF]["overall"]["p75_m"] == pytest.approx(8.7086, abs=TOL_M)
-    # 0.748 -> 0.884: the reported covariance mixes in the newest scan's view as far as the cloud explains
-    # the scans worse than a cloud at the true place (particle.use_scan_in_covariance; positions unchanged).
-    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.884, abs=1e-3)
-    assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5122, abs=1e-3)
+    # Moved on purpose 2026-12-21 by the WiFi likelihood at the site's scale and the injection's reference
+    # read as a particle reads a scan (docs/algorithms/cold-start.md; with a known start 6.53 -> 2.33 m):
+    # mean 8.0903 -> 8.3641, p75 8.7086 -> 7.0002, within_95_ellipse 0.884 -> 0.892, settled after 10 s
+    # 0.5122 -> 0.5366. Before that, 0.748 -> 0.884: the reported covariance mixes in the newest scan's
+    # view as far as the cloud explains the scans worse than a cloud at the true place
+    # (particle.use_scan_in_covariance; positions unchanged).
+    assert s[PF]["overall"]["mean_m"] == pytest.approx(8.3641, abs=TOL_M)
+    assert s[PF]["overall"]["p75_m"] == pytest.approx(7.0002, abs=TOL_M)
+    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.892, abs=1e-3)
+    assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5366, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
     # The offline smoother (issue 15, item 5): the same run, every position given the whole walk, and the
     # steps before the filter's first estimate walked back from it (coverage 0.81 -> 0.98).
+    # 2026-12-21 (the likelihood at the site's scale): mean 6.1806 -> 5.8746, p75 7.6084 -> 6.1073,
+    # within_95_ellipse 0.8940 -> 0.9272.
     sm = s[PF_SMOOTH]["overall"]
-    assert sm["mean_m"] == pytest.approx(6.1806, abs=TOL_M)
-    assert sm["p75_m"] == pytest.approx(7.6084, abs=TOL_M)
-    # 0.8013 -> 0.8940: the smoothed covariance is never below the causal one, which now includes the scan.
-    assert sm["within_95_ellipse"] == pytest.approx(0.8940, abs=1e-3)
+    assert sm["mean_m"] == pytest.approx(5.8746, abs=TOL_M)
+    assert sm["p75_m"] == pytest.approx(6.1073, abs=TOL_M)
+    # 0.8013 -> 0.8940 before: the smoothed covariance is never below the causal one, which includes the scan.
+    assert sm["within_95_ellipse"] == pytest.approx(0.9272, abs=1e-3)
     assert sm["coverage"] == pytest.approx(0.9805, abs=1e-3)
 
 
@@ -121,18 +148,23 @@ def test_ipin_level_0_cross_device_from_nothing(ipin_none):
     # 5.5979 -> 5.6224 and 4.2745 -> 4.2949: the epoch times after measurements (issue 15).
     assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(5.6224, abs=TOL_M)
     assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(4.2949, abs=TOL_M)
+    # Moved on purpose 2026-12-21 (the likelihood at the site's scale, the injection's reference read as a
+    # particle reads a scan): p75 3.4770 / 2.5597 -> 3.4397 / 3.2544 (the worse direction a little better,
+    # the other worse: fewer particles are redrawn from the scans of the other phone), mean 2.6879 ->
+    # 2.8864, within_95_ellipse 0.9714 -> 0.9393 (0.9036 -> 0.9714 before, by
+    # particle.use_scan_in_covariance).
     pf = p75_by_direction(ipin_none, PF)
-    assert pf["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.4770, abs=TOL_M)
-    assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(2.5597, abs=TOL_M)
+    assert pf["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.4397, abs=TOL_M)
+    assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(3.2544, abs=TOL_M)
     o = ipin_none["strategies"][PF]["overall"]
-    assert o["mean_m"] == pytest.approx(2.6879, abs=TOL_M) and o["coverage"] == 1.0
-    # 0.9036 -> 0.9714: particle.use_scan_in_covariance (positions unchanged).
-    assert o["within_95_ellipse"] == pytest.approx(0.9714, abs=1e-3)
-    # The offline smoother: p75 3.4770 / 2.5597 -> 2.9726 / 1.4526 m, mean 2.6879 -> 2.0999 m.
+    assert o["mean_m"] == pytest.approx(2.8864, abs=TOL_M) and o["coverage"] == 1.0
+    assert o["within_95_ellipse"] == pytest.approx(0.9393, abs=1e-3)
+    # The offline smoother: p75 3.4397 / 3.2544 -> 3.0815 / 1.7404 m, mean 2.8864 -> 2.1101 m (2026-12-21;
+    # before 2.9726 / 1.4526, mean 2.0999).
     sm = p75_by_direction(ipin_none, PF_SMOOTH)
-    assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(2.9726, abs=TOL_M)
-    assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.4526, abs=TOL_M)
+    assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.0815, abs=TOL_M)
+    assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.7404, abs=TOL_M)
     o = ipin_none["strategies"][PF_SMOOTH]["overall"]
-    assert o["mean_m"] == pytest.approx(2.0999, abs=TOL_M)
-    # 0.925 -> 0.9679: the causal covariance it never goes below includes the scan now.
-    assert o["within_95_ellipse"] == pytest.approx(0.9679, abs=1e-3)
+    assert o["mean_m"] == pytest.approx(2.1101, abs=TOL_M)
+    # 0.9679 -> 0.9571 (2026-12-21); the causal covariance it never goes below includes the scan.
+    assert o["within_95_ellipse"] == pytest.approx(0.9571, abs=1e-3)

@@ -134,13 +134,8 @@ pub fn survey_floor_check(
     cfg.validate()?;
     let mut radio = RadioMap::from_site_map(site, &cfg.wifi)?;
     let walk_of_rp: Vec<u32> = site.wifi_rps.iter().map(|r| r.walk).collect();
-    let calibration = crate::wifi::calibration::calibrate_likelihood(
-        &radio,
-        &walk_of_rp,
-        cfg.particle.wifi_rp_radius_m,
-        cfg.particle.wifi_unmapped_ratio,
-        800,
-    );
+    let calibration =
+        crate::wifi::calibration::calibrate_likelihood(&radio, &walk_of_rp, &cfg.particle.likelihood_reading(), 800);
     let floor_db = cfg.particle.wifi_min_rms_sigma_db;
     let sigma_db = calibration.map_or(floor_db, |c| c.rms_sigma_db.max(floor_db));
     Ok(leave_one_walk_out(&mut radio, &walk_of_rp, sigma_db, &cfg.floor))

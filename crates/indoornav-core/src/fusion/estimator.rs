@@ -44,9 +44,9 @@ pub trait Estimator: Send + Sync {
         None
     }
 
-    /// Weighs the state by a magnetic match's candidates. `None`: this estimator takes the match's position
-    /// as a fix instead.
-    fn observe_magnetic_match(&mut self, _m: &MagMatch) -> Option<FixOutcome> {
+    /// Weighs the state by a magnetic match's candidates, each spread in space by `position_sigma_m`.
+    /// `None`: this estimator takes the match's position as a fix instead.
+    fn observe_magnetic_match(&mut self, _m: &MagMatch, _position_sigma_m: f64) -> Option<FixOutcome> {
         None
     }
 

@@ -16,10 +16,11 @@
 //! - WiFi likelihood (`wifi::calibration`): each RP among the scan's `wifi_candidates_count` best matches
 //!   gets exp(-1/2 ((d - d_best) / sigma)^2) from its fingerprint distance d, with the site's calibrated
 //!   width; every other RP gets zero. A particle reads a Gaussian kernel average of the RPs within
-//!   `wifi_rp_radius_m` of it, with `wifi_unmapped_ratio` entering at the kernel's weight at the radius (so
-//!   an unmapped place is neither confirmed nor refuted), and never less than an outlier floor.
+//!   the site's kernel radius of it (twice the median error of the survey's own best matches, at least
+//!   `wifi_rp_radius_m`), with `wifi_unmapped_ratio` entering at the kernel's weight at the radius (so an
+//!   unmapped place is neither confirmed nor refuted), and never less than an outlier floor.
 //! - Magnetic likelihood: a mixture over the matcher's candidates inside the cloud's area, each weighted by
-//!   its DTW cost, with an outlier floor.
+//!   its DTW cost and spread by the survey's magnetic error on the floor, with an outlier floor.
 //! - Output: the weighted geometric median of the cloud (least expected distance to the user), or, when
 //!   that falls off the walkable space, the dominant mode; the covariance is the particles' spread about
 //!   it, never below `particle.covariance_floor_m`, mixed with the newest scan's own view as far as the
@@ -39,6 +40,7 @@ use crate::random::Rng;
 use crate::units::{deg_to_rad, wrap_pi};
 use crate::validate::{check_count, check_range};
 use crate::walkable::{Cell, WalkableSpace};
+use crate::wifi::calibration::{kernel_edge_weight, kernel_weight, LikelihoodReading};
 use crate::wifi::RadioMap;
 
 /// `[particle]`: the particle filter of structure 3.
@@ -72,7 +74,8 @@ pub struct ParticleConfig {
     pub wifi_min_rms_sigma_db: f64,
     /// WiFi: only the RPs that match a scan best count (the rest read as unmatched): the candidates.
     pub wifi_candidates_count: usize,
-    /// WiFi: a particle reads a kernel average (sigma half this) of the RPs within this distance, m.
+    /// WiFi: a particle reads a kernel average (sigma half the radius) of the RPs within this distance at
+    /// least, m; the site's calibration widens it to its own scale (`wifi::calibration`).
     pub wifi_rp_radius_m: f64,
     /// WiFi: likelihood (relative to the best place's) of a particle with no RP within the radius.
     pub wifi_unmapped_ratio: f64,
@@ -82,7 +85,8 @@ pub struct ParticleConfig {
     /// Magnetic: DTW cost per profile point over the best one at which a candidate's weight falls to
     /// exp(-1/2), uT^2.
     pub mm_cost_sigma_ut2: f64,
-    /// Magnetic: spatial spread of each candidate's component, m.
+    /// Magnetic: spatial spread of each candidate's component where the floor has no survey error model
+    /// (with one, its sigma), m.
     pub mm_position_sigma_m: f64,
     /// Magnetic: outlier floor, as for WiFi.
     pub mm_outlier_ratio: f64,
@@ -144,6 +148,16 @@ impl ParticleConfig {
         check_range("particle.covariance_floor_m", self.covariance_floor_m, 0.0, 100.0)?;
         Ok(())
     }
+
+    /// How a particle reads a scan's likelihood at its place (for the site's calibration).
+    pub fn likelihood_reading(&self) -> LikelihoodReading {
+        LikelihoodReading {
+            min_rp_radius_m: self.wifi_rp_radius_m,
+            unmapped_ratio: self.wifi_unmapped_ratio,
+            candidates_count: self.wifi_candidates_count,
+            min_sigma_db: self.wifi_min_rms_sigma_db,
+        }
+    }
 }
 
 /// One WiFi scan as the particle filter weighs it: its fingerprint distance to every RP of the map, and
@@ -157,6 +171,8 @@ pub struct WifiStartInput<'a> {
     pub rms_db: &'a [f64],
     /// Width of the likelihood in fingerprint distance over the best, dB (the site's calibration).
     pub rms_sigma_db: f64,
+    /// Radius of the kernel a particle reads the RPs' likelihoods with, m (the site's calibration).
+    pub rp_radius_m: f64,
     /// Mean likelihood a cloud at the true place sees (the site's calibration): the reference that tells
     /// a lost cloud.
     pub expected_likelihood: f64,
@@ -677,19 +693,18 @@ impl ParticleFilter {
         if weights.iter().sum::<f64>().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
-        let (radius, unmapped) = (self.cfg.wifi_rp_radius_m, self.cfg.wifi_unmapped_ratio);
+        let (radius, unmapped) = (start.rp_radius_m.max(self.cfg.wifi_rp_radius_m), self.cfg.wifi_unmapped_ratio);
         // A kernel average of the RPs' likelihoods around the particle (Gaussian in distance, sigma half the
         // radius): one RP's fingerprint is noisy, its neighbours' together much less so. The unmapped value
         // enters with the kernel's weight at the radius, so the likelihood fades to it towards the edge of
         // the surveyed area instead of jumping.
-        let two_s2 = 2.0 * (0.5 * radius).powi(2);
-        let edge = (-radius * radius / two_s2).exp();
+        let edge = kernel_edge_weight();
         // On a map of several floors: the weight of the particles with an RP of their own floor around them.
         let mut own_floor_mapped = 0.0;
         for i in 0..self.x.len() {
             let mut acc = (edge * unmapped, edge);
             start.radio.for_each_rp_within(self.x[i], self.y[i], self.floor[i], radius, |rp, d2| {
-                let k = (-d2 / two_s2).exp();
+                let k = kernel_weight(d2, radius);
                 acc.0 += k * weights[rp];
                 acc.1 += k;
             });
@@ -698,7 +713,7 @@ impl ParticleFilter {
                 // Where the particle's floor was not surveyed, the places right above and below speak for
                 // it (their RPs are the scan's best matches there: stairwells and atria).
                 start.radio.for_each_rp_within_any_floor(self.x[i], self.y[i], radius, |rp, d2| {
-                    let k = (-d2 / two_s2).exp();
+                    let k = kernel_weight(d2, radius);
                     acc.0 += k * weights[rp];
                     acc.1 += k;
                 });
@@ -779,8 +794,9 @@ impl ParticleFilter {
         self.stats.injected += count as u64;
     }
 
-    /// Weighs the particles by a magnetic match's candidates. `None` when it has none.
-    pub fn observe_magnetic(&mut self, m: &MagMatch) -> Option<FixOutcome> {
+    /// Weighs the particles by a magnetic match's candidates, each a Gaussian of `position_sigma_m` about
+    /// its place. `None` when it has none.
+    pub fn observe_magnetic(&mut self, m: &MagMatch, position_sigma_m: f64) -> Option<FixOutcome> {
         if m.candidates.is_empty() || !self.is_compact() {
             return None;
         }
@@ -792,7 +808,7 @@ impl ParticleFilter {
             .iter()
             .map(|c| ([c.x_m, c.y_m], c.floor, (-0.5 * ((c.cost_ut2 - best) / n_pts / s).powi(2)).exp()))
             .collect();
-        let inv2s2 = 0.5 / self.cfg.mm_position_sigma_m.powi(2);
+        let inv2s2 = 0.5 / position_sigma_m.max(0.1).powi(2);
         for i in 0..self.x.len() {
             let mut l = 0.0;
             for &(p, f, w) in &comps {
@@ -946,8 +962,8 @@ impl Estimator for ParticleFilter {
         ParticleFilter::observe_wifi(self, scan)
     }
 
-    fn observe_magnetic_match(&mut self, m: &MagMatch) -> Option<FixOutcome> {
-        ParticleFilter::observe_magnetic(self, m)
+    fn observe_magnetic_match(&mut self, m: &MagMatch, position_sigma_m: f64) -> Option<FixOutcome> {
+        ParticleFilter::observe_magnetic(self, m, position_sigma_m)
     }
 
     fn magnetic_search(&self, min_m: f64, max_m: f64) -> Option<([f64; 2], f64)> {
@@ -1011,6 +1027,7 @@ mod tests {
             radio: &h.radio,
             rms_db: rms,
             rms_sigma_db: 2.5,
+            rp_radius_m: 4.0,
             expected_likelihood: 0.75,
             heading: None,
             floor: 0,

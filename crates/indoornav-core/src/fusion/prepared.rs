@@ -52,13 +52,7 @@ impl PreparedMap {
             Vec::new()
         };
         let walk_of_rp: Vec<u32> = site.wifi_rps.iter().map(|r| r.walk).collect();
-        let likelihood = calibrate_likelihood(
-            &radio,
-            &walk_of_rp,
-            cfg.particle.wifi_rp_radius_m,
-            cfg.particle.wifi_unmapped_ratio,
-            800,
-        );
+        let likelihood = calibrate_likelihood(&radio, &walk_of_rp, &cfg.particle.likelihood_reading(), 800);
         let mut floors = site.floors.clone();
         floors.extend(site.wifi_rps.iter().map(|r| r.floor));
         floors.extend(site.mag_paths.iter().map(|p| p.floor));

@@ -7,7 +7,8 @@
 //!
 //! The width `sigma` is the site's: every survey scan is taken as a query against the RPs of the *other*
 //! walks (leave one walk out), and how much worse than the best the RP nearest to its labelled position
-//! matches it is, over the survey, a half-normal spread ([`calibrate_likelihood`]).
+//! matches it is, over the survey, a half-normal spread ([`calibrate_likelihood`]). The same queries say
+//! what a cloud at the true place reads on average, the reference that tells a lost cloud.
 
 use super::knn::Neighbour;
 use super::radiomap::{MatchScratch, PreparedScan, RadioMap};
@@ -22,8 +23,12 @@ pub struct LikelihoodCalibration {
     pub best_error_median_m: f64,
     /// Share of the survey scans with an RP of another walk within the lookup radius.
     pub mapped_ratio: f64,
-    /// Mean likelihood the true place gets (`unmapped_ratio` where no RP is near it): what a cloud that is
-    /// where the user is should see on average; a cloud that sees much less is lost.
+    /// Radius of the particle filter's kernel on this site (twice `best_error_median_m`, never below
+    /// `particle.wifi_rp_radius_m`), m.
+    pub rp_radius_m: f64,
+    /// Mean likelihood the particle filter reads at the true place (its candidates, kernel and unmapped
+    /// value): what a cloud that is where the user is should see on average; a cloud that sees much less
+    /// is lost.
     pub true_place_likelihood_mean: f64,
     /// Survey scans it was learned from.
     pub queries: usize,
@@ -48,15 +53,50 @@ pub fn candidate_weights(candidates: &[Neighbour], sigma_db: f64) -> Vec<f64> {
         .collect()
 }
 
+/// How the particle filter reads the likelihood at a place (`fusion::particle`), so that the calibration
+/// can read the true place the same way.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LikelihoodReading {
+    /// A place reads a Gaussian kernel average (sigma half this) of the RPs within this distance, at
+    /// least, m; the site's own scale (twice the median distance of a survey scan's best match from where
+    /// it was taken) widens it.
+    pub min_rp_radius_m: f64,
+    /// Likelihood of a place with no RP within the radius (relative to the best match).
+    pub unmapped_ratio: f64,
+    /// Only the scan's best-matching RPs count; every other RP reads zero.
+    pub candidates_count: usize,
+    /// The likelihood's width is never taken below this, dB.
+    pub min_sigma_db: f64,
+}
+
+/// The kernel weight at the radius (sigma is half the radius): where the unmapped value enters.
+pub fn kernel_edge_weight() -> f64 {
+    (-2.0f64).exp()
+}
+
+/// The reading's kernel weight at squared distance `d2_m2` for a kernel of radius `radius_m`.
+pub fn kernel_weight(d2_m2: f64, radius_m: f64) -> f64 {
+    (-d2_m2 / (2.0 * (0.5 * radius_m).powi(2))).exp()
+}
+
 /// Leave-one-walk-out calibration over at most `max_queries` survey scans (evenly spread): `walk_of_rp`
-/// gives each RP's survey walk; the true place's RP is the nearest one of another walk within `radius_m`
-/// (none: the place is unmapped and has likelihood `unmapped_ratio`). `None` with fewer than ten scans
-/// that have such an RP.
+/// gives each RP's survey walk.
+///
+/// - The width in dB comes from the RP of another walk nearest to the query's labelled position within
+///   `reading.min_rp_radius_m`: how much worse than the best it matches.
+/// - The kernel radius is twice the median distance of a query's best match from its labelled position
+///   (never below `reading.min_rp_radius_m`): a particle reads the scan at the scale at which the site's
+///   WiFi is right. Consecutive scans err alike (the same APs, the same shadows), so a reading sharper
+///   than that lets a run of biased scans carry a cloud away from the truth.
+/// - The expected likelihood is what the particle filter reads at the labelled position from the other
+///   walks' RPs (`reading`: the same candidates, kernel and unmapped value), so that a cloud at the true
+///   place sees it on average and the injection compares like with like.
+///
+/// `None` with fewer than ten scans that have a near RP.
 pub fn calibrate_likelihood(
     map: &RadioMap,
     walk_of_rp: &[u32],
-    radius_m: f64,
-    unmapped_ratio: f64,
+    reading: &LikelihoodReading,
     max_queries: usize,
 ) -> Option<LikelihoodCalibration> {
     let n = map.rp_count().min(walk_of_rp.len());
@@ -65,7 +105,11 @@ pub fn calibrate_likelihood(
     }
     let stride = n.div_ceil(max_queries.max(1));
     let (mut scratch, mut rms, mut scan) = (MatchScratch::default(), Vec::new(), PreparedScan::default());
-    let (mut excess, mut bests, mut asked, mut unmapped) = (Vec::new(), Vec::new(), 0usize, 0usize);
+    let (mut excess, mut bests, mut asked) = (Vec::new(), Vec::new(), 0usize);
+    // Per query: the query RP and the scan's candidates as (RP, distance over the best match); the width
+    // and the radius are known only at the end.
+    let mut queries: Vec<(usize, Vec<(usize, f64)>)> = Vec::new();
+    let mut order: Vec<usize> = Vec::new();
     for q in (0..n).step_by(stride) {
         map.rp_as_scan(q, &mut scan);
         if scan.is_empty() {
@@ -79,19 +123,25 @@ pub fn calibrate_likelihood(
             .filter(|&r| walk_of_rp[r] != own && map.rp_floor(r) == floor)
             .min_by(|&a, &b| rms[a].total_cmp(&rms[b]));
         let Some(best) = best else { continue };
+        // The filter's candidates: the best matches among the map's RPs (here the other walks', any floor).
+        order.clear();
+        order.extend((0..n).filter(|&r| walk_of_rp[r] != own && rms[r].is_finite()));
+        order.sort_by(|&a, &b| rms[a].total_cmp(&rms[b]).then(a.cmp(&b)));
+        order.truncate(reading.candidates_count);
+        let overall_best = order.first().map_or(f64::INFINITY, |&r| rms[r]);
         let [qx, qy] = map.rp_xy(q);
         let mut near: Option<(f64, usize)> = None;
-        map.for_each_rp_within(qx, qy, floor, radius_m, |r, d2| {
+        map.for_each_rp_within(qx, qy, floor, reading.min_rp_radius_m, |r, d2| {
             if walk_of_rp[r] != own && near.is_none_or(|(b, _)| d2 < b) {
                 near = Some((d2, r));
             }
         });
         let [bx, by] = map.rp_xy(best);
         bests.push((bx - qx).hypot(by - qy));
-        match near {
-            Some((_, r)) => excess.push((rms[r] - rms[best]).max(0.0)),
-            None => unmapped += 1,
+        if let Some((_, r)) = near {
+            excess.push((rms[r] - rms[best]).max(0.0));
         }
+        queries.push((q, order.iter().map(|&r| (r, rms[r] - overall_best)).collect()));
     }
     if excess.len() < 10 {
         return None;
@@ -99,13 +149,32 @@ pub fn calibrate_likelihood(
     let mapped_ratio = excess.len() as f64 / asked.max(1) as f64;
     // For a half-normal spread the median is 0.6745 sigma.
     let rms_sigma_db = (median_in_place(&mut excess)? / 0.6745).max(0.1);
-    let mapped_sum: f64 = excess.iter().map(|e| (-0.5 * (e / rms_sigma_db).powi(2)).exp()).sum();
-    let true_place_likelihood_mean = (mapped_sum + unmapped as f64 * unmapped_ratio) / (excess.len() + unmapped) as f64;
+    let best_error_median_m = median_in_place(&mut bests)?;
+    let radius_m = (2.0 * best_error_median_m).max(reading.min_rp_radius_m);
+    let s = rms_sigma_db.max(reading.min_sigma_db);
+    let edge = kernel_edge_weight();
+    let mut sum = 0.0;
+    for (q, candidates) in &queries {
+        let own = walk_of_rp[*q];
+        let [qx, qy] = map.rp_xy(*q);
+        let (mut num, mut den) = (edge * reading.unmapped_ratio, edge);
+        map.for_each_rp_within(qx, qy, map.rp_floor(*q), radius_m, |r, d2| {
+            if walk_of_rp[r] != own {
+                let k = kernel_weight(d2, radius_m);
+                if let Some(&(_, e)) = candidates.iter().find(|c| c.0 == r) {
+                    num += k * (-0.5 * (e / s).powi(2)).exp();
+                }
+                den += k;
+            }
+        });
+        sum += num / den;
+    }
     Some(LikelihoodCalibration {
         rms_sigma_db,
-        best_error_median_m: median_in_place(&mut bests)?,
+        best_error_median_m,
         mapped_ratio,
-        true_place_likelihood_mean,
+        rp_radius_m: radius_m,
+        true_place_likelihood_mean: sum / queries.len() as f64,
         queries: asked,
     })
 }
@@ -116,13 +185,16 @@ mod tests {
     use crate::wifi::synthetic::{SyntheticParams, SyntheticSite};
     use crate::Config;
 
+    const READING: LikelihoodReading =
+        LikelihoodReading { min_rp_radius_m: 4.0, unmapped_ratio: 0.135, candidates_count: 10, min_sigma_db: 0.1 };
+
     fn calibrated(shadowing_db: f64) -> LikelihoodCalibration {
         let cfg = Config::default().wifi;
         let s = SyntheticSite::generate(SyntheticParams { seed: 4, shadowing_db, ..SyntheticParams::default() });
         let map = RadioMap::new(s.ap_names.clone(), &s.rps, &cfg).unwrap();
         // Four survey walks of interleaved RPs.
         let walks: Vec<u32> = (0..map.rp_count() as u32).map(|i| i % 4).collect();
-        calibrate_likelihood(&map, &walks, 4.0, 0.135, 400).unwrap()
+        calibrate_likelihood(&map, &walks, &READING, 400).unwrap()
     }
 
     #[test]
@@ -131,9 +203,17 @@ mod tests {
         assert!(calm.queries >= 100 && calm.mapped_ratio > 0.9, "{calm:?}");
         assert!(calm.rms_sigma_db < noisy.rms_sigma_db, "{calm:?} {noisy:?}");
         assert!(calm.best_error_median_m < noisy.best_error_median_m, "{calm:?} {noisy:?}");
-        // A half-normal spread has median likelihood exp(-0.6745^2 / 2) = 0.80; the mean is a bit lower.
-        assert!((0.6..0.85).contains(&calm.true_place_likelihood_mean), "{calm:?}");
-        assert!(calibrate_likelihood(&RadioMap::default(), &[0; 10], 4.0, 0.135, 10).is_none());
+        // A place is read as a particle reads it: a kernel over the RPs around it, of which only the scan's
+        // ten best count, so the true place reads below a perfect match, and less where the scans are
+        // noisier (the truth is then less often among the best).
+        for c in [&calm, &noisy] {
+            assert!((0.05..0.9).contains(&c.true_place_likelihood_mean), "{c:?}");
+            // The kernel is the site's scale: twice the median error of the best matches, at least 4 m.
+            assert!((c.rp_radius_m - (2.0 * c.best_error_median_m).max(4.0)).abs() < 1e-12, "{c:?}");
+        }
+        assert!(calm.true_place_likelihood_mean > noisy.true_place_likelihood_mean, "{calm:?} {noisy:?}");
+        assert!(noisy.rp_radius_m > calm.rp_radius_m, "{calm:?} {noisy:?}");
+        assert!(calibrate_likelihood(&RadioMap::default(), &[0; 10], &READING, 10).is_none());
     }
 
     #[test]

@@ -85,14 +85,17 @@ impl Engine {
         // A match that found places (one, or several that fit about as well) weighs the hypotheses of an
         // estimator that holds several; its own checks against mismatches are the likelihood's floor.
         if matches!(m.outcome, Reason::Matched | Reason::Ambiguous) && !m.candidates.is_empty() {
-            if let Some(o) = self.estimator.as_mut().and_then(|e| e.observe_magnetic_match(m)) {
+            // The survey's own magnetic error on this floor, where it has one, is the candidates' spread.
+            let nominal = self.cfg.particle.mm_position_sigma_m;
+            let sigma_m = self.mm_survey_model().map_or(nominal, |model| model.sigma_m);
+            if let Some(o) = self.estimator.as_mut().and_then(|e| e.observe_magnetic_match(m, sigma_m)) {
                 let xy = m.position_m.or(m.knn_position_m).unwrap_or([m.candidates[0].x_m, m.candidates[0].y_m]);
                 let rec = FixRecord {
                     t_s,
                     source: FixSource::Mm,
                     x_m: xy[0],
                     y_m: xy[1],
-                    sigma_m: self.cfg.particle.mm_position_sigma_m,
+                    sigma_m,
                     used: true,
                     reason: o.reason,
                     innovation_m: o.innovation_m,

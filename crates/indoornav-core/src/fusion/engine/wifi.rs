@@ -116,14 +116,14 @@ impl Engine {
         Some((self.front.raw_heading_rad() + cal.offset_rad(r.d_rad), cal.walk_sigma_rad.max(min)))
     }
 
-    /// Width of the WiFi likelihood (the site's calibration, never below the configured floor, dB) and the
-    /// mean likelihood a cloud at the true place sees (the calibration's, else that of a half-normal
-    /// spread over a fully mapped floor).
-    fn likelihood_shape(&self) -> (f64, f64) {
-        let floor = self.cfg.particle.wifi_min_rms_sigma_db;
-        self.map
-            .likelihood_calibration()
-            .map_or((floor, 0.75), |c| (c.rms_sigma_db.max(floor), c.true_place_likelihood_mean))
+    /// The WiFi likelihood on this site (its calibration, else that of a half-normal spread over a fully
+    /// mapped floor with the configured kernel): the width in dB (never below the configured floor), the
+    /// mean likelihood a cloud at the true place sees, and the kernel radius a particle reads it with, m.
+    fn likelihood_shape(&self) -> (f64, f64, f64) {
+        let p = &self.cfg.particle;
+        self.map.likelihood_calibration().map_or((p.wifi_min_rms_sigma_db, 0.75, p.wifi_rp_radius_m), |c| {
+            (c.rms_sigma_db.max(p.wifi_min_rms_sigma_db), c.true_place_likelihood_mean, c.rp_radius_m)
+        })
     }
 
     /// The scan's distances to every RP, when it is usable.
@@ -150,12 +150,13 @@ impl Engine {
         }
         let heading = self.compass_heading(t_s);
         let floor = self.tracked_floor().or(fix.position.map(|p| p.floor)).unwrap_or(self.floor);
-        let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
+        let (rms_sigma_db, expected_likelihood, rp_radius_m) = self.likelihood_shape();
         let input = WifiStartInput {
             t_s,
             radio: self.map.radio(),
             rms_db: &self.rp_rms_db,
             rms_sigma_db,
+            rp_radius_m,
             expected_likelihood,
             heading,
             floor,
@@ -199,12 +200,13 @@ impl Engine {
             return true;
         }
         let heading = self.compass_heading(t_s);
-        let (rms_sigma_db, expected_likelihood) = self.likelihood_shape();
+        let (rms_sigma_db, expected_likelihood, rp_radius_m) = self.likelihood_shape();
         let input = WifiStartInput {
             t_s,
             radio: self.map.radio(),
             rms_db: &self.rp_rms_db,
             rms_sigma_db,
+            rp_radius_m,
             expected_likelihood,
             heading,
             floor: self.floor,
