@@ -78,14 +78,13 @@ def test_evaluate_smooth_scores_the_smoother_in_its_own_column(sample_data, tmp_
     s = json.loads(out.read_text())["strategies"]
     assert list(s) == ["pf", "pf-smooth"]
     # Measured on the shipped sample (4 walks, leave one out, nothing of the truth): the causal filter
-    # 2.117 m, the smoother 0.959 m (p75 2.494 -> 0.998 m). Moved on purpose 2026-12-21 (causal 1.493 ->
-    # 2.117, smoother 0.957 -> 0.959, p75 0.937 -> 0.998): the injection's reference is now read the way a
-    # particle reads a scan (lower), so fewer particles are redrawn from the scans; on maps of three walks
-    # that slows the causal filter's recovery from a wrong start, while a known start no longer loses the
-    # truth (docs/algorithms/cold-start.md, "A likelihood at the site's scale").
-    assert s["pf"]["overall"]["mean_m"] == pytest.approx(2.1172, abs=1e-3)
-    assert s["pf-smooth"]["overall"]["mean_m"] == pytest.approx(0.9586, abs=1e-3)
-    assert s["pf-smooth"]["overall"]["p75_m"] == pytest.approx(0.9983, abs=1e-3)
+    # 1.341 m, the smoother 0.793 m (p75 1.626 -> 0.724 m). Moved on purpose 2026-12-21 (causal 1.493 ->
+    # 1.341, smoother 0.957 -> 0.793, its p75 0.937 -> 0.724): the WiFi likelihood at the site's scale, the
+    # injection's reference read as a particle reads a scan, and the tempering of scans that disagree with
+    # the cloud (docs/algorithms/cold-start.md, "A likelihood at the site's scale").
+    assert s["pf"]["overall"]["mean_m"] == pytest.approx(1.3414, abs=1e-3)
+    assert s["pf-smooth"]["overall"]["mean_m"] == pytest.approx(0.7929, abs=1e-3)
+    assert s["pf-smooth"]["overall"]["p75_m"] == pytest.approx(0.7244, abs=1e-3)
     assert s["pf-smooth"]["overall"]["coverage"] == 1.0
     capsys.readouterr()
     assert main(["evaluate", ds, "--protocol", "loo", "--strategies", "dr", "--smooth"]) != 0

@@ -15,8 +15,9 @@ from indoornav.evaluate import ProtocolError, evaluate, to_json
 
 IPIN_LOGS = "01 Logfiles/01 IPIN2023_T3_TrainingTrials (training)"
 # Trial 52 against the building map of the other 32 shared IPIN walks, --init none (measured 2026-12-20;
-# pf moved on purpose 2026-12-21, mean 3.585 -> 3.223, IPIN score 4.670 -> 3.706, by the WiFi likelihood at the site's scale and the
-# injection's reference read as a particle reads a scan, docs/algorithms/cold-start.md).
+# pf moved on purpose 2026-12-21, mean 3.585 -> 3.223, IPIN score 4.670 -> 3.706, by the WiFi likelihood
+# at the site's scale and the injection's reference read as a particle reads a scan; the tempering of scans
+# that disagree with the cloud leaves both within 0.01 m; docs/algorithms/cold-start.md).
 H_MEAN_M = 4.986
 H_IPIN_SCORE_M = 7.770
 PF_MEAN_M = 3.223
@@ -145,10 +146,11 @@ def test_the_barometer_alone_finds_the_four_floor_changes_of_the_multi_floor_wal
 # --- real data: the Microsoft site2 building (F1-F4) -----------------------------------------------------
 
 # Every 47th walk of site2 leave one walk out, pf --init none (measured 2026-12-20; the mean moved on
-# purpose 2026-12-21, 5.848 -> 5.179, by the WiFi likelihood at the site's scale, as PF_MEAN_M above).
+# purpose 2026-12-21, 5.848 -> 5.291, by the WiFi likelihood at the site's scale, as PF_MEAN_M above, and
+# the tempering of scans that disagree with the cloud: 5.179 without it).
 SITE2_SAMPLE_N = 22
 SITE2_SAMPLE_FLOOR_HIT = 1.0
-SITE2_SAMPLE_MEAN_M = 5.179
+SITE2_SAMPLE_MEAN_M = 5.291
 
 SITE2_FLOORS = (
     "ilc2020-sites/data/site2/F1",

@@ -82,22 +82,24 @@ def test_ipin_level_0_cross_device_from_the_known_start(ipin_truth):
 def test_pf_from_the_known_start(ilc_truth, ipin_truth):
     # Structure 3 handed the known pose (issue 15: at least as good as structure 2). Before 2026-12-21 the
     # scans carried a cloud that started at the truth away from it: site2-F2 6.53 m, IPIN level 0 1.73 m.
-    # Now the WiFi likelihood is read at the site's own scale and the
-    # injection's reference the way a particle reads a scan (docs/algorithms/cold-start.md, "A likelihood at
-    # the site's scale"): site2-F2 better than structure 2, IPIN level 0 not yet (two walks of the second
-    # phone whose scans disagree with the first phone's map for minutes).
+    # Now the WiFi likelihood is read at the site's own scale, the
+    # injection's reference the way a particle reads a scan, and a run of scans that disagree with the cloud
+    # is tempered (docs/algorithms/cold-start.md, "A likelihood at the site's scale"; 2.3296 / 1.7018 before
+    # the tempering): site2-F2 better than structure 2; IPIN level 0 better by p75 in both directions, its
+    # mean 3 % above structure 2's.
     ilc = ilc_truth["strategies"]
     assert ilc[PF]["overall"]["n"] == 193 and ilc[PF]["overall"]["coverage"] == 1.0
-    assert ilc[PF]["overall"]["mean_m"] == pytest.approx(2.3296, abs=TOL_M)
-    assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.6522, abs=TOL_M)
+    assert ilc[PF]["overall"]["mean_m"] == pytest.approx(2.1632, abs=TOL_M)
+    assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.4938, abs=TOL_M)
     assert ilc[PF]["overall"]["mean_m"] < ilc[H]["overall"]["mean_m"]
-    assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9793, abs=1e-3)
+    assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9741, abs=1e-3)
     ipin = ipin_truth["strategies"][PF]["overall"]
-    assert ipin["mean_m"] == pytest.approx(1.7018, abs=TOL_M)
-    p75 = p75_by_direction(ipin_truth, PF)
-    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.9881, abs=TOL_M)
-    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.5142, abs=TOL_M)
-    assert ipin["within_95_ellipse"] == pytest.approx(0.9909, abs=1e-3)
+    assert ipin["mean_m"] == pytest.approx(1.4677, abs=TOL_M)
+    p75, p75_h = p75_by_direction(ipin_truth, PF), p75_by_direction(ipin_truth, H)
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.8464, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.2972, abs=TOL_M)
+    assert all(p75[d] < p75_h[d] for d in p75)
+    assert ipin["within_95_ellipse"] == pytest.approx(1.0, abs=1e-3)
 
 
 def test_no_magnetic_fix_the_structures_use_is_more_than_10_m_off(ilc_truth, ipin_truth):
@@ -120,26 +122,27 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     # 7.9984 -> 7.9997: the epoch times after measurements (issue 15).
     assert s[H]["overall"]["mean_m"] == pytest.approx(7.9997, abs=TOL_M)
     # Structure 3 from nothing (issue 15): about structure 2's mean, but settled sooner.
-    # Moved on purpose 2026-12-21 by the WiFi likelihood at the site's scale and the injection's reference
-    # read as a particle reads a scan (docs/algorithms/cold-start.md; with a known start 6.53 -> 2.33 m):
-    # mean 8.0903 -> 8.3641, p75 8.7086 -> 7.0002, within_95_ellipse 0.884 -> 0.892, settled after 10 s
-    # 0.5122 -> 0.5366. Before that, 0.748 -> 0.884: the reported covariance mixes in the newest scan's
+    # Moved on purpose 2026-12-21 by the WiFi likelihood at the site's scale, the injection's reference
+    # read as a particle reads a scan, and the tempering of scans that disagree with the cloud
+    # (docs/algorithms/cold-start.md; with a known start 6.53 -> 2.16 m): mean 8.0903 -> 6.7506, p75
+    # 8.7086 -> 5.7518, within_95_ellipse 0.884 -> 0.916, settled after 10 s 0.5122 -> 0.5610 (without the
+    # tempering 8.3641 / 7.0002 / 0.892 / 0.5366). Before that, 0.748 -> 0.884: the reported covariance mixes in the newest scan's
     # view as far as the cloud explains the scans worse than a cloud at the true place
     # (particle.use_scan_in_covariance; positions unchanged).
-    assert s[PF]["overall"]["mean_m"] == pytest.approx(8.3641, abs=TOL_M)
-    assert s[PF]["overall"]["p75_m"] == pytest.approx(7.0002, abs=TOL_M)
-    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.892, abs=1e-3)
-    assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5366, abs=1e-3)
+    assert s[PF]["overall"]["mean_m"] == pytest.approx(6.7506, abs=TOL_M)
+    assert s[PF]["overall"]["p75_m"] == pytest.approx(5.7518, abs=TOL_M)
+    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.916, abs=1e-3)
+    assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5610, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
     # The offline smoother (issue 15, item 5): the same run, every position given the whole walk, and the
     # steps before the filter's first estimate walked back from it (coverage 0.81 -> 0.98).
-    # 2026-12-21 (the likelihood at the site's scale): mean 6.1806 -> 5.8746, p75 7.6084 -> 6.1073,
-    # within_95_ellipse 0.8940 -> 0.9272.
+    # 2026-12-21 (the likelihood at the site's scale, the tempering): mean 6.1806 -> 4.1479, p75 7.6084 ->
+    # 4.9286, within_95_ellipse 0.8940 -> 0.9404.
     sm = s[PF_SMOOTH]["overall"]
-    assert sm["mean_m"] == pytest.approx(5.8746, abs=TOL_M)
-    assert sm["p75_m"] == pytest.approx(6.1073, abs=TOL_M)
+    assert sm["mean_m"] == pytest.approx(4.1479, abs=TOL_M)
+    assert sm["p75_m"] == pytest.approx(4.9286, abs=TOL_M)
     # 0.8013 -> 0.8940 before: the smoothed covariance is never below the causal one, which includes the scan.
-    assert sm["within_95_ellipse"] == pytest.approx(0.9272, abs=1e-3)
+    assert sm["within_95_ellipse"] == pytest.approx(0.9404, abs=1e-3)
     assert sm["coverage"] == pytest.approx(0.9805, abs=1e-3)
 
 
@@ -149,22 +152,21 @@ def test_ipin_level_0_cross_device_from_nothing(ipin_none):
     assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(5.6224, abs=TOL_M)
     assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(4.2949, abs=TOL_M)
     # Moved on purpose 2026-12-21 (the likelihood at the site's scale, the injection's reference read as a
-    # particle reads a scan): p75 3.4770 / 2.5597 -> 3.4397 / 3.2544 (the worse direction a little better,
-    # the other worse: fewer particles are redrawn from the scans of the other phone), mean 2.6879 ->
-    # 2.8864, within_95_ellipse 0.9714 -> 0.9393 (0.9036 -> 0.9714 before, by
-    # particle.use_scan_in_covariance).
+    # particle reads a scan, the tempering of scans that disagree with the cloud): p75 3.4770 / 2.5597 ->
+    # 3.4093 / 2.5475, mean 2.6879 -> 2.5851, within_95_ellipse 0.9714 -> 0.9464 (0.9036 -> 0.9714 before,
+    # by particle.use_scan_in_covariance).
     pf = p75_by_direction(ipin_none, PF)
-    assert pf["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.4397, abs=TOL_M)
-    assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(3.2544, abs=TOL_M)
+    assert pf["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.4093, abs=TOL_M)
+    assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(2.5475, abs=TOL_M)
     o = ipin_none["strategies"][PF]["overall"]
-    assert o["mean_m"] == pytest.approx(2.8864, abs=TOL_M) and o["coverage"] == 1.0
-    assert o["within_95_ellipse"] == pytest.approx(0.9393, abs=1e-3)
-    # The offline smoother: p75 3.4397 / 3.2544 -> 3.0815 / 1.7404 m, mean 2.8864 -> 2.1101 m (2026-12-21;
+    assert o["mean_m"] == pytest.approx(2.5851, abs=TOL_M) and o["coverage"] == 1.0
+    assert o["within_95_ellipse"] == pytest.approx(0.9464, abs=1e-3)
+    # The offline smoother: p75 3.4093 / 2.5475 -> 2.4612 / 1.3289 m, mean 2.5851 -> 1.7016 m (2026-12-21;
     # before 2.9726 / 1.4526, mean 2.0999).
     sm = p75_by_direction(ipin_none, PF_SMOOTH)
-    assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.0815, abs=TOL_M)
-    assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.7404, abs=TOL_M)
+    assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(2.4612, abs=TOL_M)
+    assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.3289, abs=TOL_M)
     o = ipin_none["strategies"][PF_SMOOTH]["overall"]
-    assert o["mean_m"] == pytest.approx(2.1101, abs=TOL_M)
+    assert o["mean_m"] == pytest.approx(1.7016, abs=TOL_M)
     # 0.9679 -> 0.9571 (2026-12-21); the causal covariance it never goes below includes the scan.
     assert o["within_95_ellipse"] == pytest.approx(0.9571, abs=1e-3)

@@ -19,6 +19,8 @@
 //!   the site's kernel radius of it (twice the median error of the survey's own best matches, at least
 //!   `wifi_rp_radius_m`), with `wifi_unmapped_ratio` entering at the kernel's weight at the radius (so an
 //!   unmapped place is neither confirmed nor refuted), and never less than an outlier floor.
+//!   While the cloud explains the scans worse than a cloud at the true place does, each scan's likelihood is
+//!   tempered (a run of scans that err alike is not as many independent measurements).
 //! - Magnetic likelihood: a mixture over the matcher's candidates inside the cloud's area, each weighted by
 //!   its DTW cost and spread by the survey's magnetic error on the floor, with an outlier floor.
 //! - Output: the weighted geometric median of the cloud (least expected distance to the user), or, when
@@ -82,6 +84,9 @@ pub struct ParticleConfig {
     /// WiFi: the likelihood never falls below this share of its peak (an outlier scan cannot kill the
     /// truth).
     pub wifi_outlier_ratio: f64,
+    /// WiFi: while the cloud explains the scans worse than a cloud at the true place, each scan's likelihood
+    /// is tempered by the power fast / expected, never below this (1: never tempered).
+    pub wifi_min_evidence_ratio: f64,
     /// Magnetic: DTW cost per profile point over the best one at which a candidate's weight falls to
     /// exp(-1/2), uT^2.
     pub mm_cost_sigma_ut2: f64,
@@ -134,6 +139,7 @@ impl ParticleConfig {
         check_range("particle.wifi_rp_radius_m", self.wifi_rp_radius_m, 0.1, 100.0)?;
         check_range("particle.wifi_unmapped_ratio", self.wifi_unmapped_ratio, 0.0, 1.0)?;
         check_range("particle.wifi_outlier_ratio", self.wifi_outlier_ratio, 0.0, 1.0)?;
+        check_range("particle.wifi_min_evidence_ratio", self.wifi_min_evidence_ratio, 0.01, 1.0)?;
         check_range("particle.mm_cost_sigma_ut2", self.mm_cost_sigma_ut2, 1e-3, 1e6)?;
         check_range("particle.mm_position_sigma_m", self.mm_position_sigma_m, 0.1, 100.0)?;
         check_range("particle.mm_outlier_ratio", self.mm_outlier_ratio, 0.0, 1.0)?;
@@ -680,6 +686,30 @@ impl ParticleFilter {
         (c0, c1, if total > 0.0 { best.0 / total } else { 0.0 })
     }
 
+    /// Tempers the scan's likelihoods (in `self.lik`) while the cloud explains the scans worse than a cloud at
+    /// the true place does: each is raised to the power `fast / expected` (never below
+    /// `wifi_min_evidence_ratio`), relative to the peak and above the outlier floor. Consecutive scans err
+    /// alike (the same APs, the same shadows), so a run of scans that disagree with the cloud is worth less
+    /// than as many independent ones. The analogue of structure 2 widening a fix's sigma by the square root
+    /// of the recent excess NIS (`docs/algorithms/wifi-error-model.md`): a Gaussian's log-likelihood scaled
+    /// by one over the excess. The fresh particles the scans draw still compete; they just win by the
+    /// evidence of the walk, not of one biased stretch.
+    fn temper_wifi_likelihood(&mut self, expected_likelihood: f64) {
+        let Some(fast) = self.w_fast else { return };
+        if !(expected_likelihood > 0.0 && fast.is_finite()) {
+            return;
+        }
+        let alpha = (fast / expected_likelihood).clamp(self.cfg.wifi_min_evidence_ratio, 1.0);
+        let peak = self.lik.iter().cloned().fold(0.0, f64::max);
+        if alpha >= 1.0 || !(peak > 0.0 && peak.is_finite()) {
+            return;
+        }
+        let floor = self.cfg.wifi_outlier_ratio;
+        for l in self.lik.iter_mut() {
+            *l = (*l / peak).max(floor).powf(alpha) * peak;
+        }
+    }
+
     /// Weighs the particles by a WiFi scan: each reads the likelihood off the RP nearest to it (see the
     /// module documentation). Returns the outcome for the fix record, or `None` when no RP matches. Then,
     /// when the cloud explains the scans worse than it used to, replaces a share of the particles by fresh
@@ -724,6 +754,7 @@ impl ParticleFilter {
             }
             self.lik[i] = num / den;
         }
+        self.temper_wifi_likelihood(start.expected_likelihood);
         let before = self.summary.xy;
         let mean_lik = self.reweigh(self.cfg.wifi_outlier_ratio);
         self.stats.wifi_updates += 1;
@@ -1151,6 +1182,54 @@ mod tests {
         assert!((sum - 1.0).abs() < 1e-9 && pf.w.iter().all(|&w| w >= 0.0));
     }
 
+    /// From the known pose at the start of the hall, walks east and west; the scans of steps 40-80 are taken
+    /// 6 m east of the truth (a stretch of biased scans: the same APs, the same shadows). Returns the mean
+    /// error after the 11 scans of that stretch and the error at the end.
+    fn walk_through_biased_scans(min_evidence_ratio: f64) -> (f64, f64) {
+        const BIAS_M: f64 = 6.0;
+        let mut h = hall();
+        h.cfg.particle.wifi_min_evidence_ratio = min_evidence_ratio;
+        let mut rng = Rng::new(11);
+        let mut truth = [5.0, 10.0];
+        let mut heading = std::f64::consts::FRAC_PI_2;
+        let init = FilterInit::pose(0.0, truth[0], truth[1], heading, 0);
+        let walkable = WalkableSpace::default();
+        let mut pf = ParticleFilter::at_pose(&init, &h.cfg.particle, &h.cfg.filter, &walkable).unwrap();
+        let (mut biased_mean, mut last) = (0.0, 0.0);
+        for step in 1..=120 {
+            let mut dheading = 0.0;
+            if (heading > 0.0 && truth[0] > 55.0) || (heading < 0.0 && truth[0] < 5.0) {
+                heading = -heading;
+                dheading = if heading > 0.0 { std::f64::consts::PI } else { -std::f64::consts::PI };
+            }
+            truth[0] += 0.7 * heading.sin();
+            assert!(pf.predict_step(0.5 * step as f64, 0.7, dheading));
+            if step % 4 == 0 {
+                let biased = (40..=80).contains(&step);
+                let at = if biased { [truth[0] + BIAS_M, truth[1]] } else { truth };
+                let rms = distances(&h.radio, at, &mut rng);
+                pf.observe_wifi(&input(&h, &rms, 0.5 * step as f64)).expect("the scan weighs the cloud");
+                let p = pf.position_m();
+                last = (p[0] - truth[0]).hypot(p[1] - truth[1]);
+                if biased {
+                    biased_mean += last / 11.0;
+                }
+            }
+        }
+        (biased_mean, last)
+    }
+
+    #[test]
+    fn a_stretch_of_biased_scans_moves_a_tracking_cloud_less_when_tempered() {
+        // Measured 3.17 m tempered against 3.70 m (`wifi_min_evidence_ratio = 1`): these synthetic scans are
+        // sharper than real ones (on the shared floors the gain is larger, docs/algorithms/cold-start.md).
+        let (tempered, tempered_end) = walk_through_biased_scans(0.2);
+        let (plain, plain_end) = walk_through_biased_scans(1.0);
+        assert!(tempered < 0.9 * plain, "tempered {tempered} m, plain {plain} m");
+        // Once the scans are right again both are back on the truth.
+        assert!(tempered_end < 3.0 && plain_end < 3.0, "{tempered_end} {plain_end}");
+    }
+
     #[test]
     fn the_smoother_knows_early_where_the_walk_was_and_leaves_the_causal_output_alone() {
         let (plain, causal_errors) = walk(120, None);
@@ -1167,12 +1246,12 @@ mod tests {
             (p.xy_m[0] - t[1]).hypot(p.xy_m[1] - t[2])
         };
         // Over the first 20 s (before the filter has settled) the smoothed track is far better than the
-        // filtered one at the same scans (measured 0.26 m against 1.04 m); afterwards both track (the
-        // smoothed error never above 0.39 m).
+        // filtered one at the same scans (measured 0.40 m against 1.74 m; 0.26 against 1.04 before the scans
+        // that disagree with the cloud were tempered, which slows the first settling); afterwards both track.
         let early: Vec<f64> = track.iter().filter(|p| p.t_s > 0.0 && p.t_s <= 20.0).map(error_at).collect();
         let early_mean = early.iter().sum::<f64>() / early.len() as f64;
         let causal_early = causal_errors[..10].iter().sum::<f64>() / 10.0;
-        assert!(early_mean < 0.5 * causal_early && early_mean < 0.4, "smoothed {early_mean} filtered {causal_early}");
+        assert!(early_mean < 0.5 * causal_early && early_mean < 0.45, "smoothed {early_mean} filtered {causal_early}");
         assert!(track.iter().map(error_at).fold(0.0, f64::max) < 0.6);
         for p in &track {
             let c = p.cov_xy_m2;
