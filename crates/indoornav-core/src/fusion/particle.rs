@@ -1067,6 +1067,17 @@ mod tests {
         }
     }
 
+    /// One 0.7 m step of the truth along the hall, turning at either end; returns the step's heading change.
+    fn hall_step(truth: &mut [f64; 2], heading: &mut f64) -> f64 {
+        let mut dheading = 0.0;
+        if (*heading > 0.0 && truth[0] > 55.0) || (*heading < 0.0 && truth[0] < 5.0) {
+            *heading = -*heading;
+            dheading = if *heading > 0.0 { std::f64::consts::PI } else { -std::f64::consts::PI };
+        }
+        truth[0] += 0.7 * heading.sin();
+        dheading
+    }
+
     /// Walks east and west along y = 10 m at 0.7 m a step, two steps a second, a scan every 4 steps; from
     /// step `kidnap_at` on, the truth is carried 30 m along the hall (the filter is not told). Returns the
     /// filter and the error after every scan.
@@ -1104,12 +1115,7 @@ mod tests {
         let mut truths = vec![[0.0, truth[0], truth[1]]];
         for step in 1..=steps {
             let t_s = 0.5 * step as f64;
-            let mut dheading = 0.0;
-            if (heading > 0.0 && truth[0] > 55.0) || (heading < 0.0 && truth[0] < 5.0) {
-                heading = -heading; // turn at the end of the hall
-                dheading = if heading > 0.0 { std::f64::consts::PI } else { -std::f64::consts::PI };
-            }
-            truth[0] += 0.7 * heading.sin();
+            let dheading = hall_step(&mut truth, &mut heading);
             if kidnap_at == Some(step) {
                 truth[0] = if truth[0] < 30.0 { truth[0] + 30.0 } else { truth[0] - 30.0 };
             }
@@ -1197,12 +1203,7 @@ mod tests {
         let mut pf = ParticleFilter::at_pose(&init, &h.cfg.particle, &h.cfg.filter, &walkable).unwrap();
         let (mut biased_mean, mut last) = (0.0, 0.0);
         for step in 1..=120 {
-            let mut dheading = 0.0;
-            if (heading > 0.0 && truth[0] > 55.0) || (heading < 0.0 && truth[0] < 5.0) {
-                heading = -heading;
-                dheading = if heading > 0.0 { std::f64::consts::PI } else { -std::f64::consts::PI };
-            }
-            truth[0] += 0.7 * heading.sin();
+            let dheading = hall_step(&mut truth, &mut heading);
             assert!(pf.predict_step(0.5 * step as f64, 0.7, dheading));
             if step % 4 == 0 {
                 let biased = (40..=80).contains(&step);
