@@ -635,15 +635,14 @@ impl ParticleFilter {
     /// with the cloud since the scan) to `xy`. The output and every decision of the filter (magnetic
     /// matching, its search circle) keep the cloud's own spread.
     fn reported_covariance(&mut self, xy: [f64; 2], cloud: [[f64; 2]; 2]) -> [[f64; 2]; 2] {
-        let (Some(mut v), Some(fast)) = (self.wifi_view, self.w_fast) else { return cloud };
+        // The view is placed where the cloud is at the first summary with a running mean.
+        let (Some(mut v), Some(_)) = (self.wifi_view, self.w_fast) else { return cloud };
         if v.cloud_xy_m[0].is_nan() {
             v.cloud_xy_m = xy;
             self.wifi_view = Some(v);
         }
-        if !(v.expected_likelihood > 0.0 && fast.is_finite()) {
-            return cloud;
-        }
-        let p = (1.0 - fast / v.expected_likelihood).clamp(0.0, 1.0);
+        let Some(fit) = self.scan_fit_ratio(v.expected_likelihood) else { return cloud };
+        let p = (1.0 - fit).clamp(0.0, 1.0);
         // The scan's mean moves with the cloud, so its offset from the output stays what it was at the scan.
         let d = [v.cloud_xy_m[0] - v.mean_xy_m[0], v.cloud_xy_m[1] - v.mean_xy_m[1]];
         let mut out = cloud;
@@ -686,6 +685,14 @@ impl ParticleFilter {
         (c0, c1, if total > 0.0 { best.0 / total } else { 0.0 })
     }
 
+    /// How well the cloud explains the scans: its running mean WiFi likelihood over the one a cloud at the
+    /// true place sees on this site (1: as well; no unit). `None` before the first scan or without a
+    /// reference. The honest covariance and the tempering both read it.
+    fn scan_fit_ratio(&self, expected_likelihood: f64) -> Option<f64> {
+        let fast = self.w_fast?;
+        (expected_likelihood > 0.0 && fast.is_finite()).then(|| fast / expected_likelihood)
+    }
+
     /// Tempers the scan's likelihoods (in `self.lik`) while the cloud explains the scans worse than a cloud at
     /// the true place does: each is raised to the power `fast / expected` (never below
     /// `wifi_min_evidence_ratio`), relative to the peak and above the outlier floor. Consecutive scans err
@@ -695,11 +702,8 @@ impl ParticleFilter {
     /// by one over the excess. The fresh particles the scans draw still compete; they just win by the
     /// evidence of the walk, not of one biased stretch.
     fn temper_wifi_likelihood(&mut self, expected_likelihood: f64) {
-        let Some(fast) = self.w_fast else { return };
-        if !(expected_likelihood > 0.0 && fast.is_finite()) {
-            return;
-        }
-        let alpha = (fast / expected_likelihood).clamp(self.cfg.wifi_min_evidence_ratio, 1.0);
+        let Some(fit) = self.scan_fit_ratio(expected_likelihood) else { return };
+        let alpha = fit.clamp(self.cfg.wifi_min_evidence_ratio, 1.0);
         let peak = self.lik.iter().cloned().fold(0.0, f64::max);
         if alpha >= 1.0 || !(peak > 0.0 && peak.is_finite()) {
             return;
