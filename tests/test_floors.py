@@ -50,6 +50,31 @@ def test_protocol_map_positions_every_walk_against_the_given_map(sample_map):
     assert r["truth_floors"] == [0]
 
 
+def test_a_walk_read_away_from_its_georeference_is_scored_in_the_map_frame(sample_map, tmp_path):
+    """Copied out of its dataset, an IPIN log has no `.cal` and takes its first landmark as the origin (about
+    23 m from the map's); the map protocol and `locate` re-express its truth in the map's frame, so the run
+    and its errors are those of the log read in place."""
+    path, one, _ = sample_map
+    moved = tmp_path / "moved" / one.walks[0].path.name
+    moved.parent.mkdir()
+    moved.write_bytes(one.walks[0].path.read_bytes())
+    in_place, away = io.read(one.walks[0].path), io.read(moved)
+    assert "first POSI landmark" in away.frame["description"] and "calib_mapa" in in_place.frame["description"]
+    site_map = survey.load_site_map(path)
+    back, shift = _core.express_in_map_frame(site_map, away)
+    assert shift is not None and 10.0 < np.hypot(*shift) < 40.0
+    np.testing.assert_allclose(back.truth_xy_m, in_place.truth_xy_m, atol=1e-3)
+    assert back.frame == in_place.frame
+    # Already in the map's frame: the very recording back, no shift.
+    assert _core.express_in_map_frame(site_map, in_place)[1] is None
+    runs = [
+        to_json(evaluate(ds, "map", ["dr+wifi"], init="truth", site_map_path=str(path), progress=False))
+        for ds in (one, datasets.discover(moved.parent))
+    ]
+    a, b = (r["strategies"]["dr+wifi"]["overall"] for r in runs)
+    assert a["n"] == b["n"] > 0 and b["mean_m"] == pytest.approx(a["mean_m"], abs=1e-6)
+
+
 def test_protocol_map_refuses_a_survey_walk_and_a_missing_map(sample_map, tmp_path):
     path, _, ds = sample_map
     inside = dataclasses.replace(ds, walks=(ds.walks[1],))

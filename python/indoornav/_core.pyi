@@ -28,6 +28,11 @@ def check_site_map(site_map: SiteMap, recording: Recording, config: Optional[Con
     (or none of the log's APs); else ``{map_site, log_site, log_aps, shared_aps, ap_overlap_ratio, warnings}``."""
     ...
 
+def express_in_map_frame(site_map: SiteMap, recording: Recording) -> tuple[Recording, Optional[tuple[float, float]]]:
+    """``recording`` with its truth points in ``site_map``'s frame, and the shift (east, north metres) of its
+    origin there; ``(recording, None)`` when the frames agree or either is not tied to the globe."""
+    ...
+
 def baro_floor_changes(recording: Recording, config: Optional[Config] = None) -> dict[str, Any]:
     """The recording's barometer through the floor-change detector: ``{t_s, altitude_m, changes}``; each change
     ``{start_t_s, end_t_s, confirmed_t_s, altitude_change_m, floors_changed, kind, steps_count}``."""

@@ -360,6 +360,21 @@ fn check_site_map<'py>(
     crate::marshal::to_py(py, &fit)
 }
 
+/// `recording` with its truth points (and floor-plan bounds) in the site map's frame
+/// (`indoornav_io::geo::express_in_frame`), and the shift of its origin in that frame (east, north metres),
+/// `None` (and the recording itself) when both frames already agree or either is not tied to the globe.
+#[pyfunction]
+fn express_in_map_frame(
+    site_map: &PySiteMap,
+    recording: &crate::recording::PyRecording,
+) -> (crate::recording::PyRecording, Option<(f64, f64)>) {
+    let mut rec = (*recording.inner).clone();
+    match indoornav_io::geo::express_in_frame(&mut rec, &site_map.inner.frame) {
+        Some([e, n]) => (crate::recording::PyRecording::new(rec), Some((e, n))),
+        None => (crate::recording::PyRecording { inner: recording.inner.clone() }, None),
+    }
+}
+
 /// Leave-one-walk-out floor classification inside a site map's survey (`indoornav_core::floor::wifi`):
 /// per survey walk, its floor, scans, single-scan and tracked hits and the walk's vote, as dicts.
 #[pyfunction]
@@ -433,6 +448,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(survey_floor_check, m)?)?;
     m.add_function(wrap_pyfunction!(survey_magnetic_check, m)?)?;
     m.add_function(wrap_pyfunction!(check_site_map, m)?)?;
+    m.add_function(wrap_pyfunction!(express_in_map_frame, m)?)?;
     m.add_function(wrap_pyfunction!(read_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(write_site_map, m)?)?;
     m.add_function(wrap_pyfunction!(site_map_schema_version, m)?)?;

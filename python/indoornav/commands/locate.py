@@ -95,6 +95,23 @@ def check_map_belongs(site_map: Any, rec: Any, config: Any, log: str, map_path: 
         print(f"indoornav locate: warning: {map_path} for {log}: {w}", file=sys.stderr)
 
 
+def in_map_frame(site_map: Any, rec: Any, log: str, map_path: str) -> Any:
+    """``rec`` with its truth in the map's frame (``_core.express_in_map_frame``): a log read away from its
+    site's georeference (an IPIN log without its ``.cal``) has its origin elsewhere, and its start and
+    errors would be off by that shift. Says so on stderr when it moved."""
+    from .._core import express_in_map_frame
+
+    moved, shift = express_in_map_frame(site_map, rec)
+    if shift is not None:
+        print(
+            f"indoornav locate: note: {log} is in another frame than {map_path} "
+            f"({rec.frame['description']}); its truth is re-expressed in the map's frame "
+            f"(origin shift {shift[0]:.2f} m east, {shift[1]:.2f} m north)",
+            file=sys.stderr,
+        )
+    return moved
+
+
 def load_step_model(path: str) -> Any:
     """A stored step-length model; a missing or invalid file is an InputError naming it."""
     from ..pdr import StepModel
@@ -138,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
     rec = nav_io.read(args.log, strict=not args.lenient, config=config)
     if site_map is not None:
         check_map_belongs(site_map, rec, config, args.log, args.site_map, args.allow_foreign_map)
+        rec = in_map_frame(site_map, rec, args.log, args.site_map)
     # GeoJSON is WGS84: a site without a georeference is refused before any work, pointing to CSV. A given
     # site map places the site on the globe even for a strategy that does not position with it (dr).
     georef = None

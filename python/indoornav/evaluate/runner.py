@@ -26,7 +26,7 @@ import numpy as np
 
 from .. import io as nav_io
 from .. import strategies as strat
-from .._core import Config, IndoornavError, InputError
+from .._core import Config, IndoornavError, InputError, express_in_map_frame
 from .._progress import Progress  # the commands' one progress bar
 from ..datasets import Dataset, Walk
 from ..trajectory import Trajectory
@@ -185,6 +185,17 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
         run.runs = {s.name: StrategyRun(s.name, error=run.error) for s in task.strategies}
         return task.index, run
     config = _CONFIGS.get(task.config_toml, lambda: Config.from_toml(task.config_toml, "<evaluate>"))
+    # The given map (protocol map) first: a walk read away from its site's georeference is scored and
+    # started in the map's frame, not in its own (``_core.express_in_map_frame``).
+    given = None
+    map_error: Optional[str] = None
+    if task.site_map_path is not None:
+        try:
+            given = _given_model(task.site_map_path, config, task.config_toml)
+        except Exception as e:
+            map_error = f"opening the site map {task.site_map_path}: {_failure_reason(e)}"
+        if given is not None:
+            rec, _ = express_in_map_frame(given.site_map, rec)
     truth_xy_m = np.asarray(rec.truth_xy_m, dtype=float).reshape(-1, 2)
     run = WalkRun(
         fold.name,
@@ -206,12 +217,8 @@ def _run_task(task: _Task) -> tuple[int, WalkRun]:
     if walk.id in fold.train_ids:  # protocols never produce this; refuse rather than score a leak
         raise ProtocolError(f"fold {fold.name}: test walk {walk.id} is in its own training set")
     site_map = None
-    given = None
     if task.site_map_path is not None:
-        try:
-            given = _given_model(task.site_map_path, config, task.config_toml)
-        except Exception as e:
-            run.map_error = f"opening the site map {task.site_map_path}: {_failure_reason(e)}"
+        run.map_error = map_error
         if given is not None:
             _check_not_in_map(given, walk)
             site_map = given.site_map
