@@ -5,6 +5,7 @@ and the multi-floor IPIN walk against a building map of the other shared IPIN wa
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +51,7 @@ def test_protocol_map_positions_every_walk_against_the_given_map(sample_map):
     assert r["truth_floors"] == [0]
 
 
-def test_a_walk_read_away_from_its_georeference_is_scored_in_the_map_frame(sample_map, tmp_path):
+def test_a_walk_read_away_from_its_georeference_is_scored_in_the_map_frame(sample_map, tmp_path, capsys):
     """Copied out of its dataset, an IPIN log has no `.cal` and takes its first landmark as the origin (about
     23 m from the map's); the map protocol and `locate` re-express its truth in the map's frame, so the run
     and its errors are those of the log read in place."""
@@ -73,6 +74,17 @@ def test_a_walk_read_away_from_its_georeference_is_scored_in_the_map_frame(sampl
     ]
     a, b = (r["strategies"]["dr+wifi"]["overall"] for r in runs)
     assert a["n"] == b["n"] > 0 and b["mean_m"] == pytest.approx(a["mean_m"], abs=1e-6)
+    # locate says what it did, and the run is the one of the log read in place.
+    from indoornav.cli import main
+
+    errors = []
+    for log in (one.walks[0].path, moved):
+        out = tmp_path / f"{len(errors)}.json"
+        assert main(["locate", str(path), str(log), "--strategy", "dr+wifi", "--init", "truth", "--out",
+                     str(tmp_path / f"{len(errors)}.csv"), "--json", str(out)]) == 0
+        errors.append(json.loads(out.read_text())["errors"])
+    assert "re-expressed in the map's frame" in capsys.readouterr().err
+    assert errors[1]["n"] == errors[0]["n"] and errors[1]["mean_m"] == pytest.approx(errors[0]["mean_m"], abs=1e-6)
 
 
 def test_protocol_map_refuses_a_survey_walk_and_a_missing_map(sample_map, tmp_path):
