@@ -60,7 +60,7 @@ impl LocalTangentPlane {
     /// of [`Self::east_north_m`], by Newton's method on it (a few iterations reach well below a millimetre
     /// over a building).
     pub fn lat_lon_deg(&self, east_m: f64, north_m: f64) -> (f64, f64) {
-        // Degrees per metre near the origin, for the first guess and the numerical Jacobian's step.
+        // From the origin; the Jacobian by forward differences of 1e-6 degrees (about 0.1 m).
         let (mut lat, mut lon) = (self.origin_lat_deg, self.origin_lon_deg);
         let h = 1e-6;
         for _ in 0..6 {
