@@ -81,10 +81,14 @@ def test_evaluate_smooth_scores_the_smoother_in_its_own_column(sample_data, tmp_
     # 1.341 m, the smoother 0.793 m (p75 1.626 -> 0.724 m). Moved on purpose 2026-12-21 (causal 1.493 ->
     # 1.341, smoother 0.957 -> 0.793, its p75 0.937 -> 0.724): the WiFi likelihood at the site's scale, the
     # injection's reference read as a particle reads a scan, and the tempering of scans that disagree with
-    # the cloud (docs/algorithms/cold-start.md, "A likelihood at the site's scale").
-    assert s["pf"]["overall"]["mean_m"] == pytest.approx(1.3414, abs=1e-3)
-    assert s["pf-smooth"]["overall"]["mean_m"] == pytest.approx(0.7929, abs=1e-3)
-    assert s["pf-smooth"]["overall"]["p75_m"] == pytest.approx(0.7244, abs=1e-3)
+    # the cloud (docs/algorithms/cold-start.md, "A likelihood at the site's scale"). Moved again 2026-12-21
+    # (causal 1.341 -> 1.559, smoother 0.793 -> 0.606, its p75 0.724 -> 0.743): the survey's compass is read
+    # against the steps' own raw heading, and the IPIN sample's map now has a compass that the start
+    # headings come from (docs/algorithms/cold-start.md, "The site's compass"; four walks: over the 20 walks
+    # of the shared floor the causal mean falls, 2.585 -> 2.471 m).
+    assert s["pf"]["overall"]["mean_m"] == pytest.approx(1.5591, abs=1e-3)
+    assert s["pf-smooth"]["overall"]["mean_m"] == pytest.approx(0.6056, abs=1e-3)
+    assert s["pf-smooth"]["overall"]["p75_m"] == pytest.approx(0.7429, abs=1e-3)
     assert s["pf-smooth"]["overall"]["coverage"] == 1.0
     capsys.readouterr()
     assert main(["evaluate", ds, "--protocol", "loo", "--strategies", "dr", "--smooth"]) != 0

@@ -18,11 +18,14 @@ IPIN_LOGS = "01 Logfiles/01 IPIN2023_T3_TrainingTrials (training)"
 # Trial 52 against the building map of the other 32 shared IPIN walks, --init none (measured 2026-12-20;
 # pf moved on purpose 2026-12-21, mean 3.585 -> 3.223, IPIN score 4.670 -> 3.706, by the WiFi likelihood
 # at the site's scale and the injection's reference read as a particle reads a scan; the tempering of scans
-# that disagree with the cloud leaves both within 0.01 m; docs/algorithms/cold-start.md).
+# that disagree with the cloud leaves both within 0.01 m; docs/algorithms/cold-start.md). Moved again
+# 2026-12-21, mean 3.223 -> 3.305, IPIN score 3.706 -> 3.994: the survey's compass is now read against the
+# steps' own raw heading, so the IPIN building map has a compass and pf's start headings come from it
+# (docs/algorithms/cold-start.md, "The site's compass"); structure 2 does not move.
 H_MEAN_M = 4.986
 H_IPIN_SCORE_M = 7.770
-PF_MEAN_M = 3.223
-PF_IPIN_SCORE_M = 3.706
+PF_MEAN_M = 3.305
+PF_IPIN_SCORE_M = 3.994
 
 
 def _walks(root: Path) -> datasets.Dataset:

@@ -87,17 +87,22 @@ def test_pf_from_the_known_start(ilc_truth, ipin_truth):
     # is tempered (docs/algorithms/cold-start.md, "A likelihood at the site's scale"; 2.3296 / 1.7018 before
     # the tempering): site2-F2 better than structure 2; IPIN level 0 better by p75 in both directions, its
     # mean 3 % above structure 2's.
+    # Moved 2026-12-21 by the survey's compass read against the steps' own raw heading (the particles drawn
+    # from later scans take their headings from it; docs/algorithms/cold-start.md, "The site's compass"):
+    # site2-F2 2.1632 -> 2.1890, p75 2.4938 -> 2.5208, within_95_ellipse 0.9741 -> 0.9793.
     ilc = ilc_truth["strategies"]
     assert ilc[PF]["overall"]["n"] == 193 and ilc[PF]["overall"]["coverage"] == 1.0
-    assert ilc[PF]["overall"]["mean_m"] == pytest.approx(2.1632, abs=TOL_M)
-    assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.4938, abs=TOL_M)
+    assert ilc[PF]["overall"]["mean_m"] == pytest.approx(2.1890, abs=TOL_M)
+    assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.5208, abs=TOL_M)
     assert ilc[PF]["overall"]["mean_m"] < ilc[H]["overall"]["mean_m"]
-    assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9741, abs=1e-3)
+    assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9793, abs=1e-3)
+    # IPIN level 0 with the same compass change: mean 1.4677 -> 1.4797, p75 1.8464 / 1.2972 -> 1.8460 /
+    # 1.2020 (the map of the other IPIN walks now has a compass).
     ipin = ipin_truth["strategies"][PF]["overall"]
-    assert ipin["mean_m"] == pytest.approx(1.4677, abs=TOL_M)
+    assert ipin["mean_m"] == pytest.approx(1.4797, abs=TOL_M)
     p75, p75_h = p75_by_direction(ipin_truth, PF), p75_by_direction(ipin_truth, H)
-    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.8464, abs=TOL_M)
-    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.2972, abs=TOL_M)
+    assert p75["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(1.8460, abs=TOL_M)
+    assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.2020, abs=TOL_M)
     assert all(p75[d] < p75_h[d] for d in p75)
     assert ipin["within_95_ellipse"] == pytest.approx(1.0, abs=1e-3)
 
@@ -129,20 +134,27 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     # tempering 8.3641 / 7.0002 / 0.892 / 0.5366). Before that, 0.748 -> 0.884: the reported covariance mixes in the newest scan's
     # view as far as the cloud explains the scans worse than a cloud at the true place
     # (particle.use_scan_in_covariance; positions unchanged).
-    assert s[PF]["overall"]["mean_m"] == pytest.approx(6.7506, abs=TOL_M)
-    assert s[PF]["overall"]["p75_m"] == pytest.approx(5.7518, abs=TOL_M)
-    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.916, abs=1e-3)
+    # Moved 2026-12-21 by the survey's compass read against the steps' own raw heading (docs/algorithms/
+    # cold-start.md, "The site's compass"): mean 6.7506 -> 7.6667, p75 5.7518 -> 6.2889, within_95_ellipse
+    # 0.916 -> 0.900, settled after 10 s unchanged. Over three seeds the mean is 7.395 -> 7.864 m and the
+    # p75 6.259 -> 6.328 m; the one walk wrong under every seed (5dd3792527) is most of it
+    # (scripts/seed_spread.py).
+    assert s[PF]["overall"]["mean_m"] == pytest.approx(7.6667, abs=TOL_M)
+    assert s[PF]["overall"]["p75_m"] == pytest.approx(6.2889, abs=TOL_M)
+    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.900, abs=1e-3)
     assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5610, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
     # The offline smoother (issue 15, item 5): the same run, every position given the whole walk, and the
     # steps before the filter's first estimate walked back from it (coverage 0.81 -> 0.98).
     # 2026-12-21 (the likelihood at the site's scale, the tempering): mean 6.1806 -> 4.1479, p75 7.6084 ->
-    # 4.9286, within_95_ellipse 0.8940 -> 0.9404.
+    # 4.9286, within_95_ellipse 0.8940 -> 0.9404. With the compass change: mean 4.1479 -> 6.3376, p75
+    # 4.9286 -> 4.7534, within_95_ellipse 0.9404 -> 0.9272 (the walk 5dd3792527 again: its whole lineage is
+    # in the wrong place, so the smoother cannot mend it).
     sm = s[PF_SMOOTH]["overall"]
-    assert sm["mean_m"] == pytest.approx(4.1479, abs=TOL_M)
-    assert sm["p75_m"] == pytest.approx(4.9286, abs=TOL_M)
+    assert sm["mean_m"] == pytest.approx(6.3376, abs=TOL_M)
+    assert sm["p75_m"] == pytest.approx(4.7534, abs=TOL_M)
     # 0.8013 -> 0.8940 before: the smoothed covariance is never below the causal one, which includes the scan.
-    assert sm["within_95_ellipse"] == pytest.approx(0.9404, abs=1e-3)
+    assert sm["within_95_ellipse"] == pytest.approx(0.9272, abs=1e-3)
     assert sm["coverage"] == pytest.approx(0.9805, abs=1e-3)
 
 
@@ -155,18 +167,25 @@ def test_ipin_level_0_cross_device_from_nothing(ipin_none):
     # particle reads a scan, the tempering of scans that disagree with the cloud): p75 3.4770 / 2.5597 ->
     # 3.4093 / 2.5475, mean 2.6879 -> 2.5851, within_95_ellipse 0.9714 -> 0.9464 (0.9036 -> 0.9714 before,
     # by particle.use_scan_in_covariance).
+    # Moved again 2026-12-21 by the survey's compass read against the steps' own raw heading: the map of
+    # the other IPIN walks has a compass now, and the start headings come from it (docs/algorithms/
+    # cold-start.md, "The site's compass"). Mean 2.5851 -> 2.4705, p75 3.4093 / 2.5475 -> 3.8494 / 2.6120,
+    # within_95_ellipse 0.9464 -> 0.9500. This seed's worse direction is worse; over three seeds (configured,
+    # 1, 2) the mean falls on every one (2.633 -> 2.504 m) and the p75s too (worse direction 3.409 / 3.963 /
+    # 3.895 -> 3.849 / 3.430 / 3.829, the other 2.548 / 2.422 / 2.626 -> 2.612 / 2.478 / 2.373).
     pf = p75_by_direction(ipin_none, PF)
-    assert pf["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.4093, abs=TOL_M)
-    assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(2.5475, abs=TOL_M)
+    assert pf["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.8494, abs=TOL_M)
+    assert pf["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(2.6120, abs=TOL_M)
     o = ipin_none["strategies"][PF]["overall"]
-    assert o["mean_m"] == pytest.approx(2.5851, abs=TOL_M) and o["coverage"] == 1.0
-    assert o["within_95_ellipse"] == pytest.approx(0.9464, abs=1e-3)
+    assert o["mean_m"] == pytest.approx(2.4705, abs=TOL_M) and o["coverage"] == 1.0
+    assert o["within_95_ellipse"] == pytest.approx(0.9500, abs=1e-3)
     # The offline smoother: p75 3.4093 / 2.5475 -> 2.4612 / 1.3289 m, mean 2.5851 -> 1.7016 m (2026-12-21;
-    # before 2.9726 / 1.4526, mean 2.0999).
+    # before 2.9726 / 1.4526, mean 2.0999). With the compass: p75 3.0184 / 1.1841, mean 1.5635.
     sm = p75_by_direction(ipin_none, PF_SMOOTH)
-    assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(2.4612, abs=TOL_M)
-    assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.3289, abs=TOL_M)
+    assert sm["samsung SM-A520F -> samsung SM-G930F"] == pytest.approx(3.0184, abs=TOL_M)
+    assert sm["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.1841, abs=TOL_M)
     o = ipin_none["strategies"][PF_SMOOTH]["overall"]
-    assert o["mean_m"] == pytest.approx(1.7016, abs=TOL_M)
-    # 0.9679 -> 0.9571 (2026-12-21); the causal covariance it never goes below includes the scan.
-    assert o["within_95_ellipse"] == pytest.approx(0.9571, abs=1e-3)
+    assert o["mean_m"] == pytest.approx(1.5635, abs=TOL_M)
+    # 0.9679 -> 0.9571 (2026-12-21) -> 0.9607 (the compass); the causal covariance it never goes below
+    # includes the scan.
+    assert o["within_95_ellipse"] == pytest.approx(0.9607, abs=1e-3)

@@ -74,7 +74,7 @@ def test_on_the_shipped_sample_the_first_seed_is_the_ordinary_run_and_others_dif
     assert not out.with_name(out.name + ".tmp").exists()
     first, second = (run["pf"] for run in r["runs"])
     # The configured seed gives the figure pinned for the ordinary run (tests/test_cold_start.py).
-    assert first["mean_m"] == pytest.approx(1.3414, abs=1e-3)
+    assert first["mean_m"] == pytest.approx(1.5591, abs=1e-3)
     # Another seed draws other particles: another figure, the same coverage.
     assert second["mean_m"] != first["mean_m"] and second["coverage"] == first["coverage"]
     s = r["summary"]["pf"]["mean_m"]

@@ -100,10 +100,19 @@ pub fn pdr_steps(
 
 /// The steps of a survey walk as the site's compass sees them (`magnetic::heading`): each step's raw walking
 /// heading, the circular mean over the magnetometer readings of the step of where the field points in the
-/// attitude track's frame (the track's heading minus the compass heading of the device), and the mean total
-/// field. The survey's raw heading is the heading of `q_nav_device` itself, so that direction is the
-/// levelled field's.
+/// frame of that raw heading (the raw heading at the reading minus the compass heading of the device), and
+/// the mean total field.
+///
+/// The raw heading is the one the steps carry ([`pdr_steps`]: the attitude's rotation about the vertical,
+/// integrated), read at each reading's time, as the engine reads its own raw heading at each reading
+/// (`fusion::frontend`). It is not the heading of the device's forward axis (`frames::heading_rad`): the
+/// two part whenever the phone's tilt changes, by an amount that builds up over a walk. Mixing them gave a
+/// different rotation for every IPIN walk (their phones are held tilted and sway): -166 to +146 deg where
+/// the walks' truth agrees within about 15 deg.
 pub fn compass_steps(rec: &Recording, track: &AttitudeTrack, steps: &[SurveyStep]) -> Vec<CompassStep> {
+    let t: Vec<f64> = track.epochs.iter().map(|e| e.t_s).collect();
+    let q: Vec<[f64; 4]> = track.epochs.iter().map(|e| e.q_nav_device).collect();
+    let raw = HeadingTrack::from_quaternions(&t, &q);
     let m = &rec.mag_ut;
     let mut out = Vec::with_capacity(steps.len());
     let mut j = 0;
@@ -117,9 +126,9 @@ pub fn compass_steps(rec: &Recording, track: &AttitudeTrack, steps: &[SurveyStep
         let (mut sd, mut cd, mut b, mut n) = (0.0, 0.0, 0.0, 0usize);
         let mut k = j;
         while k < m.t_s.len() && m.t_s[k] <= s.t_s {
-            if let Some(q) = track.q_nav_device_at(m.t_s[k], 0.5) {
+            if let (Some(q), Some(psi)) = (track.q_nav_device_at(m.t_s[k], 0.5), raw.at(m.t_s[k])) {
                 if let Some(dev) = device_heading_from_field_rad(q, m.xyz[k]) {
-                    let d = crate::frames::heading_rad(&crate::frames::quat_from_wxyz(q)) - dev;
+                    let d = psi - dev;
                     sd += d.sin();
                     cd += d.cos();
                     let v = m.xyz[k];
