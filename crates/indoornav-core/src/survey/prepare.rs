@@ -107,7 +107,7 @@ pub fn pdr_steps(
 /// integrated), read at each reading's time, as the engine reads its own raw heading at each reading
 /// (`fusion::frontend`). It is not the heading of the device's forward axis (`frames::heading_rad`): the
 /// two part whenever the phone's tilt changes, by an amount that builds up over a walk. Mixing them gave a
-/// different rotation for every IPIN walk (their phones are held tilted and sway): -166 to +146 deg where
+/// different rotation for every IPIN walk (their phones are held tilted and sway): -165 to +146 deg where
 /// the walks' truth agrees within about 15 deg.
 pub fn compass_steps(rec: &Recording, track: &AttitudeTrack, steps: &[SurveyStep]) -> Vec<CompassStep> {
     let t: Vec<f64> = track.epochs.iter().map(|e| e.t_s).collect();
