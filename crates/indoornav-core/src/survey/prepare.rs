@@ -76,9 +76,24 @@ pub fn pdr_steps(
     config: &Config,
     model: Option<&StepModel>,
 ) -> Vec<SurveyStep> {
+    pdr_steps_along(rec, &raw_heading_track(track), config, model)
+}
+
+/// The raw heading of an attitude track: its rotation about the vertical, integrated
+/// (`HeadingTrack::from_quaternions`). The survey's steps and its compass both read this one track.
+pub fn raw_heading_track(track: &AttitudeTrack) -> HeadingTrack {
     let t: Vec<f64> = track.epochs.iter().map(|e| e.t_s).collect();
     let q: Vec<[f64; 4]> = track.epochs.iter().map(|e| e.q_nav_device).collect();
-    let heading = HeadingTrack::from_quaternions(&t, &q);
+    HeadingTrack::from_quaternions(&t, &q)
+}
+
+/// [`pdr_steps`] on a raw heading track already built ([`raw_heading_track`]).
+pub fn pdr_steps_along(
+    rec: &Recording,
+    heading: &HeadingTrack,
+    config: &Config,
+    model: Option<&StepModel>,
+) -> Vec<SurveyStep> {
     let model = model.cloned().unwrap_or_else(|| StepModel::default_weinberg(&config.pdr));
     let mut stream = PdrStream::new(&config.pdr, model);
     let mut steps = Vec::new();
@@ -109,10 +124,13 @@ pub fn pdr_steps(
 /// two part whenever the phone's tilt changes, by an amount that builds up over a walk. Mixing them gave a
 /// different rotation for every IPIN walk (their phones are held tilted and sway): -165 to +146 deg where
 /// the walks' truth agrees within about 15 deg.
-pub fn compass_steps(rec: &Recording, track: &AttitudeTrack, steps: &[SurveyStep]) -> Vec<CompassStep> {
-    let t: Vec<f64> = track.epochs.iter().map(|e| e.t_s).collect();
-    let q: Vec<[f64; 4]> = track.epochs.iter().map(|e| e.q_nav_device).collect();
-    let raw = HeadingTrack::from_quaternions(&t, &q);
+/// `raw` is [`raw_heading_track`] of `track`, the track the steps were detected on.
+pub fn compass_steps(
+    rec: &Recording,
+    track: &AttitudeTrack,
+    raw: &HeadingTrack,
+    steps: &[SurveyStep],
+) -> Vec<CompassStep> {
     let m = &rec.mag_ut;
     let mut out = Vec::with_capacity(steps.len());
     let mut j = 0;
@@ -163,7 +181,8 @@ pub fn survey_recording(rec: &Recording, config: &Config, model: Option<&StepMod
         ));
     }
     let track = survey_attitude(rec, config)?;
-    let steps = pdr_steps(rec, &track, config, model);
+    let raw_heading = raw_heading_track(&track);
+    let steps = pdr_steps_along(rec, &raw_heading, config, model);
     let (mag, mag_stats) = if rec.mag_ut.is_empty() {
         (None, MagSeriesStats::default())
     } else {
@@ -171,7 +190,7 @@ pub fn survey_recording(rec: &Recording, config: &Config, model: Option<&StepMod
         (Some(m), st)
     };
     let mut w = survey_walk(rec, &steps, mag.as_ref(), config)?;
-    w.compass = compass_steps(rec, &track, &steps);
+    w.compass = compass_steps(rec, &track, &raw_heading, &steps);
     if !w.floor_transitions.is_empty() && !rec.pressure_hpa.t_s.is_empty() {
         // The barometer over each floor change: the detected change between the two truth points.
         let step_t_s: Vec<f64> = steps.iter().map(|s| s.t_s).collect();
