@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,10 @@ import pytest
 
 from indoornav import _core, datasets, io, survey
 from indoornav.evaluate import ProtocolError, evaluate, to_json
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+
+import floor_wifi_coverage  # noqa: E402
 
 IPIN_LOGS = "01 Logfiles/01 IPIN2023_T3_TrainingTrials (training)"
 # Trial 52 against the building map of the other 32 shared IPIN walks, --init none (measured 2026-12-20;
@@ -202,7 +207,8 @@ SITE2_FLOORS = (
 
 def test_the_floor_from_wifi_inside_the_site2_building_map(shared_data):
     logs = [p for rel in SITE2_FLOORS for p in sorted((shared_data / rel / "path_data_files").iterdir())]
-    checks = _core.survey_floor_check(survey.build_site_map(logs))
+    site = survey.build_site_map(logs)
+    checks = _core.survey_floor_check(site)
     assert len(checks) == 188
     # Measured (scripts/floors_from_wifi.py --buildings site2): tracked share of scans on the right floor per
     # floor (0-3 = F1-F4), and the walk votes. The thinly surveyed upper floors are where WiFi alone fails.
@@ -212,6 +218,16 @@ def test_the_floor_from_wifi_inside_the_site2_building_map(shared_data):
         tracked[f] = sum(c["tracked_hits"] for c in cs) / sum(c["scans"] for c in cs)
     assert tracked == pytest.approx({0: 0.985, 1: 0.909, 2: 0.842, 3: 0.586}, abs=2e-3)
     assert sum(c["walk_floor"] == c["floor"] for c in checks) == 177
+    # Where it fails (scripts/floor_wifi_coverage.py --buildings site2): the best-RP rule by the distance from
+    # the scan to the nearest RP of its own floor in another walk. Within 6 m of the floor's other survey
+    # scans 98 % are right, on every floor; F4's misses are the scans its other walks never came near.
+    rows = {r["floor"]: r for r in floor_wifi_coverage.rows_of("site2", floor_wifi_coverage.scan_checks(site))}
+    f4 = [(b["scans"], b["hit"]) for b in rows[3]["bins"]]
+    assert [n for n, _ in f4] == [133, 47, 169, 57]
+    assert [h for _, h in f4] == pytest.approx([0.985, 0.681, 0.533, 0.140], abs=1e-3)
+    near = rows["all"]["bins"][0]
+    assert near["scans"] == 1916 and near["hit"] == pytest.approx(0.980, abs=1e-3)
+    assert all(r["bins"][0]["hit"] >= 0.97 for r in rows.values())
 
 
 def test_pf_from_nothing_in_the_site2_building_leave_one_walk_out(shared_data, tmp_path):
