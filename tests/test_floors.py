@@ -228,6 +228,13 @@ def test_the_floor_from_wifi_inside_the_site2_building_map(shared_data):
     near = rows["all"]["bins"][0]
     assert near["scans"] == 1916 and near["hit"] == pytest.approx(0.980, abs=1e-3)
     assert all(r["bins"][0]["hit"] >= 0.97 for r in rows.values())
+    # And the rule knows when it is unsure: scans whose best floor beats the second by over 2 dB are right
+    # on every floor (98 % on F4), the errors sit in the scans with a margin under 1 dB.
+    sure = [(b["scans"], b["hit"]) for b in (rows[3]["margin_bins"][2], rows["all"]["margin_bins"][2])]
+    assert [n for n, _ in sure] == [155, 1794]
+    assert [h for _, h in sure] == pytest.approx([0.981, 0.997], abs=1e-3)
+    unsure = rows["all"]["margin_bins"][0]
+    assert unsure["scans"] == 422 and unsure["hit"] == pytest.approx(0.472, abs=1e-3)
 
 
 def test_pf_from_nothing_in_the_site2_building_leave_one_walk_out(shared_data, tmp_path):
