@@ -19,7 +19,6 @@ is cached (site2 takes about a minute to survey, site1 about two).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -28,8 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from floor_wifi_variants import MISSING_DBM, best_per_floor, dense  # noqa: E402
-from floors_from_wifi import building_map  # noqa: E402
-from wifi_floor_common import default_data_root  # noqa: E402
+from floors_from_wifi import add_building_options, building_maps, write_json  # noqa: E402
 
 #: Distance bins, metres: [lo, hi).
 BINS_M = ((0.0, 6.0), (6.0, 10.0), (10.0, 20.0), (20.0, float("inf")))
@@ -68,14 +66,15 @@ def scan_checks(site) -> np.ndarray:
     return out
 
 
-def binned(checks: np.ndarray, on: np.ndarray, column: int, bins) -> list[dict]:
+def binned(checks: np.ndarray, on: np.ndarray, column: int, bins, unit: str) -> list[dict]:
+    """Scans and share right per bin of ``column``; the bin ends are keyed with their unit (``from_m``)."""
     out = []
     for lo, hi in bins:
         m = on & (checks[:, column] >= lo) & (checks[:, column] < hi)
         n = int(m.sum())
         # JSON has no infinity: an open bin's upper end is null.
         to = None if hi == float("inf") else hi
-        out.append({"from": lo, "to": to, "scans": n, "hit": float(checks[m, 1].mean()) if n else None})
+        out.append({f"from_{unit}": lo, f"to_{unit}": to, "scans": n, "hit": float(checks[m, 1].mean()) if n else None})
     return out
 
 
@@ -89,8 +88,8 @@ def rows_of(name: str, checks: np.ndarray) -> list[dict]:
                 "floor": "all" if f is None else f,
                 "scans": int(on.sum()),
                 "hit": float(checks[on, 1].mean()),
-                "bins": binned(checks, on, 2, BINS_M),
-                "margin_bins": binned(checks, on, 3, MARGIN_BINS_DB),
+                "bins": binned(checks, on, 2, BINS_M, "m"),
+                "margin_bins": binned(checks, on, 3, MARGIN_BINS_DB, "db"),
             }
         )
     return rows
@@ -110,25 +109,17 @@ def print_table(rows: list[dict], key: str, bins, unit: str) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--buildings", default="site1,site2,ipin")
-    ap.add_argument("--data", type=Path, default=None)
-    ap.add_argument("--cache", type=Path, default=Path("out/floors"))
-    ap.add_argument("--json", type=Path, default=None)
+    add_building_options(ap)
     args = ap.parse_args()
-    root = args.data or default_data_root()
     rows = []
-    for name in args.buildings.split(","):
-        site = building_map(name, root, args.cache)
-        if site is not None:
-            rows += rows_of(name, scan_checks(site))
+    for name, site in building_maps(args):
+        rows += rows_of(name, scan_checks(site))
     print("By the distance to the nearest RP of the scan's floor in another walk:")
     print_table(rows, "bins", BINS_M, "m")
     print("\nBy the margin of the best floor over the second (best RP each, RMS):")
     print_table(rows, "margin_bins", MARGIN_BINS_DB, "dB")
     if args.json:
-        tmp = args.json.with_suffix(args.json.suffix + ".tmp")
-        tmp.write_text(json.dumps(rows, indent=1) + "\n")
-        tmp.replace(args.json)
+        write_json(args.json, rows)
     return 0
 
 

@@ -36,8 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from floors_from_wifi import building_map  # noqa: E402
-from wifi_floor_common import default_data_root  # noqa: E402
+from floors_from_wifi import add_building_options, building_maps  # noqa: E402
 
 MISSING_DBM = -100.0
 STRONG_DBM = (-80.0, -75.0, -70.0)
@@ -141,16 +140,11 @@ def run(name: str, site, sigma_db: float) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--buildings", default="site1,site2,ipin")
+    add_building_options(ap, json_out=False)
     ap.add_argument("--sigma-db", type=float, default=2.0)
-    ap.add_argument("--data", type=Path, default=None)
-    ap.add_argument("--cache", type=Path, default=Path("out/floors"))
     args = ap.parse_args()
-    root = args.data or default_data_root()
-    for name in args.buildings.split(","):
-        site = building_map(name, root, args.cache)
-        if site is not None:
-            run(name, site, args.sigma_db)
+    for name, site in building_maps(args):
+        run(name, site, args.sigma_db)
     return 0
 
 

@@ -22,6 +22,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Iterator
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -64,6 +65,33 @@ def building_map(name: str, root: Path, cache: Path):
     return site
 
 
+def add_building_options(ap: argparse.ArgumentParser, json_out: bool = True) -> None:
+    """The options every building-floor script shares: which buildings, where the data and the map cache
+    are, and (``json_out``) where to write the rows as JSON."""
+    ap.add_argument("--buildings", default="site1,site2,ipin")
+    ap.add_argument("--data", type=Path, default=None)
+    ap.add_argument("--cache", type=Path, default=Path("out/floors"))
+    if json_out:
+        ap.add_argument("--json", type=Path, default=None)
+
+
+def building_maps(args: argparse.Namespace) -> Iterator[tuple[str, object]]:
+    """(name, site map) of each building in ``args.buildings`` whose data is there (the rest are skipped
+    with a message by ``building_map``)."""
+    root = args.data or default_data_root()
+    for name in args.buildings.split(","):
+        site = building_map(name, root, args.cache)
+        if site is not None:
+            yield name, site
+
+
+def write_json(path: Path, rows: list[dict]) -> None:
+    """The rows as JSON, written whole or not at all (a temporary file beside it, then renamed)."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(rows, indent=1) + "\n")
+    tmp.replace(path)
+
+
 def rows_of(name: str, checks: list[dict]) -> list[dict]:
     rows = []
     for floor in sorted({c["floor"] for c in checks}) + [None]:
@@ -85,17 +113,10 @@ def rows_of(name: str, checks: list[dict]) -> list[dict]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--buildings", default="site1,site2,ipin")
-    ap.add_argument("--data", type=Path, default=None)
-    ap.add_argument("--cache", type=Path, default=Path("out/floors"))
-    ap.add_argument("--json", type=Path, default=None)
+    add_building_options(ap)
     args = ap.parse_args()
-    root = args.data or default_data_root()
     rows = []
-    for name in args.buildings.split(","):
-        site = building_map(name, root, args.cache)
-        if site is None:
-            continue
+    for name, site in building_maps(args):
         rows += rows_of(name, _core.survey_floor_check(site))
     pct = lambda v: "-" if v is None else f"{100 * v:.1f} %"  # noqa: E731
     print("| building | floor | walks | scans | single scan | tracked | walk vote |")
@@ -106,7 +127,7 @@ def main() -> int:
             f"{pct(r['tracked_hit'])} | {pct(r['walk_vote_hit'])} |"
         )
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=1) + "\n")
+        write_json(args.json, rows)
     return 0
 
 

@@ -220,7 +220,7 @@ def test_the_floor_from_wifi_inside_the_site2_building_map(shared_data):
     assert sum(c["walk_floor"] == c["floor"] for c in checks) == 177
     # Where it fails (scripts/floor_wifi_coverage.py --buildings site2): the best-RP rule by the distance from
     # the scan to the nearest RP of its own floor in another walk. Within 6 m of the floor's other survey
-    # scans 98 % are right, on every floor; F4's misses are the scans its other walks never came near.
+    # scans 97 % or more are right, on every floor; F4's misses are the scans its other walks never came near.
     rows = {r["floor"]: r for r in floor_wifi_coverage.rows_of("site2", floor_wifi_coverage.scan_checks(site))}
     f4 = [(b["scans"], b["hit"]) for b in rows[3]["bins"]]
     assert [n for n, _ in f4] == [133, 47, 169, 57]
