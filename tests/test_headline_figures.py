@@ -90,12 +90,16 @@ def test_pf_from_the_known_start(ilc_truth, ipin_truth):
     # Moved 2026-12-21 by the survey's compass read against the steps' own raw heading (the particles drawn
     # from later scans take their headings from it; docs/algorithms/cold-start.md, "The site's compass"):
     # site2-F2 2.1632 -> 2.1890, p75 2.4938 -> 2.5208, within_95_ellipse 0.9741 -> 0.9793.
+    # Moved 2026-12-21 by the unmapped likelihood that follows the scan's best match
+    # (particle.use_match_quality_for_unmapped; docs/algorithms/cold-start.md, "An unmapped place as likely
+    # as the scan's match says"): mean 2.1890 -> 2.1190, p75 2.5208 -> 2.6200, within_95_ellipse 0.9793 ->
+    # 0.9896. IPIN level 0 does not move: its survey has no unmapped scans.
     ilc = ilc_truth["strategies"]
     assert ilc[PF]["overall"]["n"] == 193 and ilc[PF]["overall"]["coverage"] == 1.0
-    assert ilc[PF]["overall"]["mean_m"] == pytest.approx(2.1890, abs=TOL_M)
-    assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.5208, abs=TOL_M)
+    assert ilc[PF]["overall"]["mean_m"] == pytest.approx(2.1190, abs=TOL_M)
+    assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.6200, abs=TOL_M)
     assert ilc[PF]["overall"]["mean_m"] < ilc[H]["overall"]["mean_m"]
-    assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9793, abs=1e-3)
+    assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9896, abs=1e-3)
     # IPIN level 0 with the same compass change: mean 1.4677 -> 1.4797, p75 1.8464 / 1.2972 -> 1.8460 /
     # 1.2020 (the map of the other IPIN walks now has a compass).
     ipin = ipin_truth["strategies"][PF]["overall"]
@@ -139,22 +143,27 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     # 0.916 -> 0.900, settled after 10 s unchanged. Over three seeds the mean is 7.395 -> 7.864 m and the
     # p75 6.259 -> 6.328 m; the one walk wrong under every seed (5dd3792527) is most of it
     # (scripts/seed_spread.py).
-    assert s[PF]["overall"]["mean_m"] == pytest.approx(7.6667, abs=TOL_M)
-    assert s[PF]["overall"]["p75_m"] == pytest.approx(6.2889, abs=TOL_M)
-    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.900, abs=1e-3)
-    assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5610, abs=1e-3)
+    # Moved 2026-12-21 by the unmapped likelihood that follows the scan's best match (a scan that matches
+    # every RP poorly was likely taken off the survey; docs/algorithms/cold-start.md): mean 7.6667 -> 6.6455,
+    # p75 6.2889 -> 5.5995, within_95_ellipse 0.900 -> 0.916, settled after 10 s 0.5610 -> 0.5122. Over
+    # three seeds the mean is 7.864 -> 7.229 m, the p75 6.328 -> 5.912 m; 5dd3792527 80.2 -> 65.9 m.
+    assert s[PF]["overall"]["mean_m"] == pytest.approx(6.6455, abs=TOL_M)
+    assert s[PF]["overall"]["p75_m"] == pytest.approx(5.5995, abs=TOL_M)
+    assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.916, abs=1e-3)
+    assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5122, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
     # The offline smoother (issue 15, item 5): the same run, every position given the whole walk, and the
     # steps before the filter's first estimate walked back from it (coverage 0.81 -> 0.98).
     # 2026-12-21 (the likelihood at the site's scale, the tempering): mean 6.1806 -> 4.1479, p75 7.6084 ->
     # 4.9286, within_95_ellipse 0.8940 -> 0.9404. With the compass change: mean 4.1479 -> 6.3376, p75
     # 4.9286 -> 4.7534, within_95_ellipse 0.9404 -> 0.9272 (the walk 5dd3792527 again: its whole lineage is
-    # in the wrong place, so the smoother cannot mend it).
+    # in the wrong place, so the smoother cannot mend it). With the unmapped likelihood that follows the
+    # match: mean 6.3376 -> 4.7927, p75 4.7534 -> 5.1683, within_95_ellipse 0.9272 -> 0.9470.
     sm = s[PF_SMOOTH]["overall"]
-    assert sm["mean_m"] == pytest.approx(6.3376, abs=TOL_M)
-    assert sm["p75_m"] == pytest.approx(4.7534, abs=TOL_M)
+    assert sm["mean_m"] == pytest.approx(4.7927, abs=TOL_M)
+    assert sm["p75_m"] == pytest.approx(5.1683, abs=TOL_M)
     # 0.8013 -> 0.8940 before: the smoothed covariance is never below the causal one, which includes the scan.
-    assert sm["within_95_ellipse"] == pytest.approx(0.9272, abs=1e-3)
+    assert sm["within_95_ellipse"] == pytest.approx(0.9470, abs=1e-3)
     assert sm["coverage"] == pytest.approx(0.9805, abs=1e-3)
 
 

@@ -18,7 +18,9 @@
 //!   width; every other RP gets zero. A particle reads a Gaussian kernel average of the RPs within
 //!   the site's kernel radius of it (twice the median error of the survey's own best matches, at least
 //!   `wifi_rp_radius_m`), with `wifi_unmapped_ratio` entering at the kernel's weight at the radius (so an
-//!   unmapped place is neither confirmed nor refuted), and never less than an outlier floor.
+//!   unmapped place is neither confirmed nor refuted), and never less than an outlier floor. The unmapped
+//!   value follows the scan's best match (`use_match_quality_for_unmapped`): the survey says how much
+//!   likelier a scan that matches that well is off the surveyed paths than on them.
 //!   While the cloud explains the scans worse than a cloud at the true place does, each scan's likelihood is
 //!   tempered (a run of scans that err alike is not as many independent measurements).
 //! - Magnetic likelihood: a mixture over the matcher's candidates inside the cloud's area, each weighted by
@@ -42,7 +44,7 @@ use crate::random::Rng;
 use crate::units::{deg_to_rad, wrap_pi};
 use crate::validate::{check_count, check_range};
 use crate::walkable::{Cell, WalkableSpace};
-use crate::wifi::calibration::{kernel_edge_weight, kernel_weight, LikelihoodReading};
+use crate::wifi::calibration::{best_distance_db, kernel_edge_weight, kernel_weight, LikelihoodReading};
 use crate::wifi::RadioMap;
 
 /// `[particle]`: the particle filter of structure 3.
@@ -81,6 +83,9 @@ pub struct ParticleConfig {
     pub wifi_rp_radius_m: f64,
     /// WiFi: likelihood (relative to the best place's) of a particle with no RP within the radius.
     pub wifi_unmapped_ratio: f64,
+    /// WiFi: that likelihood follows how well the scan matches its best RP, by the odds the site's survey
+    /// gives (`wifi::calibration`): a scan that matches everything poorly was likely taken off the survey.
+    pub use_match_quality_for_unmapped: bool,
     /// WiFi: the likelihood never falls below this share of its peak (an outlier scan cannot kill the
     /// truth).
     pub wifi_outlier_ratio: f64,
@@ -162,6 +167,7 @@ impl ParticleConfig {
             unmapped_ratio: self.wifi_unmapped_ratio,
             candidates_count: self.wifi_candidates_count,
             min_sigma_db: self.wifi_min_rms_sigma_db,
+            use_match_quality: self.use_match_quality_for_unmapped,
         }
     }
 }
@@ -179,6 +185,9 @@ pub struct WifiStartInput<'a> {
     pub rms_sigma_db: f64,
     /// Radius of the kernel a particle reads the RPs' likelihoods with, m (the site's calibration).
     pub rp_radius_m: f64,
+    /// Likelihood of a place with no RP within the radius, relative to the best match (the site's
+    /// calibration for this scan's match quality, else `particle.wifi_unmapped_ratio`).
+    pub unmapped_ratio: f64,
     /// Mean likelihood a cloud at the true place sees (the site's calibration): the reference that tells
     /// a lost cloud.
     pub expected_likelihood: f64,
@@ -199,7 +208,7 @@ pub struct WifiStartInput<'a> {
 impl WifiStartInput<'_> {
     /// The best (smallest) distance, dB (infinite without RPs).
     fn best_db(&self) -> f64 {
-        self.rms_db.iter().copied().filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min)
+        best_distance_db(self.rms_db)
     }
 
     /// The likelihood of each RP relative to the best one.
@@ -727,7 +736,7 @@ impl ParticleFilter {
         if weights.iter().sum::<f64>().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
-        let (radius, unmapped) = (start.rp_radius_m.max(self.cfg.wifi_rp_radius_m), self.cfg.wifi_unmapped_ratio);
+        let (radius, unmapped) = (start.rp_radius_m.max(self.cfg.wifi_rp_radius_m), start.unmapped_ratio);
         // A kernel average of the RPs' likelihoods around the particle (Gaussian in distance, sigma half the
         // radius): one RP's fingerprint is noisy, its neighbours' together much less so. The unmapped value
         // enters with the kernel's weight at the radius, so the likelihood fades to it towards the edge of
@@ -1063,6 +1072,7 @@ mod tests {
             rms_db: rms,
             rms_sigma_db: 2.5,
             rp_radius_m: 4.0,
+            unmapped_ratio: 0.135,
             expected_likelihood: 0.75,
             heading: None,
             floor: 0,

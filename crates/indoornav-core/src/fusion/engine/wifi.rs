@@ -14,6 +14,14 @@ use crate::qc::{Level2, Reason};
 use crate::trajectory::{Epoch, EpochKind, FixRecord};
 use crate::wifi::{FixPosition, WifiFix};
 
+/// The WiFi likelihood the particle filter weighs a scan with (`Engine::likelihood_shape`).
+struct LikelihoodShape {
+    rms_sigma_db: f64,
+    expected_likelihood: f64,
+    rp_radius_m: f64,
+    unmapped_ratio: f64,
+}
+
 impl Engine {
     pub(super) fn on_wifi(&mut self, t_s: f64, scan: &[(u32, f64)]) {
         self.last_wifi_scan_s = t_s;
@@ -54,7 +62,7 @@ impl Engine {
         }
         let Some(loc) = self.wifi.as_mut() else { return };
         loc.distances_to_rps(self.map.radio(), &mut self.rp_rms_db);
-        let sigma_db = self.likelihood_shape().0;
+        let sigma_db = self.likelihood_shape().rms_sigma_db;
         crate::floor::wifi::scan_floor_likelihoods(
             self.map.radio(),
             &self.rp_rms_db,
@@ -116,14 +124,27 @@ impl Engine {
         Some((self.front.raw_heading_rad() + cal.offset_rad(r.d_rad), cal.walk_sigma_rad.max(min)))
     }
 
-    /// The WiFi likelihood on this site (its calibration, else that of a half-normal spread over a fully
-    /// mapped floor with the configured kernel): the width in dB (never below the configured floor), the
-    /// mean likelihood a cloud at the true place sees, and the kernel radius a particle reads it with, m.
-    fn likelihood_shape(&self) -> (f64, f64, f64) {
+    /// The WiFi likelihood on this site for the current scan (its calibration, else that of a half-normal
+    /// spread over a fully mapped floor with the configured kernel): the width in dB (never below the
+    /// configured floor), the mean likelihood a cloud at the true place sees, the kernel radius a particle
+    /// reads it with, m, and the likelihood of an unmapped place for this scan's best match.
+    fn likelihood_shape(&self) -> LikelihoodShape {
         let p = &self.cfg.particle;
-        self.map.likelihood_calibration().map_or((p.wifi_min_rms_sigma_db, 0.75, p.wifi_rp_radius_m), |c| {
-            (c.rms_sigma_db.max(p.wifi_min_rms_sigma_db), c.true_place_likelihood_mean, c.rp_radius_m)
-        })
+        let best_db = crate::wifi::calibration::best_distance_db(&self.rp_rms_db);
+        self.map.likelihood_calibration().map_or(
+            LikelihoodShape {
+                rms_sigma_db: p.wifi_min_rms_sigma_db,
+                expected_likelihood: 0.75,
+                rp_radius_m: p.wifi_rp_radius_m,
+                unmapped_ratio: p.wifi_unmapped_ratio,
+            },
+            |c| LikelihoodShape {
+                rms_sigma_db: c.rms_sigma_db.max(p.wifi_min_rms_sigma_db),
+                expected_likelihood: c.true_place_likelihood_mean,
+                rp_radius_m: c.rp_radius_m,
+                unmapped_ratio: c.unmapped_ratio(&p.likelihood_reading(), best_db),
+            },
+        )
     }
 
     /// The scan's distances to every RP, when it is usable.
@@ -150,14 +171,15 @@ impl Engine {
         }
         let heading = self.compass_heading(t_s);
         let floor = self.tracked_floor().or(fix.position.map(|p| p.floor)).unwrap_or(self.floor);
-        let (rms_sigma_db, expected_likelihood, rp_radius_m) = self.likelihood_shape();
+        let shape = self.likelihood_shape();
         let input = WifiStartInput {
             t_s,
             radio: self.map.radio(),
             rms_db: &self.rp_rms_db,
-            rms_sigma_db,
-            rp_radius_m,
-            expected_likelihood,
+            rms_sigma_db: shape.rms_sigma_db,
+            rp_radius_m: shape.rp_radius_m,
+            unmapped_ratio: shape.unmapped_ratio,
+            expected_likelihood: shape.expected_likelihood,
             heading,
             floor,
             tracked_floor: self.tracked_floor(),
@@ -200,14 +222,15 @@ impl Engine {
             return true;
         }
         let heading = self.compass_heading(t_s);
-        let (rms_sigma_db, expected_likelihood, rp_radius_m) = self.likelihood_shape();
+        let shape = self.likelihood_shape();
         let input = WifiStartInput {
             t_s,
             radio: self.map.radio(),
             rms_db: &self.rp_rms_db,
-            rms_sigma_db,
-            rp_radius_m,
-            expected_likelihood,
+            rms_sigma_db: shape.rms_sigma_db,
+            rp_radius_m: shape.rp_radius_m,
+            unmapped_ratio: shape.unmapped_ratio,
+            expected_likelihood: shape.expected_likelihood,
             heading,
             floor: self.floor,
             tracked_floor: self.tracked_floor(),
