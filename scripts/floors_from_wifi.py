@@ -85,10 +85,11 @@ def building_maps(args: argparse.Namespace) -> Iterator[tuple[str, object]]:
             yield name, site
 
 
-def write_json(path: Path, rows: list[dict]) -> None:
-    """The rows as JSON, written whole or not at all (a temporary file beside it, then renamed)."""
+def write_json(path: Path, result: object) -> None:
+    """The result (rows, or a mapping of them) as JSON, written whole or not at all (a temporary file beside
+    it, then renamed)."""
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(rows, indent=1) + "\n")
+    tmp.write_text(json.dumps(result, indent=1) + "\n")
     tmp.replace(path)
 
 

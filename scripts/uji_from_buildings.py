@@ -24,7 +24,6 @@ per building and floor (rows of the true building and floor).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -33,8 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from floors_from_wifi import building_map  # noqa: E402
-from wifi_floor_common import default_data_root  # noqa: E402
+from floors_from_wifi import add_building_options, building_maps, write_json  # noqa: E402
 
 from indoornav import wifi  # noqa: E402
 
@@ -93,21 +91,15 @@ def scores(test: wifi.UjiTable, fx: dict, names: list[str]) -> list[dict]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--buildings", default="site1,site2,ipin")
+    add_building_options(ap)
     ap.add_argument("--test-every", type=int, default=4)
     ap.add_argument("--methods", default="wifi")
-    ap.add_argument("--data", type=Path, default=None)
-    ap.add_argument("--cache", type=Path, default=Path("out/floors"))
     ap.add_argument("--tables", type=Path, default=Path("out/uji"))
-    ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
-    root = args.data or default_data_root()
     names, maps = [], []
-    for name in args.buildings.split(","):
-        site = building_map(name, root, args.cache)
-        if site is not None:
-            names.append(name)
-            maps.append(site)
+    for name, site in building_maps(args):
+        names.append(name)
+        maps.append(site)
     if not maps:
         print("no building could be surveyed", file=sys.stderr)
         return 1
@@ -132,7 +124,7 @@ def main() -> int:
     if args.json:
         clean = {m: [{k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()} for r in rows]
                  for m, rows in results.items()}
-        args.json.write_text(json.dumps(clean, indent=1) + "\n")
+        write_json(args.json, clean)
     return 0
 
 
