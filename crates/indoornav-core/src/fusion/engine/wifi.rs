@@ -19,7 +19,6 @@ struct LikelihoodShape {
     rms_sigma_db: f64,
     expected_likelihood: f64,
     rp_radius_m: f64,
-    unmapped_ratio: f64,
 }
 
 impl Engine {
@@ -124,27 +123,32 @@ impl Engine {
         Some((self.front.raw_heading_rad() + cal.offset_rad(r.d_rad), cal.walk_sigma_rad.max(min)))
     }
 
-    /// The WiFi likelihood on this site for the current scan (its calibration, else that of a half-normal
-    /// spread over a fully mapped floor with the configured kernel): the width in dB (never below the
-    /// configured floor), the mean likelihood a cloud at the true place sees, the kernel radius a particle
-    /// reads it with, m, and the likelihood of an unmapped place for this scan's best match.
+    /// The WiFi likelihood on this site (its calibration, else that of a half-normal spread over a fully
+    /// mapped floor with the configured kernel): the width in dB (never below the configured floor), the
+    /// mean likelihood a cloud at the true place sees, and the kernel radius a particle reads it with, m.
     fn likelihood_shape(&self) -> LikelihoodShape {
         let p = &self.cfg.particle;
-        let best_db = crate::wifi::calibration::best_distance_db(&self.rp_rms_db);
         self.map.likelihood_calibration().map_or(
             LikelihoodShape {
                 rms_sigma_db: p.wifi_min_rms_sigma_db,
                 expected_likelihood: 0.75,
                 rp_radius_m: p.wifi_rp_radius_m,
-                unmapped_ratio: p.wifi_unmapped_ratio,
             },
             |c| LikelihoodShape {
                 rms_sigma_db: c.rms_sigma_db.max(p.wifi_min_rms_sigma_db),
                 expected_likelihood: c.true_place_likelihood_mean,
                 rp_radius_m: c.rp_radius_m,
-                unmapped_ratio: c.unmapped_ratio(&p.likelihood_reading(), best_db),
             },
         )
+    }
+
+    /// The likelihood of an unmapped place for the current scan (`rp_rms_db`): the site's calibration at
+    /// the scan's best match, else the configured ratio. Only the particle filter's weighing needs it.
+    fn scan_unmapped_ratio(&self) -> f64 {
+        let p = &self.cfg.particle;
+        self.map.likelihood_calibration().map_or(p.wifi_unmapped_ratio, |c| {
+            c.unmapped_ratio(&p.likelihood_reading(), crate::wifi::calibration::best_distance_db(&self.rp_rms_db))
+        })
     }
 
     /// The scan's distances to every RP, when it is usable.
@@ -178,7 +182,7 @@ impl Engine {
             rms_db: &self.rp_rms_db,
             rms_sigma_db: shape.rms_sigma_db,
             rp_radius_m: shape.rp_radius_m,
-            unmapped_ratio: shape.unmapped_ratio,
+            unmapped_ratio: self.scan_unmapped_ratio(),
             expected_likelihood: shape.expected_likelihood,
             heading,
             floor,
@@ -229,7 +233,7 @@ impl Engine {
             rms_db: &self.rp_rms_db,
             rms_sigma_db: shape.rms_sigma_db,
             rp_radius_m: shape.rp_radius_m,
-            unmapped_ratio: shape.unmapped_ratio,
+            unmapped_ratio: self.scan_unmapped_ratio(),
             expected_likelihood: shape.expected_likelihood,
             heading,
             floor: self.floor,
