@@ -19,6 +19,7 @@ from indoornav.evaluate import (
     score,
     stats,
 )
+from indoornav.evaluate.scoring import CHI2_2DOF_MEDIAN
 from indoornav.trajectory import Trajectory
 
 
@@ -257,6 +258,44 @@ def test_within_95_ellipse_of_a_gaussian_cloud_is_near_0_95():
     tr.cov_xy_m2 = np.tile(cov, (n, 1, 1))
     share = score(tr, t, err).stats()["within_95_ellipse"]
     assert 0.94 < share < 0.96
+
+
+def test_median_nees_by_hand_and_of_gaussian_clouds():
+    # The hand cases above: d^2 = 5.76, 6.25, 4.5, so the median NEES is 5.76.
+    t = np.array([0.0, 10.0])
+    tr = traj(t, [0.0, 0.0], [0.0, 0.0])
+    tr.cov_xy_m2 = np.tile(np.diag([4.0, 1.0]), (2, 1, 1))
+    s = score(tr, [1.0, 2.0, 3.0], [[4.8, 0.0], [0.0, 2.5], [3.0, 1.5]])
+    assert list(s.nees) == pytest.approx([5.76, 6.25, 4.5])
+    assert s.stats()["median_nees"] == pytest.approx(5.76)
+    # Errors drawn from the reported covariance: the median NEES is the chi-square median, 2 ln 2. A
+    # covariance reported four times too large (sigma twice too large) gives a quarter of it, while the
+    # share inside the 95 % ellipse sits near 1 and cannot tell how wide it is.
+    rng = np.random.default_rng(7)
+    cov = np.array([[4.0, -1.0], [-1.0, 2.0]])
+    n = 4000
+    err = rng.multivariate_normal([0.0, 0.0], cov, size=n)
+    t = np.arange(n, dtype=float)
+    honest = traj(t, np.zeros(n), np.zeros(n))
+    honest.cov_xy_m2 = np.tile(cov, (n, 1, 1))
+    assert score(honest, t, err).stats()["median_nees"] == pytest.approx(CHI2_2DOF_MEDIAN, rel=0.05)
+    wide = traj(t, np.zeros(n), np.zeros(n))
+    wide.cov_xy_m2 = np.tile(4.0 * cov, (n, 1, 1))
+    st = score(wide, t, err).stats()
+    assert st["median_nees"] == pytest.approx(CHI2_2DOF_MEDIAN / 4.0, rel=0.05)
+    assert st["within_95_ellipse"] > 0.999
+
+
+def test_median_nees_skips_points_without_a_usable_covariance():
+    tr = traj([0.0, 1.0], [0.0, 0.0], [0.0, 0.0])
+    tr.cov_xy_m2 = np.zeros((2, 2, 2))
+    s = score(tr, [0.5, 5.0], [[1.0, 0.0], [0.0, 1.0]])
+    assert np.all(np.isnan(s.nees)) and s.stats()["median_nees"] is None
+    # Before the first epoch a point is not covered and has no NEES either.
+    tr.cov_xy_m2 = np.tile(np.eye(2), (2, 1, 1))
+    s = score(tr, [-1.0, 0.5], [[0.0, 0.0], [1.0, 1.0]])
+    assert np.isnan(s.nees[0]) and s.nees[1] == pytest.approx(2.0)
+    assert s.stats()["median_nees"] == pytest.approx(2.0)
 
 
 def test_a_singular_covariance_counts_as_outside():

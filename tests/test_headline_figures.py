@@ -100,6 +100,10 @@ def test_pf_from_the_known_start(ilc_truth, ipin_truth):
     assert ilc[PF]["overall"]["p75_m"] == pytest.approx(2.6200, abs=TOL_M)
     assert ilc[PF]["overall"]["mean_m"] < ilc[H]["overall"]["mean_m"]
     assert ilc[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.9896, abs=1e-3)
+    # How wide (2026-12-22, the median NEES; honest 1.386): the cloud's covariance is too wide, its sigmas
+    # about twice the errors; structure 2's too narrow (within 95 % 0.668).
+    assert ilc[PF]["overall"]["median_nees"] == pytest.approx(0.3919, abs=1e-3)
+    assert ilc[H]["overall"]["median_nees"] == pytest.approx(3.2295, abs=1e-3)
     # IPIN level 0 with the same compass change: mean 1.4677 -> 1.4797, p75 1.8464 / 1.2972 -> 1.8460 /
     # 1.2020 (the map of the other IPIN walks now has a compass).
     ipin = ipin_truth["strategies"][PF]["overall"]
@@ -109,6 +113,10 @@ def test_pf_from_the_known_start(ilc_truth, ipin_truth):
     assert p75["samsung SM-G930F -> samsung SM-A520F"] == pytest.approx(1.2020, abs=TOL_M)
     assert all(p75[d] < p75_h[d] for d in p75)
     assert ipin["within_95_ellipse"] == pytest.approx(1.0, abs=1e-3)
+    # Every point inside: the median NEES says by how much too wide, sigmas about four times the errors
+    # (structure 2 is near honest, 0.954; within 95 % 0.927).
+    assert ipin["median_nees"] == pytest.approx(0.0865, abs=1e-3)
+    assert ipin_truth["strategies"][H]["overall"]["median_nees"] == pytest.approx(0.9537, abs=1e-3)
 
 
 def test_no_magnetic_fix_the_structures_use_is_more_than_10_m_off(ilc_truth, ipin_truth):
@@ -150,6 +158,10 @@ def test_microsoft_site2_f2_leave_one_walk_out_from_nothing(ilc_none):
     assert s[PF]["overall"]["mean_m"] == pytest.approx(6.6455, abs=TOL_M)
     assert s[PF]["overall"]["p75_m"] == pytest.approx(5.5995, abs=TOL_M)
     assert s[PF]["overall"]["within_95_ellipse"] == pytest.approx(0.916, abs=1e-3)
+    # The median NEES (2026-12-22): the middle of the errors sits well inside the ellipse, sigmas about 1.8
+    # times the errors, while the tail (the walks in the wrong place) keeps 8 % of the points outside.
+    assert s[PF]["overall"]["median_nees"] == pytest.approx(0.4266, abs=1e-3)
+    assert s[H]["overall"]["median_nees"] == pytest.approx(1.1810, abs=1e-3)
     assert s[PF]["overall"]["settled_share"]["10s"] == pytest.approx(0.5122, abs=1e-3)
     assert s[H]["overall"]["settled_share"]["10s"] == pytest.approx(0.2683, abs=1e-3)
     # The offline smoother (issue 15, item 5): the same run, every position given the whole walk, and the
@@ -188,6 +200,10 @@ def test_ipin_level_0_cross_device_from_nothing(ipin_none):
     o = ipin_none["strategies"][PF]["overall"]
     assert o["mean_m"] == pytest.approx(2.4705, abs=TOL_M) and o["coverage"] == 1.0
     assert o["within_95_ellipse"] == pytest.approx(0.9500, abs=1e-3)
+    # The median NEES (2026-12-22): 95 % inside, yet sigmas about 2.4 times the errors at the median; the
+    # points outside are the first minute's.
+    assert o["median_nees"] == pytest.approx(0.2373, abs=1e-3)
+    assert ipin_none["strategies"][H]["overall"]["median_nees"] == pytest.approx(2.1240, abs=1e-3)
     # The offline smoother: p75 3.4093 / 2.5475 -> 2.4612 / 1.3289 m, mean 2.5851 -> 1.7016 m (2026-12-21;
     # before 2.9726 / 1.4526, mean 2.0999). With the compass: p75 3.0184 / 1.1841, mean 1.5635.
     sm = p75_by_direction(ipin_none, PF_SMOOTH)

@@ -20,14 +20,14 @@ from .. import strategies as strat
 from ..config import config_as_dict
 from .._core import Config
 from .runner import Evaluation, WalkRun
-from .scoring import SETTLED_AFTER_S, ipin_score_m
+from .scoring import SETTLED_AFTER_S, ipin_score_m, median_nees
 from .stats import METRIC_KEYS, general_row, stats
 
 TABLE_ROWS = (("mean_m", "Mean"), ("rms_m", "RMS"), ("p75_m", "p75"), ("p80_m", "p80"))
 
 
 def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
-    errors, ipin, n_truth, hits, covered, in_ellipse = [], [], 0, 0, 0, 0
+    errors, ipin, nees, n_truth, hits, covered, in_ellipse = [], [], [], 0, 0, 0, 0
     settled: dict[float, list[bool]] = {a: [] for a in SETTLED_AFTER_S}
     for w in walks:
         if w.error is not None and w.n_truth == 0:
@@ -41,6 +41,7 @@ def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
             covered += int(np.count_nonzero(c))
             hits += int(np.count_nonzero(r.score.floor_hit[c]))
             in_ellipse += r.score.within_95_ellipse_count
+            nees.append(r.score.scored_nees)
             for after_s, verdicts in settled.items():
                 v = r.score.stays_under_after(after_s)
                 if v is not None:
@@ -53,6 +54,8 @@ def _pooled(walks: Iterable[WalkRun], name: str) -> dict[str, Any]:
     out["ipin_score_m"] = ipin_score_m(np.concatenate(ipin)) if ipin else None
     # Honesty of the reported covariance: the share of scored truth points inside the estimate's 95 % ellipse.
     out["within_95_ellipse"] = in_ellipse / covered if covered else None
+    # ... and by how much it is too wide or too narrow: the median NEES (2 ln 2 = 1.386 when honest).
+    out["median_nees"] = median_nees(np.concatenate(nees)) if nees else None
     # Convergence: among the walks with truth that late, the share whose error stays under SETTLED_M from
     # that time after the log's start on.
     out["settled_share"] = {f"{a:g}s": (sum(v) / len(v) if v else None) for a, v in settled.items()}

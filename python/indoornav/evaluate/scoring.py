@@ -31,6 +31,11 @@ FAR_FIX_M = 10.0
 #: estimate when its squared Mahalanobis distance under the reported covariance is at most this.
 CHI2_2DOF_95 = 5.991464547107979
 
+#: Median of the chi-square law of 2 degrees of freedom (2 ln 2): the median NEES of an honest Gaussian
+#: covariance. A median NEES well below it says the reported covariance is too wide (the share inside the 95 %
+#: ellipse then sits at 1 and cannot say by how much); above it, too narrow.
+CHI2_2DOF_MEDIAN = 2.0 * np.log(2.0)
+
 #: The error under which a walk counts as settled (``settled_after_s``, ``settled_share``), m.
 SETTLED_M = 5.0
 
@@ -95,6 +100,17 @@ class WalkScore:
     first_estimate_s: Optional[float] = None
     # (n,) int: floors between the estimate's floor and the truth's (0 where not covered).
     floor_miss: Optional[np.ndarray] = None
+    # (n,) float: the normalised estimation error squared (squared Mahalanobis distance of the error under
+    # the reported covariance), NaN where not covered or where the covariance is not positive definite.
+    nees: Optional[np.ndarray] = None
+
+    @property
+    def scored_nees(self) -> np.ndarray:
+        """The finite NEES values of the covered truth points."""
+        if self.nees is None:
+            return np.zeros(0)
+        v = self.nees[self.covered]
+        return v[np.isfinite(v)]
 
     @property
     def within_95_ellipse_count(self) -> int:
@@ -144,6 +160,7 @@ class WalkScore:
         out["ipin_score_m"] = ipin_score_m(self.ipin_errors)
         n = int(np.count_nonzero(self.covered))
         out["within_95_ellipse"] = self.within_95_ellipse_count / n if n and self.in_ellipse_95 is not None else None
+        out["median_nees"] = median_nees(self.scored_nees)
         out["first_estimate_s"] = self.first_estimate_s
         out["settled_after_s"] = self.settled_after_s()
         return out
@@ -151,6 +168,12 @@ class WalkScore:
 
 # The IPIN competitions add this much to a point's error for every floor the estimate is off by.
 IPIN_FLOOR_PENALTY_M = 15.0
+
+
+def median_nees(nees: np.ndarray) -> Optional[float]:
+    """Median of the NEES values (None: none); an honest covariance gives :data:`CHI2_2DOF_MEDIAN`."""
+    v = np.asarray(nees, dtype=float)
+    return float(np.median(v)) if v.size else None
 
 
 def ipin_score_m(ipin_errors: np.ndarray) -> Optional[float]:
@@ -185,17 +208,22 @@ def score(traj: Trajectory, truth_t_s, truth_xy_m, truth_floor=None) -> WalkScor
     else:
         floor_hit = np.zeros(t.shape, dtype=bool)
         floor_miss = np.zeros(t.shape, dtype=np.int64)
-    in_ellipse = _inside_ellipse_95(traj, t, np.column_stack([ex - xy[:, 0], ey - xy[:, 1]]), covered)
+    nees = _nees(traj, t, np.column_stack([ex - xy[:, 0], ey - xy[:, 1]]), covered)
+    with np.errstate(invalid="ignore"):
+        in_ellipse = nees <= CHI2_2DOF_95  # NaN (not covered, no usable covariance) is outside
     first = float(traj.t_s[0]) if len(traj.t_s) else None
-    return WalkScore(t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit, in_ellipse, first, floor_miss)
+    return WalkScore(
+        t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit, in_ellipse, first, floor_miss, nees
+    )
 
 
-def _inside_ellipse_95(traj: Trajectory, t: np.ndarray, err_xy: np.ndarray, covered: np.ndarray) -> np.ndarray:
-    """Per truth point: inside the 95 % ellipse of the covariance interpolated (element by element, which keeps
-    it positive semi-definite) at the truth time like the position."""
-    inside = np.zeros(t.shape, dtype=bool)
+def _nees(traj: Trajectory, t: np.ndarray, err_xy: np.ndarray, covered: np.ndarray) -> np.ndarray:
+    """Per truth point: the squared Mahalanobis distance of the error under the covariance interpolated
+    (element by element, which keeps it positive semi-definite) at the truth time like the position; NaN
+    where not covered or where that covariance is not positive definite."""
+    out = np.full(t.shape, np.nan)
     if not len(traj.t_s) or not np.any(covered):
-        return inside
+        return out
     cov = np.asarray(traj.cov_xy_m2, dtype=float).reshape(-1, 4)
     comps = []
     for j in (0, 1, 3):
@@ -207,8 +235,8 @@ def _inside_ellipse_95(traj: Trajectory, t: np.ndarray, err_xy: np.ndarray, cove
     ex, ey = err_xy[:, 0], err_xy[:, 1]
     with np.errstate(invalid="ignore", divide="ignore"):
         d2 = (cyy * ex * ex - 2 * cxy * ex * ey + cxx * ey * ey) / det
-    inside[ok] = d2[ok] <= CHI2_2DOF_95
-    return inside
+    out[ok] = d2[ok]
+    return out
 
 
 def score_recording(traj: Trajectory, recording: Any) -> WalkScore:
