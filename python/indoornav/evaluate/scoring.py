@@ -93,9 +93,6 @@ class WalkScore:
     covered: np.ndarray  # (n,) bool
     error_m: np.ndarray  # (n,), NaN where not covered
     floor_hit: np.ndarray  # (n,) bool, False where not covered
-    # (n,) bool: the truth point lies inside the 95 % ellipse of the estimate's covariance (False where not
-    # covered or where the covariance is not positive definite).
-    in_ellipse_95: Optional[np.ndarray] = None
     # Time of the trajectory's first epoch, s (None: no epoch).
     first_estimate_s: Optional[float] = None
     # (n,) int: floors between the estimate's floor and the truth's (0 where not covered).
@@ -103,6 +100,15 @@ class WalkScore:
     # (n,) float: the normalised estimation error squared (squared Mahalanobis distance of the error under
     # the reported covariance), NaN where not covered or where the covariance is not positive definite.
     nees: Optional[np.ndarray] = None
+
+    @property
+    def in_ellipse_95(self) -> Optional[np.ndarray]:
+        """(n,) bool: the truth point lies inside the 95 % ellipse of the estimate's covariance, from its NEES
+        (False where not covered or where the covariance is not positive definite; None without NEES)."""
+        if self.nees is None:
+            return None
+        with np.errstate(invalid="ignore"):
+            return self.nees <= CHI2_2DOF_95  # NaN is outside
 
     @property
     def scored_nees(self) -> np.ndarray:
@@ -209,12 +215,8 @@ def score(traj: Trajectory, truth_t_s, truth_xy_m, truth_floor=None) -> WalkScor
         floor_hit = np.zeros(t.shape, dtype=bool)
         floor_miss = np.zeros(t.shape, dtype=np.int64)
     nees = _nees(traj, t, np.column_stack([ex - xy[:, 0], ey - xy[:, 1]]), covered)
-    with np.errstate(invalid="ignore"):
-        in_ellipse = nees <= CHI2_2DOF_95  # NaN (not covered, no usable covariance) is outside
     first = float(traj.t_s[0]) if len(traj.t_s) else None
-    return WalkScore(
-        t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit, in_ellipse, first, floor_miss, nees
-    )
+    return WalkScore(t, xy, fl, np.column_stack([ex, ey]), covered, err, floor_hit, first, floor_miss, nees)
 
 
 def _nees(traj: Trajectory, t: np.ndarray, err_xy: np.ndarray, covered: np.ndarray) -> np.ndarray:
